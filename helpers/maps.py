@@ -1,0 +1,105 @@
+"""Map generation for the dynamic 8x8 FrozenLake.
+
+A map is an (size, size) array of one-character strings: S (start), F (frozen),
+H (hole) and G (goal). The goal lies on ``goal_edge``, the start on the opposite
+edge, holes anywhere else; maps without an S->G path are rejected and redrawn.
+"""
+from collections import deque
+
+import numpy as np
+
+EDGES = ("top", "bottom", "left", "right")
+OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
+SIZE = 8
+N_HOLES = 7
+
+
+def check_edge(edge):
+    if edge not in EDGES:
+        raise ValueError(f"unknown edge {edge!r}: use one of {', '.join(EDGES)}")
+
+
+def edge_cells(edge, size=SIZE):
+    """The (row, col) cells of one edge, in order along the edge."""
+    check_edge(edge)
+    line = range(size)
+    return {
+        "top": [(0, c) for c in line],
+        "bottom": [(size - 1, c) for c in line],
+        "left": [(r, 0) for r in line],
+        "right": [(r, size - 1) for r in line],
+    }[edge]
+
+
+def edge_states(edge, size=SIZE):
+    """The state ids (row * size + col) of one edge."""
+    return np.array([r * size + c for r, c in edge_cells(edge, size)])
+
+
+def max_holes(size=SIZE):
+    """Most holes that still leave room for S, G and a shortest S->G path."""
+    return size * size - size
+
+
+def has_path(desc):
+    """True when G can be reached from S through S/F/G cells (4-neighbourhood)."""
+    desc = np.asarray(desc)
+    rows, cols = desc.shape
+    start = tuple(np.argwhere(desc == "S")[0])
+    seen, todo = {start}, deque([start])
+    while todo:
+        r, c = todo.popleft()
+        if desc[r, c] == "G":
+            return True
+        for dr, dc in ((0, -1), (1, 0), (0, 1), (-1, 0)):
+            nxt = (r + dr, c + dc)
+            if 0 <= nxt[0] < rows and 0 <= nxt[1] < cols and nxt not in seen and desc[nxt] != "H":
+                seen.add(nxt)
+                todo.append(nxt)
+    return False
+
+
+def place(holes, start, goal, size=SIZE):
+    """Build a map from hole cells and the S and G cells."""
+    desc = np.full((size, size), "F", dtype="<U1")
+    for r, c in holes:
+        desc[r, c] = "H"
+    desc[start] = "S"
+    desc[goal] = "G"
+    return desc
+
+
+def random_holes(rng, n_holes, forbidden, size=SIZE):
+    """``n_holes`` distinct cells drawn uniformly from those not in ``forbidden``."""
+    free = [(r, c) for r in range(size) for c in range(size) if (r, c) not in forbidden]
+    picks = rng.choice(len(free), size=n_holes, replace=False)
+    return [free[i] for i in picks]
+
+
+def generate_map(goal_edge, seed, n_holes=N_HOLES, size=SIZE, max_tries=10_000):
+    """A seeded random map: G on ``goal_edge``, S on the opposite edge, ``n_holes`` holes.
+
+    Start and goal cells are uniform along their edges; holes are uniform over the
+    remaining cells. Draws without an S->G path are rejected, so a path is guaranteed.
+    The same (goal_edge, seed, n_holes, size) always gives the same map.
+    """
+    check_edge(goal_edge)
+    if not 0 <= n_holes <= max_holes(size):
+        raise ValueError(
+            f"n_holes={n_holes} cannot fit on a {size}x{size} map: use 0..{max_holes(size)} "
+            "so that S, G and a path between them remain"
+        )
+    rng = np.random.default_rng(seed)
+    goals, starts = edge_cells(goal_edge, size), edge_cells(OPPOSITE[goal_edge], size)
+    for _ in range(max_tries):
+        goal = goals[rng.integers(size)]
+        start = starts[rng.integers(size)]
+        desc = place(random_holes(rng, n_holes, {start, goal}, size), start, goal, size)
+        if has_path(desc):
+            return desc
+    raise RuntimeError(f"no map with a path after {max_tries} draws (n_holes={n_holes})")
+
+
+def to_rows(desc):
+    """The map as a list of row strings, the form gymnasium's FrozenLake takes."""
+    return ["".join(row) for row in np.asarray(desc)]
