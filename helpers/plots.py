@@ -1,0 +1,83 @@
+"""Figures: maps, value heatmaps and policy arrow grids (figures 3.2-3.4 style)."""
+import matplotlib.pyplot as plt
+import numpy as np
+import seaborn as sns
+
+from helpers.envs import ARROWS
+
+CELL_COLOURS = {"S": "#7fc97f", "F": "#deebf7", "H": "#3b3b3b", "G": "#fdc086"}
+ARROW_VECTORS = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}  # (dx, dy) in image coordinates
+
+
+def _grid(ax, size):
+    ax.set_xlim(-0.5, size - 0.5)
+    ax.set_ylim(size - 0.5, -0.5)
+    ax.set_xticks(range(size))
+    ax.set_yticks(range(size))
+    ax.set_aspect("equal")
+
+
+def draw_map(ax, desc, title=None, letters=True):
+    """The map as coloured cells: S green, F ice, H dark, G orange."""
+    desc = np.asarray(desc)
+    size = desc.shape[0]
+    colours = np.array([[plt.matplotlib.colors.to_rgb(CELL_COLOURS[c]) for c in row] for row in desc])
+    ax.imshow(colours, extent=(-0.5, size - 0.5, size - 0.5, -0.5))
+    if letters:
+        for (r, c), ch in np.ndenumerate(desc):
+            ax.text(c, r, ch, ha="center", va="center", color="white" if ch == "H" else "black", fontsize=10)
+    _grid(ax, size)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def draw_values(ax, values, desc=None, title=None, cmap="viridis", annot=True, fmt=".2f", **kwargs):
+    """A heatmap of 64 (or 8x8) values; holes and goal of ``desc`` are labelled."""
+    values = np.asarray(values, dtype=float)
+    size = int(round(np.sqrt(values.size)))
+    values = values.reshape(size, size)
+    sns.heatmap(values, ax=ax, cmap=cmap, annot=annot, fmt=fmt, square=True, cbar=True,
+                annot_kws={"fontsize": 7}, **kwargs)
+    if desc is not None:
+        for (r, c), ch in np.ndenumerate(np.asarray(desc)):
+            if ch in "SHG":
+                ax.text(c + 0.85, r + 0.2, ch, ha="center", va="center", color="red", fontsize=8, weight="bold")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def draw_policy(ax, policy, desc=None, path=None, paths=(), title=None, colour="crimson"):
+    """Arrows for a deterministic policy (64,) over the map (if given) and S->G path(s) as lines.
+
+    ``path`` (or each of ``paths``) is a list of state ids, e.g. from helpers.policies.follow.
+    """
+    policy = np.asarray(policy).reshape(-1)
+    size = int(round(np.sqrt(policy.size)))
+    if desc is not None:
+        draw_map(ax, desc, letters=False)
+    else:
+        ax.imshow(np.ones((size, size, 3)), extent=(-0.5, size - 0.5, size - 0.5, -0.5))
+        _grid(ax, size)
+    cells = np.asarray(desc) if desc is not None else np.full((size, size), "F")
+    for s, a in enumerate(policy):
+        r, c = divmod(s, size)
+        if cells[r, c] in "HG":
+            ax.text(c, r, cells[r, c], ha="center", va="center", color="white" if cells[r, c] == "H" else "black")
+            continue
+        dx, dy = ARROW_VECTORS[int(a)]
+        ax.annotate("", xy=(c + 0.3 * dx, r + 0.3 * dy), xytext=(c - 0.3 * dx, r - 0.3 * dy),
+                    arrowprops=dict(arrowstyle="->", lw=1.2, color="black"))
+    for p in ([path] if path is not None else []) + list(paths):
+        rows, cols = np.divmod(np.asarray(p), size)
+        ax.plot(cols, rows, color=colour, lw=2.5, alpha=0.8)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def policy_text(policy, size=8):
+    """The policy as rows of arrow characters (as printed in the dissertation)."""
+    arrows = np.vectorize(ARROWS.get)(np.asarray(policy).reshape(size, size))
+    return "\n".join(" ".join(row) for row in arrows)

@@ -1,0 +1,102 @@
+"""Reward functions as 132-vectors: linear regression of r on one-hot (s | a | s').
+
+A reward vector w holds three blocks, w = [w_s (64) | w_a (4) | w_s' (64)], and
+R(s, a, s') = w_s[s] + w_a[a] + w_s'[s']. Position k of the s block is state k on
+every map, so the blocks line up across tasks.
+
+Identifiability: every one-hot block sums to one in each row, so adding c to all of
+w_s and subtracting c from all of w_a (or from all of w_s') changes nothing. We fix
+this with effect coding: w_s sums to zero over the states seen as s, w_a sums to zero
+over the four actions, and the level (the intercept) lives in w_s'. Columns of states
+or actions never seen are 0. Among the fits that remain we take the least-squares
+solution of minimum norm, which is unique.
+"""
+import numpy as np
+
+from helpers.envs import N_ACTIONS
+
+N_STATES = 64
+S_BLOCK = slice(0, N_STATES)
+A_BLOCK = slice(N_STATES, N_STATES + N_ACTIONS)
+NEXT_BLOCK = slice(N_STATES + N_ACTIONS, 2 * N_STATES + N_ACTIONS)
+N_FEATURES = 2 * N_STATES + N_ACTIONS  # 132
+
+
+def features(s, a, s2):
+    """One-hot rows (n, 132) for transitions (s, a, s')."""
+    s, a, s2 = (np.atleast_1d(x) for x in (s, a, s2))
+    x = np.zeros((len(s), N_FEATURES))
+    rows = np.arange(len(s))
+    x[rows, s] = 1.0
+    x[rows, N_STATES + a] = 1.0
+    x[rows, N_STATES + N_ACTIONS + s2] = 1.0
+    return x
+
+
+def observed_transitions(visited, next_state, reward):
+    """The distinct (s, a, s', r) tuples of one deterministic task, from its visited (s, a) mask."""
+    s, a = np.nonzero(visited)
+    return s, a, next_state[s, a], reward[s, a]
+
+
+def effect_coding_basis(used):
+    """Orthonormal basis (132, k) of vectors that are 0 on unused columns and sum to 0
+    over the used columns of the s and a blocks."""
+    used = np.asarray(used, dtype=bool)
+    constraints = []
+    for block in (S_BLOCK, A_BLOCK):
+        row = np.zeros(N_FEATURES)
+        row[block] = used[block]
+        if row.any():
+            constraints.append(row)
+    eye = np.eye(N_FEATURES)[:, used]                  # free columns
+    c = np.array(constraints) @ eye                     # constraints on the free columns
+    _, sing, vt = np.linalg.svd(c)
+    rank = int((sing > 1e-10).sum())
+    return eye @ vt[rank:].T
+
+
+def fit_reward(s, a, s2, r):
+    """Least-squares, minimum-norm, effect-coded reward vector (132,) fitted to tuples."""
+    x = features(s, a, s2)
+    if len(x) == 0:
+        return np.zeros(N_FEATURES)
+    basis = effect_coding_basis(x.any(axis=0))
+    theta, *_ = np.linalg.lstsq(x @ basis, np.asarray(r, dtype=np.float64), rcond=None)
+    return basis @ theta
+
+
+def fit_task_rewards(visited, next_state, reward):
+    """Reward vectors (N, 132) of N tasks, each fitted on its own observed tuples."""
+    return np.stack([fit_reward(*observed_transitions(v, n, r)) for v, n, r in zip(visited, next_state, reward)])
+
+
+def predict(w, s, a, s2):
+    """R(s, a, s') under reward vector ``w``."""
+    return features(s, a, s2) @ np.asarray(w)
+
+
+def reward_table(w, next_state):
+    """R(s, a) = R(s, a, next_state[s, a]) under the map's dynamics; batched over leading axes.
+
+    w: (..., 132), next_state: (..., S, A) -> (..., S, A).
+    """
+    w = np.asarray(w, dtype=np.float64)
+    ws, wa, wn = w[..., S_BLOCK], w[..., A_BLOCK], w[..., NEXT_BLOCK]
+    arrive = np.take_along_axis(wn[..., None, :], next_state.reshape(*next_state.shape[:-2], 1, -1), axis=-1)
+    return ws[..., :, None] + wa[..., None, :] + arrive.reshape(next_state.shape)
+
+
+def arrival_reward(w, size=8):
+    """The s' block as a (..., size, size) map: the reward for arriving in each cell.
+
+    Under the additive model, max over (a, s') of R(s, a, s') is the same for every s
+    up to w_s[s] (the dissertation's heatmap); the arrival map is what varies.
+    """
+    w = np.asarray(w)
+    return w[..., NEXT_BLOCK].reshape(*w.shape[:-1], size, size)
+
+
+def goal_state(w):
+    """The state with the largest arrival reward (the proposed goal)."""
+    return np.asarray(w)[..., NEXT_BLOCK].argmax(axis=-1)

@@ -1,0 +1,25 @@
+"""Import TensorFlow and Keras quietly and deterministically.
+
+TensorFlow prints oneDNN and CPU-feature lines on stderr at import time; inside a
+notebook they become stderr outputs that break nbval. Both variables must be set
+before the first import, so every helper that needs TensorFlow imports it from here.
+"""
+import os
+
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
+os.environ.setdefault("KERAS_BACKEND", "tensorflow")
+
+import keras  # noqa: E402
+import tensorflow as tf  # noqa: E402
+
+tf.get_logger().setLevel("ERROR")
+
+
+def seed_everything(seed):
+    """Seed Python, numpy, TensorFlow and Keras, and ask TensorFlow for deterministic ops."""
+    keras.utils.set_random_seed(int(seed))
+    tf.config.experimental.enable_op_determinism()
+
+
+__all__ = ["keras", "tf", "seed_everything"]
