@@ -1,0 +1,220 @@
+"""Tests of the reward warm-start protocol (helpers/reward_experiment.py)."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from helpers import reward_experiment as rx
+from helpers.artifacts import ArtifactError
+from helpers.maps import OPPOSITE, edge_states, has_path
+from helpers.qlearning import QSettings
+from helpers.rewards import NEXT_BLOCK, N_FEATURES, reward_table
+
+SMALL = QSettings(n_episodes=40)
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    return rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=5, settings=SMALL)
+
+
+@pytest.fixture(scope="module")
+def runs(experiment):
+    return rx.runs_frame(experiment)
+
+
+def one_hot_at(cells):
+    """Reward vectors whose s' block is one-hot at ``cells``."""
+    w = np.zeros((len(cells), N_FEATURES))
+    w[np.arange(len(cells)), NEXT_BLOCK.start + np.asarray(cells)] = 1.0
+    return w
+
+
+# ----------------------------------------------------------------------------- edges and goals
+
+def test_edges_of_corners_sides_and_interior():
+    assert rx.edges_of(0) == ("top", "left")
+    assert rx.edges_of(63) == ("bottom", "right")
+    assert rx.edges_of(3) == ("top",)
+    assert rx.edges_of(8 * 4 + 7) == ("right",)
+    assert rx.edges_of(8 * 3 + 3) == ()
+    assert len(rx.all_edge_states()) == 28
+
+
+def test_place_start_respects_holes_and_reachability():
+    holes = np.zeros(64, dtype=bool)
+    holes[[48, 57]] = True  # walls off the bottom-left corner cell 56
+    rng = np.random.default_rng(0)
+    starts = {rx.place_start(holes, 0, ("top",), rng) for _ in range(300)}
+    assert starts == set(edge_states("bottom")) - {56, 57}
+    assert rx.place_start(holes, 48, ("left",), rng) is None  # goal on a hole
+
+
+def test_sampled_goals_are_on_an_edge_and_rejections_are_counted(experiment):
+    s = experiment.sampled
+    assert all(rx.edges_of(g) for g in s.goal)
+    assert s.examined.sum() == len(s.goal) + sum(s.rejected.values())
+    assert s.acceptance_rate == pytest.approx(len(s.goal) / s.examined.sum())
+    holes = experiment.holes.reshape(len(s.goal), -1) == "H"
+    for h, g, st in zip(holes, s.goal, s.start):
+        assert not h[g] and not h[st]
+        assert st in np.concatenate([edge_states(OPPOSITE[e]) for e in rx.edges_of(g)])
+    assert all(has_path(m) for m in experiment.maps["phase1_gan"])
+
+
+def test_sample_goals_rejects_interior_goals_in_order():
+    # candidates: interior 27, interior 36, edge 5, then edge 60 for the second map
+    calls = []
+
+    def sampler(n, seed):
+        calls.append((n, seed))
+        return one_hot_at([27, 36, 5, 60] + [1] * (n - 4))
+
+    holes = np.zeros((2, 64), dtype=bool)
+    got = rx.sample_goals(sampler, holes, seed=7, rng=np.random.default_rng(0), pool_size=8)
+    assert list(got.goal) == [5, 60]
+    assert list(got.examined) == [3, 1]
+    assert got.rejected == {"goal not on an edge": 2}
+    assert got.acceptance_rate == pytest.approx(0.5)
+    assert calls == [(8, 7)]  # one sampler call for all candidates
+
+
+def test_sample_goals_rejects_goals_on_holes_and_asks_for_more():
+    holes = np.zeros((1, 64), dtype=bool)
+    holes[0, 5] = True
+    pools = iter([one_hot_at([5, 5]), one_hot_at([6, 6])])
+    got = rx.sample_goals(lambda n, seed: next(pools), holes, seed=0, rng=np.random.default_rng(0), pool_size=2)
+    assert list(got.goal) == [6] and got.rejected == {"goal on a hole": 2}
+
+
+def test_user_goal_is_on_another_edge_with_a_valid_start(experiment):
+    for g1, g2, s2, edge, m in zip(experiment.sampled.goal, experiment.user_goal, experiment.user_start,
+                                   experiment.user_edge, experiment.maps["prior"]):
+        assert g2 in edge_states(edge) and edge not in rx.edges_of(g1)
+        assert s2 in edge_states(OPPOSITE[edge])
+        flat = m.reshape(-1)
+        assert flat[g2] == "G" and flat[s2] == "S" and has_path(m)
+
+
+def test_user_goal_edges_are_random_not_a_transpose():
+    holes = np.zeros((400, 64), dtype=bool)
+    goals = np.full(400, 3)  # top edge, never a corner
+    _, _, edges, _ = rx.user_goals(holes, goals, np.random.default_rng(1))
+    counts = pd.Series(edges).value_counts()
+    assert set(counts.index) == {"bottom", "left", "right"}
+    assert counts.min() > 100
+
+
+def test_uniform_edge_goals_cover_the_edge_cells():
+    holes = np.zeros((600, 64), dtype=bool)
+    goals, starts, redraws = rx.uniform_edge_goals(holes, np.random.default_rng(2))
+    assert set(goals) == set(rx.all_edge_states()) and redraws == 0
+
+
+# ----------------------------------------------------------------------------- tasks and runs
+
+def test_phase1_tasks_use_the_sampled_reward_and_end_at_its_goal(experiment):
+    t, s = experiment.tables["phase1_gan"], experiment.sampled
+    np.testing.assert_allclose(t.reward, reward_table(s.reward, t.next_state))
+    holes = experiment.holes.reshape(len(s.goal), -1) == "H"
+    expected = holes.copy()
+    expected[np.arange(len(s.goal)), s.goal] = True
+    np.testing.assert_array_equal(t.terminal, expected)
+    assert t.goal.sum(axis=1).tolist() == [1] * len(s.goal)
+
+
+def test_prior_arms_start_from_their_phase1_q(experiment):
+    for arm, prior in rx.PRIOR_OF.items():
+        untouched = ~experiment.visited[arm]
+        np.testing.assert_array_equal(experiment.q[arm][untouched], experiment.q[prior][untouched])
+    assert not np.array_equal(experiment.q["prior"], experiment.q["edge_prior"])
+
+
+def test_every_repeat_is_kept_and_seeded(experiment, runs):
+    assert len(runs) == 12 and list(runs["repeat"]) == list(range(12))
+    for arm in rx.ARMS:
+        assert experiment.won[arm].shape == (12, SMALL.n_episodes)
+    again = rx.runs_frame(rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=5, settings=SMALL))
+    pd.testing.assert_frame_equal(runs, again)
+    other = rx.runs_frame(rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=6, settings=SMALL))
+    assert not runs["holes"].equals(other["holes"])
+
+
+def test_charged_view_adds_phase1_interactions(runs):
+    for arm, prior in rx.PRIOR_OF.items():
+        wins = runs[f"wins_{arm}"]
+        total = runs[f"interactions_{arm}"] + runs[f"interactions_{prior}"]
+        expected = np.where(wins > 0, total / wins.clip(lower=1), np.inf)
+        np.testing.assert_allclose(runs[f"charged_interactions_per_win_{arm}"], expected)
+
+
+# ----------------------------------------------------------------------------- metrics and tables
+
+def test_run_metrics_on_hand_made_logs():
+    won = np.array([[1, 0, 1, 0], [0, 0, 0, 0], [0, 0, 0, 1]], dtype=bool)
+    steps = np.array([[3, 100, 5, 2], [10, 10, 10, 10], [4, 4, 4, 8]])
+    m = rx.run_metrics(won, steps)
+    assert m["wins"].tolist() == [2, 0, 1]
+    assert m["interactions"].tolist() == [110, 40, 20]
+    assert m["won_fraction"].tolist() == [0.5, 0.0, 0.25]
+    assert m["interactions_per_win"].tolist() == [55.0, np.inf, 20.0]
+    assert m["first_win"].tolist() == [1.0, np.inf, 4.0]
+
+
+def test_describe_matches_pandas_on_finite_values():
+    x = np.random.default_rng(0).gamma(2.0, 10.0, size=37)
+    ours = rx.describe(x)
+    theirs = pd.Series(x).describe()
+    np.testing.assert_allclose(ours.to_numpy(), theirs[["count", "mean", "std", "min", "25%", "50%", "75%", "max"]])
+
+
+def test_describe_keeps_order_statistics_with_runs_without_a_win():
+    d = rx.describe([10.0, 20.0, 30.0, np.inf])
+    assert d["mean"] == np.inf and d["max"] == np.inf
+    assert d["min"] == 10.0 and d["50th percentile"] == 25.0 and d["75th percentile"] == np.inf
+
+
+def test_paired_differences_count_two_failures_as_a_tie():
+    d = rx.paired_differences([np.inf, np.inf, 3.0, 5.0], [np.inf, 4.0, np.inf, 1.0])
+    assert d.tolist() == [0.0, np.inf, -np.inf, 4.0]
+
+
+def test_wilcoxon_and_bootstrap_see_a_clear_shift_and_no_shift():
+    rng = np.random.default_rng(0)
+    shifted = rng.normal(1.0, 0.5, 60)
+    _, p = rx.wilcoxon_test(shifted)
+    lo, hi = rx.bootstrap_ci(shifted, np.mean, np.random.default_rng(1), n_boot=2000)
+    assert p < 1e-6 and 0.8 < lo < 1.0 < hi < 1.2
+    _, p0 = rx.wilcoxon_test(rng.normal(0.0, 0.5, 60))
+    assert p0 > 0.01
+    assert np.isnan(rx.wilcoxon_test(np.zeros(5))[1])
+
+
+def test_tables_from_saved_csv_sit_beside_the_dissertation(runs, tmp_path):
+    path = tmp_path / "reward_runs.csv"
+    runs.to_csv(path, index=False)
+    tables = rx.dissertation_tables(path)
+    t1, t2 = tables["4.1"], tables["4.2"]
+    assert t1[("dissertation", "Prior Q")]["mean"] == 0.54
+    assert t2[("dissertation", "From scratch")]["max"] == 76.31
+    np.testing.assert_allclose(t1[("this repository", "Prior Q")].to_numpy(),
+                               rx.describe(runs["won_fraction_prior"]).to_numpy())
+    assert t2[("this repository", "From scratch")]["runs without a win"] == (runs["wins_scratch"] == 0).sum()
+
+
+def test_comparisons_cover_every_arm(runs):
+    comps = rx.comparisons(runs, n_boot=200)
+    assert set(comps["arm"]) == set(rx.PHASE2_ARMS)
+    assert (comps["repeats"] == len(runs)).all()
+    assert len(rx.summary_lines(runs, comps)) == len(comps)
+
+
+def test_stand_in_sampler_puts_some_goals_off_edge():
+    w = rx.one_hot_sampler(2000, seed=0, off_edge=0.3)
+    on_edge = np.isin(w[:, NEXT_BLOCK].argmax(axis=1), rx.all_edge_states())
+    assert 0.65 < on_edge.mean() < 0.75
+
+
+def test_missing_generator_names_its_notebook(tmp_path):
+    with pytest.raises(ArtifactError, match="02_reward_gan.ipynb"):
+        rx.gan_sampler(tmp_path)
+
