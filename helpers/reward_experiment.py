@@ -55,8 +55,8 @@ USER_TASK_ARMS = ("scratch", "prior", "edge_prior", "oracle")
 ARM_LABELS = {
     "scratch": "From scratch",
     "prior": "Prior Q (GAN)",
-    "edge_prior": "Control a: prior Q, uniform edge goal",
-    "oracle": "Control b: prior Q, true phase-2 reward",
+    "edge_prior": "Control a: edge-goal prior",
+    "oracle": "Control b: true-reward prior",
     "phase1_gan": "Phase 1, GAN reward",
     "phase1_true": "Phase 1, true reward at the GAN goal",
     "phase1_edge": "Phase 1, uniform edge goal",
@@ -726,3 +726,24 @@ def plot_distributions(runs):
     axes[2].legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# ----------------------------------------------------------------------------- more tables
+
+def charged_table(runs):
+    """Interactions per win with phase 1's interactions charged to the arms that use it,
+    beside scratch's own (scratch has no phase 1)."""
+    table = arm_table(runs, "charged_interactions_per_win", PHASE2_ARMS)
+    scratch = arm_table(runs, "interactions_per_win", ("scratch",))
+    return pd.concat([scratch, table], axis=1)
+
+
+def outcome_table(runs, arms=USER_TASK_ARMS):
+    """Per arm: share of repeats whose final greedy policy reaches G, runs without a win,
+    and the median episode of the first win."""
+    return pd.DataFrame({
+        TABLE_LABELS.get(a, ARM_LABELS[a]): {
+            "final greedy policy reaches G": runs[f"greedy_win_{a}"].mean(),
+            "runs without a win": int((runs[f"wins_{a}"] == 0).sum()),
+            "median episode of first win": quantile(runs[f"first_win_{a}"], 0.5),
+        } for a in arms})
