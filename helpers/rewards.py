@@ -4,14 +4,15 @@ A reward vector w holds three blocks, w = [w_s (64) | w_a (4) | w_s' (64)], and
 R(s, a, s') = w_s[s] + w_a[a] + w_s'[s']. Position k of the s block is state k on
 every map, so the blocks line up across tasks.
 
-Identifiability: every one-hot block sums to one in each row, so adding c to all of
-w_s and subtracting c from all of w_a (or from all of w_s') changes nothing. We fix
-this with effect coding: w_s sums to zero over the states seen as s, w_a sums to zero
-over the four actions, and the level (the intercept) lives in w_s'. Columns of states
-or actions never seen are 0. Among the fits that remain we take the least-squares
-solution of minimum norm, which is unique.
+Identifiability: the design is rank-deficient (each one-hot block sums to one in every
+row, so a constant can move between blocks; states or actions never seen give empty
+columns), so the exact least-squares fits form an affine family. We take the one that
+minimises  LAMBDA² (‖w_s‖² + ‖w_a‖²) + ‖w_s'‖²: a unique choice, which puts reward on the
+arrival cell wherever the data allow (FrozenLake pays for arriving in G) and leaves
+never-seen columns at 0.
 """
 import numpy as np
+import scipy.linalg
 
 from helpers.envs import N_ACTIONS
 
@@ -20,6 +21,7 @@ S_BLOCK = slice(0, N_STATES)
 A_BLOCK = slice(N_STATES, N_STATES + N_ACTIONS)
 NEXT_BLOCK = slice(N_STATES + N_ACTIONS, 2 * N_STATES + N_ACTIONS)
 N_FEATURES = 2 * N_STATES + N_ACTIONS  # 132
+LAMBDA = 1000.0  # weight of the s and a blocks in the norm that picks one fit
 
 
 def features(s, a, s2):
@@ -39,31 +41,14 @@ def observed_transitions(visited, next_state, reward):
     return s, a, next_state[s, a], reward[s, a]
 
 
-def effect_coding_basis(used):
-    """Orthonormal basis (132, k) of vectors that are 0 on unused columns and sum to 0
-    over the used columns of the s and a blocks."""
-    used = np.asarray(used, dtype=bool)
-    constraints = []
-    for block in (S_BLOCK, A_BLOCK):
-        row = np.zeros(N_FEATURES)
-        row[block] = used[block]
-        if row.any():
-            constraints.append(row)
-    eye = np.eye(N_FEATURES)[:, used]                  # free columns
-    c = np.array(constraints) @ eye                     # constraints on the free columns
-    _, sing, vt = np.linalg.svd(c)
-    rank = int((sing > 1e-10).sum())
-    return eye @ vt[rank:].T
-
-
 def fit_reward(s, a, s2, r):
-    """Least-squares, minimum-norm, effect-coded reward vector (132,) fitted to tuples."""
+    """The exact-as-possible least-squares reward vector (132,) of minimum weighted norm."""
     x = features(s, a, s2)
-    if len(x) == 0:
-        return np.zeros(N_FEATURES)
-    basis = effect_coding_basis(x.any(axis=0))
-    theta, *_ = np.linalg.lstsq(x @ basis, np.asarray(r, dtype=np.float64), rcond=None)
-    return basis @ theta
+    weight = np.ones(N_FEATURES)
+    weight[S_BLOCK] = weight[A_BLOCK] = LAMBDA
+    # QR-based minimum-norm solver: LAPACK's SVD-based gelsd failed to converge on some tasks
+    v, *_ = scipy.linalg.lstsq(x / weight, np.asarray(r, dtype=np.float64), lapack_driver="gelsy")
+    return v / weight
 
 
 def fit_task_rewards(visited, next_state, reward):

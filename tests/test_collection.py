@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from helpers.artifacts import load_npz
+from helpers.collection import TASK_KEYS, collect, first_solved, task_seeds
+from helpers.envs import tables_from_maps
+from helpers.maps import EDGES
+from helpers.paths import repo_path
+from helpers.policies import reaches_goal
+from helpers.qlearning import QSettings
+
+
+@pytest.fixture(scope="module")
+def small():
+    return collect(tasks_per_edge=3, seed=11, settings=QSettings(n_episodes=600))
+
+
+def check_dataset(d, per_edge):
+    n = 4 * per_edge
+    assert d["maps"].shape == (n, 8, 8) and d["maps"].dtype.kind == "U"
+    assert d["q"].shape == (n, 64, 4) and d["q"].dtype == np.float32
+    assert d["policy"].shape == (n, 64) and d["policy"].dtype.kind == "i"
+    assert d["reward"].shape == (n, 132) and d["reward"].dtype == np.float32
+    assert d["wins"].shape == d["seed"].shape == d["goal_edge"].shape == (n,)
+    assert [(d["goal_edge"] == e).sum() for e in EDGES] == [per_edge] * 4
+    assert (d["maps"] == "H").sum(axis=(1, 2)).tolist() == [7] * n
+    # every stored policy, followed greedily from S, reaches G
+    assert reaches_goal(d["policy"], tables_from_maps(d["maps"])).all()
+    assert d["solved"].all()
+
+
+def test_small_collection_is_complete_and_solved(small):
+    check_dataset(small, 3)
+    assert set(TASK_KEYS) <= set(small)
+
+
+def test_collection_is_seeded(small):
+    again = collect(tasks_per_edge=3, seed=11, settings=QSettings(n_episodes=600))
+    for key in TASK_KEYS:
+        np.testing.assert_array_equal(small[key], again[key])
+
+
+def test_committed_paper_dataset():
+    d = load_npz(repo_path("data/tasks.npz"), keys=TASK_KEYS)
+    check_dataset(d, 200)
+    assert len(np.unique(d["seed"])) == 800
+
+
+def test_first_solved_keeps_seed_order_per_edge():
+    edge = np.array(["top", "top", "top", "bottom", "bottom", "left", "left", "right"])
+    solved = np.array([False, True, True, True, False, True, True, True])
+    assert first_solved(edge, solved, 1).tolist() == [1, 3, 5, 7]
+    assert first_solved(edge, solved, 2) is None
+
+
+def test_task_seeds_are_distinct_and_stable():
+    s = task_seeds(5, 1000)
+    assert len(np.unique(s)) == 1000 and np.array_equal(s[:10], task_seeds(5, 10))
