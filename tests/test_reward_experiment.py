@@ -86,6 +86,14 @@ def test_sample_goals_rejects_goals_on_holes_and_asks_for_more():
     assert list(got.goal) == [6] and got.rejected == {"goal on a hole": 2}
 
 
+def test_sample_goals_rejects_goals_walled_off_from_the_opposite_edge():
+    holes = np.zeros((1, 64), dtype=bool)
+    holes[0, [1, 8]] = True  # the corner cell 0 is boxed in
+    got = rx.sample_goals(lambda n, seed: one_hot_at([0] * (n - 1) + [7]), holes, seed=0,
+                          rng=np.random.default_rng(0), pool_size=3)
+    assert list(got.goal) == [7] and got.rejected == {"goal unreachable from the opposite edge": 2}
+
+
 def test_user_goal_is_on_another_edge_with_a_valid_start(experiment):
     for g1, g2, s2, edge, m in zip(experiment.sampled.goal, experiment.user_goal, experiment.user_start,
                                    experiment.user_edge, experiment.maps["prior"]):
