@@ -16,6 +16,7 @@ PRODUCERS = {
     "reward_gan_history.csv": "notebooks/02_reward_gan.ipynb",
     "policy_generator.keras": "notebooks/03_policy_gan.ipynb",
     "policy_gan_history.csv": "notebooks/03_policy_gan.ipynb",
+    "reward_runs.csv": "notebooks/04_reward_warm_start.ipynb",
 }
 
 

@@ -1,15 +1,16 @@
 """Data collection (section 3.3): generate tasks, solve them with Q-learning, keep
 Q*, the greedy policy and the regressed reward function of each."""
 import numpy as np
+import pandas as pd
 
 from helpers.envs import tables_from_maps
 from helpers.maps import EDGES, generate_map
 from helpers.policies import reaches_goal
 from helpers.qlearning import QSettings, greedy_policy, q_learning
-from helpers.rewards import fit_task_rewards
+from helpers.rewards import fit_task_rewards, observed_transitions, predict
 
 TASK_KEYS = ("maps", "goal_edge", "seed", "q", "policy", "reward", "wins", "steps", "episode_won", "solved",
-             "candidate_goal_edge", "candidate_solved")
+             "visited", "candidate_goal_edge", "candidate_solved")
 
 
 def task_seeds(seed, n):
@@ -76,5 +77,43 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         maps=maps[keep], goal_edge=goal_edge[keep], seed=seeds[keep],
         q=result["q"].astype(np.float32), policy=policy, reward=reward.astype(np.float32),
         wins=result["won"].sum(axis=1), steps=result["steps"].sum(axis=1), episode_won=result["won"],
-        solved=reaches_goal(policy, tables), candidate_goal_edge=goal_edge, candidate_solved=solved,
+        solved=reaches_goal(policy, tables), visited=result["visited"],
+        candidate_goal_edge=goal_edge, candidate_solved=solved,
     )
+
+
+def regression_error(d):
+    """Largest |fitted − observed| reward over every task's observed (s, a, s', r) tuples."""
+    tables = tables_from_maps(d["maps"])
+    worst = 0.0
+    for w, v, nxt, rew in zip(d["reward"].astype(np.float64), d["visited"], tables.next_state, tables.reward):
+        s, a, s2, r = observed_transitions(v, nxt, rew)
+        worst = max(worst, float(np.abs(predict(w, s, a, s2) - r).max()))
+    return worst
+
+
+def summary_by_edge(d):
+    """Per goal edge: tasks, candidates tried and solved, wins and steps in training."""
+    rows = []
+    for edge in EDGES:
+        cand, mine = d["candidate_goal_edge"] == edge, d["goal_edge"] == edge
+        rows.append({
+            "goal edge": edge,
+            "tasks": int(mine.sum()),
+            "candidates": int(cand.sum()),
+            "candidates solved": d["candidate_solved"][cand].mean(),
+            "stored policies reaching G": d["solved"][mine].mean(),
+            "won episodes (mean)": d["wins"][mine].mean(),
+            "won episodes (min)": int(d["wins"][mine].min()),
+            "steps per episode (mean)": d["steps"][mine].mean() / d["episode_won"].shape[1],
+        })
+    return pd.DataFrame(rows).set_index("goal edge")
+
+
+def learning_curves(d, window=50):
+    """Won fraction per episode, averaged over the tasks of each goal edge, smoothed."""
+    kernel = np.ones(window) / window
+    return pd.DataFrame({
+        edge: np.convolve(d["episode_won"][d["goal_edge"] == edge].mean(axis=0), kernel, mode="valid")
+        for edge in EDGES
+    })
