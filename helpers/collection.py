@@ -10,7 +10,7 @@ from helpers.qlearning import QSettings, greedy_policy, q_learning
 from helpers.rewards import fit_task_rewards, observed_transitions, predict
 
 TASK_KEYS = ("maps", "goal_edge", "seed", "q", "policy", "reward", "wins", "steps", "episode_won", "solved",
-             "visited", "candidate_goal_edge", "candidate_solved")
+             "visited", "candidate_goal_edge", "candidate_solved", "candidate_steps")
 
 
 def task_seeds(seed, n):
@@ -79,6 +79,7 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         wins=result["won"].sum(axis=1), steps=result["steps"].sum(axis=1), episode_won=result["won"],
         solved=reaches_goal(policy, tables), visited=result["visited"],
         candidate_goal_edge=goal_edge, candidate_solved=solved,
+        candidate_steps=np.concatenate([p[0].steps.sum(axis=1) for p in parts]),
     )
 
 

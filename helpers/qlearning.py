@@ -40,9 +40,16 @@ def choose_action(q, u, eps):
     Explore if u0 < ε and take action floor(A·u1); otherwise take argmax Q with ties
     broken uniformly at random by the keys u2..u5 (the tied action with the largest key).
     """
-    random_action = np.minimum((u[1] * N_ACTIONS).astype(np.int64), N_ACTIONS - 1)
+    random_action = (u[1] * N_ACTIONS).astype(np.int64)  # u < 1, so at most A - 1
     keys = np.where(q == q.max(axis=0), u[2:], -1.0)
-    return np.where(u[0] < eps, random_action, keys.argmax(axis=0))
+    return np.where(u[0] < eps, random_action, argmax4(keys))
+
+
+def argmax4(x):
+    """argmax over axis 0 of a (4, n) array by pairwise comparisons (~2x numpy's argmax here)."""
+    left = (x[1] > x[0]).astype(np.int64)
+    right = 2 + (x[3] > x[2])
+    return np.where(np.maximum(x[2], x[3]) > np.maximum(x[0], x[1]), right, left)
 
 
 def greedy_policy(q, rng):
@@ -76,13 +83,16 @@ def q_learning(tables, settings=QSettings(), rng=None, q_init=None, draw=None, p
     q = np.zeros((n, n_states, N_ACTIONS)) if q_init is None else np.array(q_init, dtype=np.float64)
     if q.shape != (n, n_states, N_ACTIONS):
         raise ValueError(f"q_init has shape {q.shape}, expected {(n, n_states, N_ACTIONS)}")
-    won = np.zeros((n, settings.n_episodes), dtype=bool)
-    steps = np.zeros((n, settings.n_episodes), dtype=np.int32)
+    n_eps = settings.n_episodes
+    won = np.zeros(n * n_eps, dtype=bool)
+    steps = np.zeros(n * n_eps, dtype=np.int32)
     visited = np.zeros(n * n_states * N_ACTIONS, dtype=bool)
     # Q action-first, q_cols[a, task * S + s] = Q[task, s, a]: gathers of (A, n) columns stay
     # contiguous, which makes the per-step max and argmax several times faster.
     q_cols = np.ascontiguousarray(q.reshape(-1, N_ACTIONS).T)
+    q_cols_flat, n_rows = q_cols.reshape(-1), n * n_states
     next_flat, reward_flat = tables.next_state.reshape(-1), tables.reward.reshape(-1)
+    discount = np.where(tables.terminal, 0.0, settings.gamma).reshape(-1)  # γ, or 0 into a terminal state
     terminal_flat, goal_flat = tables.terminal.reshape(-1), tables.goal.reshape(-1)
     # per running task: its id, row offset, state, episode, step within the episode, ε
     task = np.arange(n)
@@ -93,33 +103,33 @@ def q_learning(tables, settings=QSettings(), rng=None, q_init=None, draw=None, p
     eps = settings.epsilon(episode)
     while len(task):
         u = draw()
-        u = u if len(task) == n else np.take(u, task, axis=1)
+        u = u if len(task) == n else u.take(task, axis=1)
         row = base + s
-        a = choose_action(np.take(q_cols, row, axis=1), u, eps)
+        a = choose_action(q_cols.take(row, axis=1), u, eps)
         sa = row * N_ACTIONS + a
         s2 = next_flat[sa]
         row2 = base + s2
-        term = terminal_flat[row2]
-        target = reward_flat[sa] + settings.gamma * np.where(term, 0.0, np.take(q_cols, row2, axis=1).max(axis=0))
-        q_cols[a, row] += settings.alpha * (target - q_cols[a, row])
+        target = reward_flat[sa] + discount[row2] * q_cols.take(row2, axis=1).max(axis=0)
+        q_index = a * n_rows + row
+        q_cols_flat[q_index] += settings.alpha * (target - q_cols_flat[q_index])
         visited[sa] = True
         t += 1
-        ended = term | (t >= settings.max_steps)
+        ended = terminal_flat[row2] | (t >= settings.max_steps)
         s = s2
         if ended.any():
-            fin, fin_ep = task[ended], episode[ended]
-            won[fin, fin_ep] = goal_flat[row2[ended]]
-            steps[fin, fin_ep] = t[ended]
-            s[ended], t[ended] = tables.start[fin], 0
+            fin = task[ended] * n_eps + episode[ended]
+            won[fin] = goal_flat[row2[ended]]
+            steps[fin] = t[ended]
+            s[ended], t[ended] = tables.start[task[ended]], 0
             episode[ended] += 1
             eps[ended] = settings.epsilon(episode[ended])
             if progress is not None:
                 progress.update(int(ended.sum()))
-            keep = episode < settings.n_episodes
+            keep = episode < n_eps
             if not keep.all():
                 task, base, s, episode, t, eps = (x[keep] for x in (task, base, s, episode, t, eps))
     q = q_cols.T.reshape(n, n_states, N_ACTIONS).copy()
-    return QResult(q, won, steps, visited.reshape(q.shape))
+    return QResult(q, won.reshape(n, n_eps), steps.reshape(n, n_eps), visited.reshape(q.shape))
 
 
 def q_learning_reference(env, settings=QSettings(), draw=None, q_init=None, reward=None):

@@ -1,0 +1,65 @@
+"""Benchmark: batched data collection against the per-task gymnasium reference loop.
+
+    .venv/bin/python benchmarks/collection.py [--tasks-per-edge 200] [--reference-tasks 8]
+
+Prints, from one process: the wall time of the full collection (Q-learning of every
+candidate task, greedy policies, reward regression), the env-steps/s of the batched
+learner, those of the plain per-task loop over the gymnasium environment on the first
+``--reference-tasks`` of the same tasks, and the ratio. Targets (issue 2): the
+800-task collection in at most 10 s, and at least 100x the reference throughput.
+"""
+import argparse
+import time
+
+import numpy as np
+
+from helpers.collection import collect, make_maps, task_seeds
+from helpers.envs import make, tables_from_maps
+from helpers.maps import EDGES
+from helpers.qlearning import N_DRAWS, QSettings, q_learning, q_learning_reference
+
+
+def reference_throughput(maps, settings, seed=0):
+    """Env-steps/s of plain per-task Q-learning over the gymnasium environment."""
+    rng = np.random.default_rng(seed)
+    steps, start = 0, time.perf_counter()
+    for desc in maps:
+        _, _, ep_steps = q_learning_reference(make(desc=desc), settings, draw=lambda: rng.random(N_DRAWS))
+        steps += int(ep_steps.sum())
+    return steps / (time.perf_counter() - start), steps
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks-per-edge", type=int, default=200)
+    parser.add_argument("--reference-tasks", type=int, default=8)
+    parser.add_argument("--seed", type=int, default=2018)
+    args = parser.parse_args()
+    settings = QSettings()
+
+    start = time.perf_counter()
+    data = collect(args.tasks_per_edge, args.seed, settings)
+    full_time = time.perf_counter() - start
+    n_candidates = len(data["candidate_solved"])
+    full_rate = data["candidate_steps"].sum() / full_time  # Q-learning steps over the whole collection time
+
+    # the first tasks again, for both learners: batched throughput on them, and the reference loop
+    maps = make_maps(np.resize(np.array(EDGES), args.reference_tasks), task_seeds(args.seed, args.reference_tasks))
+    start = time.perf_counter()
+    res = q_learning(tables_from_maps(maps), settings, rng=np.random.default_rng(0))
+    small_rate = res.steps.sum() / (time.perf_counter() - start)
+    ref_rate, ref_steps = reference_throughput(maps, settings)
+
+    print(f"full collection: {4 * args.tasks_per_edge} tasks kept of {n_candidates} candidates, "
+          f"{full_time:.1f} s wall (target <= 10 s for 800 tasks)")
+    print(f"batched collection, {n_candidates} tasks: {full_rate:,.0f} env-steps/s "
+          f"({data['candidate_steps'].sum():,} steps, regression and policies included)")
+    print(f"batched Q-learning, {args.reference_tasks} tasks: {small_rate:,.0f} env-steps/s")
+    print(f"reference loop (gymnasium, per task), same {args.reference_tasks} tasks: {ref_rate:,.0f} env-steps/s "
+          f"({ref_steps:,} steps)")
+    print(f"ratio batched({n_candidates}) / reference: {full_rate / ref_rate:,.1f}x (target >= 100x); "
+          f"batched({args.reference_tasks}) / reference: {small_rate / ref_rate:,.1f}x")
+
+
+if __name__ == "__main__":
+    main()
