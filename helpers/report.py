@@ -1,0 +1,116 @@
+"""The README's results section, written from the saved result tables (never typed by hand).
+
+    python -m helpers.report --results-dir results --readme README.md
+
+Tables 4.1-4.4 are rebuilt from ``results/reward_runs.csv`` and ``results/a2c_runs.csv``
+by the experiment modules' own table functions, and placed between the README's
+``<!-- results:start -->`` and ``<!-- results:end -->`` markers, together with the time
+each notebook of the paper profile took (``results/pipeline_timings.json``).
+"""
+import argparse
+import json
+
+from helpers.artifacts import ArtifactError, atomic_path
+from helpers.paths import repo_path
+
+START, END = "<!-- results:start -->", "<!-- results:end -->"
+
+
+def frame_markdown(frame, floatfmt=".2f"):
+    """A DataFrame as a GitHub markdown table (flattening two-level columns)."""
+    frame = frame.copy()
+    if frame.columns.nlevels > 1:
+        frame.columns = [" / ".join(str(c) for c in col) for col in frame.columns]
+    header = "| | " + " | ".join(str(c) for c in frame.columns) + " |"
+    rule = "|---" * (len(frame.columns) + 1) + "|"
+
+    def cell(v):
+        return format(v, floatfmt) if isinstance(v, float) else str(v)
+
+    rows = ["| " + str(idx) + " | " + " | ".join(cell(v) for v in row) + " |" for idx, row in frame.iterrows()]
+    return "\n".join([header, rule, *rows])
+
+
+def reward_section(results_dir):
+    from helpers.reward_experiment import dissertation_tables
+
+    tables = dissertation_tables(results_dir / "reward_runs.csv")
+    return [
+        "### Table 4.1: share of won episodes in phase 2 (prior Q vs from scratch)",
+        frame_markdown(tables["4.1"]),
+        "### Table 4.2: environment interactions per won episode in phase 2",
+        frame_markdown(tables["4.2"]),
+        "Per-repeat results: `results/reward_runs.csv`; paired tests, bootstrap intervals, the view "
+        "that charges phase 1 to the prior and the control arms: `results/04_reward_warm_start.ipynb`.",
+    ]
+
+
+def a2c_section(results_dir):
+    from helpers.a2c_experiment import summary_tables
+
+    tables = summary_tables(results_dir / "a2c_runs.csv")
+    return [
+        "### Table 4.3: per map, share of the 10 warm-start runs that solve faster than the standard run",
+        frame_markdown(tables["4.3"]),
+        "### Table 4.4: best warm start against the standard run, on maps where one beat it",
+        frame_markdown(tables["4.4"]),
+        "The dissertation's tables 4.3 and 4.4 were not produced by an experiment: the author's "
+        "code drew them from normal distributions (`../shared/reference/original_code_facts.md`). "
+        "The numbers above are the first measured ones.",
+        "### All runs, every arm (the fair view)",
+        frame_markdown(tables["arms"]),
+        "Per-run results: `results/a2c_runs.csv`; rank tests, survival curves and control arms: "
+        "`results/05_a2c_warm_start.ipynb`.",
+    ]
+
+
+def timing_section(results_dir):
+    path = results_dir / "pipeline_timings.json"
+    if not path.exists():
+        return []
+    timings = json.loads(path.read_text())
+    rows = "\n".join(f"| {nb} | {sec:.0f} s |" for nb, sec in timings.items())
+    total = sum(timings.values())
+    return ["### Wall time of each notebook (last run of this profile, 2-core machine)",
+            "| notebook | wall time |\n|---|---|\n" + rows + f"\n| **total** | **{total / 60:.1f} min** |"]
+
+
+def results_markdown(results_dir="results"):
+    results_dir = repo_path(results_dir)
+    parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
+    for section in (reward_section, a2c_section):
+        try:
+            parts += section(results_dir)
+        except ArtifactError as err:
+            parts.append(f"_{section.__name__.replace('_section', '')} results not produced yet: {err}_")
+    parts += timing_section(results_dir)
+    return "\n\n".join(parts)
+
+
+def replace_between_markers(text, body):
+    if START not in text or END not in text:
+        raise ValueError(f"the README has no {START} ... {END} markers to write results between")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{START}\n{body}\n{END}{tail}"
+
+
+def write(readme="README.md", results_dir="results"):
+    readme = repo_path(readme)
+    new = replace_between_markers(readme.read_text() if readme.exists() else f"{START}\n{END}\n",
+                                  results_markdown(results_dir))
+    with atomic_path(readme) as tmp:
+        tmp.write_text(new)
+    return readme
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results-dir", default="results")
+    parser.add_argument("--readme", default="README.md")
+    args = parser.parse_args(argv)
+    print("wrote", write(args.readme, args.results_dir))
+
+
+if __name__ == "__main__":
+    main()
