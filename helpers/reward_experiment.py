@@ -387,6 +387,7 @@ def runs_frame(exp):
         "gan_goal": exp.sampled.goal, "gan_start": exp.sampled.start,
         "gan_candidates": exp.sampled.examined,
         "gan_goal_reward": exp.sampled.reward[:, NEXT_BLOCK].max(axis=1),
+        "gan_runner_up_reward": np.sort(exp.sampled.reward[:, NEXT_BLOCK], axis=1)[:, -2],
         "edge_goal": exp.edge_goal, "edge_start": exp.edge_start,
         "user_goal": exp.user_goal, "user_start": exp.user_start, "user_edge": exp.user_edge,
         "n_episodes": exp.settings.n_episodes,
