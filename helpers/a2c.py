@@ -417,7 +417,11 @@ class KerasA2C:
                                                 nesterov=settings.nesterov)
         self.actor_opt, self.critic_opt = make_opt(), make_opt()
         self.eye = np.eye(N_STATES, dtype=settings.dtype)
-        self._update = tf.function(self._update_step)
+        rows = lambda dtype, shape=(None,): tf.TensorSpec(shape, dtype)  # noqa: E731
+        self._update = tf.function(self._update_step, input_signature=[
+            rows(settings.dtype, (None, N_STATES)), rows(tf.int64), rows(settings.dtype),
+            rows(settings.dtype, (None, N_STATES)), rows(settings.dtype)])
+        self._update.get_concrete_function()  # trace now, so that timing a run excludes tracing
 
     def set_nets(self, nets, i=0):
         """Load learner ``i`` of a batched weight dict."""
@@ -467,13 +471,14 @@ def greedy_rollout_reaches_goal(env, policy, max_steps):
     return False
 
 
-def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy=None):
+def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy=None, learner=None):
     """One learner of :func:`train_a2c`, per step with Keras and a gymnasium env.
 
     Uses the same draws (:func:`uniforms`) and initial weights, so it should make the same
-    moves. Returns (episodes, solved, env_steps, learner).
+    moves. ``learner``: an already built ``KerasA2C(seed, settings)`` (optional).
+    Returns (episodes, solved, env_steps, learner).
     """
-    learner = KerasA2C(seed, settings)
+    learner = KerasA2C(seed, settings) if learner is None else learner
     key, counter = learner_keys([seed]), 0
     size = settings.buffer_size
     buffer = [None] * size

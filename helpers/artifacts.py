@@ -17,6 +17,7 @@ PRODUCERS = {
     "policy_generator.keras": "notebooks/03_policy_gan.ipynb",
     "policy_gan_history.csv": "notebooks/03_policy_gan.ipynb",
     "reward_runs.csv": "notebooks/04_reward_warm_start.ipynb",
+    "a2c_runs.csv": "notebooks/05_a2c_warm_start.ipynb",
 }
 
 
