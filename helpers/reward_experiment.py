@@ -23,6 +23,8 @@ phase1_edge     1      true reward at a goal drawn uniformly from the edge cells
 scratch         2      zero Q (the dissertation's baseline)
 prior           2      Q of ``phase1_gan`` (the dissertation's method)
 edge_prior      2      Q of ``phase1_edge`` (control a: does the GAN matter?)
+goal_prior      2      Q of ``phase1_true`` (control c: the GAN's goal without the
+                       rest of its reward: does the reward's shape matter?)
 oracle          2      Q of ``scratch``, i.e. pre-trained on the user's own task
                        with the true reward (control b: an upper bound)
 ==============  =====  ==========================================================
@@ -48,14 +50,15 @@ from helpers.rewards import N_FEATURES, NEXT_BLOCK, goal_state, reward_table
 
 N_STATES = SIZE * SIZE
 PHASE1_ARMS = ("phase1_gan", "phase1_true", "phase1_edge", "scratch")
-PHASE2_ARMS = ("prior", "edge_prior", "oracle")
-PRIOR_OF = {"prior": "phase1_gan", "edge_prior": "phase1_edge", "oracle": "scratch"}
+PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")
+PRIOR_OF = {"prior": "phase1_gan", "edge_prior": "phase1_edge", "goal_prior": "phase1_true", "oracle": "scratch"}
 ARMS = PHASE1_ARMS + PHASE2_ARMS
-USER_TASK_ARMS = ("scratch", "prior", "edge_prior", "oracle")
+USER_TASK_ARMS = ("scratch",) + PHASE2_ARMS
 ARM_LABELS = {
     "scratch": "From scratch",
     "prior": "Prior Q (GAN)",
     "edge_prior": "Control a: edge-goal prior",
+    "goal_prior": "Control c: GAN-goal prior",
     "oracle": "Control b: true-reward prior",
     "phase1_gan": "Phase 1, GAN reward",
     "phase1_true": "Phase 1, true reward at the GAN goal",
@@ -560,16 +563,17 @@ def compare(runs, metric, arm, baseline="scratch", seed=0, n_boot=10_000, higher
 def comparisons(runs, seed=0, n_boot=10_000):
     """Every prior arm against scratch on won fraction, interactions per win and the
     charged view (phase 1's interactions added to the arm), and the GAN prior against
-    control a. Differences are arm - baseline; a NaN mean means some run never won."""
+    controls a and c. Differences are arm - baseline; a NaN mean means some run never won."""
     rows = []
     for arm in PHASE2_ARMS:
         rows.append(compare(runs, "won_fraction", arm, seed=seed, n_boot=n_boot))
         rows.append(compare(runs, "interactions_per_win", arm, seed=seed, n_boot=n_boot, higher_is_better=False))
         rows.append(compare(runs, "charged_interactions_per_win", arm, seed=seed, n_boot=n_boot,
                             higher_is_better=False, baseline_metric="interactions_per_win"))
-    for metric, higher in (("won_fraction", True), ("interactions_per_win", False)):
-        rows.append(compare(runs, metric, "prior", baseline="edge_prior", seed=seed, n_boot=n_boot,
-                            higher_is_better=higher))
+    for baseline in ("edge_prior", "goal_prior"):
+        for metric, higher in (("won_fraction", True), ("interactions_per_win", False)):
+            rows.append(compare(runs, metric, "prior", baseline=baseline, seed=seed, n_boot=n_boot,
+                                higher_is_better=higher))
     return pd.DataFrame(rows)
 
 
