@@ -38,6 +38,7 @@ import pandas as pd
 
 from helpers.envs import MAX_EPISODE_STEPS, open_grid_next_state, tables_from_maps
 from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map
+from helpers.policies import follow as follow_one
 from helpers.rewards import arrival_reward
 
 ROUTE_STEPS = SIZE * SIZE   # 64
@@ -99,6 +100,14 @@ def route_validity(policies, n_steps=ROUTE_STEPS):
         starts = np.broadcast_to(edge_states(OPPOSITE[goal_edge]), (len(policies), SIZE))
         out[:, j] = follow(policies, starts, grid, n_steps, stop=edge_mask(goal_edge)).mean(axis=1)
     return out
+
+
+def route_paths(policy, goal_edge, n_steps=ROUTE_STEPS):
+    """The routes (lists of states) from the start-edge cells that reach ``goal_edge``
+    on the open grid, for drawing; routes that loop or run out of steps are left out."""
+    grid, stop = open_grid_next_state(), edge_mask(goal_edge)
+    paths = [follow_one(policy, s, grid, stop, max_steps=n_steps) for s in edge_states(OPPOSITE[goal_edge])]
+    return [p for p in paths if stop[p[-1]]]
 
 
 def policy_direction(validity):
@@ -282,6 +291,28 @@ def reward_summary(rewards):
     return pd.Series(out)
 
 
+def reward_examples(rewards, n_bad=2):
+    """(index, title) of example samples: one single-goal sample per goal edge (good, like
+    figures 4.1-4.4), then samples with several peaks or no peak (bad, like 4.5-4.8)."""
+    scores = reward_scores(rewards)
+    picks = []
+    for e in EDGES:
+        good = scores.index[(scores["peaks"] == 1) & scores["goal"].isin(edge_states(e))]
+        picks += [(int(i), f"good #{i}: goal on the {e} edge") for i in good[:1]]
+    for label, bad in (("several peaks", scores["peaks"] >= 2), ("no clear peak", scores["peaks"] == 0)):
+        picks += [(int(i), f"bad #{i}: {label}") for i in scores.index[bad][:n_bad]]
+    return picks
+
+
+def policy_examples(policies):
+    """(index, title) of the first sample of each direction."""
+    directions = policy_direction(route_validity(policies))
+    picks = []
+    for e in EDGES:
+        picks += [(int(i), f"#{i}: towards {e}") for i in np.flatnonzero(directions == e)[:1]]
+    return picks
+
+
 # ----------------------------------------------------------------------------- comparison
 
 def verdict(row, better, gan="GAN", baselines=("resample", "independent"), reference="training data"):
@@ -307,14 +338,38 @@ def verdict(row, better, gan="GAN", baselines=("resample", "independent"), refer
     return "; ".join(parts) if parts else "ties"
 
 
-def comparison_table(summaries, better):
-    """Metrics (rows) by source (columns) with a verdict column on the GAN vs the baselines.
+def comparison_table(summaries, better, gans=("GAN",)):
+    """Metrics (rows) by source (columns), plus one verdict column per GAN column in ``gans``
+    saying where that GAN beats the two baselines and where it does not.
 
-    ``summaries``: {source name: Series of metrics}; ``better``: {metric: direction}.
+    ``summaries``: {source name: Series of metrics}, including "resample", "independent"
+    and "training data"; ``better``: {metric: "higher" | "lower" | "closer" | None}.
     """
     table = pd.DataFrame(summaries)
-    table["GAN vs baselines"] = [verdict(table.loc[m], better.get(m)) for m in table.index]
+    for gan in gans:
+        table[f"{gan} vs baselines"] = [verdict(table.loc[m], better.get(m), gan=gan) for m in table.index]
     return table
+
+
+def describe_verdicts(table, better):
+    """Plain sentences: for each GAN column, the metrics on which it beats both baselines,
+    only the independent one, or neither."""
+    lines = []
+    for col in [c for c in table.columns if c.endswith(" vs baselines")]:
+        gan = col[: -len(" vs baselines")]
+        judged = [m for m in table.index if better.get(m)]
+        groups = {
+            "beats both baselines on": [m for m in judged if table.loc[m, col] == "beats resample and independent"],
+            "beats only the independent baseline on": [
+                m for m in judged if table.loc[m, col].startswith("beats independent")],
+            "beats only the resampling baseline on": [
+                m for m in judged if table.loc[m, col].startswith("beats resample;")],
+            "beats neither baseline on": [m for m in judged if table.loc[m, col].startswith("worse than resample and")],
+            "ties on": [m for m in judged if table.loc[m, col] == "ties"],
+        }
+        lines.append(f"{gan}:")
+        lines += [f"  {label}: {', '.join(ms)}" for label, ms in groups.items() if ms]
+    return "\n".join(lines)
 
 
 POLICY_BETTER = {

@@ -29,8 +29,11 @@ Conventions, stated once:
   argmax, the gradient is that of the softmax. The discriminator therefore sees exact
   one-hot policies from both sides. It is built from Keras ops only, so the saved
   model loads with plain ``keras.saving.load_model``.
+* **Departures** from the dissertation are fields of :class:`GANSettings` that are off by
+  default; a named setting switches them on (``REWARD_WORKING``, used by notebook 02
+  because the dissertation's setting mode-collapses there).
 """
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -58,10 +61,20 @@ class GANSettings:
     beta_2: float = 0.999
     batch_size: int = 30
     iterations: int = 5000
+    # departures from the dissertation, all off by default (named settings switch them on)
+    instance_noise: float = 0.0   # std of Gaussian noise added to every input D sees ...
+    final_noise: float | None = None  # ... decaying linearly to this std by the last iteration (None: constant)
+    minibatch_std: bool = False   # D also sees the batch's mean per-feature std (Karras et al. 2018)
 
 
 REWARD_SETTINGS = GANSettings(iterations=5000)   # section 3.4.1
 POLICY_SETTINGS = GANSettings(iterations=10000)  # section 3.4.2: "as 3.4.1, except 10000 epochs"
+
+# The reward GAN mode-collapses at the dissertation's settings (notebook 02): the training
+# rewards are nearly exact one-hot patterns, so real and fake never overlap and the
+# discriminator wins on tiny deviations. Instance noise (Sonderby et al. 2016) makes them
+# overlap; it is the only change.
+REWARD_WORKING = GANSettings(name="instance-noise", iterations=5000, instance_noise=0.05)
 
 
 @dataclass
@@ -102,20 +115,26 @@ def policies_one_hot(policy):
 
 # ----------------------------------------------------------------------------- models
 
-def dense_block(x, units, settings):
-    """FC(units), LeakyReLU, BatchNorm, Dropout: one block of the generator trunk."""
-    x = keras.layers.Dense(units, kernel_initializer="glorot_uniform")(x)
-    x = keras.layers.LeakyReLU(negative_slope=settings.leak)(x)
-    x = keras.layers.BatchNormalization(momentum=settings.bn_momentum)(x)
-    return keras.layers.Dropout(settings.dropout_rate)(x)
+def dense_block(x, units, settings, k):
+    """FC(units), LeakyReLU, BatchNorm, Dropout: block ``k`` of the generator trunk."""
+    x = keras.layers.Dense(units, kernel_initializer="glorot_uniform", name=f"fc{k}")(x)
+    x = keras.layers.LeakyReLU(negative_slope=settings.leak, name=f"lrelu{k}")(x)
+    x = keras.layers.BatchNormalization(momentum=settings.bn_momentum, name=f"bn{k}")(x)
+    return keras.layers.Dropout(settings.dropout_rate, name=f"dropout{k}")(x)
 
 
 def generator_trunk(z, settings):
     """The FC(256), FC(512), FC(1024) trunk shared by both generators."""
     x = z
-    for units in TRUNK_UNITS:
-        x = dense_block(x, units, settings)
+    for k, units in enumerate(TRUNK_UNITS, start=1):
+        x = dense_block(x, units, settings, k)
     return x
+
+
+def discriminator_block(x, units, settings, k):
+    """FC(units), LeakyReLU: block ``k`` of a discriminator."""
+    x = keras.layers.Dense(units, name=f"fc{k}")(x)
+    return keras.layers.LeakyReLU(negative_slope=settings.leak, name=f"lrelu{k}")(x)
 
 
 def build_reward_generator(settings=REWARD_SETTINGS, n_features=N_FEATURES):
@@ -125,13 +144,22 @@ def build_reward_generator(settings=REWARD_SETTINGS, n_features=N_FEATURES):
     return keras.Model(z, out, name="reward_generator")
 
 
+def minibatch_std(x):
+    """``x`` (batch, k) with one more column: the mean over features of the std over the batch.
+
+    A discriminator that sees it can tell a batch of near-identical fakes (mode
+    collapse) from a varied batch of real rows, which a per-row discriminator cannot.
+    """
+    spread = keras.ops.mean(keras.ops.std(x, axis=0))
+    return keras.ops.concatenate([x, keras.ops.zeros_like(x[:, :1]) + spread], axis=-1)
+
+
 def build_reward_discriminator(settings=REWARD_SETTINGS, n_features=N_FEATURES):
     """Reward vector (batch, 132) -> probability that it is real: FC(512), FC(256), FC(1)."""
     w = keras.Input((n_features,), name="reward")
-    x = w
-    for units in (512, 256):
-        x = keras.layers.Dense(units)(x)
-        x = keras.layers.LeakyReLU(negative_slope=settings.leak)(x)
+    x = minibatch_std(w) if settings.minibatch_std else w
+    for k, units in enumerate((512, 256), start=1):
+        x = discriminator_block(x, units, settings, k)
     out = keras.layers.Dense(1, activation="sigmoid", name="p_real")(x)
     return keras.Model(w, out, name="reward_discriminator")
 
@@ -149,8 +177,8 @@ def straight_through_one_hot(probs):
 def build_policy_generator(settings=POLICY_SETTINGS, n_states=N_STATES, n_actions=N_ACTIONS):
     """z (batch, latent) -> one-hot policies (batch, 64, 4): trunk, FC(256) ReLU, softmax, one-hot."""
     z = keras.Input((settings.latent_dim,), name="z")
-    x = keras.layers.Dense(n_states * n_actions, activation="relu")(generator_trunk(z, settings))
-    x = keras.layers.Reshape((n_states, n_actions))(x)
+    x = keras.layers.Dense(n_states * n_actions, activation="relu", name="fc_out")(generator_trunk(z, settings))
+    x = keras.layers.Reshape((n_states, n_actions), name="reshape")(x)
     probs = keras.layers.Softmax(axis=-1, name="action_probs")(x)
     return keras.Model(z, straight_through_one_hot(probs), name="policy_generator")
 
@@ -158,10 +186,10 @@ def build_policy_generator(settings=POLICY_SETTINGS, n_states=N_STATES, n_action
 def build_policy_discriminator(settings=POLICY_SETTINGS, n_states=N_STATES, n_actions=N_ACTIONS):
     """One-hot policy (batch, 64, 4) -> probability that it is real: flatten, FC(256), FC(1)."""
     p = keras.Input((n_states, n_actions), name="policy")
-    x = keras.layers.Flatten()(p)
-    x = keras.layers.Dense(256)(x)
-    x = keras.layers.LeakyReLU(negative_slope=settings.leak)(x)
-    out = keras.layers.Dense(1, activation="sigmoid", name="p_real")(x)
+    x = keras.layers.Flatten(name="flatten")(p)
+    if settings.minibatch_std:
+        x = minibatch_std(x)
+    out = keras.layers.Dense(1, activation="sigmoid", name="p_real")(discriminator_block(x, 256, settings, 1))
     return keras.Model(p, out, name="policy_discriminator")
 
 
@@ -189,23 +217,39 @@ def build_policy_gan(settings=POLICY_SETTINGS, seed=0):
     return assemble(build_policy_generator(settings), build_policy_discriminator(settings), settings)
 
 
+def layer_table(model):
+    """The model's layers as a table: name, type, output shape, parameter count."""
+    rows = [(layer.name, type(layer).__name__, str(tuple(layer.output.shape)), layer.count_params())
+            for layer in model.layers]
+    return pd.DataFrame(rows, columns=["layer", "type", "output shape", "parameters"])
+
+
+def settings_table(*settings):
+    """Named settings side by side (one column each), to show what differs."""
+    return pd.DataFrame({s.name: {k: str(v) for k, v in asdict(s).items()} for s in settings}).drop(index="name")
+
+
 # ----------------------------------------------------------------------------- training
 
 def make_train_step(gan):
-    """A compiled (tf.function) iteration: one discriminator update, then one generator update."""
+    """A compiled (tf.function) iteration: one discriminator update, then one generator update.
+
+    ``noise`` holds three arrays shaped like D's input (real half, fake half, generator
+    step), scaled by ``settings.instance_noise`` (all zeros in the dissertation setting).
+    """
     g, d = gan.generator, gan.discriminator
     bce = keras.losses.BinaryCrossentropy()
 
     @tf.function
-    def train_step(real, z_d, z_g):
+    def train_step(real, z_d, z_g, noise):
         with tf.GradientTape() as tape:
-            p_real = d(real, training=True)
-            p_fake = d(g(z_d, training=True), training=True)
+            p_real = d(real + noise[0], training=True)
+            p_fake = d(g(z_d, training=True) + noise[1], training=True)
             d_loss = 0.5 * (bce(tf.ones_like(p_real), p_real) + bce(tf.zeros_like(p_fake), p_fake))
         grads = tape.gradient(d_loss, d.trainable_variables)
         gan.d_optimizer.apply_gradients(zip(grads, d.trainable_variables))
         with tf.GradientTape() as tape:
-            p_gen = d(g(z_g, training=True), training=True)
+            p_gen = d(g(z_g, training=True) + noise[2], training=True)
             g_loss = bce(tf.ones_like(p_gen), p_gen)  # non-saturating
         grads = tape.gradient(g_loss, g.trainable_variables)
         gan.g_optimizer.apply_gradients(zip(grads, g.trainable_variables))
@@ -226,8 +270,17 @@ def latent_noise(n, seed, latent_dim):
 
 def generate(generator, z, chunk=1000):
     """Generator outputs for latent vectors ``z``, in inference mode, as a numpy array."""
-    return np.concatenate([keras.ops.convert_to_numpy(generator(z[i:i + chunk], training=False))
+    return np.concatenate([generator(z[i:i + chunk], training=False).numpy()
                            for i in range(0, len(z), chunk)])
+
+
+def noise_std(settings, k, iterations):
+    """Instance-noise std at iteration ``k`` (0-based): constant, or decaying linearly
+    from ``instance_noise`` to ``final_noise`` over the run."""
+    if settings.final_noise is None:
+        return settings.instance_noise
+    frac = k / max(iterations - 1, 1)
+    return settings.instance_noise + frac * (settings.final_noise - settings.instance_noise)
 
 
 def train_gan(gan, data, iterations, seed, snapshot_at=(), snapshot_z=None, progress=None):
@@ -252,7 +305,9 @@ def train_gan(gan, data, iterations, seed, snapshot_at=(), snapshot_z=None, prog
         real = data[rng.integers(0, len(data), s.batch_size)]
         z_d = rng.standard_normal((s.batch_size, s.latent_dim), dtype=np.float32)
         z_g = rng.standard_normal((s.batch_size, s.latent_dim), dtype=np.float32)
-        rows[k] = step(real, z_d, z_g).numpy()
+        noise = noise_std(s, k, iterations) * rng.standard_normal((3, *real.shape), dtype=np.float32) \
+            if s.instance_noise else np.zeros((3, *real.shape), dtype=np.float32)
+        rows[k] = step(real, z_d, z_g, noise).numpy()
     if iterations in snapshot_at:
         snapshots[iterations] = generate(gan.generator, snapshot_z)
     history = pd.DataFrame(rows, columns=HISTORY_COLUMNS)
@@ -260,9 +315,13 @@ def train_gan(gan, data, iterations, seed, snapshot_at=(), snapshot_z=None, prog
     return history, snapshots
 
 
-def smooth_history(history, window=100):
-    """Running means of the training curves, for plotting."""
-    return history.set_index("iteration").rolling(window, min_periods=1).mean().reset_index()
+def fit_gan(kind, settings, data, seed, **train_kwargs):
+    """Build the seeded ``kind`` ("reward" or "policy") GAN and train it for
+    ``settings.iterations``; returns (gan, history with a "setting" column, snapshots)."""
+    gan = {"reward": build_reward_gan, "policy": build_policy_gan}[kind](settings, seed)
+    history, snapshots = train_gan(gan, data, settings.iterations, seed, **train_kwargs)
+    history.insert(0, "setting", settings.name)
+    return gan, history, snapshots
 
 
 # ----------------------------------------------------------------------------- sampling
@@ -275,11 +334,6 @@ def sample_rewards(generator, n, seed):
 def sample_policies(generator, n, seed):
     """n policies (n, 64) as integer actions, from z seeded by ``seed``."""
     return generate(generator, latent_noise(n, seed, generator.input_shape[-1])).argmax(axis=-1)
-
-
-def rewards_from_outputs(outputs):
-    """Raw reward-generator outputs (e.g. snapshots) -> reward units."""
-    return unscale_rewards(outputs)
 
 
 def policies_from_outputs(outputs):

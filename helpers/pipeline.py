@@ -22,6 +22,14 @@ NOTEBOOKS = {
         "paper": dict(tasks_per_edge=200, seed=2018),
         "quick": dict(tasks_per_edge=12, seed=2018),
     },
+    "02_reward_gan.ipynb": {
+        "paper": dict(seed=2018, iterations=5000, n_samples=1000),
+        "quick": dict(seed=2018, iterations=300, n_samples=1000),
+    },
+    "03_policy_gan.ipynb": {
+        "paper": dict(seed=2018, iterations=10000, n_samples=1000),
+        "quick": dict(seed=2018, iterations=300, n_samples=1000),
+    },
 }
 
 PROFILE_DIRS = {

@@ -89,7 +89,8 @@ def plot_gan_history(history, window=100, title=None):
     """Training curves of a GAN: losses (left) and discriminator accuracy (right), per
     iteration (faint) and as a running mean over ``window`` iterations."""
     fig, (ax_loss, ax_acc) = plt.subplots(1, 2, figsize=(12, 3.8))
-    smooth = history.set_index("iteration").rolling(window, min_periods=1).mean()
+    curves = ["d_loss", "g_loss", "d_acc_real", "d_acc_fake"]
+    smooth = history.set_index("iteration")[curves].rolling(window, min_periods=1).mean()
     for col, label, colour in (("d_loss", "discriminator", "tab:blue"), ("g_loss", "generator", "tab:orange")):
         ax_loss.plot(history["iteration"], history[col], color=colour, alpha=0.15, lw=0.5)
         ax_loss.plot(smooth.index, smooth[col], color=colour, label=label)

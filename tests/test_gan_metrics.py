@@ -188,3 +188,12 @@ def test_verdicts():
     table = gm.comparison_table({"GAN": {"m": 1.0}, "resample": {"m": 0.0}, "independent": {"m": 0.5},
                                  "training data": {"m": 0.0}}, {"m": "higher"})
     assert table.loc["m", "GAN vs baselines"] == "beats resample and independent"
+    text = gm.describe_verdicts(table, {"m": "higher"})
+    assert text.splitlines() == ["GAN:", "  beats both baselines on: m"]
+
+
+def test_route_paths_keep_only_routes_that_arrive():
+    paths = gm.route_paths(down_with_trap(range(4)), "bottom")
+    assert len(paths) == 4
+    assert all(p[0] // 8 == 0 and p[-1] // 8 == 7 and len(p) == 8 for p in paths)
+    assert {p[0] % 8 for p in paths} == {4, 5, 6, 7}

@@ -116,3 +116,37 @@ def test_load_generator_names_the_notebook(tmp_path):
     from helpers.artifacts import ArtifactError
     with pytest.raises(ArtifactError, match="02_reward_gan"):
         gans.load_generator(tmp_path / "reward_generator.keras")
+
+
+def test_noise_schedule():
+    constant = gans.with_settings(TINY, instance_noise=0.05)
+    assert gans.noise_std(constant, 0, 10) == gans.noise_std(constant, 9, 10) == 0.05
+    decay = gans.with_settings(TINY, instance_noise=0.1, final_noise=0.0)
+    assert gans.noise_std(decay, 0, 11) == pytest.approx(0.1)
+    assert gans.noise_std(decay, 5, 11) == pytest.approx(0.05)
+    assert gans.noise_std(decay, 10, 11) == pytest.approx(0.0)
+
+
+def test_minibatch_std_column_sees_the_batch_spread():
+    x = np.random.default_rng(0).normal(size=(6, 5)).astype("float32")
+    out = keras.ops.convert_to_numpy(gans.minibatch_std(x))
+    assert out.shape == (6, 6)
+    np.testing.assert_allclose(out[:, -1], x.std(axis=0).mean(), rtol=1e-5)
+    same = keras.ops.convert_to_numpy(gans.minibatch_std(np.repeat(x[:1], 6, axis=0)))
+    np.testing.assert_allclose(same[:, -1], 0.0, atol=1e-7)
+    d = gans.build_reward_discriminator(gans.with_settings(TINY, minibatch_std=True))
+    assert d.get_layer("fc1").kernel.shape == (133, 512)
+
+
+def test_working_setting_changes_only_the_instance_noise():
+    diss, work = gans.REWARD_SETTINGS, gans.REWARD_WORKING
+    differ = {k for k in gans.asdict(diss) if getattr(diss, k) != getattr(work, k)}
+    assert differ == {"name", "instance_noise"}
+    gan_a, hist_a, _ = train_noisy(seed=4)
+    _, hist_b, _ = train_noisy(seed=4)
+    np.testing.assert_array_equal(hist_a.to_numpy(), hist_b.to_numpy())
+
+
+def train_noisy(seed):
+    settings = gans.with_settings(gans.REWARD_WORKING, iterations=3)
+    return gans.fit_gan("reward", settings, gans.scale_rewards(synthetic_rewards()), seed)
