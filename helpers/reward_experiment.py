@@ -352,15 +352,17 @@ def run_metrics(won, steps):
 
     won_fraction = wins / episodes; interactions = all env steps; interactions_per_win =
     interactions / wins (inf with no win); first_win = 1-based episode of the first win
-    (inf with no win)."""
+    (inf with no win); early_wins = wins in the first quarter of the episodes (the first
+    500 of 2000, the window of the author's skip rule)."""
     won, steps = np.atleast_2d(won).astype(bool), np.atleast_2d(steps)
     wins = won.sum(axis=1)
     interactions = steps.sum(axis=1)
     with np.errstate(divide="ignore"):
         per_win = np.where(wins > 0, interactions / np.maximum(wins, 1), np.inf)
     first = np.where(won.any(axis=1), won.argmax(axis=1) + 1.0, np.inf)
+    early = won[:, :max(1, won.shape[1] // 4)].sum(axis=1)
     return {"wins": wins, "interactions": interactions, "won_fraction": wins / won.shape[1],
-            "interactions_per_win": per_win, "first_win": first}
+            "interactions_per_win": per_win, "first_win": first, "early_wins": early}
 
 
 def value_agreement(q_a, q_b, terminal):
@@ -442,6 +444,8 @@ def describe(values):
     """pandas-``describe()`` rows with the dissertation's labels; infinite values give an
     infinite mean and std (their spread is unbounded), while the order statistics stay exact."""
     x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return pd.Series([0] + [np.nan] * (len(DESCRIBE_ROWS) - 1), index=DESCRIBE_ROWS)
     finite = np.isfinite(x).all()
     stats_ = [len(x), x.mean() if finite else np.inf, x.std(ddof=1) if finite and len(x) > 1 else
               (np.inf if not finite else np.nan), x.min()]
@@ -477,6 +481,23 @@ def side_by_side(runs, metric):
     ours = arm_table(runs, metric)
     theirs = pd.DataFrame(DISSERTATION[metric], index=DESCRIBE_ROWS).reindex(ours.index)
     return pd.concat({"this repository": ours, "dissertation": theirs}, axis=1)
+
+
+AUTHOR_CHECKED_ARMS = ("phase1_gan", "phase1_true", "prior", "scratch")  # the four runs of the author's script
+AUTHOR_MIN_WINS = 5
+
+
+def author_skip_rule(runs):
+    """(n,) bool: the repeats the author's script would have kept, i.e. those in which each
+    of its four runs won at least 5 episodes within the first 500 (our ``early_wins``)."""
+    return np.logical_and.reduce([runs[f"early_wins_{a}"] >= AUTHOR_MIN_WINS for a in AUTHOR_CHECKED_ARMS])
+
+
+def skip_rule_tables(runs):
+    """Tables 4.1 and 4.2 over only the repeats the author's skip rule keeps (to see how
+    much of the dissertation's picture that filter can explain)."""
+    kept = runs[author_skip_rule(runs)]
+    return {"4.1": side_by_side(kept, "won_fraction"), "4.2": side_by_side(kept, "interactions_per_win")}
 
 
 def dissertation_tables(path="results/reward_runs.csv"):

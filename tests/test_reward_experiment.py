@@ -168,6 +168,18 @@ def test_run_metrics_on_hand_made_logs():
     assert m["first_win"].tolist() == [1.0, np.inf, 4.0]
 
 
+def test_author_skip_rule_needs_five_early_wins_in_each_checked_run():
+    early = {"phase1_gan": [5, 4, 9], "phase1_true": [5, 9, 9], "prior": [6, 9, 9], "scratch": [5, 9, 4]}
+    runs = pd.DataFrame({f"early_wins_{a}": v for a, v in early.items()}).assign(early_wins_oracle=[0, 0, 0])
+    assert rx.author_skip_rule(runs).tolist() == [True, False, False]
+
+
+def test_early_wins_count_the_first_quarter():
+    won = np.zeros((1, 8), dtype=bool)
+    won[0, [0, 1, 2, 5]] = True
+    assert rx.run_metrics(won, np.ones((1, 8)))["early_wins"].tolist() == [2]
+
+
 def test_describe_matches_pandas_on_finite_values():
     x = np.random.default_rng(0).gamma(2.0, 10.0, size=37)
     ours = rx.describe(x)
@@ -179,6 +191,12 @@ def test_describe_keeps_order_statistics_with_runs_without_a_win():
     d = rx.describe([10.0, 20.0, 30.0, np.inf])
     assert d["mean"] == np.inf and d["max"] == np.inf
     assert d["min"] == 10.0 and d["50th percentile"] == 25.0 and d["75th percentile"] == np.inf
+
+
+def test_tables_of_no_repeats_are_empty_not_an_error(runs):
+    table = rx.side_by_side(runs.iloc[:0], "interactions_per_win")
+    assert table[("this repository", "Prior Q")]["observations"] == 0
+    assert np.isnan(table[("this repository", "Prior Q")]["mean"])
 
 
 def test_paired_differences_count_two_failures_as_a_tie():
