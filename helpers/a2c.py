@@ -33,6 +33,7 @@ them as plain per-step Keras code):
   of episodes done at that moment (1-based); the run stops there. A run not solved after
   ``n_episodes`` episodes is censored at ``n_episodes``.
 """
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -234,6 +235,22 @@ def sgd_step(nets, velocity, grads, lr, momentum, nesterov=True):
         nets[k] += (momentum * m - lr * g) if nesterov else m
 
 
+def a2c_update(nets, velocity, batch, settings, chunk=128, pool=None):
+    """In place: one A2C update of every learner on its batch, in chunks of ``chunk`` learners
+    (small enough for the activations to stay in cache), optionally spread over a thread pool."""
+    def update(sl):
+        sub, subv = {k: v[sl] for k, v in nets.items()}, {k: v[sl] for k, v in velocity.items()}
+        grads, _, _ = a2c_gradients(sub, {k: v[sl] for k, v in batch.items()}, settings.gamma)
+        sgd_step(sub, subv, grads, settings.lr, settings.momentum, settings.nesterov)
+
+    slices = [slice(i, i + chunk) for i in range(0, len(nets["w1"]), chunk)]
+    if pool is None:
+        for sl in slices:
+            update(sl)
+    else:
+        list(pool.map(update, slices))
+
+
 def greedy_policies(nets):
     """(L, 64) argmax actions of every learner's actor over all states."""
     n = len(nets["w1"])
@@ -304,14 +321,23 @@ class A2CResult:
 
 
 def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None,
-              compact_every=0.02):
+              compact_every=0.02, threads=2):
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``), all at once.
 
     warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
     None for all) mean a standard run. progress: optional tqdm-like bar, updated with
     finished runs. Finished runs are recorded at once and dropped from the batch whenever
-    they make up ``compact_every`` of it.
+    they make up ``compact_every`` of it. ``threads``: worker threads for the updates (numpy
+    releases the GIL; every learner's arithmetic is the same whatever the number of threads).
     """
+    if threads > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, pool)
+    return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, None)
+
+
+def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, pool):
+    """The loop of :func:`train_a2c`."""
     n, dt = tables.n_tasks, np.dtype(settings.dtype)
     seeds = np.asarray(seeds)
     if len(seeds) != n:
@@ -352,8 +378,7 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
         if n_stored >= size:
             pick = replay_slots(u[:, 3:3 + size], nb)
             batch = {k: np.take_along_axis(v, pick, axis=1) for k, v in buf.items()}
-            grads, _, _ = a2c_gradients(nets, batch, settings.gamma)
-            sgd_step(nets, velocity, grads, settings.lr, settings.momentum, settings.nesterov)
+            a2c_update(nets, velocity, batch, settings, pool=pool)
         result.env_steps[run] += ~done_flag
         t += 1
         state = nxt
