@@ -93,6 +93,13 @@ def regression_error(d):
     return worst
 
 
+def valued_share(d):
+    """Per task, the share of non-terminal states whose V* = max_a Q* is positive: states
+    from which learning found a way to G. Elsewhere Q stays 0 and the greedy action is a tie."""
+    non_terminal = ~np.isin(d["maps"].reshape(len(d["maps"]), -1), ["H", "G"])
+    return ((d["q"].max(axis=2) > 0) & non_terminal).sum(axis=1) / non_terminal.sum(axis=1)
+
+
 def summary_by_edge(d):
     """Per goal edge: tasks, candidates tried and solved, wins and steps in training."""
     rows = []
@@ -107,6 +114,7 @@ def summary_by_edge(d):
             "won episodes (mean)": d["wins"][mine].mean(),
             "won episodes (min)": int(d["wins"][mine].min()),
             "steps per episode (mean)": d["steps"][mine].mean() / d["episode_won"].shape[1],
+            "non-terminal states valued (V*>0)": valued_share(d)[mine].mean(),
         })
     return pd.DataFrame(rows).set_index("goal edge")
 

@@ -20,7 +20,7 @@ KERNEL_NAME = "gan-rl-venv"
 NOTEBOOKS = {
     "01_data_collection.ipynb": {
         "paper": dict(tasks_per_edge=200, seed=2018),
-        "quick": dict(tasks_per_edge=12, seed=2018),
+        "quick": dict(tasks_per_edge=6, seed=2018),
     },
     "02_reward_gan.ipynb": {
         "paper": dict(seed=2018, iterations=5000, n_samples=1000),
@@ -30,12 +30,22 @@ NOTEBOOKS = {
         "paper": dict(seed=2018, iterations=10000, n_samples=1000),
         "quick": dict(seed=2018, iterations=300, n_samples=1000),
     },
+    "04_reward_warm_start.ipynb": {
+        "paper": dict(seed=2018, n_repeats=100, n_episodes=2000, n_boot=10000),
+        "quick": dict(seed=2018, n_repeats=6, n_episodes=300, n_boot=500),
+    },
+    "05_a2c_warm_start.ipynb": {
+        "paper": dict(seed=2018, n_maps=100, runs_per_arm=10, n_episodes=1000, warm_start=200, n_boot=2000,
+                      check_maps=20, check_episodes=300),
+        "quick": dict(seed=2018, n_maps=4, runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
+                      check_maps=4, check_episodes=20),
+    },
 }
 
 PROFILE_DIRS = {
-    "paper": dict(data_dir="data", results_dir="results", notebook_dir="results"),
+    "paper": dict(data_dir="data", results_dir="results", notebook_dir="results", readme="README.md"),
     "quick": dict(data_dir="build/quick/data", results_dir="build/quick/results",
-                  notebook_dir="build/quick/notebooks"),
+                  notebook_dir="build/quick/notebooks", readme="build/quick/README_results.md"),
 }
 
 
@@ -87,6 +97,9 @@ def run(profile, only=None):
     timing_file.parent.mkdir(parents=True, exist_ok=True)
     previous = json.loads(timing_file.read_text()) if timing_file.exists() else {}
     timing_file.write_text(json.dumps({**previous, **timings}, indent=1) + "\n")
+    from helpers import report
+
+    print("wrote", report.write(PROFILE_DIRS[profile]["readme"], PROFILE_DIRS[profile]["results_dir"]))
     return timings
 
 
