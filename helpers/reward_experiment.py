@@ -65,6 +65,8 @@ ARM_LABELS = {
     "phase1_edge": "Phase 1, uniform edge goal",
 }
 TABLE_LABELS = {"scratch": "From scratch", "prior": "Prior Q"}  # the dissertation's column names
+SHORT_LABELS = {"scratch": "scratch", "prior": "prior Q (GAN)", "edge_prior": "a: edge goal",
+                "goal_prior": "c: GAN goal", "oracle": "b: true reward"}
 GENERATOR_PATH = "models/reward_generator.keras"
 
 # Tables 4.1 and 4.2 as printed in the dissertation (from scratch, prior Q)
@@ -664,6 +666,12 @@ def values_of(q):
     return np.asarray(q).max(axis=-1).reshape(SIZE, SIZE)
 
 
+def typical_repeat(runs, column="won_fraction_phase1_true"):
+    """The repeat whose ``column`` is closest to that column's median (for the figures)."""
+    x = runs[column].to_numpy(float)
+    return int(runs["repeat"].iloc[np.argmin(np.abs(x - np.median(x)))])
+
+
 def plot_example(exp, i=0):
     """Figures 4.19 to 4.24 for repeat ``i``, with the sampled reward and control a."""
     import matplotlib.pyplot as plt
@@ -736,7 +744,7 @@ def plot_distributions(runs):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(19, 5))
-    labels = [TABLE_LABELS.get(a, a) for a in USER_TASK_ARMS]
+    labels = [SHORT_LABELS[a] for a in USER_TASK_ARMS]
     axes[0].boxplot([runs[f"won_fraction_{a}"] for a in USER_TASK_ARMS], tick_labels=labels)
     axes[0].set(title="won fraction per repeat", ylabel="won fraction")
     per_win = [runs[f"interactions_per_win_{a}"].to_numpy(float) for a in USER_TASK_ARMS]

@@ -199,6 +199,11 @@ def test_tables_of_no_repeats_are_empty_not_an_error(runs):
     assert np.isnan(table[("this repository", "Prior Q")]["mean"])
 
 
+def test_typical_repeat_is_the_one_nearest_the_median():
+    runs = pd.DataFrame({"repeat": [0, 1, 2, 3, 4], "won_fraction_phase1_true": [0.0, 0.9, 0.52, 0.5, 0.1]})
+    assert rx.typical_repeat(runs) == 3
+
+
 def test_paired_differences_count_two_failures_as_a_tie():
     d = rx.paired_differences([np.inf, np.inf, 3.0, 5.0], [np.inf, 4.0, np.inf, 1.0])
     assert d.tolist() == [0.0, np.inf, -np.inf, 4.0]
