@@ -22,6 +22,8 @@ Protocol, per setting of :class:`helpers.a2c.A2CSettings`:
 Every run stops when solved or after ``n_episodes`` episodes; unsolved runs are kept,
 censored at ``n_episodes`` (``solved`` False).
 """
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 from scipy import stats
@@ -42,7 +44,11 @@ SETTINGS = {
     # momentum 0.9 makes the effective step lr / (1 - 0.9) = 1.0, and the greedy share takes
     # the argmax; without momentum and sampling from pi the actor explores by its own policy
     "plain_sgd_sampled": A2CSettings(momentum=0.0, greedy="sample"),
+    # the two changes one at a time, for the ablation on hole-free maps
+    "plain_sgd": A2CSettings(momentum=0.0),
+    "sampled": A2CSettings(greedy="sample"),
 }
+ABLATION = ("dissertation", "plain_sgd", "sampled", "plain_sgd_sampled")
 
 # The numbers printed in the dissertation. They were not measured: statistics.ipynb drew
 # them from normal distributions (see original_code_facts.md, section 5).
@@ -95,6 +101,23 @@ def gan_policies(generator, n_maps, runs_per_arm, seed):
     from helpers.gans import sample_policies
 
     return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, N_STATES)
+
+
+def settings_check(names, n_maps, n_episodes, seed, progress=None):
+    """Standard A2C under each named setting on ``n_maps`` seeded maps *without holes* (random
+    goal edges): the easiest version of the task, to see whether a setting learns at all.
+    Returns one row per run: setting, map, episodes, solved, diverged."""
+    rng = np.random.default_rng([seed, 9])
+    edges, map_seeds = rng.choice(EDGES, size=n_maps), rng.integers(2 ** 32, size=n_maps)
+    tables = tables_from_maps(np.stack([generate_map(e, int(s), n_holes=0) for e, s in zip(edges, map_seeds)]))
+    seeds = run_seeds(n_maps, 1, seed)[:, 0]
+    frames = []
+    for name in names:
+        settings = replace(SETTINGS[name], n_episodes=n_episodes)
+        res = train_a2c(tables, seeds, settings, progress=progress)
+        frames.append(pd.DataFrame({"setting": name, "map": np.arange(n_maps), "episodes": res.episodes,
+                                    "solved": res.solved, "diverged": res.diverged}))
+    return pd.concat(frames, ignore_index=True)
 
 
 # ----------------------------------------------------------------------------- protocol

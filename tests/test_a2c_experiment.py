@@ -73,3 +73,9 @@ def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
     tables = ax.summary_tables(tmp_path / "a2c_runs.csv")
     assert set(tables) == {"4.3", "4.4", "arms", "tests"}
     assert tables["4.3"].loc["count", "this repository"] == 2
+
+
+def test_settings_check_runs_every_named_setting_on_hole_free_maps():
+    check = ax.settings_check(["dissertation", "plain_sgd_sampled"], 3, 3, 0)
+    assert check.groupby("setting").size().to_dict() == {"dissertation": 3, "plain_sgd_sampled": 3}
+    assert (check.episodes <= 3).all()
