@@ -666,10 +666,14 @@ def values_of(q):
     return np.asarray(q).max(axis=-1).reshape(SIZE, SIZE)
 
 
-def typical_repeat(runs, column="won_fraction_phase1_true"):
-    """The repeat whose ``column`` is closest to that column's median (for the figures)."""
-    x = runs[column].to_numpy(float)
-    return int(runs["repeat"].iloc[np.argmin(np.abs(x - np.median(x)))])
+TYPICAL_COLUMNS = ("won_fraction_phase1_true", "won_fraction_scratch", "won_fraction_prior")
+
+
+def typical_repeat(runs, columns=TYPICAL_COLUMNS):
+    """The repeat closest to the median in all ``columns`` at once: the smallest sum of
+    |percentile rank - 0.5| (for the figures)."""
+    distance = sum((runs[c].rank(pct=True) - 0.5).abs() for c in columns)
+    return int(runs["repeat"].iloc[int(np.argmin(distance.to_numpy()))])
 
 
 def plot_example(exp, i=0):

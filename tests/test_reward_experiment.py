@@ -200,8 +200,9 @@ def test_tables_of_no_repeats_are_empty_not_an_error(runs):
 
 
 def test_typical_repeat_is_the_one_nearest_the_median():
-    runs = pd.DataFrame({"repeat": [0, 1, 2, 3, 4], "won_fraction_phase1_true": [0.0, 0.9, 0.52, 0.5, 0.1]})
-    assert rx.typical_repeat(runs) == 3
+    runs = pd.DataFrame({"repeat": [0, 1, 2, 3, 4], "a": [0.0, 0.9, 0.52, 0.5, 0.1], "b": [5, 4, 3, 1, 2]})
+    assert rx.typical_repeat(runs, ["a"]) == 3
+    assert rx.typical_repeat(runs, ["a", "b"]) == 4  # rank distances 0.8, 0.8, 0.4, 0.4, 0.2
 
 
 def test_paired_differences_count_two_failures_as_a_tie():
