@@ -239,9 +239,11 @@ def a2c_update(nets, velocity, batch, settings, chunk=128, pool=None):
     """In place: one A2C update of every learner on its batch, in chunks of ``chunk`` learners
     (small enough for the activations to stay in cache), optionally spread over a thread pool."""
     def update(sl):
-        sub, subv = {k: v[sl] for k, v in nets.items()}, {k: v[sl] for k, v in velocity.items()}
-        grads, _, _ = a2c_gradients(sub, {k: v[sl] for k, v in batch.items()}, settings.gamma)
-        sgd_step(sub, subv, grads, settings.lr, settings.momentum, settings.nesterov)
+        # np.errstate is per thread: worker threads need their own (see train_a2c)
+        with np.errstate(over="ignore", invalid="ignore"):
+            sub, subv = {k: v[sl] for k, v in nets.items()}, {k: v[sl] for k, v in velocity.items()}
+            grads, _, _ = a2c_gradients(sub, {k: v[sl] for k, v in batch.items()}, settings.gamma)
+            sgd_step(sub, subv, grads, settings.lr, settings.momentum, settings.nesterov)
 
     slices = [slice(i, i + chunk) for i in range(0, len(nets["w1"]), chunk)]
     if pool is None:
@@ -330,10 +332,11 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     they make up ``compact_every`` of it. ``threads``: worker threads for the updates (numpy
     releases the GIL; every learner's arithmetic is the same whatever the number of threads).
     """
-    if threads > 1:
-        with ThreadPoolExecutor(threads) as pool:
-            return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, pool)
-    return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, None)
+    # overflowing weights are detected after every episode and reported (``diverged``), so
+    # numpy's overflow warnings would only repeat that on stderr
+    with np.errstate(over="ignore", invalid="ignore"), ThreadPoolExecutor(max(threads, 1)) as pool:
+        return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every,
+                          pool if threads > 1 else None)
 
 
 def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, pool):
