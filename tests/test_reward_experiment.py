@@ -240,6 +240,16 @@ def test_comparisons_cover_every_arm(runs):
     assert len(rx.summary_lines(runs, comps)) == len(comps)
 
 
+def test_compare_on_a_known_paired_shift():
+    base = np.linspace(0.3, 0.7, 20)
+    runs = pd.DataFrame({"won_fraction_scratch": base, "won_fraction_prior": base + 0.1})
+    row = rx.compare(runs, "won_fraction", "prior", n_boot=500)
+    assert row["arm better"] == 20 and row["ties"] == 0
+    assert row["mean difference"] == pytest.approx(0.1)
+    assert row["mean CI low"] == pytest.approx(0.1) and row["mean CI high"] == pytest.approx(0.1)
+    assert row["p-value"] < 1e-4
+
+
 def test_stand_in_sampler_puts_some_goals_off_edge():
     w = rx.one_hot_sampler(2000, seed=0, off_edge=0.3)
     on_edge = np.isin(w[:, NEXT_BLOCK].argmax(axis=1), rx.all_edge_states())
