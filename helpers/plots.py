@@ -136,3 +136,18 @@ def draw_generated_policies(policies, titles, ncols=4):
         ax.axis("off")
     fig.tight_layout()
     return fig
+
+
+def draw_survival(ax, solved_by_episode, labels=None, title=None):
+    """Fraction of runs solved against episodes, one step curve per column of
+    ``solved_by_episode`` (a DataFrame indexed by episode), e.g. helpers.a2c_experiment.survival."""
+    labels = labels or {}
+    for column in solved_by_episode:
+        ax.step(solved_by_episode.index, solved_by_episode[column], where="post", label=labels.get(column, column))
+    ax.set_xlabel("episodes")
+    ax.set_ylabel("fraction of runs solved")
+    ax.set_ylim(0, 1)
+    ax.legend(loc="upper left", fontsize=8)
+    if title:
+        ax.set_title(title)
+    return ax
