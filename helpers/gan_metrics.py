@@ -351,23 +351,26 @@ def comparison_table(summaries, better, gans=("GAN",)):
     return table
 
 
-def describe_verdicts(table, better):
-    """Plain sentences: for each GAN column, the metrics on which it beats both baselines,
-    only the independent one, or neither."""
+def beaten(verdict_text):
+    """The baselines a verdict string says the GAN beats."""
+    first = verdict_text.split(";")[0]
+    return set(first[len("beats "):].split(" and ")) if first.startswith("beats ") else set()
+
+
+def describe_verdicts(table, better, baselines=("resample", "independent")):
+    """Plain sentences: for each GAN's verdict column, the metrics on which it beats both
+    baselines, only one of them, neither, or ties."""
     lines = []
     for col in [c for c in table.columns if c.endswith(" vs baselines")]:
-        gan = col[: -len(" vs baselines")]
         judged = [m for m in table.index if better.get(m)]
+        won = {m: beaten(table.loc[m, col]) for m in judged}
         groups = {
-            "beats both baselines on": [m for m in judged if table.loc[m, col] == "beats resample and independent"],
-            "beats only the independent baseline on": [
-                m for m in judged if table.loc[m, col].startswith("beats independent")],
-            "beats only the resampling baseline on": [
-                m for m in judged if table.loc[m, col].startswith("beats resample;")],
-            "beats neither baseline on": [m for m in judged if table.loc[m, col].startswith("worse than resample and")],
-            "ties on": [m for m in judged if table.loc[m, col] == "ties"],
+            "beats both baselines on": [m for m in judged if won[m] == set(baselines)],
+            **{f"beats only the {b} baseline on": [m for m in judged if won[m] == {b}] for b in baselines},
+            "beats neither baseline on": [m for m in judged if not won[m] and table.loc[m, col] != "ties"],
+            "ties with both on": [m for m in judged if table.loc[m, col] == "ties"],
         }
-        lines.append(f"{gan}:")
+        lines.append(f"{col[: -len(' vs baselines')]}:")
         lines += [f"  {label}: {', '.join(ms)}" for label, ms in groups.items() if ms]
     return "\n".join(lines)
 

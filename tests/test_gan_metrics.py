@@ -197,3 +197,29 @@ def test_route_paths_keep_only_routes_that_arrive():
     assert len(paths) == 4
     assert all(p[0] // 8 == 0 and p[-1] // 8 == 7 and len(p) == 8 for p in paths)
     assert {p[0] % 8 for p in paths} == {4, 5, 6, 7}
+
+
+def test_example_pickers():
+    w = np.stack([reward_with({27: 1.0}), reward_with({3: 1.0}), reward_with({3: 0.9, 60: 0.8}),
+                  reward_with({59: 1.0}), np.zeros(132)])
+    picks = gm.reward_examples(w)
+    assert [i for i, _ in picks] == [1, 3, 2, 4]       # top, bottom, then several peaks, no peak
+    assert "top" in picks[0][1] and "several" in picks[2][1] and "no clear" in picks[3][1]
+    pol = np.stack([down_with_trap(range(8)), constant(UP), constant(DOWN), constant(UP)])
+    assert [i for i, _ in gm.policy_examples(pol)] == [1, 2]
+
+
+def test_describe_verdicts_groups_every_judged_metric():
+    table = gm.comparison_table({
+        "GAN": {"a": 1.0, "b": 0.5, "c": 0.0, "d": 0.0, "e": 0.2},
+        "resample": {"a": 0.0, "b": 0.9, "c": 1.0, "d": 0.0, "e": 0.9},
+        "independent": {"a": 0.0, "b": 0.1, "c": 0.0, "d": 0.0, "e": 0.5},
+        "training data": {"a": 0.0, "b": 0.0, "c": 0.0, "d": 0.0, "e": 0.0},
+    }, {"a": "higher", "b": "higher", "c": "lower", "d": "higher", "e": None})
+    assert gm.describe_verdicts(table, {"a": "higher", "b": "higher", "c": "lower", "d": "higher"}).splitlines() == [
+        "GAN:",
+        "  beats both baselines on: a",
+        "  beats only the resample baseline on: c",
+        "  beats only the independent baseline on: b",
+        "  ties with both on: d",
+    ]
