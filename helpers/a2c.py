@@ -308,11 +308,14 @@ def is_finite(nets):
 # ----------------------------------------------------------------------------- batched trainer
 @dataclass
 class A2CResult:
-    """Per run, when it stopped: episodes to solve (censored at n_episodes), whether it solved,
-    env steps taken, training episodes that entered G, whether its weights stopped being finite,
-    states whose actor has no live first-layer unit, its actor's greedy policy and its critic's values."""
+    """Per run: episodes to solve (censored at n_episodes, also for runs that diverged), the
+    episode after which it stopped (solved, diverged or cap), whether it solved, env steps taken,
+    training episodes that entered G, whether its weights stopped being finite, and when it
+    stopped: states whose actor has no live first-layer unit, its actor's greedy policy and its
+    critic's values."""
 
     episodes: np.ndarray
+    stopped_at: np.ndarray
     solved: np.ndarray
     env_steps: np.ndarray
     wins: np.ndarray
@@ -348,7 +351,8 @@ def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, 
     warm = np.full((n, N_STATES), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
     nets = init_nets(seeds, dt)
     velocity = {k: np.zeros_like(v) for k, v in nets.items()}
-    result = A2CResult(np.full(n, settings.n_episodes), np.zeros(n, bool), np.zeros(n, np.int64),
+    result = A2CResult(np.full(n, settings.n_episodes), np.full(n, settings.n_episodes), np.zeros(n, bool),
+                       np.zeros(n, np.int64),
                        np.zeros(n, np.int64), np.zeros(n, bool), np.zeros(n, np.int64),
                        np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES)))
     nb, size = settings.batch_size, settings.buffer_size
@@ -397,7 +401,9 @@ def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, 
             stop = solved | bad | (episode[e] >= settings.n_episodes)
             if stop.any():
                 fin, g = e[stop], run[e[stop]]
-                result.episodes[g] = episode[fin]
+                result.stopped_at[g] = episode[fin]
+                # a diverged run never solves: it is censored at the cap like any other unsolved run
+                result.episodes[g] = np.where(solved[stop] & ~bad[stop], episode[fin], settings.n_episodes)
                 result.solved[g] = solved[stop] & ~bad[stop]
                 result.diverged[g] = bad[stop]
                 result.policy[g] = policy[stop]

@@ -19,8 +19,9 @@ Protocol, per setting of :class:`helpers.a2c.A2CSettings`:
   actor and critic weights and consumes the same random stream (common random numbers):
   arms differ only in the policy followed during warm start.
 
-Every run stops when solved or after ``n_episodes`` episodes; unsolved runs are kept,
-censored at ``n_episodes`` (``solved`` False).
+Every run stops when solved, when its weights stop being finite, or after ``n_episodes``
+episodes; unsolved runs (diverged ones included) are kept, censored at ``n_episodes``
+(``solved`` False; ``stopped_at`` says when a diverged run stopped).
 """
 from dataclasses import replace
 
@@ -142,7 +143,7 @@ def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_nam
     frame = pd.DataFrame({
         "setting": setting_name, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],
         "map_seed": np.asarray(map_seeds)[map_idx], "arm": np.asarray(arm_names)[arm_idx], "rep": rep_idx,
-        "run_seed": seeds[map_idx, rep_idx], "episodes": result.episodes, "solved": result.solved,
+        "run_seed": seeds[map_idx, rep_idx], "episodes": result.episodes, "stopped_at": result.stopped_at, "solved": result.solved,
         "env_steps": result.env_steps, "train_wins": result.wins, "diverged": result.diverged,
         "dead_states": result.dead_states, "distinct_actions": distinct_actions(result.policy, tables.terminal),
         "warm_policy_solves": warm_solves,

@@ -100,3 +100,12 @@ def test_a_warm_start_with_the_right_policy_still_solves_only_through_the_actor(
     res = train_a2c(tables_from_maps(desc[None]), [0], A2CSettings(n_episodes=300), np.ones((1, 64), int))
     assert res.solved[0] and res.policy[0, 0] == 1
     assert res.wins[0] >= 1
+
+
+def test_diverged_runs_are_censored_at_the_cap():
+    # a huge learning rate makes the weights overflow within a few episodes
+    maps = np.stack([generate_map("bottom", s, n_holes=0) for s in range(4)])
+    res = train_a2c(tables_from_maps(maps), range(4), A2CSettings(n_episodes=50, lr=1e6))
+    assert res.diverged.any()
+    assert (res.episodes[res.diverged] == 50).all() and (res.stopped_at[res.diverged] < 50).all()
+    assert not res.solved[res.diverged].any()
