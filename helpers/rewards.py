@@ -46,8 +46,11 @@ def fit_reward(s, a, s2, r):
     x = features(s, a, s2)
     weight = np.ones(N_FEATURES)
     weight[S_BLOCK] = weight[A_BLOCK] = LAMBDA
-    # QR-based minimum-norm solver: LAPACK's SVD-based gelsd failed to converge on some tasks
-    v, *_ = scipy.linalg.lstsq(x / weight, np.asarray(r, dtype=np.float64), lapack_driver="gelsy")
+    x, r = x / weight, np.asarray(r, dtype=np.float64)
+    try:
+        v, *_ = np.linalg.lstsq(x, r, rcond=None)  # SVD-based (gelsd), the fastest
+    except np.linalg.LinAlgError:  # gelsd fails to converge on a few tasks: QR-based, also minimum-norm
+        v, *_ = scipy.linalg.lstsq(x, r, lapack_driver="gelsy")
     return v / weight
 
 
