@@ -33,6 +33,8 @@ nbval: venv
 
 benchmarks: venv
 	$(BIN)/python benchmarks/collection.py
+	$(BIN)/python benchmarks/reward_experiment.py
+	$(BIN)/python benchmarks/a2c.py
 
 clean-quick:
 	rm -rf $(QUICK)
