@@ -45,11 +45,23 @@ def reward_section(results_dir):
     ]
 
 
+REDUCED_A2C = "a2c_10_maps"  # notebook 05 on 10 of the 100 maps, when the paper run is missing
+
+
 def a2c_section(results_dir):
     from helpers.a2c_experiment import summary_tables
 
-    tables = summary_tables(results_dir / "a2c_runs.csv")
-    return [
+    try:
+        tables, note = summary_tables(results_dir / "a2c_runs.csv"), []
+    except ArtifactError:
+        reduced = results_dir / REDUCED_A2C / "a2c_runs.csv"
+        if not reduced.exists():
+            raise
+        tables = summary_tables(reduced)
+        note = [f"**Reduced scale.** The 100-map paper run of notebook 05 has not been made (about 4 hours "
+                f"here); these tables come from `{results_dir.name}/{REDUCED_A2C}/`, the same notebook on "
+                "10 target maps (400 runs per setting), dissertation settings. Read them as a pilot."]
+    return note + [
         "### Table 4.3: per map, share of the 10 warm-start runs that solve faster than the standard run",
         frame_markdown(tables["4.3"]),
         "### Table 4.4: best warm start against the standard run, on maps where one beat it",
@@ -59,8 +71,8 @@ def a2c_section(results_dir):
         "The numbers above are the first measured ones.",
         "### All runs, every arm (the fair view)",
         frame_markdown(tables["arms"]),
-        "Per-run results: `results/a2c_runs.csv`; rank tests, survival curves and control arms: "
-        "`results/05_a2c_warm_start.ipynb`.",
+        "Per-run results, rank tests, survival curves, control arms and the named working setting: "
+        "`a2c_runs.csv` and `05_a2c_warm_start.ipynb` beside the table used.",
     ]
 
 
