@@ -102,7 +102,7 @@ def valued_share(d):
 
 def summary_by_edge(d):
     """Per goal edge: tasks, candidates tried and solved, wins and steps in training."""
-    rows = []
+    rows, valued = [], valued_share(d)
     for edge in EDGES:
         cand, mine = d["candidate_goal_edge"] == edge, d["goal_edge"] == edge
         rows.append({
@@ -114,7 +114,7 @@ def summary_by_edge(d):
             "won episodes (mean)": d["wins"][mine].mean(),
             "won episodes (min)": int(d["wins"][mine].min()),
             "steps per episode (mean)": d["steps"][mine].mean() / d["episode_won"].shape[1],
-            "non-terminal states valued (V*>0)": valued_share(d)[mine].mean(),
+            "non-terminal states valued (V*>0)": valued[mine].mean(),
         })
     return pd.DataFrame(rows).set_index("goal edge")
 

@@ -41,22 +41,28 @@ def max_holes(size=SIZE):
     return size * size - size
 
 
+def reachable(holes, state, size=SIZE):
+    """(size*size,) bool: the states reachable from ``state`` through non-hole cells
+    (4-neighbourhood; moves are symmetric, so this is also what can reach ``state``)."""
+    holes = np.asarray(holes, dtype=bool).reshape(-1)
+    seen = np.zeros(size * size, dtype=bool)
+    seen[state] = True
+    todo = deque([int(state)])
+    while todo:
+        r, c = divmod(todo.popleft(), size)
+        for rr, cc in ((r, c - 1), (r + 1, c), (r, c + 1), (r - 1, c)):
+            nxt = rr * size + cc
+            if 0 <= rr < size and 0 <= cc < size and not seen[nxt] and not holes[nxt]:
+                seen[nxt] = True
+                todo.append(nxt)
+    return seen
+
+
 def has_path(desc):
     """True when G can be reached from S through S/F/G cells (4-neighbourhood)."""
-    desc = np.asarray(desc)
-    rows, cols = desc.shape
-    start = tuple(np.argwhere(desc == "S")[0])
-    seen, todo = {start}, deque([start])
-    while todo:
-        r, c = todo.popleft()
-        if desc[r, c] == "G":
-            return True
-        for dr, dc in ((0, -1), (1, 0), (0, 1), (-1, 0)):
-            nxt = (r + dr, c + dc)
-            if 0 <= nxt[0] < rows and 0 <= nxt[1] < cols and nxt not in seen and desc[nxt] != "H":
-                seen.add(nxt)
-                todo.append(nxt)
-    return False
+    flat = np.asarray(desc).reshape(-1)
+    size = np.asarray(desc).shape[0]
+    return bool(reachable(flat == "H", int(np.argmax(flat == "S")), size)[np.argmax(flat == "G")])
 
 
 def place(holes, start, goal, size=SIZE):

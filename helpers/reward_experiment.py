@@ -43,7 +43,7 @@ import pandas as pd
 from scipy import stats
 
 from helpers.envs import TaskTables, tables_with_goal
-from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map
+from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, reachable
 from helpers.policies import reaches_goal
 from helpers.qlearning import QSettings, greedy_policy, q_learning
 from helpers.rewards import N_FEATURES, NEXT_BLOCK, goal_state, reward_table
@@ -103,22 +103,6 @@ def hole_map(desc):
     desc = np.array(desc, copy=True)
     desc[np.isin(desc, ["S", "G"])] = "F"
     return desc
-
-
-def reachable(holes, state, size=SIZE):
-    """(S,) bool: states reachable from ``state`` through non-hole cells (moves are symmetric)."""
-    holes = np.asarray(holes, dtype=bool).reshape(-1)
-    seen = np.zeros(size * size, dtype=bool)
-    seen[state] = True
-    todo = [int(state)]
-    while todo:
-        r, c = divmod(todo.pop(), size)
-        for rr, cc in ((r, c - 1), (r + 1, c), (r, c + 1), (r - 1, c)):
-            nxt = rr * size + cc
-            if 0 <= rr < size and 0 <= cc < size and not seen[nxt] and not holes[nxt]:
-                seen[nxt] = True
-                todo.append(nxt)
-    return seen
 
 
 def start_candidates(holes, goal, goal_edges, size=SIZE):
