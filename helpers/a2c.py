@@ -33,8 +33,9 @@ them as plain per-step Keras code):
   of episodes done at that moment (1-based); the run stops there. A run not solved after
   ``n_episodes`` episodes is censored at ``n_episodes``.
 """
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, wait
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -108,6 +109,8 @@ def uniforms(keys, counters, n):
 
 
 # ----------------------------------------------------------------------------- networks
+# Weights are stacked on a leading learner axis in Keras layout (kernels (L, in, out));
+# activations are batch-major, (L, B, units).
 def lecun_uniform(rng, fan_in, shape):
     """Keras's LeCun-uniform draw: U(-sqrt(3 / fan_in), sqrt(3 / fan_in))."""
     limit = np.sqrt(3.0 / fan_in)
@@ -124,8 +127,7 @@ def _init_layers(rng, sizes, names, dtype):
 
 
 def init_nets(seeds, dtype="float32"):
-    """Fresh actor and critic weights for one learner per seed, in Keras layout
-    (kernels (L, in, out), zero biases), stacked on a leading learner axis."""
+    """Fresh actor and critic weights for one learner per seed (zero biases)."""
     per_run = []
     for seed in seeds:
         rng = np.random.default_rng([int(seed), 1])
@@ -134,66 +136,77 @@ def init_nets(seeds, dtype="float32"):
     return {k: np.stack([w[k] for w in per_run]) for k in ACTOR_KEYS + CRITIC_KEYS}
 
 
-def take(nets, idx):
-    """The learners ``idx`` of a batched weight (or momentum) dict."""
-    return {k: v[idx] for k, v in nets.items()}
+def take(nets, idx, keys=None):
+    """The learners ``idx`` of a batched weight (or momentum) dict (only ``keys``, if given)."""
+    return {k: nets[k][idx] for k in (nets if keys is None else keys)}
 
 
-def _gather_first_layer(w, b, states):
-    """Pre-activations (L, H, B) of a first layer on one-hot ``states`` (L, B): rows of w."""
-    rows = np.take_along_axis(w, states[:, :, None], axis=1)  # (L, B, H)
-    return np.ascontiguousarray(rows.transpose(0, 2, 1)) + b[:, :, None]
+def _rows(w, states):
+    """Rows ``states`` (L, B) of per-learner matrices w (L, S, H): (L, B, H). A one-hot
+    input times a kernel is the kernel's row."""
+    n, n_states = w.shape[:2]
+    return w.reshape(n * n_states, -1)[np.arange(n)[:, None] * n_states + states]
+
+
+def _scatter_rows(cols, n_distinct, grads, n_states=N_STATES):
+    """(L, S, H) zeros with ``grads`` (L, W, H) in the rows ``cols`` (L, W) (see
+    :func:`distinct_states`; the padding columns past ``n_distinct`` are left out)."""
+    n, width, h = grads.shape
+    padding = np.arange(width) >= n_distinct[:, None]
+    target = np.where(padding, n_states + np.arange(width), cols)  # distinct rows, so assignment is exact
+    out = np.zeros((n, n_states + width, h), grads.dtype)
+    out[np.arange(n)[:, None], target] = grads
+    return out[:, :n_states]
+
+
+def _col_sum(x):
+    """Sum over the batch axis 1 (a copy-free pick when it has one entry)."""
+    return x[:, 0] if x.shape[1] == 1 else x.sum(axis=1)
+
+
+def _sum_outer(x, y):
+    """sum_b x[:, b, :, None] * y[:, b, None, :] for x (L, B, I), y (L, B, J): (L, I, J)."""
+    if x.shape[1] == 1:  # numpy's matmul is slow for an inner size of 1
+        return x[:, 0, :, None] * y[:, 0, None, :]
+    return x.transpose(0, 2, 1) @ y
 
 
 def actor_forward(nets, states):
-    """Logits (L, A, B) at ``states`` (L, B) and the activations the backward pass needs."""
-    z1 = _gather_first_layer(nets["w1"], nets["b1"], states)
+    """Logits (L, B, A) at ``states`` (L, B) and the activations the backward pass needs."""
+    z1 = _rows(nets["w1"], states) + nets["b1"][:, None, :]
     h1 = np.maximum(z1, 0)
-    h2 = nets["w2"].transpose(0, 2, 1) @ h1  # (L, 128, B); numpy's fast path wants these layouts
-    h2 += nets["b2"][:, :, None]
+    h2 = h1 @ nets["w2"]
+    h2 += nets["b2"][:, None, :]
     np.maximum(h2, 0, out=h2)
-    logits = nets["w3"].transpose(0, 2, 1) @ h2 + nets["b3"][:, :, None]
-    return logits, (states, z1, h1, h2)
+    logits = h2 @ nets["w3"] + nets["b3"][:, None, :]
+    return logits, (z1, h1, h2)
+
+
+def actor_backward(nets, cache, grad_logits, cols, n_distinct):
+    """Gradients of the actor's weights from d loss / d logits (L, W, A) at the distinct
+    states ``cols`` (L, W)."""
+    z1, h1, h2 = cache
+    grad_h2 = grad_logits @ nets["w3"].transpose(0, 2, 1)        # (L, W, 128)
+    grad_h2 *= h2 > 0                                            # ReLU': 0 where z <= 0, as in TF
+    grad_h1 = (grad_h2 @ nets["w2"].transpose(0, 2, 1)) * (z1 > 0)
+    return {"w3": _sum_outer(h2, grad_logits), "b3": _col_sum(grad_logits),
+            "w2": _sum_outer(h1, grad_h2), "b2": _col_sum(grad_h2),
+            "w1": _scatter_rows(cols, n_distinct, grad_h1), "b1": _col_sum(grad_h1)}
 
 
 def critic_forward(nets, states):
-    """Values (L, B) at ``states`` (L, B) and the activations the backward pass needs."""
-    z1 = _gather_first_layer(nets["v1"], nets["c1"], states)
+    """V (L, B) at ``states`` (L, B) and the activations the backward pass needs."""
+    z1 = _rows(nets["v1"], states) + nets["c1"][:, None, :]
     h1 = np.maximum(z1, 0)
-    values = np.einsum("lhb,lh->lb", h1, nets["v2"][:, :, 0]) + nets["c2"]
-    return values, (states, z1, h1)
+    return (h1 @ nets["v2"])[:, :, 0] + nets["c2"], (z1, h1)
 
 
-def _scatter_rows(states, grad_z1, n_states=N_STATES):
-    """Gradient (L, S, H) of a one-hot first-layer kernel from pre-activation grads (L, H, B)."""
-    n, h, b = grad_z1.shape
-    flat = (np.arange(n)[:, None, None] * n_states + states[:, None, :]) * h + np.arange(h)[None, :, None]
-    out = np.bincount(flat.ravel(), weights=grad_z1.ravel(), minlength=n * n_states * h)
-    return out.reshape(n, n_states, h).astype(grad_z1.dtype)
-
-
-def actor_backward(nets, cache, grad_logits):
-    """Gradients of the actor weights from d loss / d logits (L, A, B)."""
-    states, z1, h1, h2 = cache
-    g3 = np.ascontiguousarray(grad_logits)
-    grad_h2 = nets["w3"] @ g3                                    # (L, 128, B)
-    grad_h2 *= h2 > 0                                            # ReLU': 0 where z <= 0, as in TF
-    grad_h1 = (nets["w2"] @ grad_h2) * (z1 > 0)                  # (L, 4, B)
-    return {
-        "w3": h2 @ g3.transpose(0, 2, 1), "b3": g3.sum(axis=2),
-        "w2": h1 @ grad_h2.transpose(0, 2, 1), "b2": grad_h2.sum(axis=2),
-        "w1": _scatter_rows(states, grad_h1), "b1": grad_h1.sum(axis=2),
-    }
-
-
-def critic_backward(nets, cache, grad_values):
-    """Gradients of the critic weights from d loss / d V (L, B)."""
-    states, z1, h1 = cache
-    grad_h1 = nets["v2"][:, :, 0][:, :, None] * grad_values[:, None, :] * (z1 > 0)
-    return {
-        "v2": np.einsum("lhb,lb->lh", h1, grad_values)[:, :, None], "c2": grad_values.sum(axis=1)[:, None],
-        "v1": _scatter_rows(states, grad_h1), "c1": grad_h1.sum(axis=2),
-    }
+def critic_backward(nets, cache, grad_values, cols, n_distinct):
+    """Gradients of the critic's weights from d loss / d V (L, W) at the distinct states ``cols``."""
+    z1, h1 = cache
+    grad_z1 = grad_values[:, :, None] * nets["v2"][:, None, :, 0] * (z1 > 0)
+    return {"v1": _scatter_rows(cols, n_distinct, grad_z1), "c1": _col_sum(grad_z1),
+            "v2": _sum_outer(h1, grad_values[:, :, None]), "c2": _col_sum(grad_values)[:, None]}
 
 
 def log_softmax(logits, axis):
@@ -202,70 +215,117 @@ def log_softmax(logits, axis):
     return shifted - np.log(np.exp(shifted).sum(axis=axis, keepdims=True))
 
 
-def a2c_gradients(nets, batch, gamma):
+def _per_col_sum(where, values, n_cols):
+    """(L, n_cols): sum of ``values`` (L, B) over the batch entries in each column ``where`` (L, B)."""
+    n = len(where)
+    flat = (np.arange(n)[:, None] * n_cols + where).ravel()
+    sums = np.bincount(flat, weights=values.ravel(), minlength=n * n_cols)
+    return sums.reshape(n, n_cols).astype(values.dtype)
+
+
+def distinct_states(states, width=None):
+    """Each learner's distinct batch states and where each batch entry sits among them.
+
+    Returns (cols (L, width), where (L, B), n_distinct (L,)) with
+    states[l, b] == cols[l, where[l, b]]; columns past a learner's ``n_distinct`` repeat its
+    first state. ``width`` (default: the largest count) must be at least every count.
+    """
+    n = len(states)
+    ordered = np.sort(states, axis=1)
+    new = np.ones(ordered.shape, bool)
+    new[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
+    col = np.cumsum(new, axis=1) - 1
+    n_distinct = col[:, -1] + 1
+    width = int(n_distinct.max()) if width is None else width
+    rows = np.arange(n)[:, None]
+    cols = np.repeat(ordered[:, :1], width, axis=1)
+    cols[rows, col] = ordered
+    lookup = np.empty((n, N_STATES), np.int64)
+    lookup[rows, ordered] = col
+    return cols, lookup[rows, states], n_distinct
+
+
+def a2c_gradients(nets, batch, gamma, width=None):
     """Gradients of the critic's MSE and the actor's policy-gradient loss on a batch.
 
-    batch: dict of (L, B) arrays s, a, r, s2, done. Returns (grads, advantage, losses).
+    batch: dict of (L, B) arrays s, a, r, s2, done. Both networks run once per distinct
+    state of a learner's batch (``width``: see :func:`distinct_states`) and the per-sample
+    terms are summed per state, which is the same gradient as the per-sample sum.
     """
     s, a, r, s2, done = (batch[k] for k in ("s", "a", "r", "s2", "done"))
-    n_batch = s.shape[1]
-    values, critic_cache = critic_forward(nets, np.concatenate([s, s2], axis=1))
-    v, v2 = values[:, :n_batch], values[:, n_batch:]
-    target = r + gamma * v2 * (1.0 - done)
+    n, n_batch = s.shape
+    cols, where, n_distinct = distinct_states(s, width)
+    rows = np.arange(n)[:, None]
+    values, critic_cache = critic_forward(nets, cols)
+    v = values[rows, where]
+    target = r + gamma * critic_forward(nets, s2)[0] * (1.0 - done)
     advantage = target - v
-    # the forward pass above saw s and s2; only the s half carries the critic's loss
-    grad_values = np.concatenate([2.0 * (v - target) / n_batch, np.zeros_like(v2)], axis=1)
-    grads = critic_backward(nets, critic_cache, grad_values)
-    logits, actor_cache = actor_forward(nets, s)
-    logp = log_softmax(logits, axis=1)
-    onehot = np.arange(N_ACTIONS)[None, :, None] == a[:, None, :]
-    grad_logits = -(advantage / n_batch)[:, None, :] * (onehot - np.exp(logp))
-    grads.update(actor_backward(nets, actor_cache, grad_logits.astype(logits.dtype)))
-    losses = {"critic": np.mean((v - target) ** 2, axis=1),
-              "actor": -np.mean(advantage * np.take_along_axis(logp, a[:, None, :], 1)[:, 0], axis=1)}
-    return grads, advantage, losses
+    grad_values = _per_col_sum(where, 2.0 * (v - target) / n_batch, cols.shape[1])
+    grads = critic_backward(nets, critic_cache, grad_values, cols, n_distinct)
+    logits, actor_cache = actor_forward(nets, cols)
+    # d(-mean_b A_b log pi(a_b|s_b)) / d logits(s) = -(sum_{b at s} A_b onehot(a_b) - pi(s) sum_{b at s} A_b) / B
+    weighted = _per_col_sum(where * N_ACTIONS + a, advantage / n_batch, cols.shape[1] * N_ACTIONS)
+    weighted = weighted.reshape(n, -1, N_ACTIONS)
+    grad_logits = np.exp(log_softmax(logits, axis=2)) * weighted.sum(axis=2, keepdims=True) - weighted
+    grads.update(actor_backward(nets, actor_cache, grad_logits, cols, n_distinct))
+    return grads
 
 
 def sgd_step(nets, velocity, grads, lr, momentum, nesterov=True):
-    """In place: Keras's SGD with (Nesterov) momentum on every weight."""
+    """In place: Keras's SGD with (Nesterov) momentum on every weight
+    (m <- mu m - lr g; w <- w + mu m - lr g). Overwrites ``grads`` with lr * g."""
     for k, g in grads.items():
+        g *= lr
+        if momentum == 0:
+            nets[k] -= g
+            continue
         m = velocity[k]
         m *= momentum
-        m -= lr * g
-        nets[k] += (momentum * m - lr * g) if nesterov else m
+        m -= g
+        if nesterov:
+            nets[k] -= g
+            nets[k] += np.multiply(m, momentum, out=g)
+        else:
+            nets[k] += m
 
 
-def a2c_update(nets, velocity, batch, settings, chunk=128, pool=None):
-    """In place: one A2C update of every learner on its batch, in chunks of ``chunk`` learners
-    (small enough for the activations to stay in cache), optionally spread over a thread pool."""
-    def update(sl):
-        # np.errstate is per thread: worker threads need their own (see train_a2c)
-        with np.errstate(over="ignore", invalid="ignore"):
-            sub, subv = {k: v[sl] for k, v in nets.items()}, {k: v[sl] for k, v in velocity.items()}
-            grads, _, _ = a2c_gradients(sub, {k: v[sl] for k, v in batch.items()}, settings.gamma)
-            sgd_step(sub, subv, grads, settings.lr, settings.momentum, settings.nesterov)
+def count_distinct(states):
+    """(L,) number of distinct states in each learner's batch (L, B)."""
+    ordered = np.sort(states, axis=1)
+    return 1 + (ordered[:, 1:] != ordered[:, :-1]).sum(axis=1)
 
-    slices = [slice(i, i + chunk) for i in range(0, len(nets["w1"]), chunk)]
-    if pool is None:
-        for sl in slices:
-            update(sl)
-    else:
-        list(pool.map(update, slices))
+
+def a2c_update(nets, velocity, batch, settings, chunk=512):
+    """In place: one A2C update of every learner on its batch.
+
+    Learners are grouped by the width their actor pass needs (the count of distinct states
+    in their batch, rounded up to 1, 2, 4, 8, 16 or the batch size), so a learner's
+    arithmetic depends only on its own batch; groups go in chunks of at most ``chunk``.
+    """
+    n_batch = batch["s"].shape[1]
+    widths = [w for w in (1, 2, 4, 8, 16) if w < n_batch] + [n_batch]
+    group = np.searchsorted(widths, count_distinct(batch["s"]))
+    grads = {k: np.empty_like(v) for k, v in nets.items()}
+    for g, width in enumerate(widths):
+        members = np.nonzero(group == g)[0]
+        for i in range(0, len(members), chunk):
+            idx = members[i:i + chunk]
+            sub_grads = a2c_gradients(take(nets, idx), take(batch, idx), settings.gamma, width)
+            for k, v in sub_grads.items():
+                grads[k][idx] = v
+    sgd_step(nets, velocity, grads, settings.lr, settings.momentum, settings.nesterov)
 
 
 def greedy_policies(nets):
     """(L, 64) argmax actions of every learner's actor over all states."""
     n = len(nets["w1"])
-    states = np.broadcast_to(np.arange(N_STATES), (n, N_STATES))
-    logits, _ = actor_forward(nets, states)
-    return logits.argmax(axis=1)
+    logits, _ = actor_forward(nets, np.broadcast_to(np.arange(N_STATES), (n, N_STATES)))
+    return logits.argmax(axis=2)
 
 
 def state_values(nets):
     """(L, 64) critic values of every state."""
-    n = len(nets["v1"])
-    values, _ = critic_forward(nets, np.broadcast_to(np.arange(N_STATES), (n, N_STATES)))
-    return values
+    return critic_forward(nets, np.broadcast_to(np.arange(N_STATES), (len(nets["v1"]), N_STATES)))[0]
 
 
 def choose_actions(logits, u, eps, warm_actions, greedy="argmax"):
@@ -326,29 +386,77 @@ class A2CResult:
 
 
 def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None,
-              compact_every=0.02, threads=2):
+              compact_every=0.02, workers=1):
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``), all at once.
 
     warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
     None for all) mean a standard run. progress: optional tqdm-like bar, updated with
     finished runs. Finished runs are recorded at once and dropped from the batch whenever
-    they make up ``compact_every`` of it. ``threads``: worker threads for the updates (numpy
-    releases the GIL; every learner's arithmetic is the same whatever the number of threads).
+    they make up ``compact_every`` of it. ``workers``: processes to deal the runs to, round
+    robin; a run's arithmetic does not depend on the other runs in its batch, so the result
+    is the same for any number of workers.
     """
-    # overflowing weights are detected after every episode and reported (``diverged``), so
-    # numpy's overflow warnings would only repeat that on stderr
-    with np.errstate(over="ignore", invalid="ignore"), ThreadPoolExecutor(max(threads, 1)) as pool:
-        return _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every,
-                          pool if threads > 1 else None)
-
-
-def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, pool):
-    """The loop of :func:`train_a2c`."""
-    n, dt = tables.n_tasks, np.dtype(settings.dtype)
-    seeds = np.asarray(seeds)
+    n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
         raise ValueError(f"{len(seeds)} seeds for {n} tasks")
-    warm = np.full((n, N_STATES), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
+    warm = (np.full((n, N_STATES), -1, dtype=np.int64) if warm_policies is None
+            else np.asarray(warm_policies, np.int64))
+    if warm.shape != (n, N_STATES):
+        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
+    if workers <= 1 or n < 2:
+        return _train_quietly(tables, seeds, settings, warm, progress, compact_every)
+    parts = [np.arange(n)[i::workers] for i in range(workers)]
+    context = multiprocessing.get_context("spawn")  # no fork of a process that may hold TensorFlow's threads
+    finished = context.Value("l", 0)
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_share_counter,
+                             initargs=(finished,)) as pool:
+        jobs = [pool.submit(_train_quietly, tables.subset(p), seeds[p], settings, warm[p], _SharedCount(),
+                            compact_every) for p in parts]
+        shown = 0
+        while wait(jobs, timeout=1.0)[1] or shown < finished.value:
+            if progress is not None and finished.value > shown:
+                progress.update(finished.value - shown)
+            shown = finished.value
+        results = [job.result() for job in jobs]
+    return A2CResult(**{f.name: _deal_back([getattr(r, f.name) for r in results], parts, n)
+                        for f in fields(A2CResult)})
+
+
+def _deal_back(pieces, parts, n):
+    """The per-run arrays of the workers, back in the order of the runs."""
+    out = np.empty((n,) + pieces[0].shape[1:], pieces[0].dtype)
+    for piece, idx in zip(pieces, parts):
+        out[idx] = piece
+    return out
+
+
+_FINISHED = None
+
+
+def _share_counter(counter):
+    """Worker initialiser: the shared count of finished runs."""
+    global _FINISHED
+    _FINISHED = counter
+
+
+class _SharedCount:
+    """A progress bar stand-in that adds finished runs to the count shared with the parent."""
+
+    def update(self, k):
+        with _FINISHED.get_lock():
+            _FINISHED.value += k
+
+
+def _train_quietly(tables, seeds, settings, warm, progress, compact_every):
+    # overflowing weights are detected after every episode and reported (``diverged``), so
+    # numpy's overflow warnings would only repeat that on stderr
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _train_a2c(tables, seeds, settings, warm, progress, compact_every)
+
+
+def _train_a2c(tables, seeds, settings, warm, progress, compact_every):
+    """The loop of :func:`train_a2c`."""
+    n, dt = tables.n_tasks, np.dtype(settings.dtype)
     nets = init_nets(seeds, dt)
     velocity = {k: np.zeros_like(v) for k, v in nets.items()}
     result = A2CResult(np.full(n, settings.n_episodes), np.full(n, settings.n_episodes), np.zeros(n, bool),
@@ -373,7 +481,7 @@ def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, 
         eps = settings.epsilon(episode)
         warm_now = np.where((episode < settings.warm_start)[:, None], warm[run], -1)
         warm_action = warm_now[np.arange(len(run)), state]
-        action = choose_actions(logits[:, :, 0], u, eps, warm_action, settings.greedy)
+        action = choose_actions(logits[:, 0, :], u, eps, warm_action, settings.greedy)
         sa = (run * N_STATES + state) * N_ACTIONS + action
         nxt, rew = next_flat[sa], reward_flat[sa]
         term = terminal[run, nxt]
@@ -385,7 +493,7 @@ def _train_a2c(tables, seeds, settings, warm_policies, progress, compact_every, 
         if n_stored >= size:
             pick = replay_slots(u[:, 3:3 + size], nb)
             batch = {k: np.take_along_axis(v, pick, axis=1) for k, v in buf.items()}
-            a2c_update(nets, velocity, batch, settings, pool=pool)
+            a2c_update(nets, velocity, batch, settings)
         result.env_steps[run] += ~done_flag
         t += 1
         state = nxt

@@ -104,7 +104,7 @@ def gan_policies(generator, n_maps, runs_per_arm, seed):
     return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, N_STATES)
 
 
-def settings_check(names, n_maps, n_episodes, seed, progress=None):
+def settings_check(names, n_maps, n_episodes, seed, progress=None, workers=1):
     """Standard A2C under each named setting on ``n_maps`` seeded maps *without holes* (random
     goal edges): the easiest version of the task, to see whether a setting learns at all.
     Returns one row per run: setting, map, episodes, solved, diverged."""
@@ -115,7 +115,7 @@ def settings_check(names, n_maps, n_episodes, seed, progress=None):
     frames = []
     for name in names:
         settings = replace(SETTINGS[name], n_episodes=n_episodes)
-        res = train_a2c(tables, seeds, settings, progress=progress)
+        res = train_a2c(tables, seeds, settings, progress=progress, workers=workers)
         frames.append(pd.DataFrame({"setting": name, "map": np.arange(n_maps), "episodes": res.episodes,
                                     "solved": res.solved, "diverged": res.diverged}))
     return pd.concat(frames, ignore_index=True)
@@ -123,10 +123,11 @@ def settings_check(names, n_maps, n_episodes, seed, progress=None):
 
 # ----------------------------------------------------------------------------- protocol
 def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation",
-                 progress=None):
+                 progress=None, workers=1):
     """Run every arm on every map at once; returns (per-run DataFrame, greedy policies (runs, 64)).
 
-    warm: {arm: (n_maps, runs_per_arm, 64) int or None}; seeds: (n_maps, runs_per_arm).
+    warm: {arm: (n_maps, runs_per_arm, 64) int or None}; seeds: (n_maps, runs_per_arm);
+    workers: processes for :func:`helpers.a2c.train_a2c` (the results do not depend on it).
     """
     n_maps, reps = seeds.shape
     arm_names = list(warm)
@@ -138,7 +139,7 @@ def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_nam
         if warm[arm] is not None:
             warm_all[arm_idx == k] = np.asarray(warm[arm]).reshape(-1, N_STATES)
     tables = tables_from_maps(maps[map_idx])
-    result = train_a2c(tables, seeds[map_idx, rep_idx], settings, warm_all, progress=progress)
+    result = train_a2c(tables, seeds[map_idx, rep_idx], settings, warm_all, progress=progress, workers=workers)
     warm_solves = reaches_goal(np.maximum(warm_all, 0), tables, settings.max_eval_steps) & (warm_all[:, 0] >= 0)
     frame = pd.DataFrame({
         "setting": setting_name, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],

@@ -29,7 +29,7 @@ def test_batched_and_keras_learners_make_the_same_updates():
     keras_learners = [KerasA2C(s, F64) for s in seeds]
     for _ in range(6):
         batch = random_batch(rng, len(seeds))
-        grads, _, _ = a2c_gradients(nets, batch, F64.gamma)
+        grads = a2c_gradients(nets, batch, F64.gamma)
         sgd_step(nets, velocity, grads, F64_AS_KERAS.lr, F64_AS_KERAS.momentum, F64.nesterov)
         for i, learner in enumerate(keras_learners):
             learner.update(*(batch[k][i] for k in ("s", "a", "r", "s2", "done")))
@@ -109,3 +109,13 @@ def test_diverged_runs_are_censored_at_the_cap():
     assert res.diverged.any()
     assert (res.episodes[res.diverged] == 50).all() and (res.stopped_at[res.diverged] < 50).all()
     assert not res.solved[res.diverged].any()
+
+
+def test_worker_processes_give_the_same_runs():
+    maps = np.stack([generate_map(e, s) for s, e in enumerate(["top", "left", "right", "bottom", "top"])])
+    settings = A2CSettings(n_episodes=6)
+    warm = np.where(np.arange(5)[:, None] % 2 == 0, np.random.default_rng(2).integers(0, 4, (5, 64)), -1)
+    one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)
+    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, workers=2)
+    for f in ("episodes", "env_steps", "wins", "policy", "values", "dead_states"):
+        np.testing.assert_array_equal(getattr(one, f), getattr(two, f), err_msg=f)
