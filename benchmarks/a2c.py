@@ -1,13 +1,14 @@
 """Env-steps per second of the batched A2C learner and of the straightforward Keras one.
 
-    .venv/bin/python benchmarks/a2c.py [--runs 400] [--episodes 5] [--keras-runs 4]
+    .venv/bin/python benchmarks/a2c.py [--runs 400] [--episodes 5] [--keras-runs 4] [--workers 1 2]
 
 Workload: ``--runs`` A2C runs (the dissertation's settings) on as many seeded target maps,
 each for ``--episodes`` episodes. The batched learner (helpers.a2c.train_a2c) steps all of
-them together. The per-step Keras learner (helpers.a2c.train_a2c_reference: Keras models,
-one call per env step, a gymnasium env) runs the first ``--keras-runs`` of the same runs one
-after another; it handles one run at a time, so its steps/s does not depend on how many
-runs it is given. Building the Keras models (and tracing their update) is not timed.
+them together, once for each ``--workers`` count (processes the runs are dealt to). The
+per-step Keras learner (helpers.a2c.train_a2c_reference: Keras models, one call per env
+step, a gymnasium env) runs the first ``--keras-runs`` of the same runs one after another;
+it handles one run at a time, so its steps/s does not depend on how many runs it is given.
+Building the Keras models (and tracing their update) is not timed.
 """
 import argparse
 import time
@@ -26,9 +27,9 @@ def workload(n_runs, seed):
     return maps, rng.integers(2**31, size=n_runs)
 
 
-def time_batched(maps, seeds, settings):
+def time_batched(maps, seeds, settings, workers):
     start = time.perf_counter()
-    result = train_a2c(tables_from_maps(maps), seeds, settings)
+    result = train_a2c(tables_from_maps(maps), seeds, settings, workers=workers)
     return int(result.env_steps.sum()), time.perf_counter() - start
 
 
@@ -48,17 +49,20 @@ def main(argv=None):
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--keras-runs", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     args = parser.parse_args(argv)
     settings = A2CSettings(n_episodes=args.episodes)
     maps, seeds = workload(args.runs, args.seed)
-    b_steps, b_time = time_batched(maps, seeds, settings)
+    batched = {w: time_batched(maps, seeds, settings, w) for w in args.workers}
     k_steps, k_time = time_keras(maps[:args.keras_runs], seeds[:args.keras_runs], settings)
-    b_rate, k_rate = b_steps / b_time, k_steps / k_time
+    k_rate = k_steps / k_time
     print(f"workload: {args.runs} runs x {args.episodes} episodes, dissertation settings")
-    print(f"batched numpy learner : {b_steps:8d} env steps in {b_time:7.2f} s = {b_rate:10.0f} steps/s")
-    print(f"per-step Keras learner: {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
+    print(f"per-step Keras learner          : {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
           f"(first {args.keras_runs} runs)")
-    print(f"ratio: {b_rate / k_rate:.0f}x")
+    for w, (b_steps, b_time) in batched.items():
+        b_rate = b_steps / b_time
+        print(f"batched numpy learner, {w} worker{'s' if w > 1 else ' '}: {b_steps:8d} env steps in {b_time:7.2f} s = "
+              f"{b_rate:10.0f} steps/s, ratio {b_rate / k_rate:.0f}x")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,13 @@ them as plain per-step Keras code):
   solved when it enters G within ``max_eval_steps`` moves. Episodes-to-solve is the number
   of episodes done at that moment (1-based); the run stops there. A run not solved after
   ``n_episodes`` episodes is censored at ``n_episodes``.
+
+How :func:`train_a2c` is fast: all runs step in lock-step with their weights stacked on a
+leading learner axis (numpy), finished runs are dropped from the batch, and the runs can be
+dealt to worker processes. The inputs are one-hot, so a batch of 30 transitions usually
+holds only a few distinct states (about 3 on average, often 1: an agent pushing into a wall);
+both networks run once per distinct state and the per-sample gradient terms are summed per
+state, which is the same gradient at a fraction of the cost.
 """
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, wait

@@ -16,6 +16,9 @@ from helpers.paths import repo_path
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
 
+COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
+
+
 def frame_markdown(frame, floatfmt=".2f"):
     """A DataFrame as a GitHub markdown table (flattening two-level columns)."""
     frame = frame.copy()
@@ -24,10 +27,13 @@ def frame_markdown(frame, floatfmt=".2f"):
     header = "| | " + " | ".join(str(c) for c in frame.columns) + " |"
     rule = "|---" * (len(frame.columns) + 1) + "|"
 
-    def cell(v):
+    def cell(v, count):
+        if isinstance(v, float) and count and v.is_integer():
+            return str(int(v))
         return format(v, floatfmt) if isinstance(v, float) else str(v)
 
-    rows = ["| " + str(idx) + " | " + " | ".join(cell(v) for v in row) + " |" for idx, row in frame.iterrows()]
+    rows = ["| " + str(idx) + " | " + " | ".join(cell(v, idx in COUNT_ROWS) for v in row) + " |"
+            for idx, row in frame.iterrows()]
     return "\n".join([header, rule, *rows])
 
 
@@ -45,34 +51,32 @@ def reward_section(results_dir):
     ]
 
 
-REDUCED_A2C = "a2c_10_maps"  # notebook 05 on 10 of the 100 maps, when the paper run is missing
-
-
 def a2c_section(results_dir):
-    from helpers.a2c_experiment import summary_tables
+    from helpers.a2c_experiment import SETTINGS, summary_tables
+    from helpers.pipeline import parameters
 
-    try:
-        tables, note = summary_tables(results_dir / "a2c_runs.csv"), []
-    except ArtifactError:
-        reduced = results_dir / REDUCED_A2C / "a2c_runs.csv"
-        if not reduced.exists():
-            raise
-        tables = summary_tables(reduced)
-        note = [f"**Reduced scale.** The 100-map paper run of notebook 05 has not been made (about 4 hours "
-                f"here); these tables come from `{results_dir.name}/{REDUCED_A2C}/`, the same notebook on "
-                "10 target maps (400 runs per setting), dissertation settings. Read them as a pilot."]
-    return note + [
-        "### Table 4.3: per map, share of the 10 warm-start runs that solve faster than the standard run",
-        frame_markdown(tables["4.3"]),
-        "### Table 4.4: best warm start against the standard run, on maps where one beat it",
-        frame_markdown(tables["4.4"]),
+    params = parameters("05_a2c_warm_start.ipynb", "paper")  # the notebook's bootstrap, so the CIs agree
+    parts = []
+    for setting in SETTINGS:
+        try:
+            tables = summary_tables(results_dir / "a2c_runs.csv", setting, params["n_boot"], params["seed"])
+        except KeyError:
+            continue  # a setting the run did not include
+        label = ("the dissertation's settings" if setting == "dissertation"
+                 else f"named working setting `{setting}` (see notebook 05)")
+        parts += [
+            f"### Table 4.3, {label}: per map, share of the 10 warm-start runs that solve faster than the standard run",
+            frame_markdown(tables["4.3"]),
+            f"### Table 4.4, {label}: best warm start against the standard run, on maps where one beat it",
+            frame_markdown(tables["4.4"]),
+            f"### All runs, every arm (the fair view), {label}",
+            frame_markdown(tables["arms"]),
+        ]
+    return parts + [
         "The dissertation's tables 4.3 and 4.4 were not produced by an experiment: the author's "
         "code drew them from normal distributions (`../shared/reference/original_code_facts.md`). "
-        "The numbers above are the first measured ones.",
-        "### All runs, every arm (the fair view)",
-        frame_markdown(tables["arms"]),
-        "Per-run results, rank tests, survival curves, control arms and the named working setting: "
-        "`a2c_runs.csv` and `05_a2c_warm_start.ipynb` beside the table used.",
+        "The numbers above are the first measured ones. Per-run results: `results/a2c_runs.csv`; "
+        "rank tests, survival curves and the settings check: `results/05_a2c_warm_start.ipynb`.",
     ]
 
 

@@ -14,21 +14,23 @@ F64 = A2CSettings(dtype="float64")
 F64_AS_KERAS = A2CSettings(dtype="float64", lr=float(np.float32(0.1)), momentum=float(np.float32(0.9)))
 
 
-def random_batch(rng, n_learners, size=30):
-    """Transitions with some rewards and terminals, so that every weight gets a gradient."""
-    return {"s": rng.integers(0, 64, (n_learners, size)), "a": rng.integers(0, 4, (n_learners, size)),
+def random_batch(rng, n_learners, size=30, n_states=64):
+    """Transitions with some rewards and terminals, so that every weight gets a gradient
+    (states among the first ``n_states``, so that a batch can repeat a few states)."""
+    return {"s": rng.integers(0, n_states, (n_learners, size)), "a": rng.integers(0, 4, (n_learners, size)),
             "r": (rng.random((n_learners, size)) < 0.3).astype(float), "s2": rng.integers(0, 64, (n_learners, size)),
             "done": (rng.random((n_learners, size)) < 0.3).astype(float)}
 
 
-def test_batched_and_keras_learners_make_the_same_updates():
+@pytest.mark.parametrize("n_states", [64, 3])
+def test_batched_and_keras_learners_make_the_same_updates(n_states):
     seeds, rng = [3, 4, 5], np.random.default_rng(0)
     nets = init_nets(seeds, "float64")
     start = {k: v.copy() for k, v in nets.items()}
     velocity = {k: np.zeros_like(v) for k, v in nets.items()}
     keras_learners = [KerasA2C(s, F64) for s in seeds]
     for _ in range(6):
-        batch = random_batch(rng, len(seeds))
+        batch = random_batch(rng, len(seeds), n_states=n_states)
         grads = a2c_gradients(nets, batch, F64.gamma)
         sgd_step(nets, velocity, grads, F64_AS_KERAS.lr, F64_AS_KERAS.momentum, F64.nesterov)
         for i, learner in enumerate(keras_learners):
@@ -38,6 +40,16 @@ def test_batched_and_keras_learners_make_the_same_updates():
         for k in nets:
             assert not np.allclose(nets[k][i], start[k][i]) or k in ("b1", "c1"), f"{k} never moved"
             np.testing.assert_allclose(nets[k][i], theirs[k][0], rtol=1e-9, atol=1e-12, err_msg=k)
+
+
+def test_gradients_do_not_depend_on_the_padded_width():
+    rng = np.random.default_rng(4)
+    nets = init_nets([1, 2, 3, 4], "float64")
+    batch = random_batch(rng, 4, n_states=3)
+    batch["s"][0] = 7  # one learner with a single distinct state
+    tight, padded = a2c_gradients(nets, batch, 0.975), a2c_gradients(nets, batch, 0.975, width=30)
+    for k in tight:
+        np.testing.assert_allclose(padded[k], tight[k], rtol=1e-12, atol=1e-15, err_msg=k)
 
 
 @pytest.mark.parametrize("warm", [False, True])

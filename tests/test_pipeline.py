@@ -63,6 +63,11 @@ def test_frame_markdown_flattens_two_level_columns():
     assert md.splitlines()[2] == "| 0 | 0.50 | 1.00 |"
 
 
+def test_frame_markdown_prints_counts_as_integers():
+    frame = pd.DataFrame({"a": [100.0, 0.25]}, index=["count", "mean"])
+    assert report.frame_markdown(frame).splitlines()[2:] == ["| count | 100 |", "| mean | 0.25 |"]
+
+
 def test_missing_results_are_reported_not_invented(tmp_path):
     text = report.results_markdown(tmp_path)
     assert "not produced yet" in text and "|" not in text.split("not produced yet")[0]
