@@ -419,11 +419,13 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
                              initargs=(finished,)) as pool:
         jobs = [pool.submit(_train_quietly, tables.subset(p), seeds[p], settings, warm[p], _SharedCount(),
                             compact_every) for p in parts]
-        shown = 0
-        while wait(jobs, timeout=1.0)[1] or shown < finished.value:
-            if progress is not None and finished.value > shown:
-                progress.update(finished.value - shown)
-            shown = finished.value
+        shown, running = 0, True
+        while running:
+            running = bool(wait(jobs, timeout=1.0)[1])
+            now = finished.value  # read once: the workers keep adding to it
+            if progress is not None and now > shown:
+                progress.update(now - shown)
+            shown = now
         results = [job.result() for job in jobs]
     return A2CResult(**{f.name: _deal_back([getattr(r, f.name) for r in results], parts, n)
                         for f in fields(A2CResult)})

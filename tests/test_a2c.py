@@ -128,6 +128,17 @@ def test_worker_processes_give_the_same_runs():
     settings = A2CSettings(n_episodes=6)
     warm = np.where(np.arange(5)[:, None] % 2 == 0, np.random.default_rng(2).integers(0, 4, (5, 64)), -1)
     one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)
-    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, workers=2)
+    bar = Counter()
+    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar, workers=2)
     for f in ("episodes", "env_steps", "wins", "policy", "values", "dead_states"):
         np.testing.assert_array_equal(getattr(one, f), getattr(two, f), err_msg=f)
+    assert bar.n == 5  # every finished run reached the parent's progress bar
+
+
+class Counter:
+    """A progress bar stand-in."""
+
+    n = 0
+
+    def update(self, k):
+        self.n += k
