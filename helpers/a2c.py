@@ -488,8 +488,7 @@ def _train_a2c(tables, seeds, settings, warm, progress, compact_every):
         counter += np.uint64(1)
         logits, _ = actor_forward(nets, state[:, None])
         eps = settings.epsilon(episode)
-        warm_now = np.where((episode < settings.warm_start)[:, None], warm[run], -1)
-        warm_action = warm_now[np.arange(len(run)), state]
+        warm_action = np.where(episode < settings.warm_start, warm[run, state], -1)
         action = choose_actions(logits[:, 0, :], u, eps, warm_action, settings.greedy)
         sa = (run * N_STATES + state) * N_ACTIONS + action
         nxt, rew = next_flat[sa], reward_flat[sa]
@@ -524,8 +523,9 @@ def _train_a2c(tables, seeds, settings, warm, progress, compact_every):
                 result.solved[g] = solved[stop] & ~bad[stop]
                 result.diverged[g] = bad[stop]
                 result.policy[g] = policy[stop]
-                result.values[g] = state_values(take(nets, fin))
-                result.dead_states[g] = dead_states(take(nets, fin))
+                stopped = take(sub, stop)
+                result.values[g] = state_values(stopped)
+                result.dead_states[g] = dead_states(stopped)
                 done_flag[fin] = True
                 if progress is not None:
                     progress.update(int(stop.sum()))
