@@ -234,16 +234,6 @@ def user_goals(holes, phase1_goals, rng):
 
 # ----------------------------------------------------------------------------- tasks and runs
 
-def build_tasks(holes, goals, starts, rewards=None):
-    """TaskTables for hole maps with G at ``goals`` and S at ``starts``: true reward, or
-    the reward tables of the (n, 132) vectors ``rewards`` under the same dynamics.
-    Episodes end at the holes and at G either way. Returns (tables, maps with S and G)."""
-    tables, maps = tables_with_goal(holes, goals, starts)
-    if rewards is not None:
-        tables = tables.with_reward(reward_table(rewards, tables.next_state))
-    return tables, maps
-
-
 def stack_tables(tables):
     """One TaskTables holding the tasks of several, in order."""
     return TaskTables(*(np.concatenate([getattr(t, k) for t in tables])
@@ -317,21 +307,29 @@ def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes
     sampled = sample_goals(sampler, is_hole, int(rngs["gan"].integers(2**31)), rngs["placement"])
     edge_goal, edge_start, edge_redraws = uniform_edge_goals(is_hole, rngs["placement"])
     user_goal, user_start, user_edge, user_redraws = user_goals(is_hole, sampled.goal, rngs["placement"])
-    tasks = {
-        "phase1_gan": build_tasks(holes, sampled.goal, sampled.start, sampled.reward),
-        "phase1_true": build_tasks(holes, sampled.goal, sampled.start),
-        "phase1_edge": build_tasks(holes, edge_goal, edge_start),
-    }
-    tasks.update({a: build_tasks(holes, user_goal, user_start) for a in USER_TASK_ARMS})
-    tables = {a: t for a, (t, _) in tasks.items()}
+    # three distinct tasks per repeat: the GAN's goal (under the GAN's reward for phase1_gan,
+    # the true reward for phase1_true; episodes end at the holes and at G either way), the
+    # control's edge goal, and the user's goal shared by every arm that learns the user's task
+    gan_goal, gan_maps = tables_with_goal(holes, sampled.goal, sampled.start)
+    edge_task, edge_maps = tables_with_goal(holes, edge_goal, edge_start)
+    user_task, user_maps = tables_with_goal(holes, user_goal, user_start)
+    tables = {"phase1_gan": gan_goal.with_reward(reward_table(sampled.reward, gan_goal.next_state)),
+              "phase1_true": gan_goal, "phase1_edge": edge_task, **dict.fromkeys(USER_TASK_ARMS, user_task)}
+    maps = {"phase1_gan": gan_maps, "phase1_true": gan_maps, "phase1_edge": edge_maps,
+            **dict.fromkeys(USER_TASK_ARMS, user_maps)}
     q, won, steps, visited = run_batches(tables, settings, rngs, progress)
     return Experiment(settings, seed, holes, map_seeds, map_edges, sampled,
-                      {a: m for a, (_, m) in tasks.items()}, tables, q, won, steps, visited,
+                      maps, tables, q, won, steps, visited,
                       edge_goal, edge_start, user_goal, user_start, user_edge,
                       {"edge control": edge_redraws, "user goal": user_redraws})
 
 
 # ----------------------------------------------------------------------------- metrics
+
+def per_win(total, wins):
+    """Cost per win: ``total`` / ``wins``, inf where there was no win."""
+    return np.where(wins > 0, total / np.maximum(wins, 1), np.inf)
+
 
 def run_metrics(won, steps):
     """Per-run metrics from episode logs won (n, E) bool and steps (n, E) int.
@@ -343,12 +341,10 @@ def run_metrics(won, steps):
     won, steps = np.atleast_2d(won).astype(bool), np.atleast_2d(steps)
     wins = won.sum(axis=1)
     interactions = steps.sum(axis=1)
-    with np.errstate(divide="ignore"):
-        per_win = np.where(wins > 0, interactions / np.maximum(wins, 1), np.inf)
     first = np.where(won.any(axis=1), won.argmax(axis=1) + 1.0, np.inf)
     early = won[:, :max(1, won.shape[1] // 4)].sum(axis=1)
     return {"wins": wins, "interactions": interactions, "won_fraction": wins / won.shape[1],
-            "interactions_per_win": per_win, "first_win": first, "early_wins": early}
+            "interactions_per_win": per_win(interactions, wins), "first_win": first, "early_wins": early}
 
 
 def value_agreement(q_a, q_b, terminal):
@@ -394,9 +390,7 @@ def runs_frame(exp):
             frame[f"{key}_{arm}"] = values
     for arm in PHASE2_ARMS:
         total = metrics[arm]["interactions"] + metrics[PRIOR_OF[arm]]["interactions"]
-        wins = metrics[arm]["wins"]
-        with np.errstate(divide="ignore"):
-            frame[f"charged_interactions_per_win_{arm}"] = np.where(wins > 0, total / np.maximum(wins, 1), np.inf)
+        frame[f"charged_interactions_per_win_{arm}"] = per_win(total, metrics[arm]["wins"])
     frame["value_corr_gan_vs_true"] = value_agreement(exp.q["phase1_gan"], exp.q["phase1_true"],
                                                       exp.tables["phase1_gan"].terminal)
     return frame
@@ -479,20 +473,23 @@ def author_skip_rule(runs):
     return np.logical_and.reduce([runs[f"early_wins_{a}"] >= AUTHOR_MIN_WINS for a in AUTHOR_CHECKED_ARMS])
 
 
+def paper_tables(runs):
+    """Tables 4.1 (won fraction) and 4.2 (interactions per win), this repository's numbers
+    beside the dissertation's: {"4.1": df, "4.2": df}."""
+    return {"4.1": side_by_side(runs, "won_fraction"), "4.2": side_by_side(runs, "interactions_per_win")}
+
+
 def skip_rule_tables(runs):
     """Tables 4.1 and 4.2 over only the repeats the author's skip rule keeps (to see how
     much of the dissertation's picture that filter can explain)."""
-    kept = runs[author_skip_rule(runs)]
-    return {"4.1": side_by_side(kept, "won_fraction"), "4.2": side_by_side(kept, "interactions_per_win")}
+    return paper_tables(runs[author_skip_rule(runs)])
 
 
 def dissertation_tables(path="results/reward_runs.csv"):
-    """Tables 4.1 (won fraction) and 4.2 (interactions per win) from a saved per-repeat
-    CSV, this repository's numbers beside the dissertation's. Returns {"4.1": df, "4.2": df}."""
+    """:func:`paper_tables` from a saved per-repeat CSV."""
     from helpers.artifacts import load_csv
 
-    runs = load_csv(path)
-    return {"4.1": side_by_side(runs, "won_fraction"), "4.2": side_by_side(runs, "interactions_per_win")}
+    return paper_tables(load_csv(path))
 
 
 # ----------------------------------------------------------------------------- paired statistics
