@@ -69,7 +69,9 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         keep = first_solved(goal_edge, solved, tasks_per_edge)
         if keep is not None:
             break
-    result = {k: np.concatenate([getattr(p[0], k) for p in parts])[keep] for k in ("q", "won", "steps", "visited")}
+    result = {k: np.concatenate([getattr(p[0], k) for p in parts]) for k in ("q", "won", "steps", "visited")}
+    candidate_steps = result["steps"].sum(axis=1)
+    result = {k: v[keep] for k, v in result.items()}
     policy = np.concatenate([p[1] for p in parts])[keep]
     tables = tables_from_maps(maps[keep])
     reward = fit_task_rewards(result["visited"], tables.next_state, tables.reward)
@@ -77,9 +79,8 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         maps=maps[keep], goal_edge=goal_edge[keep], seed=seeds[keep],
         q=result["q"].astype(np.float32), policy=policy, reward=reward.astype(np.float32),
         wins=result["won"].sum(axis=1), steps=result["steps"].sum(axis=1), episode_won=result["won"],
-        solved=reaches_goal(policy, tables), visited=result["visited"],
-        candidate_goal_edge=goal_edge, candidate_solved=solved,
-        candidate_steps=np.concatenate([p[0].steps.sum(axis=1) for p in parts]),
+        solved=solved[keep], visited=result["visited"],
+        candidate_goal_edge=goal_edge, candidate_solved=solved, candidate_steps=candidate_steps,
     )
 
 

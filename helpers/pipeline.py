@@ -12,6 +12,7 @@ import os
 import sys
 import time
 
+from helpers.artifacts import atomic_path
 from helpers.paths import ROOT, repo_path
 
 KERNEL_NAME = "gan-rl-venv"
@@ -94,9 +95,9 @@ def run(profile, only=None):
         timings[notebook] = round(time.perf_counter() - start, 1)
         print(f"[{profile}] {notebook} done in {timings[notebook]} s", flush=True)
     timing_file = repo_path(PROFILE_DIRS[profile]["results_dir"]) / "pipeline_timings.json"
-    timing_file.parent.mkdir(parents=True, exist_ok=True)
     previous = json.loads(timing_file.read_text()) if timing_file.exists() else {}
-    timing_file.write_text(json.dumps({**previous, **timings}, indent=1) + "\n")
+    with atomic_path(timing_file) as tmp:
+        tmp.write_text(json.dumps({**previous, **timings}, indent=1) + "\n")
     from helpers import report
 
     print("wrote", report.write(PROFILE_DIRS[profile]["readme"], PROFILE_DIRS[profile]["results_dir"]))

@@ -3,10 +3,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import seaborn as sns
 
-from helpers.envs import ARROWS
+from helpers.envs import ARROWS, MOVES
 
 CELL_COLOURS = {"S": "#7fc97f", "F": "#deebf7", "H": "#3b3b3b", "G": "#fdc086"}
-ARROW_VECTORS = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}  # (dx, dy) in image coordinates
+ARROW_VECTORS = {a: (dc, dr) for a, (dr, dc) in MOVES.items()}  # (dx, dy) in image coordinates (y down)
 
 
 def _grid(ax, size):
