@@ -75,7 +75,7 @@ def edge_mask(edge, size=SIZE):
     return mask
 
 
-def follow(policies, starts, next_state, n_steps, stop=None):
+def follow(policies, starts, next_state, n_steps, stop):
     """Follow integer policies (n, S) from ``starts`` (n, k) under ``next_state`` (S, A).
 
     Returns (n, k) bool: whether a state in ``stop`` (S,) bool was entered within
@@ -123,11 +123,12 @@ def direction_shares(directions, labels=DIRECTIONS):
     return pd.Series({d: float(np.mean(directions == d)) for d in labels})
 
 
-def coverage_gap(shares):
+def coverage_gap(shares, missing=NO_DIRECTION):
     """Total-variation distance between the shares of the four edges and a uniform quarter each
-    (samples with no direction count as missing mass): 0 is perfect coverage, 1 the worst."""
+    (the share labelled ``missing``, e.g. samples with no direction, counts as missing mass):
+    0 is perfect coverage, 1 the worst."""
     shares = pd.Series(shares)
-    return 0.5 * (sum(abs(shares.get(e, 0.0) - 0.25) for e in EDGES) + shares.get(NO_DIRECTION, 0.0))
+    return 0.5 * (sum(abs(shares.get(e, 0.0) - 0.25) for e in EDGES) + shares.get(missing, 0.0))
 
 
 def solve_matrix(policies, maps, max_steps=MAX_EPISODE_STEPS):
@@ -237,21 +238,18 @@ def policy_summary(policies, train_policies, train_maps, maps_by_edge):
 
 # ----------------------------------------------------------------------------- rewards
 
-def border_edges(state, size=SIZE):
-    """The edges a state lies on (none for interior cells, two for corners)."""
-    return [e for e in EDGES if state in set(edge_states(e, size))]
+def edge_masks(size=SIZE):
+    """(4, size*size) bool: :func:`edge_mask` of each edge, in the order of EDGES."""
+    return np.stack([edge_mask(e, size) for e in EDGES])
 
 
 def goal_edge_shares(goals, size=SIZE):
     """Share of goal states per edge (corners count half to each of their edges) and interior."""
-    weights = dict.fromkeys(EDGES + ("interior",), 0.0)
-    for g in np.asarray(goals):
-        edges = border_edges(int(g), size)
-        for e in edges:
-            weights[e] += 1.0 / len(edges)
-        if not edges:
-            weights["interior"] += 1.0
-    return pd.Series(weights) / max(len(goals), 1)
+    on_edge = edge_masks(size)[:, np.asarray(goals, dtype=np.int64)]   # (4, n)
+    n_edges = on_edge.sum(axis=0)
+    weights = dict(zip(EDGES, (on_edge / np.maximum(n_edges, 1)).sum(axis=1)))
+    weights["interior"] = float((n_edges == 0).sum())
+    return pd.Series(weights) / max(len(on_edge[0]), 1)
 
 
 def reward_scores(rewards):
@@ -260,9 +258,7 @@ def reward_scores(rewards):
     ordered = np.sort(arrival, axis=1)
     peak = ordered[:, -1]
     goals = arrival.argmax(axis=1)
-    on_border = np.zeros(arrival.shape[1], dtype=bool)
-    for e in EDGES:
-        on_border[edge_states(e)] = True
+    on_border = edge_masks().any(axis=0)
     return pd.DataFrame({
         "peaks": (arrival >= PEAK_LEVEL).sum(axis=1),
         "goal": goals,
@@ -284,7 +280,7 @@ def reward_summary(rewards):
         "goal-on-edge rate": float(scores["goal_on_edge"].mean()),
     }
     out.update({f"share {k}": v for k, v in shares.items()})
-    out["coverage gap (TV to 1/4 each)"] = 0.5 * (sum(abs(shares[e] - 0.25) for e in EDGES) + shares["interior"])
+    out["coverage gap (TV to 1/4 each)"] = coverage_gap(shares, missing="interior")
     out["sharpness (mean)"] = scores["sharpness"].mean()
     out["margin (mean)"] = scores["margin"].mean()
     out["distinct goals"] = float(scores["goal"].nunique())

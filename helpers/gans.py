@@ -333,7 +333,7 @@ def sample_rewards(generator, n, seed):
 
 def sample_policies(generator, n, seed):
     """n policies (n, 64) as integer actions, from z seeded by ``seed``."""
-    return generate(generator, latent_noise(n, seed, generator.input_shape[-1])).argmax(axis=-1)
+    return policies_from_outputs(generate(generator, latent_noise(n, seed, generator.input_shape[-1])))
 
 
 def policies_from_outputs(outputs):

@@ -5,7 +5,7 @@ import pytest
 
 from helpers import gan_metrics as gm
 from helpers.envs import DOWN, LEFT, RIGHT, UP
-from helpers.maps import EDGES, generate_map
+from helpers.maps import EDGES, generate_map, place
 
 GOAL_BLOCK = 68  # start of the s' block in a 132-vector
 
@@ -20,14 +20,6 @@ def down_with_trap(cols):
     for c in cols:
         p[4 * 8 + c] = UP
     return p
-
-
-def open_map(start, goal, holes=()):
-    desc = np.full((8, 8), "F", dtype="<U1")
-    for h in holes:
-        desc[h] = "H"
-    desc[start], desc[goal] = "S", "G"
-    return desc
 
 
 def reward_with(arrival):
@@ -73,8 +65,8 @@ def test_direction_shares_and_coverage_gap():
 
 
 def test_solve_matrix_holes_goal_and_time_limit():
-    clear = open_map((0, 3), (7, 3), holes=[(4, 4)])
-    blocked = open_map((0, 3), (7, 3), holes=[(4, 3)])
+    clear = place([(4, 4)], (0, 3), (7, 3))
+    blocked = place([(4, 3)], (0, 3), (7, 3))
     solved = gm.solve_matrix([constant(DOWN), constant(LEFT)], [clear, blocked])
     np.testing.assert_array_equal(solved, [[True, False], [False, False]])
     assert not gm.solve_matrix([constant(DOWN)], [clear], max_steps=6)[0, 0]
@@ -82,9 +74,9 @@ def test_solve_matrix_holes_goal_and_time_limit():
 
 
 def test_held_out_solve_rate_uses_the_sample_direction():
-    maps = {"bottom": np.stack([open_map((0, c), (7, c)) for c in range(2)] +
-                               [open_map((0, 0), (7, 0), holes=[(3, 0)])]),
-            "top": np.stack([open_map((7, 1), (0, 1))])}
+    maps = {"bottom": np.stack([place([], (0, c), (7, c)) for c in range(2)] +
+                               [place([(3, 0)], (0, 0), (7, 0))]),
+            "top": np.stack([place([], (7, 1), (0, 1))])}
     rate = gm.held_out_solve_rate([constant(DOWN), constant(DOWN), constant(UP)],
                                   ["bottom", "none", "top"], maps)
     np.testing.assert_allclose(rate, [2 / 3, 0.0, 1.0])
@@ -100,7 +92,7 @@ def test_held_out_maps_skip_training_maps():
 
 
 def test_novelty_counts_only_non_terminal_states_of_the_training_map():
-    desc = open_map((0, 3), (7, 3), holes=[(2, 2), (5, 5)])   # 64 - 2 holes - 1 goal = 61
+    desc = place([(2, 2), (5, 5)], (0, 3), (7, 3))   # 64 - 2 holes - 1 goal = 61
     train = constant(DOWN)
     sample = train.copy()
     sample[[2 * 8 + 2, 7 * 8 + 3]] = LEFT           # a hole and the goal: not counted
