@@ -43,7 +43,8 @@ def main():
     n_candidates = len(data["candidate_solved"])
     full_rate = data["candidate_steps"].sum() / full_time  # Q-learning steps over the whole collection time
 
-    # the first tasks again, for both learners: batched throughput on them, and the reference loop
+    # a few seeded maps (the collection's first seeds, goal edges cycling through EDGES, so not
+    # the collection's own first maps), for both learners: batched throughput on them, and the reference loop
     maps = make_maps(np.resize(np.array(EDGES), args.reference_tasks), task_seeds(args.seed, args.reference_tasks))
     start = time.perf_counter()
     res = q_learning(tables_from_maps(maps), settings, rng=np.random.default_rng(0))
