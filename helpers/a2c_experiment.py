@@ -292,12 +292,17 @@ def plain_statement(runs):
     return "\n".join(lines)
 
 
+def setting_tables(runs, n_boot=1000, seed=0):
+    """The README's tables from one setting's runs: {"4.3": ..., "4.4": ..., "arms": ..., "tests": ...}."""
+    return {"4.3": table_4_3(runs), "4.4": table_4_4(runs), "arms": arm_summary(runs, n_boot, seed), "tests": rank_tests(runs)}
+
+
 def summary_tables(path="results/a2c_runs.csv", setting="dissertation", n_boot=1000, seed=0):
-    """The README's tables from the saved per-run CSV: {"4.3": ..., "4.4": ..., "arms": ..., "tests": ...}."""
+    """:func:`setting_tables` of one setting's runs in the saved per-run CSV."""
     from helpers.artifacts import load_csv
 
     runs = load_csv(path)
     runs = runs[runs.setting == setting]
     if runs.empty:
         raise KeyError(f"{path} has no runs of the setting {setting!r}")
-    return {"4.3": table_4_3(runs), "4.4": table_4_4(runs), "arms": arm_summary(runs, n_boot, seed), "tests": rank_tests(runs)}
+    return setting_tables(runs, n_boot, seed)

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 
 from helpers.envs import tables_from_maps
-from helpers.maps import EDGES, generate_map
+from helpers.maps import EDGES, generate_map, non_terminal
 from helpers.policies import reaches_goal
 from helpers.qlearning import QSettings, greedy_policy, q_learning
 from helpers.rewards import fit_task_rewards, observed_transitions, predict
@@ -97,8 +97,8 @@ def regression_error(d):
 def valued_share(d):
     """Per task, the share of non-terminal states whose V* = max_a Q* is positive: states
     from which learning found a way to G. Elsewhere Q stays 0 and the greedy action is a tie."""
-    non_terminal = ~np.isin(d["maps"].reshape(len(d["maps"]), -1), ["H", "G"])
-    return ((d["q"].max(axis=2) > 0) & non_terminal).sum(axis=1) / non_terminal.sum(axis=1)
+    states = non_terminal(d["maps"])
+    return ((d["q"].max(axis=2) > 0) & states).sum(axis=1) / states.sum(axis=1)
 
 
 def summary_by_edge(d):

@@ -11,7 +11,7 @@ import gymnasium
 import numpy as np
 from gymnasium.envs.toy_text.frozen_lake import FrozenLakeEnv
 
-from helpers.maps import EDGES, SIZE, generate_map, to_rows
+from helpers.maps import EDGES, SIZE, generate_map, hole_map, to_rows
 
 ENV_ID = "DynamicFrozenLake-v0"
 MAX_EPISODE_STEPS = 100
@@ -106,9 +106,8 @@ def tables_from_maps(maps):
 
 def tables_with_goal(maps, goal_states, start_states):
     """Dynamics of the maps' holes with G moved to ``goal_states`` and S to ``start_states``."""
-    maps = np.array(maps, copy=True)
+    maps = hole_map(maps)
     flat = maps.reshape(len(maps), -1)
-    flat[np.isin(flat, ["S", "G"])] = "F"
     rows = np.arange(len(maps))
     if np.any(flat[rows, goal_states] == "H") or np.any(flat[rows, start_states] == "H"):
         raise ValueError("goal and start cells must not be holes")

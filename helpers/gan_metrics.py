@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from helpers.envs import MAX_EPISODE_STEPS, open_grid_next_state, tables_from_maps
-from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map
+from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, non_terminal
 from helpers.policies import follow as follow_one
 from helpers.rewards import arrival_reward
 
@@ -170,12 +170,6 @@ def held_out_solve_rate(policies, directions, maps_by_edge):
         if len(idx):
             rate[idx] = solve_matrix(policies[idx], maps).mean(axis=1)
     return rate
-
-
-def non_terminal(maps):
-    """(n, 64) bool: states of each map that are neither a hole nor the goal."""
-    flat = np.asarray(maps).reshape(len(maps), -1)
-    return ~np.isin(flat, ["H", "G"])
 
 
 def novelty(policies, train_policies, train_maps, chunk=100):

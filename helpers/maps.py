@@ -58,6 +58,19 @@ def reachable(holes, state, size=SIZE):
     return seen
 
 
+def hole_map(desc):
+    """The map with S and G turned into frozen cells: only frozen cells and holes remain."""
+    desc = np.array(desc, copy=True)
+    desc[np.isin(desc, ["S", "G"])] = "F"
+    return desc
+
+
+def non_terminal(maps):
+    """(n, size*size) bool: the states of each map that are neither a hole nor the goal."""
+    flat = np.asarray(maps).reshape(len(maps), -1)
+    return ~np.isin(flat, ["H", "G"])
+
+
 def has_path(desc):
     """True when G can be reached from S through S/F/G cells (4-neighbourhood)."""
     flat = np.asarray(desc).reshape(-1)

@@ -10,7 +10,7 @@ each notebook of the paper profile took (``results/pipeline_timings.json``).
 import argparse
 import json
 
-from helpers.artifacts import ArtifactError, atomic_path
+from helpers.artifacts import ArtifactError, atomic_path, load_csv
 from helpers.paths import repo_path
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
@@ -52,16 +52,14 @@ def reward_section(results_dir):
 
 
 def a2c_section(results_dir):
-    from helpers.a2c_experiment import SETTINGS, summary_tables
+    from helpers.a2c_experiment import SETTINGS, setting_tables
     from helpers.pipeline import parameters
 
     params = parameters("05_a2c_warm_start.ipynb", "paper")  # the notebook's bootstrap, so the CIs agree
+    runs = load_csv(results_dir / "a2c_runs.csv")
     parts = []
-    for setting in SETTINGS:
-        try:
-            tables = summary_tables(results_dir / "a2c_runs.csv", setting, params["n_boot"], params["seed"])
-        except KeyError:
-            continue  # a setting the run did not include
+    for setting in [s for s in SETTINGS if s in set(runs.setting)]:  # the named settings the run included
+        tables = setting_tables(runs[runs.setting == setting], params["n_boot"], params["seed"])
         label = ("the dissertation's settings" if setting == "dissertation"
                  else f"named working setting `{setting}` (see notebook 05)")
         parts += [

@@ -43,7 +43,7 @@ import pandas as pd
 from scipy import stats
 
 from helpers.envs import TaskTables, tables_with_goal
-from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, reachable
+from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, hole_map, reachable
 from helpers.policies import reaches_goal
 from helpers.qlearning import QSettings, greedy_policy, q_learning
 from helpers.rewards import N_FEATURES, NEXT_BLOCK, goal_state, reward_table
@@ -96,13 +96,6 @@ def edges_of(state, size=SIZE):
 def all_edge_states(size=SIZE):
     """The distinct states on any edge (28 on an 8x8 map)."""
     return np.unique(np.concatenate([edge_states(e, size) for e in EDGES]))
-
-
-def hole_map(desc):
-    """The map with S and G turned into frozen cells: only frozen cells and holes remain."""
-    desc = np.array(desc, copy=True)
-    desc[np.isin(desc, ["S", "G"])] = "F"
-    return desc
 
 
 def start_candidates(holes, goal, goal_edges, size=SIZE):
