@@ -75,7 +75,18 @@ def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
     assert tables["4.3"].loc["count", "this repository"] == 2
 
 
-def test_settings_check_runs_every_named_setting_on_hole_free_maps():
+def test_settings_check_runs_every_named_setting_on_hole_free_maps(monkeypatch):
+    seen = []
+
+    def spy(tables, *args, **kwargs):
+        seen.append(tables)
+        return train_a2c(tables, *args, **kwargs)
+
+    monkeypatch.setattr(ax, "train_a2c", spy)
     check = ax.settings_check(["dissertation", "plain_sgd_sampled"], 3, 3, 0)
     assert check.groupby("setting").size().to_dict() == {"dissertation": 3, "plain_sgd_sampled": 3}
     assert (check.episodes <= 3).all()
+    assert len(seen) == 2
+    for tables in seen:  # the only terminal state of each map is its goal: no holes
+        np.testing.assert_array_equal(tables.terminal, tables.goal)
+        assert (tables.goal.sum(axis=1) == 1).all()

@@ -78,4 +78,17 @@ def test_tables_terminal_and_goal_masks():
     flat = maps[0].ravel()
     assert np.array_equal(tables.terminal[0], np.isin(flat, ["H", "G"]))
     assert np.array_equal(tables.goal[0], flat == "G")
-    assert tables.reward.sum() == pytest.approx(tables.reward[0][tables.next_state[0] == np.argmax(flat == "G")].sum())
+    # reward 1 exactly for the moves that enter G from a non-terminal state, 0 for all others
+    enters_goal = (tables.next_state[0] == np.argmax(flat == "G")) & ~tables.terminal[0][:, None]
+    assert enters_goal.any()
+    np.testing.assert_array_equal(tables.reward[0], enters_goal.astype(float))
+
+
+def test_reward_table_on_a_hand_built_map():
+    desc = np.full((8, 8), "F")
+    desc[0, 0], desc[0, 2], desc[1, 2] = "S", "G", "H"
+    reward = tables_from_maps(desc[None]).reward[0]
+    # G at state 2 is entered from 1 (RIGHT) and 3 (LEFT); from below is the hole (terminal)
+    expected = np.zeros((64, 4))
+    expected[1, RIGHT] = expected[3, LEFT] = 1.0
+    np.testing.assert_array_equal(reward, expected)

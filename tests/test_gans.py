@@ -94,7 +94,9 @@ def test_sampling_units_and_save_load(tmp_path):
     gan, _, _ = train_tiny("reward", seed=0)
     w = gans.sample_rewards(gan.generator, 7, seed=11)
     assert w.shape == (7, 132)
-    assert (-0.06 < w).all() and (w < 1.06).all()               # back in reward units
+    # back in reward units: the inference-mode sigmoid output y, mapped by (y - 0.05) / 0.9
+    y = gan.generator(gans.latent_noise(7, 11, 16), training=False).numpy().astype(np.float64)
+    np.testing.assert_allclose(w, (y - 0.05) / 0.9, rtol=1e-6, atol=1e-7)
     np.testing.assert_array_equal(w, gans.sample_rewards(gan.generator, 7, seed=11))
     path = tmp_path / "reward_generator.keras"
     gans.save_generator(gan.generator, path)

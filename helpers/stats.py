@@ -1,0 +1,272 @@
+"""Statistics shared by the experiments: summaries, bootstrap intervals, paired and
+map-level tests, survival comparisons and multiplicity correction.
+
+Conventions, stated once:
+
+* **Clusters.** Runs on one map share the map (and, across arms, their seeds), so they are
+  not independent. The *cluster* mode of :func:`bootstrap` resamples whole clusters (maps)
+  with all their runs; map-level tests work on one number per map.
+* **Ties.** A zero paired difference carries no evidence about direction: the sign and
+  Wilcoxon tests drop zeros, and in a sign-flip test a zero stays zero. ``inf - inf``
+  (e.g. two runs that never won, each with infinite cost per win) is a tie. When *every*
+  difference is a tie, every test here returns statistic 0.0 and p = 1.0 (never NaN);
+  likewise a log-rank test without any event.
+* **Censoring.** Runs that never solve (diverged ones included) are right-censored at the
+  episode cap; the restricted mean is the area under the survival curve up to that cap.
+* **Intervals** are percentile bootstrap intervals (:func:`scipy.stats.bootstrap`), 95% by
+  default, seeded.
+* **Multiplicity.** :func:`adjust` takes the family of tests explicitly, by name.
+"""
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+from statsmodels.stats.multitest import multipletests
+
+DESCRIBE_ROWS = ["count", "infinite", "mean", "finite mean", "std", "min", "25%", "50%", "75%", "max"]
+
+
+class Estimate(NamedTuple):
+    estimate: float
+    low: float
+    high: float
+
+
+class Test(NamedTuple):
+    statistic: float
+    pvalue: float
+
+
+NO_EVIDENCE = Test(0.0, 1.0)  # what every test returns when all differences are ties
+
+
+# ----------------------------------------------------------------------------- summaries
+
+def quantile(values, q):
+    """Linear-interpolation quantile (pandas' default) that keeps +inf values meaningful:
+    between a finite value and inf it is inf, between two infs it is inf (not NaN)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    pos = (len(x) - 1) * q
+    lo, hi = int(np.floor(pos)), int(np.ceil(pos))
+    if x[lo] == x[hi]:
+        return float(x[lo])
+    return float(x[lo] + (x[hi] - x[lo]) * (pos - lo))
+
+
+def describe(values):
+    """pandas-style describe() that counts infinite values (e.g. cost per win of runs that
+    never won). "mean" and "std" are over all values (inf when any value is inf: the spread
+    is unbounded); "finite mean" is over the finite values only; the order statistics are exact."""
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return pd.Series([0, 0] + [np.nan] * (len(DESCRIBE_ROWS) - 2), index=DESCRIBE_ROWS)
+    finite = x[np.isfinite(x)]
+    all_finite = len(finite) == len(x)
+    mean = x.mean() if all_finite else np.inf
+    std = (x.std(ddof=1) if len(x) > 1 else np.nan) if all_finite else np.inf
+    rows = [len(x), len(x) - len(finite), mean, finite.mean() if len(finite) else np.nan, std, x.min(),
+            quantile(x, 0.25), quantile(x, 0.5), quantile(x, 0.75), x.max()]
+    return pd.Series(rows, index=DESCRIBE_ROWS, dtype=float)
+
+
+def pooled_ratio(numerator, denominator):
+    """sum(numerator) / sum(denominator), e.g. all interactions / all wins; inf without any win."""
+    den = float(np.sum(denominator))
+    return float(np.sum(numerator)) / den if den else np.inf
+
+
+def per_cluster(statistic, clusters, *columns):
+    """``statistic(*columns)`` within each cluster, as a Series indexed by the sorted cluster
+    labels, e.g. ``per_cluster(np.mean, runs["map"], runs.solved)``."""
+    labels, inverse = np.unique(np.asarray(clusters), return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    groups = np.split(order, np.cumsum(np.bincount(inverse))[:-1])
+    cols = [np.asarray(c) for c in columns]
+    return pd.Series([statistic(*(c[g] for c in cols)) for g in groups], index=labels, dtype=float)
+
+
+# ----------------------------------------------------------------------------- bootstrap
+
+def cluster_table(values, clusters):
+    """(n_clusters, largest cluster) array of the values, one row per cluster, NaN-padded."""
+    values = np.asarray(values, dtype=float)
+    _, inverse = np.unique(np.asarray(clusters), return_inverse=True)
+    sizes = np.bincount(inverse)
+    order = np.argsort(inverse, kind="stable")
+    position = np.arange(len(values)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    table = np.full((len(sizes), sizes.max()), np.nan)
+    table[inverse[order], position] = values[order]
+    return table
+
+
+def bootstrap(values, statistic=np.mean, clusters=None, n_boot=9999, level=0.95, seed=0,
+              method="percentile"):
+    """Estimate(statistic(values), low, high) with a bootstrap interval.
+
+    iid mode (``clusters=None``) resamples values; cluster mode resamples whole clusters
+    with all their values. ``statistic(x, axis=-1)`` must reduce along an axis like
+    ``np.mean``; with clusters of unequal size the table is NaN-padded, so pass a NaN-aware
+    statistic (``np.nanmean``). Vectorised: scipy resamples cluster indices in batches.
+    """
+    values = np.asarray(values, dtype=float)
+    table = cluster_table(values, np.arange(len(values)) if clusters is None else clusters)
+    point = float(statistic(table.reshape(-1), axis=-1))
+    if np.isnan(point) and not np.isnan(statistic(values, axis=-1)):
+        raise ValueError("clusters differ in size: pass a NaN-aware statistic such as np.nanmean")
+
+    def resampled(i, axis=-1):
+        x = table[i]  # (..., n_clusters, cluster size)
+        return statistic(x.reshape(*x.shape[:-2], -1), axis=-1)
+
+    batch = max(1, 4_000_000 // table.size)
+    with np.errstate(invalid="ignore"):
+        res = stats.bootstrap((np.arange(len(table)),), resampled, n_resamples=n_boot, batch=batch,
+                              confidence_level=level, method=method, rng=np.random.default_rng(seed))
+    return Estimate(point, float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+# ----------------------------------------------------------------------------- paired data
+
+def differences(x, y):
+    """x - y per pair, with inf - inf counted as a tie (0). Series are aligned on their index
+    (which must hold the same labels), arrays by position."""
+    if isinstance(x, pd.Series) and isinstance(y, pd.Series):
+        if set(x.index) != set(y.index) or not x.index.is_unique:
+            raise ValueError("paired series must have the same unique index labels")
+        y = y.loc[x.index]
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    with np.errstate(invalid="ignore"):
+        d = x - y
+    return np.where(np.isinf(x) & (x == y), 0.0, d)
+
+
+def paired_difference(x, y, statistic=np.mean, n_boot=9999, level=0.95, seed=0):
+    """Estimate(statistic(x - y), low, high), resampling pairs. With one value per map and
+    arm (see :func:`per_cluster`) this is the map-level (cluster) bootstrap of the difference."""
+    return bootstrap(differences(x, y), statistic, n_boot=n_boot, level=level, seed=seed)
+
+
+def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided"):
+    """Test(mean difference, p): paired sign-flip permutation test of mean(x - y) = 0
+    (:func:`scipy.stats.permutation_test`, exact when 2^n <= n_resamples). Differences
+    must be finite."""
+    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
+    if not np.isfinite(d).all():
+        raise ValueError("sign-flip test needs finite differences (use wilcoxon for inf costs)")
+    if not np.any(d):
+        return NO_EVIDENCE
+    res = stats.permutation_test((d,), _mean, permutation_type="samples", vectorized=True,
+                                 n_resamples=n_resamples, alternative=alternative,
+                                 rng=np.random.default_rng(seed))
+    return Test(float(res.statistic), float(res.pvalue))
+
+
+def _mean(x, axis=-1):
+    return np.mean(x, axis=axis)
+
+
+def wilcoxon(x, y=None):
+    """Test(W, p): two-sided Wilcoxon signed-rank test on paired differences, zeros dropped
+    (:func:`scipy.stats.wilcoxon`); all ties give (0, 1)."""
+    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
+    d = d[d != 0]
+    if len(d) == 0:
+        return NO_EVIDENCE
+    res = stats.wilcoxon(d)
+    return Test(float(res.statistic), float(res.pvalue))
+
+
+def sign_test(x, y=None):
+    """Test(number of positive differences, p): two-sided exact sign test, zeros dropped
+    (:func:`scipy.stats.binomtest`); all ties give (0, 1)."""
+    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
+    d = d[d != 0]
+    if len(d) == 0:
+        return NO_EVIDENCE
+    k = int((d > 0).sum())
+    return Test(float(k), float(stats.binomtest(k, len(d)).pvalue))
+
+
+# ----------------------------------------------------------------------------- survival
+
+def restricted_mean(time, event, cap):
+    """Restricted mean time to event: the area under the Kaplan-Meier survival curve
+    (:func:`scipy.stats.ecdf`) from 0 to ``cap``. Without censoring before the cap it is
+    mean(min(time, cap)); times past the cap are censored there."""
+    time, event = np.asarray(time, dtype=float), np.asarray(event, dtype=bool)
+    event = event & (time <= cap)
+    time = np.minimum(time, cap)
+    if not event.any():
+        return float(cap)  # the curve stays at 1 (censored runs are followed to the cap)
+    sf = stats.ecdf(stats.CensoredData(uncensored=time[event], right=time[~event])).sf
+    steps = np.r_[0.0, sf.quantiles]
+    surv = np.r_[1.0, sf.probabilities]
+    width = np.diff(np.r_[steps, cap])
+    return float(np.sum(width * surv[:len(width)]))
+
+
+def logrank(time, event, group):
+    """Test(z, p): :func:`scipy.stats.logrank` of the ``group`` True runs against the others;
+    z > 0 means the True group has more events (solves sooner) than expected."""
+    time, event, group = np.asarray(time, float), np.asarray(event, bool), np.asarray(group, bool)
+    if not event.any():
+        return NO_EVIDENCE
+    res = stats.logrank(_censored(time[group], event[group]), _censored(time[~group], event[~group]))
+    return Test(float(res.statistic), float(res.pvalue))
+
+
+def _censored(time, event):
+    return stats.CensoredData(uncensored=time[event], right=time[~event])
+
+
+def stratified_logrank(time, event, group, strata):
+    """Test(z, p): log-rank test of the ``group`` True runs against the others, stratified
+    (e.g. by map): observed-minus-expected events of the True group and their hypergeometric
+    variances are summed over every stratum and event time, z = sum(O - E) / sqrt(sum V).
+    With one stratum this is :func:`scipy.stats.logrank` (which has no strata)."""
+    time, event, group = np.asarray(time, float), np.asarray(event, bool), np.asarray(group, bool)
+    _, s = np.unique(np.asarray(strata), return_inverse=True)
+    times = np.unique(time[event])
+    if len(times) == 0:
+        return NO_EVIDENCE
+    at_risk_x, events_x = _risk_table(time, event, s, times, group)
+    at_risk_y, events_y = _risk_table(time, event, s, times, ~group)
+    n, d = at_risk_x + at_risk_y, events_x + events_y
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expected = np.where(n > 0, at_risk_x * d / n, 0.0)
+        var = np.where(n > 1, at_risk_x * at_risk_y * d * (n - d) / (n ** 2 * (n - 1)), 0.0)
+    o_minus_e, v = float(np.sum(events_x - expected)), float(np.sum(var))
+    if v == 0:
+        return NO_EVIDENCE
+    z = o_minus_e / np.sqrt(v)
+    return Test(float(z), float(2 * stats.norm.sf(abs(z))))
+
+
+def _risk_table(time, event, strata, times, mask):
+    """(at risk, events), each (n_strata, n_times), of the runs in ``mask`` at each event time."""
+    n_strata, n_t = strata.max() + 1, len(times)
+    last = np.searchsorted(times, time[mask], side="right")  # at risk at times[:last]
+    leave = np.bincount(strata[mask] * (n_t + 1) + last, minlength=n_strata * (n_t + 1))
+    at_risk = np.cumsum(leave.reshape(n_strata, n_t + 1)[:, ::-1], axis=1)[:, ::-1][:, 1:]
+    hit = event[mask]
+    where = np.searchsorted(times, time[mask][hit])
+    events = np.bincount(strata[mask][hit] * n_t + where, minlength=n_strata * n_t).reshape(n_strata, n_t)
+    return at_risk.astype(float), events.astype(float)
+
+
+# ----------------------------------------------------------------------------- multiplicity
+
+def adjust(pvalues, family, method="holm"):
+    """Adjusted p-values over exactly the tests named in ``family`` (each must be a key of
+    ``pvalues``), by :func:`statsmodels.stats.multitest.multipletests` (Holm by default)."""
+    family = list(family)
+    if len(set(family)) != len(family):
+        raise ValueError("family names a test twice")
+    missing = [name for name in family if name not in pvalues]
+    if missing:
+        raise KeyError(f"no p-value for {missing}")
+    p = np.array([pvalues[name] for name in family], dtype=float)
+    if np.isnan(p).any():
+        raise ValueError("a p-value in the family is NaN")
+    return pd.Series(multipletests(p, method=method)[1], index=family, name=f"{method} p")
