@@ -1,11 +1,13 @@
 # The README's two commands: `make reproduce` (whole pipeline, paper scale) and `make test`.
-PYTHON ?= python3
-VENV   := .venv
-BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed
-QUICK  := build/quick
+PYTHON    ?= python3
+VENV      := .venv
+BIN       := $(VENV)/bin
+STAMP     := $(VENV)/.installed
+QUICK     := build/quick
+REFERENCE := tests/nbval_reference
+NBVAL_RUN := build/nbval
 
-.PHONY: venv reproduce test unit-tests quick-pipeline nbval benchmarks clean-quick
+.PHONY: venv reproduce test unit-tests quick-pipeline nbval refresh-references benchmarks clean-quick
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -13,23 +15,41 @@ $(STAMP): requirements.txt pyproject.toml
 	$(BIN)/python -m pip install --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# the pinned packages, and the project's Jupyter kernel (gan-rl-venv, running this venv's Python),
+# so that `.venv/bin/jupyter lab` lists it right away
 venv: $(STAMP)
+	@$(BIN)/python -m helpers.pipeline --register-kernel
 
 # every notebook at the dissertation's scale; executed copies in results/, artifacts in data/
 reproduce: venv
 	$(BIN)/python -m helpers.pipeline --profile paper
 
-# unit tests, then the quick profile through papermill, then nbval over its executed notebooks
+# unit tests, then the quick profile through papermill, then nbval against the committed references
 test: unit-tests quick-pipeline nbval
 
 unit-tests: venv
 	$(BIN)/python -m pytest tests
 
+# the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?
 quick-pipeline: venv clean-quick
 	$(BIN)/python -m helpers.pipeline --profile quick
+	$(BIN)/python -m pytest -q -p no:cacheprovider tests/nbval_figures_check.py
 
+# re-execute the committed quick-profile references (in a scratch copy) and compare every output
 nbval: venv
-	$(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider $(QUICK)/notebooks
+	rm -rf $(NBVAL_RUN)
+	mkdir -p $(NBVAL_RUN)
+	cp $(REFERENCE)/*.ipynb $(NBVAL_RUN)/
+	$(BIN)/python -m pytest --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
+	    -p no:cacheprovider $(NBVAL_RUN)
+
+# on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it)
+refresh-references: venv clean-quick
+	$(BIN)/python -m helpers.pipeline --profile quick
+	mkdir -p $(REFERENCE)
+	rm -f $(REFERENCE)/*.ipynb
+	cp $(QUICK)/notebooks/*.ipynb $(REFERENCE)/
+	@echo "references refreshed in $(REFERENCE)/: review them with git diff, then commit them"
 
 benchmarks: venv
 	$(BIN)/python benchmarks/collection.py

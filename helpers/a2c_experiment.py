@@ -40,15 +40,28 @@ ARM_LABELS = {"gan": "A2C with WS (GAN policy)", "standard": "A2C (standard)",
               "random": "Control b: WS from a random policy"}
 
 # Named settings. "dissertation" is section 4.2.3 as written; the other is a stated change.
-SETTINGS = {
-    "dissertation": A2CSettings(),
+# Each named setting is what it changes from a base: the dissertation's values, or the ones
+# notebook 05 takes as parameters (see named_settings).
+DEPARTURES = {
+    "dissertation": {},
     # momentum 0.9 makes the effective step lr / (1 - 0.9) = 1.0, and the greedy share takes
     # the argmax; without momentum and sampling from pi the actor explores by its own policy
-    "plain_sgd_sampled": A2CSettings(momentum=0.0, greedy="sample"),
+    "plain_sgd_sampled": dict(momentum=0.0, greedy="sample"),
     # the two changes one at a time, for the ablation on hole-free maps
-    "plain_sgd": A2CSettings(momentum=0.0),
-    "sampled": A2CSettings(greedy="sample"),
+    "plain_sgd": dict(momentum=0.0),
+    "sampled": dict(greedy="sample"),
 }
+SETTINGS = {name: replace(A2CSettings(), **changes) for name, changes in DEPARTURES.items()}
+
+
+def named_settings(names, **base):
+    """{name: setting} for the named settings built on ``A2CSettings(**base)`` (notebook 05's
+    parameters): the base values with each setting's departures applied. With the
+    dissertation's values as base, each equals ``SETTINGS[name]``."""
+    unknown = [n for n in names if n not in DEPARTURES]
+    if unknown:
+        raise ValueError(f"unknown A2C settings {unknown}; the named settings are {list(DEPARTURES)}")
+    return {name: replace(A2CSettings(**base), **DEPARTURES[name]) for name in names}
 ABLATION = ("dissertation", "plain_sgd", "sampled", "plain_sgd_sampled")
 
 # The numbers printed in the dissertation. They were not measured: statistics.ipynb drew
@@ -104,9 +117,10 @@ def gan_policies(generator, n_maps, runs_per_arm, seed):
     return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, N_STATES)
 
 
-def settings_check(names, n_maps, n_episodes, seed, progress=None, workers=1):
+def settings_check(names, n_maps, n_episodes, seed, progress=None, workers=1, base=None):
     """Standard A2C under each named setting on ``n_maps`` seeded maps *without holes* (random
     goal edges): the easiest version of the task, to see whether a setting learns at all.
+    ``base``: optional A2CSettings fields the named settings are built on (:func:`named_settings`).
     Returns one row per run: setting, map, episodes, solved, diverged."""
     rng = np.random.default_rng([seed, 9])
     edges, map_seeds = rng.choice(EDGES, size=n_maps), rng.integers(2 ** 32, size=n_maps)
@@ -114,7 +128,8 @@ def settings_check(names, n_maps, n_episodes, seed, progress=None, workers=1):
     seeds = run_seeds(n_maps, 1, seed)[:, 0]
     frames = []
     for name in names:
-        settings = replace(SETTINGS[name], n_episodes=n_episodes)
+        named = SETTINGS[name] if base is None else named_settings([name], **base)[name]
+        settings = replace(named, n_episodes=n_episodes)
         res = train_a2c(tables, seeds, settings, progress=progress, workers=workers)
         frames.append(pd.DataFrame({"setting": name, "map": np.arange(n_maps), "episodes": res.episodes,
                                     "solved": res.solved, "diverged": res.diverged}))

@@ -1,4 +1,5 @@
-"""Artifact I/O: atomic writes, and loads that say which notebook makes a missing artifact."""
+"""Artifact I/O: atomic writes with ordinary file modes, and loads whose one-line errors name
+the notebook that makes a missing or corrupt artifact and the command that rebuilds it."""
 import os
 import tempfile
 import zipfile
@@ -7,17 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
-from helpers.paths import repo_path
+from helpers.paths import profile_of, relative, repo_path
 
 # which notebook writes each artifact (by file name)
 PRODUCERS = {
-    "tasks.npz": "notebooks/01_data_collection.ipynb",
-    "reward_generator.keras": "notebooks/02_reward_gan.ipynb",
-    "reward_gan_history.csv": "notebooks/02_reward_gan.ipynb",
-    "policy_generator.keras": "notebooks/03_policy_gan.ipynb",
-    "policy_gan_history.csv": "notebooks/03_policy_gan.ipynb",
-    "reward_runs.csv": "notebooks/04_reward_warm_start.ipynb",
-    "a2c_runs.csv": "notebooks/05_a2c_warm_start.ipynb",
+    "tasks.npz": "01_data_collection.ipynb",
+    "reward_generator.keras": "02_reward_gan.ipynb",
+    "reward_gan_history.csv": "02_reward_gan.ipynb",
+    "02_reward_gan_metrics.csv": "02_reward_gan.ipynb",
+    "policy_generator.keras": "03_policy_gan.ipynb",
+    "policy_gan_history.csv": "03_policy_gan.ipynb",
+    "03_policy_gan_metrics.csv": "03_policy_gan.ipynb",
+    "03_policy_gan_through_training.csv": "03_policy_gan.ipynb",
+    "reward_runs.csv": "04_reward_warm_start.ipynb",
+    "a2c_runs.csv": "05_a2c_warm_start.ipynb",
 }
 
 
@@ -25,30 +29,79 @@ class ArtifactError(RuntimeError):
     """A required artifact is missing or unreadable."""
 
 
+def rebuild_command(notebook, profile):
+    """The command that remakes ``notebook``'s artifacts under ``profile``."""
+    if profile == "interactive":
+        return (f"run notebooks/{notebook} by hand (it writes build/interactive/), "
+                'or set input_dir = "data" to read the committed artifacts')
+    if profile in (None, "paper"):
+        return f"make reproduce (or .venv/bin/python -m helpers.pipeline --profile paper --only {notebook})"
+    return f".venv/bin/python -m helpers.pipeline --profile {profile} --only {notebook}"
+
+
 def producer_hint(path):
-    name = Path(path).name
-    nb = PRODUCERS.get(name)
-    how = f"run {nb} (or `make reproduce`)" if nb else "run the notebook that makes it (`make reproduce`)"
-    return f"{how} to create it"
+    """'made by notebooks/X; rebuild with: <command>' for the profile whose folder holds ``path``."""
+    notebook = PRODUCERS.get(Path(path).name)
+    if notebook is None:
+        return "rebuild the notebooks that make it (make reproduce)"
+    return f"it is made by notebooks/{notebook}; rebuild with: {rebuild_command(notebook, profile_of(path))}"
+
+
+def _first_line(err):
+    text = str(err).strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+def _corrupt(path, why):
+    return ArtifactError(f"corrupt artifact {relative(path)} ({why}): {producer_hint(path)}")
 
 
 def require(path):
-    """The resolved path of an existing artifact, or an ArtifactError naming its notebook."""
+    """The resolved path of an existing, readable artifact, or a one-line ArtifactError.
+
+    Zip-based artifacts (``.npz``, ``.keras``) are checked to be whole zip archives, and a
+    ``.keras`` file to hold Keras's ``config.json``: Keras itself reports a truncated file as
+    "File not found".
+    """
     path = repo_path(path)
     if not path.exists():
-        raise ArtifactError(f"missing artifact {path}: {producer_hint(path)}")
+        raise ArtifactError(f"missing artifact {relative(path)}: {producer_hint(path)}")
+    if path.suffix in (".npz", ".keras"):
+        if not zipfile.is_zipfile(path):
+            raise _corrupt(path, "not a complete zip archive")
+        if path.suffix == ".keras":
+            try:
+                with zipfile.ZipFile(path) as archive:
+                    names = set(archive.namelist())
+                    bad = archive.testzip()
+            except (OSError, zipfile.BadZipFile) as err:
+                raise _corrupt(path, _first_line(err)) from err
+            if "config.json" not in names or bad is not None:
+                raise _corrupt(path, f"damaged member {bad}" if bad else "no config.json inside")
     return path
+
+
+def file_mode():
+    """The mode an ordinary new file gets here (0666 minus the umask, usually 0644)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 @contextmanager
 def atomic_path(path):
-    """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
+    """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds.
+
+    The renamed file gets the ordinary mode of a new file (:func:`file_mode`), not the
+    owner-only 0600 of a temporary file.
+    """
     path = repo_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -73,10 +126,10 @@ def load_npz(path, keys=()):
         with np.load(path, allow_pickle=False) as data:
             out = {k: data[k] for k in data.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise ArtifactError(f"corrupt artifact {path} ({err}): {producer_hint(path)} again") from err
+        raise _corrupt(path, _first_line(err)) from err
     missing = [k for k in keys if k not in out]
     if missing:
-        raise ArtifactError(f"artifact {path} lacks {missing}: {producer_hint(path)} again")
+        raise ArtifactError(f"artifact {relative(path)} lacks {missing}: {producer_hint(path)}")
     return out
 
 
@@ -92,6 +145,9 @@ def load_csv(path):
 
     path = require(path)
     try:
-        return pd.read_csv(path)
+        frame = pd.read_csv(path)
     except (OSError, ValueError) as err:
-        raise ArtifactError(f"corrupt artifact {path} ({err}): {producer_hint(path)} again") from err
+        raise _corrupt(path, _first_line(err)) from err
+    if frame.empty:
+        raise _corrupt(path, "no rows")
+    return frame

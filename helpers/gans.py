@@ -49,22 +49,55 @@ TRUNK_UNITS = (256, 512, 1024)
 
 @dataclass(frozen=True)
 class GANSettings:
-    """Hyper-parameters of one GAN; the defaults are those of section 3.4.1."""
+    """Hyper-parameters of one GAN; the defaults are those of section 3.4.1.
+
+    Each field's docstring is its one-line description (CleanRL's ``Args`` style);
+    :func:`field_descriptions` reads them, :func:`settings_table` shows them.
+    """
 
     name: str = "dissertation"
-    latent_dim: int = 16          # |S| / 4
-    dropout_rate: float = 0.2     # the dissertation's keep probability p = 0.8
+    """label of the setting in tables and file columns"""
+    latent_dim: int = 16
+    """length of the generator's input z ~ N(0, I): |S| / 4 = 16"""
+    dropout_rate: float = 0.2
+    """Keras dropout rate of the generator trunk: 1 - the dissertation's keep probability p = 0.8"""
     bn_momentum: float = 0.8
-    leak: float = 0.2             # LeakyReLU slope a
+    """momentum of the generator's BatchNormalization layers"""
+    leak: float = 0.2
+    """negative slope a of every LeakyReLU"""
     learning_rate: float = 1e-4
+    """Adam learning rate of both networks (generator and discriminator)"""
     beta_1: float = 0.5
+    """Adam beta_1 of both networks"""
     beta_2: float = 0.999
+    """Adam beta_2 of both networks"""
     batch_size: int = 30
+    """real rows per iteration (with replacement), and as many fakes"""
     iterations: int = 5000
+    """training iterations (the dissertation's "epochs": one minibatch each)"""
     # departures from the dissertation, all off by default (named settings switch them on)
-    instance_noise: float = 0.0   # std of Gaussian noise added to every input D sees ...
-    final_noise: float | None = None  # ... decaying linearly to this std by the last iteration (None: constant)
-    minibatch_std: bool = False   # D also sees the batch's mean per-feature std (Karras et al. 2018)
+    instance_noise: float = 0.0
+    """std of Gaussian noise added to every input D sees (0: none, the dissertation)"""
+    final_noise: float | None = None
+    """std the instance noise decays to, linearly, by the last iteration (None: constant)"""
+    minibatch_std: bool = False
+    """D also sees the batch's mean per-feature std (Karras et al. 2018)"""
+
+
+def field_descriptions(cls=None):
+    """{field: one-line description} of a settings dataclass, read from the docstring under each field."""
+    import ast
+    import inspect
+    import textwrap
+
+    cls = GANSettings if cls is None else cls
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    out = {}
+    for node, after in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr)
+                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+            out[node.target.id] = after.value.value.strip()
+    return out
 
 
 REWARD_SETTINGS = GANSettings(iterations=5000)   # section 3.4.1
@@ -225,8 +258,9 @@ def layer_table(model):
 
 
 def settings_table(*settings):
-    """Named settings side by side (one column each), to show what differs."""
-    return pd.DataFrame({s.name: {k: str(v) for k, v in asdict(s).items()} for s in settings}).drop(index="name")
+    """Named settings side by side (one column each, then each field's description), to show what differs."""
+    table = pd.DataFrame({s.name: {k: str(v) for k, v in asdict(s).items()} for s in settings}).drop(index="name")
+    return table.assign(description=pd.Series(field_descriptions(GANSettings)))
 
 
 # ----------------------------------------------------------------------------- training

@@ -9,9 +9,11 @@ each notebook of the paper profile took (``results/pipeline_timings.json``).
 """
 import argparse
 import json
+import os
+from functools import partial
 
 from helpers.artifacts import ArtifactError, atomic_path, load_csv
-from helpers.paths import repo_path
+from helpers.paths import relative, repo_path
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
@@ -51,15 +53,21 @@ def reward_section(results_dir):
     ]
 
 
-def a2c_section(results_dir):
+def a2c_section(results_dir, n_boot=None, seed=None):
+    """Tables 4.3, 4.4 and the fair view; ``n_boot``/``seed`` default to notebook 05's own
+    parameters, so the confidence intervals agree with the notebook's."""
     from helpers.a2c_experiment import SETTINGS, setting_tables
-    from helpers.pipeline import parameters
 
-    params = parameters("05_a2c_warm_start.ipynb", "paper")  # the notebook's bootstrap, so the CIs agree
+    if n_boot is None or seed is None:
+        from helpers.pipeline import NOTEBOOK_DIR, parameters_cell
+
+        own = parameters_cell(NOTEBOOK_DIR / "05_a2c_warm_start.ipynb")
+        n_boot = own["n_boot"] if n_boot is None else n_boot
+        seed = own["seed"] if seed is None else seed
     runs = load_csv(results_dir / "a2c_runs.csv")
     parts = []
     for setting in [s for s in SETTINGS if s in set(runs.setting)]:  # the named settings the run included
-        tables = setting_tables(runs[runs.setting == setting], params["n_boot"], params["seed"])
+        tables = setting_tables(runs[runs.setting == setting], n_boot, seed)
         label = ("the dissertation's settings" if setting == "dissertation"
                  else f"named working setting `{setting}` (see notebook 05)")
         parts += [
@@ -72,7 +80,7 @@ def a2c_section(results_dir):
         ]
     return parts + [
         "The dissertation's tables 4.3 and 4.4 were not produced by an experiment: the author's "
-        "code drew them from normal distributions (`../shared/reference/original_code_facts.md`). "
+        "code drew them from normal distributions (see \"Differences from the original code\" below). "
         "The numbers above are the first measured ones. Per-run results: `results/a2c_runs.csv`; "
         "rank tests, survival curves and the settings check: `results/05_a2c_warm_start.ipynb`.",
     ]
@@ -82,21 +90,24 @@ def timing_section(results_dir):
     path = results_dir / "pipeline_timings.json"
     if not path.exists():
         return []
-    timings = json.loads(path.read_text())
+    content = json.loads(path.read_text())
+    timings = content.get("seconds", content)  # older files held only {notebook: seconds}
+    cores = content.get("cpu_count") or os.cpu_count()
     rows = "\n".join(f"| {nb} | {sec:.0f} s |" for nb, sec in timings.items())
     total = sum(timings.values())
-    return ["### Wall time of each notebook (last run of this profile, 2-core machine)",
+    return [f"### Wall time of each notebook (last run of this profile, {cores}-core machine)",
             "| notebook | wall time |\n|---|---|\n" + rows + f"\n| **total** | **{total / 60:.1f} min** |"]
 
 
-def results_markdown(results_dir="results"):
+def results_markdown(results_dir="results", n_boot=None, seed=None):
     results_dir = repo_path(results_dir)
     parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
-    for section in (reward_section, a2c_section):
+    for section in (reward_section, partial(a2c_section, n_boot=n_boot, seed=seed)):
+        name = getattr(section, "func", section).__name__
         try:
             parts += section(results_dir)
         except ArtifactError as err:
-            parts.append(f"_{section.__name__.replace('_section', '')} results not produced yet: {err}_")
+            parts.append(f"_{name.replace('_section', '')} results not produced yet: {err}_")
     parts += timing_section(results_dir)
     return "\n\n".join(parts)
 
@@ -109,10 +120,10 @@ def replace_between_markers(text, body):
     return f"{head}{START}\n{body}\n{END}{tail}"
 
 
-def write(readme="README.md", results_dir="results"):
+def write(readme="README.md", results_dir="results", n_boot=None, seed=None):
     readme = repo_path(readme)
     new = replace_between_markers(readme.read_text() if readme.exists() else f"{START}\n{END}\n",
-                                  results_markdown(results_dir))
+                                  results_markdown(results_dir, n_boot, seed))
     with atomic_path(readme) as tmp:
         tmp.write_text(new)
     return readme
@@ -123,7 +134,9 @@ def main(argv=None):
     parser.add_argument("--results-dir", default="results")
     parser.add_argument("--readme", default="README.md")
     args = parser.parse_args(argv)
-    print("wrote", write(args.readme, args.results_dir))
+    print(f"report: rebuilding the results section of {args.readme} from {args.results_dir}/ "
+          "(tables 4.1-4.4 from reward_runs.csv and a2c_runs.csv, wall times from pipeline_timings.json)", flush=True)
+    print("report: wrote", relative(write(args.readme, args.results_dir)))
 
 
 if __name__ == "__main__":

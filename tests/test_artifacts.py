@@ -48,3 +48,72 @@ def test_failed_write_leaves_nothing_behind_and_keeps_the_old_file(tmp_path):
             raise RuntimeError("crash mid-write")
     assert load_csv(path)["a"].tolist() == [1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv"]
+
+
+def test_missing_artifact_names_the_rebuild_command_of_its_profile():
+    with pytest.raises(ArtifactError) as err:
+        load_npz("build/quick/data/no_such_dir/../tasks_missing.npz")
+    assert "rebuild" in str(err.value)
+    for path, command in [
+        ("build/quick/data/models/reward_generator.keras",
+         ".venv/bin/python -m helpers.pipeline --profile quick --only 02_reward_gan.ipynb"),
+        ("data/models/policy_generator.keras", "make reproduce"),
+        ("build/scratch/data/tasks.npz", "--profile scratch --only 01_data_collection.ipynb"),
+    ]:
+        hint = artifacts.producer_hint(path)
+        assert command in hint and "notebooks/" in hint, hint
+
+
+def test_missing_artifact_error_is_one_repository_relative_line(tmp_path):
+    with pytest.raises(ArtifactError) as err:
+        artifacts.require("build/quick/results/never_written/a2c_runs.csv")
+    message = str(err.value)
+    assert message.startswith("missing artifact build/quick/results/never_written/a2c_runs.csv: it is made by "
+                              "notebooks/05_a2c_warm_start.ipynb; rebuild with: ")
+    assert "\n" not in message
+
+
+def test_truncated_keras_file_says_corrupt(tmp_path):
+    import zipfile
+
+    good = tmp_path / "policy_generator.keras"
+    with zipfile.ZipFile(good, "w") as z:
+        z.writestr("config.json", "{}")
+        z.writestr("model.weights.h5", b"x" * 1000)
+    artifacts.require(good)
+    good.write_bytes(good.read_bytes()[:200])  # cut short, as an interrupted copy would be
+    with pytest.raises(ArtifactError, match=r"^corrupt artifact .*policy_generator.keras .*03_policy_gan.ipynb"):
+        artifacts.require(good)
+
+
+def test_keras_file_without_a_model_says_corrupt(tmp_path):
+    import zipfile
+
+    path = tmp_path / "reward_generator.keras"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("other.txt", "x")
+    with pytest.raises(ArtifactError, match="corrupt artifact.*no config.json inside.*02_reward_gan"):
+        artifacts.require(path)
+
+
+def test_corrupt_keras_is_reported_by_the_loader_too(tmp_path):
+    from helpers.gans import load_generator
+
+    path = tmp_path / "policy_generator.keras"
+    path.write_bytes(b"\x00" * 64)
+    with pytest.raises(ArtifactError, match="corrupt"):
+        load_generator(path)
+
+
+def test_written_files_get_ordinary_modes(tmp_path):
+    path = save_csv(tmp_path / "runs.csv", pd.DataFrame({"a": [1]}))
+    assert path.stat().st_mode & 0o777 == artifacts.file_mode() == 0o666 & ~_umask()
+    assert save_npz(tmp_path / "x.npz", a=np.zeros(2)).stat().st_mode & 0o777 == artifacts.file_mode()
+
+
+def _umask():
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

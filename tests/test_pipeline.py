@@ -1,4 +1,7 @@
 import ast
+import json
+import os
+import subprocess
 import sys
 
 import nbformat
@@ -6,40 +9,87 @@ import pandas as pd
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from helpers import pipeline, report
-from helpers.paths import ROOT
+from helpers import params, pipeline, report
+from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
+
+NOTEBOOKS = list(pipeline.NOTEBOOKS)
+
+
+def read(notebook):
+    return nbformat.read(str(ROOT / "notebooks" / notebook), as_version=4)
 
 
 def parameter_names(notebook):
-    nb = nbformat.read(str(ROOT / "notebooks" / notebook), as_version=4)
+    nb = read(notebook)
     cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
     assert len(cells) == 1, f"{notebook} needs exactly one cell tagged 'parameters'"
     assert nb.cells.index(cells[0]) == 0, f"{notebook}: the parameters cell comes first"
     tree = ast.parse(cells[0].source)
-    return {t.id for node in tree.body if isinstance(node, ast.Assign) for t in node.targets}
+    return [t.id for node in tree.body if isinstance(node, ast.Assign) for t in node.targets]
 
 
-@pytest.mark.parametrize("notebook", list(pipeline.NOTEBOOKS))
-@pytest.mark.parametrize("profile", sorted(pipeline.PROFILE_DIRS))
-def test_every_profile_parameter_exists_in_the_notebook(notebook, profile):
-    # papermill only warns about unknown parameters; a typo would silently run the defaults
-    missing = set(pipeline.parameters(notebook, profile)) - parameter_names(notebook)
-    assert not missing, f"{notebook} has no parameters {missing}"
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "helpers.pipeline", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
 
 
-@pytest.mark.parametrize("notebook", list(pipeline.NOTEBOOKS))
-def test_notebooks_have_kernel_metadata_and_no_stderr(notebook):
-    nb = nbformat.read(str(ROOT / "notebooks" / notebook), as_version=4)
-    assert nb.metadata["kernelspec"]["name"] == "python3"
+# ----------------------------------------------------------------------------- one source for every parameter
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_paper_profile_injects_only_output_locations(notebook):
+    injected = pipeline.parameters(notebook, "paper")
+    assert set(injected) <= set(pipeline.OUTPUT_PARAMETERS), f"paper injects {set(injected) - set(pipeline.OUTPUT_PARAMETERS)}"
+    assert injected == {k: PROFILE_DIRS["paper"][k] for k in pipeline.OUTPUT_PARAMETERS if k in parameter_names(notebook)}
+    assert set(pipeline.NOTEBOOKS[notebook]) <= {"quick", "paper"} and not pipeline.NOTEBOOKS[notebook].get("paper")
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_quick_profile_parameters_exist_and_make_the_run_smaller(notebook):
+    names = parameter_names(notebook)
+    own = pipeline.parameters_cell(ROOT / "notebooks" / notebook)
+    for name, value in pipeline.NOTEBOOKS[notebook]["quick"].items():
+        assert name in names, f"{notebook} has no parameter {name}"
+        assert isinstance(value, int) and value < own[name], f"quick {name}={value} does not shrink {own[name]}"
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_every_parameter_has_a_rule_and_the_defaults_pass(notebook):
+    names = parameter_names(notebook)
+    assert set(names) == set(params.RULES[notebook]), f"rules differ from the parameters cell of {notebook}"
+    params.check(notebook, pipeline.parameters_cell(ROOT / "notebooks" / notebook))
+    for profile in PROFILE_DIRS:
+        params.check(notebook, pipeline.resolved_parameters(notebook, profile))
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_a_run_by_hand_reads_committed_inputs_and_writes_only_scratch(notebook):
+    own = pipeline.parameters_cell(ROOT / "notebooks" / notebook)
+    for key, value in INTERACTIVE.items():
+        if key in own:
+            assert own[key] == value, f"{notebook}: {key} defaults to {own[key]!r}, not {value!r}"
+    assert any(k in own for k in pipeline.OUTPUT_PARAMETERS)
+    first_markdown = next(c for c in read(notebook).cells if c.cell_type == "markdown")
+    assert "Where it reads and writes" in first_markdown.source and "build/interactive/" in first_markdown.source
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_notebook_validates_its_parameters_right_after_them(notebook):
+    cell = read(notebook).cells[1]
+    assert cell.cell_type == "code" and f'validate("{notebook}", globals())' in cell.source
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_notebooks_use_the_project_kernel_and_store_no_outputs(notebook):
+    nb = read(notebook)
+    assert nb.metadata["kernelspec"]["name"] == pipeline.KERNEL_NAME
     for cell in nb.cells:
-        for out in cell.get("outputs", []):
-            assert out.get("name") != "stderr", f"{notebook} stores stderr output"
+        assert not cell.get("outputs"), f"{notebook} stores outputs in notebooks/ (executed copies go elsewhere)"
 
 
-def test_quick_profile_never_writes_the_committed_artifacts():
-    quick = pipeline.PROFILE_DIRS["quick"]
-    for key in ("data_dir", "results_dir", "notebook_dir", "readme"):
-        assert quick[key].startswith("build/")
+def test_scratch_and_quick_profiles_never_write_the_committed_artifacts():
+    for profile in ("quick", "scratch"):
+        for key in ("input_dir", "data_dir", "results_dir", "notebook_dir", "readme"):
+            assert PROFILE_DIRS[profile][key].startswith(f"build/{profile}/")
 
 
 def test_kernel_runs_this_interpreter():
@@ -47,6 +97,74 @@ def test_kernel_runs_this_interpreter():
     spec = KernelSpecManager().get_kernel_spec(name)
     assert spec.argv[0] == sys.executable
 
+
+# ----------------------------------------------------------------------------- clear, early errors
+
+def test_only_accepts_numbers_and_stems_in_pipeline_order():
+    assert pipeline.select(["03", "01_data_collection"]) == ["01_data_collection.ipynb", "03_policy_gan.ipynb"]
+    assert pipeline.select(None) == NOTEBOOKS
+
+
+@pytest.mark.parametrize("only", [["02_reward_gam"], ["07"], []])
+def test_bad_only_lists_the_valid_names(only):
+    with pytest.raises(pipeline.PipelineError) as err:
+        pipeline.select(only)
+    assert all(nb in str(err.value) for nb in NOTEBOOKS)
+
+
+def test_misspelled_only_on_the_command_line_fails_before_running(tmp_path):
+    result = run_cli("--profile", "quick", "--only", "02_reward_gam")
+    assert result.returncode == 2
+    assert "no notebook '02_reward_gam' (did you mean 02_reward_gan" in result.stderr
+    assert "valid names: 01_data_collection.ipynb" in result.stderr and "[quick]" not in result.stdout
+
+
+def test_empty_only_on_the_command_line_lists_the_names():
+    result = run_cli("--profile", "quick", "--only")
+    assert result.returncode == 2 and "--only needs at least one notebook name; valid names:" in result.stderr
+
+
+def test_unknown_parameter_is_an_error():
+    result = run_cli("--profile", "quick", "--only", "04", "-p", "n_episode", "5")
+    assert result.returncode == 2
+    assert "-p n_episode: no selected notebook has a parameter 'n_episode'" in result.stderr
+    assert "n_episodes" in result.stderr  # the names it does have
+
+
+def test_bad_parameter_value_is_refused_before_running():
+    result = run_cli("--profile", "scratch", "--only", "04", "-p", "n_episodes", "-3")
+    assert result.returncode == 2
+    assert result.stderr.strip() == ("pipeline: error: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: "
+                                     "n_episodes must be a whole number >= 1")
+
+
+def test_paper_profile_refuses_changed_parameters():
+    with pytest.raises(pipeline.PipelineError, match="not allowed with --profile paper"):
+        pipeline.plan("paper", ["04"], {"n_episodes": 5})
+
+
+def test_parameter_overrides_reach_only_notebooks_that_have_them():
+    stages = dict(pipeline.plan("scratch", None, {"seed": 7, "tasks_per_edge": 3}))
+    assert stages["01_data_collection.ipynb"]["tasks_per_edge"] == 3
+    assert "tasks_per_edge" not in stages["02_reward_gan.ipynb"]
+    assert all(v["seed"] == 7 for v in stages.values())
+
+
+def test_values_on_the_command_line_are_python_literals():
+    assert pipeline.parse_value("3") == 3 and pipeline.parse_value("1e-4") == 1e-4
+    assert pipeline.parse_value('["dissertation"]') == ["dissertation"] and pipeline.parse_value("data") == "data"
+
+
+def test_unfinished_cells_are_found():
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("a = 1"), nbformat.v4.new_code_cell("b = 2"),
+                                         nbformat.v4.new_markdown_cell("text"), nbformat.v4.new_code_cell("")])
+    for cell in nb.cells[:2]:
+        cell.metadata["papermill"] = {"status": "completed"}
+    nb.cells[0].execution_count = 1  # the second never ran, though papermill calls it completed
+    assert pipeline.unfinished_cells(nb) == [1]
+
+
+# ----------------------------------------------------------------------------- the report
 
 def test_report_writes_between_markers_only():
     text = f"intro\n{report.START}\nold\n{report.END}\noutro\n"
@@ -71,3 +189,14 @@ def test_frame_markdown_prints_counts_as_integers():
 def test_missing_results_are_reported_not_invented(tmp_path):
     text = report.results_markdown(tmp_path)
     assert "not produced yet" in text and "|" not in text.split("not produced yet")[0]
+
+
+def test_timings_carry_this_machines_core_count(tmp_path):
+    dirs = dict(results_dir=str(tmp_path))
+    pipeline.write_timings("quick", {"01_data_collection.ipynb": 7.0}, dirs)
+    saved = json.loads((tmp_path / "pipeline_timings.json").read_text())
+    assert saved == {"cpu_count": os.cpu_count(), "seconds": {"01_data_collection.ipynb": 7.0}}
+    heading = report.timing_section(tmp_path)[0]
+    assert f"{os.cpu_count()}-core machine" in heading
+    (tmp_path / "pipeline_timings.json").write_text(json.dumps({"cpu_count": 64, "seconds": {"x": 1.0}}))
+    assert "64-core machine" in report.timing_section(tmp_path)[0]

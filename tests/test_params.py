@@ -1,0 +1,78 @@
+"""Parameter checks: one-line errors that name the parameter, its value and what is allowed,
+raised by the notebooks themselves before any work (in a real kernel) and by the pipeline."""
+import papermill
+import pytest
+
+from helpers import params
+from helpers.params import ParameterError
+from helpers.paths import ROOT
+from helpers.pipeline import ensure_kernel, parameters_cell
+
+
+def defaults(notebook):
+    return parameters_cell(ROOT / "notebooks" / notebook)
+
+
+@pytest.mark.parametrize("notebook, name, value, allowed", [
+    ("01_data_collection.ipynb", "tasks_per_edge", 0, "a whole number >= 1"),
+    ("04_reward_warm_start.ipynb", "n_episodes", -3, "a whole number >= 1"),
+    ("02_reward_gan.ipynb", "learning_rate", -1e-4, "a number > 0"),
+    ("05_a2c_warm_start.ipynb", "momentum", 1.0, "a number in [0, 1)"),
+])
+def test_negative_or_zero_values_are_refused(notebook, name, value, allowed):
+    with pytest.raises(ParameterError) as err:
+        params.check(notebook, {**defaults(notebook), name: value})
+    assert str(err.value) == f"{name} = {value!r} is not allowed in {notebook}: {name} must be {allowed}"
+
+
+@pytest.mark.parametrize("name, value", [("n_maps", "100"), ("n_maps", 2.5), ("nesterov", 1), ("workers", True),
+                                          ("input_dir", 3)])
+def test_wrong_types_are_refused(name, value):
+    with pytest.raises(ParameterError, match=f"^{name} = .* is not allowed in 05_a2c_warm_start.ipynb: {name} must be"):
+        params.check("05_a2c_warm_start.ipynb", {**defaults("05_a2c_warm_start.ipynb"), name: value})
+
+
+def test_unknown_setting_names_list_the_allowed_ones():
+    with pytest.raises(ParameterError) as err:
+        params.check("05_a2c_warm_start.ipynb", {"settings_names": ["dissertation", "plain_sgd_smapled"]})
+    message = str(err.value)
+    assert "settings_names = ['dissertation', 'plain_sgd_smapled'] is not allowed" in message
+    assert "'plain_sgd_sampled'" in message and "\n" not in message
+
+
+def test_relations_between_parameters_are_checked():
+    with pytest.raises(ParameterError, match="warm_start = 300, n_episodes = 200 is not allowed.*must not exceed"):
+        params.check("05_a2c_warm_start.ipynb", {"warm_start": 300, "n_episodes": 200})
+    with pytest.raises(ParameterError, match="example_repeat must be None or smaller than n_repeats"):
+        params.check("04_reward_warm_start.ipynb", {"example_repeat": 6, "n_repeats": 6})
+
+
+def test_unknown_names_are_errors():
+    with pytest.raises(ParameterError, match="has no parameter 'n_episode'"):
+        params.check("04_reward_warm_start.ipynb", {"n_episode": 3})
+
+
+def test_validate_reads_a_notebook_namespace():
+    namespace = defaults("03_policy_gan.ipynb")
+    params.validate("03_policy_gan", namespace)
+    with pytest.raises(ParameterError, match="figure_iterations = \\[0, -5\\]"):
+        params.validate("03_policy_gan", {**namespace, "figure_iterations": [0, -5]})
+
+
+@pytest.mark.parametrize("notebook, name, value", [
+    ("01_data_collection.ipynb", "tasks_per_edge", -1),
+    ("02_reward_gan.ipynb", "iterations", 0),
+    ("03_policy_gan.ipynb", "batch_size", "30"),
+    ("04_reward_warm_start.ipynb", "n_repeats", 0),
+    ("05_a2c_warm_start.ipynb", "settings_names", ["dissertaton"]),
+])
+def test_each_notebook_stops_at_its_top_with_a_one_line_error(tmp_path, notebook, name, value):
+    # bypasses the pipeline's own check: papermill alone, as a user might call it
+    out = tmp_path / notebook
+    with pytest.raises(papermill.PapermillExecutionError) as err:
+        papermill.execute_notebook(str(ROOT / "notebooks" / notebook), str(out), parameters={name: value},
+                                   kernel_name=ensure_kernel(), cwd=str(ROOT / "notebooks"), progress_bar=False)
+    assert err.value.ename == "ParameterError"
+    assert err.value.evalue.startswith(f"{name} = {value!r} is not allowed in {notebook}") and "\n" not in err.value.evalue
+    assert err.value.cell_index == 2, "the check is the first cell after the parameters (and papermill's injected cell)"
+    assert not (tmp_path / "build").exists()

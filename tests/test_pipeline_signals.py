@@ -1,0 +1,171 @@
+"""The pipeline in a real subprocess, on a small stand-in notebook, stopped by real signals.
+
+The stand-in stage starts two worker processes that ignore SIGINT (as a worker busy in
+compiled code would), writes the kernel's and the workers' pids, then sleeps in a long cell.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import psutil
+import pytest
+from nbformat.v4 import new_code_cell, new_notebook
+
+from helpers.paths import ROOT
+
+STAGE = "01_standin.ipynb"
+
+WORKER_MODULE = '''
+import signal
+import time
+
+
+def stubborn(seconds):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    time.sleep(seconds)
+'''
+
+DRIVER = '''
+import os
+import sys
+from pathlib import Path
+
+from helpers import pipeline
+
+tmp = Path(sys.argv[1])
+dirs = {k: str(tmp / k) for k in ("data_dir", "results_dir", "notebook_dir", "running_dir", "failed_dir")}
+dirs.update(input_dir=dirs["data_dir"], readme=str(tmp / "README.md"))
+registry = {"01_standin.ipynb": {"quick": {}}}
+sys.exit(pipeline.main(sys.argv[2:], notebook_dir=tmp / "notebooks", registry=registry, dirs=dirs,
+                       grace=float(os.environ["GRACE"]), heartbeat=2))
+'''
+
+
+def make_notebook(tmp, kernel_ignores_sigint=False):
+    params = new_code_cell('results_dir = "results"\nmode = "sleep"  # sleep | fail | ok', metadata={"tags": ["parameters"]})
+    setup = new_code_cell(
+        "import os, signal, time, multiprocessing\nfrom pathlib import Path\nfrom stubborn import stubborn\n"
+        'if mode == "fail":\n    raise ValueError("deliberate failure")\n'
+        + ("signal.signal(signal.SIGINT, signal.SIG_IGN)\n" if kernel_ignores_sigint else "")
+        + 'workers = []\nif mode == "sleep":\n'
+        '    workers = [multiprocessing.get_context("spawn").Process(target=stubborn, args=(300,)) for _ in range(2)]\n'
+        "    for w in workers:\n        w.start()\n"
+        "Path(results_dir).mkdir(parents=True, exist_ok=True)\n"
+        '(Path(results_dir) / "pids.json").write_text(str([os.getpid()] + [w.pid for w in workers]))\n'
+        'print("workers started", flush=True)')
+    long_cell = new_code_cell('time.sleep(300 if mode == "sleep" else 0)')
+    last = new_code_cell('print("finished")')
+    nb = new_notebook(cells=[params, setup, long_cell, last],
+                      metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    (tmp / "notebooks").mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, str(tmp / "notebooks" / STAGE))
+    (tmp / "notebooks" / "stubborn.py").write_text(WORKER_MODULE)
+    (tmp / "driver.py").write_text(DRIVER)
+    previous = tmp / "notebook_dir" / STAGE  # an earlier successful run's notebook, which must survive
+    previous.parent.mkdir(parents=True, exist_ok=True)
+    previous.write_text("previous executed notebook\n")
+    return previous
+
+
+def start(tmp, *args, grace=5):
+    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "quick", "--no-report",
+                             *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "GRACE": str(grace)})
+
+
+def wait_for_pids(tmp, proc, timeout=90):
+    path = tmp / "results_dir" / "pids.json"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and path.read_text().strip():
+            time.sleep(1.0)  # into the long cell
+            return json.loads(path.read_text())
+        if proc.poll() is not None:
+            pytest.fail(f"pipeline ended early: {proc.communicate()}")
+        time.sleep(0.2)
+    proc.kill()
+    pytest.fail("the stand-in stage never started its workers")
+
+
+def gone(pid, timeout=10):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def check_failed_stage(tmp, previous, expect):
+    failed = tmp / "failed_dir" / "01_standin.FAILED.ipynb"
+    assert failed.exists(), "the partial notebook is kept under a failed path"
+    nb = nbformat.read(str(failed), as_version=4)
+    assert nb.metadata["pipeline"]["status"] == "failed"
+    assert expect in (tmp / "failed_dir" / "01_standin.FAILED.txt").read_text()
+    assert previous.read_text() == "previous executed notebook\n", "the earlier executed notebook is untouched"
+    assert not any((tmp / "running_dir").iterdir()), "nothing is left in the running folder"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_ends_the_stage_and_every_worker(tmp_path, sig):
+    previous = make_notebook(tmp_path)
+    proc = start(tmp_path)
+    pids = wait_for_pids(tmp_path, proc)
+    assert len(pids) == 3 and all(psutil.pid_exists(p) for p in pids)
+    time.sleep(2.5)  # long enough for a heartbeat line
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, (out, err)
+    assert f"stage 01_standin.ipynb interrupted by {sig.name} in cell 4" in err and "time.sleep" in err, err
+    assert "running for" in out, "a silent long cell gets heartbeat lines"
+    left = [p for p in pids if not gone(p)]
+    assert not left, f"processes left running: {left}"
+    check_failed_stage(tmp_path, previous, "KeyboardInterrupt")
+
+
+def test_kernel_that_ignores_the_interrupt_is_ended_after_the_grace_period(tmp_path):
+    previous = make_notebook(tmp_path, kernel_ignores_sigint=True)
+    proc = start(tmp_path, grace=3)
+    pids = wait_for_pids(tmp_path, proc)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, (out, err)
+    assert "interrupted by SIGTERM" in err, err
+    left = [p for p in pids if not gone(p)]
+    assert not left, f"processes left running: {left}"
+    check_failed_stage(tmp_path, previous, "interrupted by SIGTERM")
+
+
+def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
+    previous = make_notebook(tmp_path)
+    proc = start(tmp_path, "-p", "mode", "fail")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, (out, err)
+    assert "stage 01_standin.ipynb failed with ValueError: deliberate failure in cell 3" in err, err
+    assert "untouched" in err
+    check_failed_stage(tmp_path, previous, "deliberate failure")
+
+
+def test_finished_stage_replaces_the_executed_notebook(tmp_path):
+    previous = make_notebook(tmp_path)
+    proc = start(tmp_path, "-p", "mode", "ok")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, (out, err)
+    nb = nbformat.read(str(previous), as_version=4)
+    assert [o["text"] for o in nb.cells[-1].outputs] == ["finished\n"]
+    assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())
+    assert not (tmp_path / "failed_dir").exists()
+
+
+def current_umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
