@@ -25,6 +25,15 @@ PRODUCERS = {
 }
 
 
+# what each notebook reads from its ``input_dir`` (checked before it does any work)
+INPUTS = {
+    "02_reward_gan.ipynb": ("tasks.npz",),
+    "03_policy_gan.ipynb": ("tasks.npz",),
+    "04_reward_warm_start.ipynb": ("models/reward_generator.keras",),
+    "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
+}
+
+
 class ArtifactError(RuntimeError):
     """A required artifact is missing or unreadable."""
 
@@ -86,6 +95,14 @@ def file_mode():
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
+def check_inputs(notebook, input_dir, skip=()):
+    """Require every input of ``notebook`` under ``input_dir`` (those made by a notebook in
+    ``skip`` are left out): a one-line ArtifactError for the first missing or corrupt one."""
+    for name in INPUTS.get(notebook, ()):
+        if PRODUCERS.get(Path(name).name) not in skip:
+            require(Path(input_dir) / name)
 
 
 @contextmanager

@@ -130,10 +130,16 @@ def validate(notebook, namespace):
     """Check every parameter of ``notebook`` as found in ``namespace`` (a notebook's ``globals()``).
 
     Called from each notebook's first code cell after the parameters; raises
-    :class:`ParameterError` with a one-line message, before any work is done.
+    :class:`ParameterError` with a one-line message, before any work is done, then checks
+    that the notebook's upstream artifacts exist and are readable (a one-line
+    :class:`helpers.artifacts.ArtifactError` naming the notebook that makes a missing one).
     """
     notebook = _notebook(notebook)
     missing = [name for name in RULES[notebook] if name not in namespace]
     if missing:
         raise ParameterError(f"{notebook}: parameters {missing} are not defined; run the parameters cell first")
     check(notebook, {name: namespace[name] for name in RULES[notebook]})
+    if "input_dir" in namespace:
+        from helpers.artifacts import check_inputs
+
+        check_inputs(notebook, namespace["input_dir"])

@@ -34,7 +34,7 @@ import sys
 import threading
 import time
 
-from helpers.artifacts import atomic_path, file_mode
+from helpers.artifacts import ArtifactError, atomic_path, check_inputs
 from helpers.paths import FAILED_DIR, PROFILE_DIRS, ROOT, RUNNING_DIR, relative, repo_path
 
 KERNEL_NAME = "gan-rl-venv"
@@ -179,13 +179,16 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
             raise PipelineError(f"-p {name}: no selected notebook has a parameter {name!r}; "
                                 f"their parameters are {', '.join(offered)}")
     out = []
-    for nb in stages:
+    for k, nb in enumerate(stages):
         injected = parameters(nb, profile, overrides, notebook_dir, registry, dirs)
-        if nb in params.RULES:
-            try:
-                params.check(nb, {**known[nb], **injected})
-            except params.ParameterError as err:
-                raise PipelineError(str(err)) from None
+        values = {**known[nb], **injected}
+        try:
+            if nb in params.RULES:
+                params.check(nb, values)
+            if "input_dir" in values:  # inputs made by an earlier stage of this run are not there yet
+                check_inputs(nb, values["input_dir"], skip=stages[:k])
+        except (params.ParameterError, ArtifactError) as err:
+            raise PipelineError(f"{err}" if isinstance(err, params.ParameterError) else f"{nb}: {err}") from None
         out.append((nb, injected))
     return out
 
@@ -429,14 +432,15 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     cell = getattr(error, "cell_index", None)
     if cell is None and unfinished:
         cell = unfinished[0]
+    detail = ""
     if stopper.signum:
-        what = f"interrupted by {signal.Signals(stopper.signum).name}"
+        headline = f"interrupted by {signal.Signals(stopper.signum).name}"
     elif error is not None:
         name = getattr(error, "ename", type(error).__name__)
-        value = getattr(error, "evalue", str(error))
-        what = f"failed with {name}: {str(value).strip().splitlines()[0] if str(value).strip() else ''}"
+        value = str(getattr(error, "evalue", error)).strip()
+        headline, detail = "failed", f"{name}: {value.splitlines()[0] if value else ''}"
     else:
-        what = f"left cells {[i + 1 for i in unfinished]} unfinished"
+        headline = f"left cells {[i + 1 for i in unfinished]} unfinished"
     if getattr(error, "source", None) is not None:  # papermill's error knows the cell (before its marker cells)
         first = next((ln for ln in error.source.splitlines() if ln.strip() and not ln.startswith("#")), "")
         count = f" (In [{error.exec_count}])" if getattr(error, "exec_count", None) else ""
@@ -447,7 +451,7 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     stem = notebook.removesuffix(".ipynb")
     kept = failed_dir / f"{stem}.FAILED.ipynb"
     report = failed_dir / f"{stem}.FAILED.txt"
-    message = f"stage {notebook} {what}" + (f" in {where}" if where else "")
+    message = f"stage {notebook} {headline}" + (f" in {where}" if where else "") + (f"\n  {detail}" if detail else "")
     if nb is not None:
         nb.metadata["pipeline"] = dict(status="failed", message=message, unfinished_cells=[i + 1 for i in unfinished])
         _write_notebook(nb, kept)

@@ -117,3 +117,10 @@ def _umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_inputs_are_checked_before_any_work(tmp_path):
+    with pytest.raises(ArtifactError, match="missing artifact .*tasks.npz: it is made by notebooks/01_data_collection"):
+        artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path)
+    artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path, skip=["01_data_collection.ipynb", "03_policy_gan.ipynb"])
+    artifacts.check_inputs("01_data_collection.ipynb", tmp_path)  # reads nothing

@@ -200,3 +200,10 @@ def test_timings_carry_this_machines_core_count(tmp_path):
     assert f"{os.cpu_count()}-core machine" in heading
     (tmp_path / "pipeline_timings.json").write_text(json.dumps({"cpu_count": 64, "seconds": {"x": 1.0}}))
     assert "64-core machine" in report.timing_section(tmp_path)[0]
+
+
+def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
+    dirs = {**PROFILE_DIRS["scratch"], "input_dir": str(tmp_path), "data_dir": str(tmp_path)}
+    with pytest.raises(pipeline.PipelineError, match="05_a2c_warm_start.ipynb: missing artifact .*tasks.npz: it is made"):
+        pipeline.plan("scratch", ["05"], dirs=dirs)
+    assert len(pipeline.plan("scratch", ["01", "03", "05"], dirs=dirs)) == 3  # made earlier in the same run

@@ -149,7 +149,8 @@ def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
     proc = start(tmp_path, "-p", "mode", "fail")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, (out, err)
-    assert "stage 01_standin.ipynb failed with ValueError: deliberate failure in cell 3" in err, err
+    assert "stage 01_standin.ipynb failed in cell 3 (In [3]): import os, signal, time, multiprocessing" in err, err
+    assert "\n  ValueError: deliberate failure\n" in err, err
     assert "untouched" in err
     check_failed_stage(tmp_path, previous, "deliberate failure")
 
