@@ -64,17 +64,15 @@ def nbval(path):
 
 
 def test_a_changed_seed_fails_the_regression_check(tmp_path):
+    # `make nbval` is the positive control: the unchanged references pass it
     notebook = "01_data_collection.ipynb"
     copy = tmp_path / notebook
     shutil.copy(REFERENCE / notebook, copy)
     nb = nbformat.read(str(copy), as_version=4)
-    cell = injected(nb)
-    cell.source += f'\ndata_dir = "{tmp_path}/data"'  # write nothing into the repository
-    nbformat.write(nb, str(copy))
-    same = nbval(copy)
-    assert same.returncode == 0, "the unchanged reference passes:\n" + same.stdout[-3000:]
-    cell.source += "\nseed = 2019"
+    injected(nb).source += f'\ndata_dir = "{tmp_path}/data"\nseed = 2019'  # write nothing into the repository
     nbformat.write(nb, str(copy))
     changed = nbval(copy)
     assert changed.returncode != 0, "a different seed must change the compared outputs"
     assert "Cell outputs differ" in changed.stdout, changed.stdout[-3000:]
+    assert "caused an exception" not in changed.stdout, "the cells ran; only their outputs differ"
+    assert (tmp_path / "data" / "tasks.npz").exists()
