@@ -76,3 +76,45 @@ def test_each_notebook_stops_at_its_top_with_a_one_line_error(tmp_path, notebook
     assert err.value.evalue.startswith(f"{name} = {value!r} is not allowed in {notebook}") and "\n" not in err.value.evalue
     assert err.value.cell_index == 2, "the check is the first cell after the parameters (and papermill's injected cell)"
     assert not (tmp_path / "build").exists()
+
+
+def test_notebook_05_defaults_rebuild_every_named_setting_unchanged():
+    from dataclasses import replace
+
+    from helpers import a2c_experiment as ax
+
+    own = defaults("05_a2c_warm_start.ipynb")
+    base = {k: own[k] for k in ("n_episodes", "warm_start", "eps_start", "lr", "momentum", "nesterov", "gamma",
+                                "buffer_size", "batch_size", "max_train_steps", "max_eval_steps")}
+    built = ax.named_settings(list(ax.SETTINGS), **base)
+    for name, setting in ax.SETTINGS.items():
+        assert built[name] == replace(setting, n_episodes=own["n_episodes"], warm_start=own["warm_start"])
+    assert built["plain_sgd_sampled"].momentum == 0.0 and built["plain_sgd_sampled"].greedy == "sample"
+    assert ax.named_settings(["plain_sgd_sampled"], **{**base, "lr": 0.05})["plain_sgd_sampled"].lr == 0.05
+    with pytest.raises(ValueError, match="unknown A2C settings"):
+        ax.named_settings(["dissertaton"], **base)
+
+
+@pytest.mark.parametrize("notebook", ["02_reward_gan.ipynb", "03_policy_gan.ipynb"])
+def test_gan_notebook_defaults_are_the_named_settings(notebook):
+    from helpers import gans
+
+    own = defaults(notebook)
+    training = {k: own[k] for k in ("iterations", "learning_rate", "beta_1", "beta_2", "batch_size")}
+    if notebook.startswith("02"):
+        assert gans.with_settings(gans.REWARD_SETTINGS, **training) == gans.REWARD_SETTINGS
+        assert gans.with_settings(gans.REWARD_WORKING, instance_noise=own["instance_noise"], **training) == gans.REWARD_WORKING
+    else:
+        assert gans.with_settings(gans.POLICY_SETTINGS, **training) == gans.POLICY_SETTINGS
+
+
+def test_gan_settings_are_frozen_and_every_field_is_described():
+    import dataclasses
+
+    from helpers import gans
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        gans.REWARD_SETTINGS.iterations = 1
+    described = gans.field_descriptions(gans.GANSettings)
+    assert list(described) == [f.name for f in dataclasses.fields(gans.GANSettings)]
+    assert all(text and "\n" not in text for text in described.values())

@@ -207,3 +207,18 @@ def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
     with pytest.raises(pipeline.PipelineError, match="05_a2c_warm_start.ipynb: missing artifact .*tasks.npz: it is made"):
         pipeline.plan("scratch", ["05"], dirs=dirs)
     assert len(pipeline.plan("scratch", ["01", "03", "05"], dirs=dirs)) == 3  # made earlier in the same run
+
+
+def test_readme_layout_lists_every_committed_module():
+    listed = subprocess.run(["git", "ls-files", "helpers/*.py"], cwd=ROOT, capture_output=True, text=True)
+    modules = listed.stdout.split() if listed.returncode == 0 else [
+        p.relative_to(ROOT).as_posix() for p in (ROOT / "helpers").glob("*.py")]
+    readme = (ROOT / "README.md").read_text()
+    missing = [m for m in modules if not m.endswith("__init__.py") and f"| `{m}` |" not in readme]
+    assert not missing, f"README's module table lacks {missing}"
+
+
+def test_readme_is_self_contained():
+    readme = (ROOT / "README.md").read_text()
+    assert "../shared" not in readme, "a clone of this repository alone has no ../shared/"
+    assert "https://github.com/pjcv89/msc_dissertation" in readme and "Pablo de Jesús Campos Viana" in readme
