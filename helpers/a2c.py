@@ -1,4 +1,4 @@
-"""Advantage actor-critic (section 3.5.2), batched over many independent learners.
+"""Advantage actor-critic (section 3.5.2): one learner's whole run as one compiled loop.
 
 One learner = one actor and one critic on one task, with the dissertation's networks on
 one-hot states:
@@ -6,13 +6,11 @@ one-hot states:
     actor : s (64 one-hot) -> FC(4) ReLU -> FC(128) ReLU -> FC(4) linear = logits of pi(.|s)
     critic: s (64 one-hot) -> FC(4) ReLU -> FC(1) linear                = V(s)
 
-Recipe of every learner (written once here; :func:`train_a2c` runs thousands of them in
-lock-step with one set of weights per learner, :func:`train_a2c_reference` runs one of
-them as plain per-step Keras code):
+The recipe of a run (:func:`train_run`, plain loops compiled with numba):
 
 * Behaviour, each step in state s, with u = the step's uniforms (see :func:`uniforms`):
   with probability eps a uniformly random action; otherwise, during the first
-  ``warm_start`` episodes of a warm-started run, the sampled policy's action at s;
+  ``warm_start`` episodes of a warm-started run, the warm-start policy's action at s;
   otherwise the actor's action (``greedy="argmax"``: argmax of the logits, ties to the
   lowest index; ``greedy="sample"``: a draw from pi(.|s)).
   eps = max(eps_start - episode / n_episodes, 0) for the 0-based episode index.
@@ -30,49 +28,101 @@ them as plain per-step Keras code):
   which is bootstrapped like any other non-terminal step).
 * After every episode the actor's greedy (argmax) policy is rolled out from S; the run is
   solved when it enters G within ``max_eval_steps`` moves. Episodes-to-solve is the number
-  of episodes done at that moment (1-based); the run stops there. A run not solved after
-  ``n_episodes`` episodes is censored at ``n_episodes``.
+  of episodes done at that moment (1-based); the run stops there. A run whose weights stop
+  being finite stops too (``diverged``). A run not solved is censored at ``n_episodes``.
 
-How :func:`train_a2c` is fast: all runs step in lock-step with their weights stacked on a
-leading learner axis (numpy), finished runs are dropped from the batch, and the runs can be
-dealt to worker processes. The inputs are one-hot, so a batch of 30 transitions usually
-holds only a few distinct states (about 3 on average, often 1: an agent pushing into a wall);
-both networks run once per distinct state and the per-sample gradient terms are summed per
-state, which is the same gradient at a fraction of the cost.
+Why it is fast. The inputs are one-hot, so a batch of 30 transitions holds few distinct
+states (about 3 on average, often 1: an agent pushing into a wall); each network runs once
+per distinct state and the per-sample gradient terms are summed per state, which is the same
+gradient. Values that decay geometrically (the momentum of a weight without gradient, the
+critic's output bias fitting V = 0 at states whose ReLU units are all off) would sit in the
+subnormal range for good, where x86 arithmetic is 10-100x slower (2x over a whole run here);
+the kernel sets such weights, velocities and action probabilities to zero, explicitly, below a
+threshold (``flush_subnormals``, see FLUSH_MARGIN). :func:`train_a2c` deals the runs, in chunks, to
+worker processes; a run depends only on its own seed, so results do not depend on the chunking
+or on the number of workers. The per-step Keras learner the kernel is tested against lives in
+``tests/a2c_reference.py``.
 """
+import math
 import multiprocessing
-from concurrent.futures import ProcessPoolExecutor, wait
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from helpers.envs import N_ACTIONS
-from helpers.policies import reaches_goal
+from helpers.jit import njit
+from helpers.policies import walk
 
 N_STATES = 64
-ACTOR_SIZES = (N_STATES, 4, 128, N_ACTIONS)
-CRITIC_SIZES = (N_STATES, 4, 1)
+H1, H2, HC = 4, 128, 4  # actor hidden sizes, critic hidden size
 ACTOR_KEYS = ("w1", "b1", "w2", "b2", "w3", "b3")
 CRITIC_KEYS = ("v1", "c1", "v2", "c2")
+# One learner's weights as one flat vector: the actor's kernels (in, out) row-major and biases,
+# then the critic's. The offsets are compile-time constants of the kernels.
+SHAPES = {"w1": (N_STATES, H1), "b1": (H1,), "w2": (H1, H2), "b2": (H2,), "w3": (H2, N_ACTIONS),
+          "b3": (N_ACTIONS,), "v1": (N_STATES, HC), "c1": (HC,), "v2": (HC, 1), "c2": (1,)}
+_SIZES = [math.prod(s) for s in SHAPES.values()]
+OFFSETS = dict(zip(SHAPES, (int(o) for o in np.cumsum([0] + _SIZES[:-1]))))
+W1, B1, W2, B2, W3, B3, V1, C1, V2, C2 = OFFSETS.values()
+N_PARAMS = int(sum(_SIZES))
+A = N_ACTIONS
+# positions in the typed hyper-parameter vector (kernels get their float constants in the
+# weights' dtype, so that float32 arithmetic stays float32)
+GAMMA, LR, MOMENTUM, N_BATCH, TINY = range(5)
+# Weights, velocities and action probabilities below the smallest normal number times 2**26
+# (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
+# gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
+# subnormal range either.
+FLUSH_MARGIN = 26
 
 
-@dataclass
+@dataclass(frozen=True)
 class A2CSettings:
-    """The dissertation's A2C settings (section 4.2.3); see the module docstring."""
+    """The dissertation's A2C settings (section 4.2.3); the recipe is in the module docstring."""
 
     n_episodes: int = 1000
+    """episodes per run at most; an unsolved run is censored here"""
     warm_start: int = 200
+    """episodes during which a warm-start policy acts on the non-random share of steps"""
     gamma: float = 0.975
+    """discount factor"""
     lr: float = 0.1
+    """SGD learning rate of both networks"""
     momentum: float = 0.9
+    """SGD momentum of both networks (0: plain SGD)"""
     nesterov: bool = True
+    """Nesterov momentum, Keras's rule (False: classical momentum)"""
     buffer_size: int = 40
+    """replay memory: the last transitions kept, across episodes"""
     batch_size: int = 30
+    """transitions per update, drawn without replacement from the replay memory"""
     eps_start: float = 0.5
+    """exploration rate of episode 0; it falls by 1 / n_episodes per episode, floored at 0"""
     max_train_steps: int = 100
+    """steps of a training episode before it is truncated"""
     max_eval_steps: int = 40
+    """moves of the greedy rollout that tests for a solve after every episode"""
     greedy: str = "argmax"
+    """the actor's action on the non-random share: "argmax" of the logits or "sample" from pi"""
     dtype: str = "float32"
+    """floating-point type of the weights and of the arithmetic: "float32" or "float64\""""
+    flush_subnormals: bool = True
+    """set weights, velocities and action probabilities below 2**FLUSH_MARGIN times the smallest
+    normal number to zero, so that no value lingers in the slow subnormal range (module docstring)"""
+
+    def __post_init__(self):
+        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
+        if self.warm_start < 0:
+            raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"A2CSettings.batch_size ({self.batch_size}) cannot exceed buffer_size "
+                             f"({self.buffer_size}): the batch is drawn without replacement")
+        if self.greedy not in ("argmax", "sample"):
+            raise ValueError(f"A2CSettings.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
+        if self.dtype not in ("float32", "float64"):
+            raise ValueError(f"A2CSettings.dtype must be 'float32' or 'float64', not {self.dtype!r}")
 
     @property
     def n_draws(self):
@@ -82,18 +132,36 @@ class A2CSettings:
     def epsilon(self, episode):
         return np.maximum(self.eps_start - np.asarray(episode) / self.n_episodes, 0.0)
 
+    def hyper(self):
+        """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
+        tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
+        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny], self.dtype)
+
 
 # ----------------------------------------------------------------------------- randomness
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
+_S11, _S27, _S30, _S31 = np.uint64(11), np.uint64(27), np.uint64(30), np.uint64(31)
 
 
+@njit(cache=True)
 def _splitmix(z):
-    """SplitMix64's output function on uint64 arrays (wrapping arithmetic)."""
-    z = (z ^ (z >> np.uint64(30))) * _MIX1
-    z = (z ^ (z >> np.uint64(27))) * _MIX2
-    return z ^ (z >> np.uint64(31))
+    """SplitMix64's output function (wrapping uint64 arithmetic)."""
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True)
+def uniform(key, counter, n, j):
+    """Draw ``j`` (0-based) of the ``n`` uniforms in [0, 1) of step ``counter`` of stream ``key``.
+
+    Counter-based, so a run's draws depend only on its own seed and step count, never on
+    which other runs share a process or a chunk.
+    """
+    z = key + counter * np.uint64(n) * _GOLDEN + np.uint64(j + 1) * _GOLDEN
+    return np.float64(_splitmix(_splitmix(z)) >> _S11) * 2.0 ** -53
 
 
 def learner_keys(seeds):
@@ -103,276 +171,374 @@ def learner_keys(seeds):
 
 
 def uniforms(keys, counters, n):
-    """(L, n) uniforms in [0, 1) for step ``counters`` (L,) of the streams ``keys`` (L,).
-
-    Counter-based, so a run's draws depend only on its own seed and step count, never on
-    which other runs share the batch.
-    """
-    with np.errstate(over="ignore"):
-        base = np.asarray(keys, np.uint64) + np.asarray(counters, np.uint64) * np.uint64(n) * _GOLDEN
-        z = base[:, None] + np.arange(1, n + 1, dtype=np.uint64)[None, :] * _GOLDEN
-        z = _splitmix(_splitmix(z))
-    return (z >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
+    """(L, n) uniforms of step ``counters`` (L,) of the streams ``keys`` (L,) (see :func:`uniform`)."""
+    return _uniforms(np.asarray(keys, np.uint64), np.asarray(counters, np.uint64), n)
 
 
-# ----------------------------------------------------------------------------- networks
-# Weights are stacked on a leading learner axis in Keras layout (kernels (L, in, out));
-# activations are batch-major, (L, B, units).
+@njit(cache=True)
+def _uniforms(keys, counters, n):
+    out = np.empty((len(keys), n))
+    for i in range(len(keys)):
+        for j in range(n):
+            out[i, j] = uniform(keys[i], counters[i], n, j)
+    return out
+
+
+# ----------------------------------------------------------------------------- weights
 def lecun_uniform(rng, fan_in, shape):
     """Keras's LeCun-uniform draw: U(-sqrt(3 / fan_in), sqrt(3 / fan_in))."""
     limit = np.sqrt(3.0 / fan_in)
     return rng.uniform(-limit, limit, size=shape)
 
 
-def _init_layers(rng, sizes, names, dtype):
-    """LeCun-uniform kernels (in, out) and zero biases of a stack of dense layers."""
-    out = {}
-    for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
-        out[names[2 * layer]] = lecun_uniform(rng, n_in, (n_in, n_out)).astype(dtype)
-        out[names[2 * layer + 1]] = np.zeros(n_out, dtype)
-    return out
-
-
 def init_nets(seeds, dtype="float32"):
-    """Fresh actor and critic weights for one learner per seed (zero biases)."""
+    """Fresh weights, one learner per seed: a dict of (L, ...) arrays in Keras layout
+    (kernels (in, out)), LeCun-uniform kernels and zero biases."""
     per_run = []
     for seed in seeds:
         rng = np.random.default_rng([int(seed), 1])
-        per_run.append({**_init_layers(rng, ACTOR_SIZES, ACTOR_KEYS, dtype),
-                        **_init_layers(rng, CRITIC_SIZES, CRITIC_KEYS, dtype)})
-    return {k: np.stack([w[k] for w in per_run]) for k in ACTOR_KEYS + CRITIC_KEYS}
+        per_run.append({k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape))
+                        .astype(dtype) for k, shape in SHAPES.items()})
+    return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}
 
 
-def take(nets, idx, keys=None):
-    """The learners ``idx`` of a batched weight (or momentum) dict (only ``keys``, if given)."""
-    return {k: nets[k][idx] for k in (nets if keys is None else keys)}
+def pack(nets):
+    """(L, N_PARAMS) flat weight vectors of a dict of (L, ...) weights."""
+    return np.concatenate([nets[k].reshape(len(nets[k]), -1) for k in SHAPES], axis=1)
 
 
-def _rows(w, states):
-    """Rows ``states`` (L, B) of per-learner matrices w (L, S, H): (L, B, H). A one-hot
-    input times a kernel is the kernel's row."""
-    n, n_states = w.shape[:2]
-    return w.reshape(n * n_states, -1)[np.arange(n)[:, None] * n_states + states]
+def unpack(flat):
+    """The dict of (L, ...) weights of (L, N_PARAMS) flat vectors."""
+    flat = np.atleast_2d(flat)
+    return {k: flat[:, o:o + n].reshape((len(flat),) + s)
+            for (k, s), o, n in zip(SHAPES.items(), OFFSETS.values(), _SIZES)}
 
 
-def _scatter_rows(cols, n_distinct, grads, n_states=N_STATES):
-    """(L, S, H) zeros with ``grads`` (L, W, H) in the rows ``cols`` (L, W) (see
-    :func:`distinct_states`; the padding columns past ``n_distinct`` are left out)."""
-    n, width, h = grads.shape
-    padding = np.arange(width) >= n_distinct[:, None]
-    target = np.where(padding, n_states + np.arange(width), cols)  # distinct rows, so assignment is exact
-    out = np.zeros((n, n_states + width, h), grads.dtype)
-    out[np.arange(n)[:, None], target] = grads
-    return out[:, :n_states]
+# ----------------------------------------------------------------------------- the kernels
+@njit(cache=True)
+def _keep_if(x, on):
+    """x * on as numpy computes it: x where on, else 0 (and NaN stays NaN)."""
+    return x if on else x - x
 
 
-def _col_sum(x):
-    """Sum over the batch axis 1 (a copy-free pick when it has one entry)."""
-    return x[:, 0] if x.shape[1] == 1 else x.sum(axis=1)
+@njit(cache=True)
+def actor_forward(p, s, h1, h2, logits):
+    """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
+    for k in range(H1):
+        h1[k] = np.maximum(p[W1 + s * H1 + k] + p[B1 + k], 0.0)  # a one-hot input picks a kernel row
+    h2[:] = 0.0
+    for k in range(H1):
+        for j in range(H2):
+            h2[j] += h1[k] * p[W2 + k * H2 + j]
+    for j in range(H2):
+        h2[j] = np.maximum(h2[j] + p[B2 + j], 0.0)
+    logits[:] = 0.0
+    for j in range(H2):
+        for a in range(A):
+            logits[a] += h2[j] * p[W3 + j * A + a]
+    for a in range(A):
+        logits[a] += p[B3 + a]
 
 
-def _sum_outer(x, y):
-    """sum_b x[:, b, :, None] * y[:, b, None, :] for x (L, B, I), y (L, B, J): (L, I, J)."""
-    if x.shape[1] == 1:  # numpy's matmul is slow for an inner size of 1
-        return x[:, 0, :, None] * y[:, 0, None, :]
-    return x.transpose(0, 2, 1) @ y
+@njit(cache=True)
+def critic_forward(p, s, h):
+    """V(s) at the one-hot state s; h keeps the hidden activations."""
+    for k in range(HC):
+        h[k] = np.maximum(p[V1 + s * HC + k] + p[C1 + k], 0.0)
+    v = h[0] * p[V2]
+    for k in range(1, HC):
+        v += h[k] * p[V2 + k]
+    return v + p[C2]
 
 
-def actor_forward(nets, states):
-    """Logits (L, B, A) at ``states`` (L, B) and the activations the backward pass needs."""
-    z1 = _rows(nets["w1"], states) + nets["b1"][:, None, :]
-    h1 = np.maximum(z1, 0)
-    h2 = h1 @ nets["w2"]
-    h2 += nets["b2"][:, None, :]
-    np.maximum(h2, 0, out=h2)
-    logits = h2 @ nets["w3"] + nets["b3"][:, None, :]
-    return logits, (z1, h1, h2)
+@njit(cache=True)
+def argmax(x):
+    """Index of the largest entry, ties to the lowest, the first NaN if any (numpy's rule)."""
+    best = 0
+    for i in range(1, len(x)):
+        if x[i] > x[best] or (x[i] != x[i] and x[best] == x[best]):
+            best = i
+    return best
 
 
-def actor_backward(nets, cache, grad_logits, cols, n_distinct):
-    """Gradients of the actor's weights from d loss / d logits (L, W, A) at the distinct
-    states ``cols`` (L, W)."""
-    z1, h1, h2 = cache
-    grad_h2 = grad_logits @ nets["w3"].transpose(0, 2, 1)        # (L, W, 128)
-    grad_h2 *= h2 > 0                                            # ReLU': 0 where z <= 0, as in TF
-    grad_h1 = (grad_h2 @ nets["w2"].transpose(0, 2, 1)) * (z1 > 0)
-    return {"w3": _sum_outer(h2, grad_logits), "b3": _col_sum(grad_logits),
-            "w2": _sum_outer(h1, grad_h2), "b2": _col_sum(grad_h2),
-            "w1": _scatter_rows(cols, n_distinct, grad_h1), "b1": _col_sum(grad_h1)}
+@njit(cache=True)
+def softmax(logits, out, tiny):
+    """pi = exp(logits - logsumexp(logits)) in the dtype of ``out``; probabilities below ``tiny``
+    (the smallest normal number, or 0 for none) are set to zero."""
+    top = logits[0]
+    for a in range(1, A):
+        top = np.maximum(top, logits[a])
+    total = np.exp(logits[0] - top)
+    for a in range(1, A):
+        total += np.exp(logits[a] - top)
+    log_total = np.log(total)
+    for a in range(A):
+        out[a] = np.exp((logits[a] - top) - log_total)
+        if out[a] < tiny:
+            out[a] = 0.0
 
 
-def critic_forward(nets, states):
-    """V (L, B) at ``states`` (L, B) and the activations the backward pass needs."""
-    z1 = _rows(nets["v1"], states) + nets["c1"][:, None, :]
-    h1 = np.maximum(z1, 0)
-    return (h1 @ nets["v2"])[:, :, 0] + nets["c2"], (z1, h1)
+@njit(cache=True)
+def sample_action(logits, u):
+    """A draw from pi(.|s) by inversion of the uniform ``u`` (in float64)."""
+    pi = np.empty(A)
+    softmax(logits.astype(np.float64), pi, 0.0)
+    action, cumulative = 0, 0.0
+    for a in range(A):
+        cumulative += pi[a]
+        if cumulative <= u:
+            action += 1
+    return min(action, A - 1)
 
 
-def critic_backward(nets, cache, grad_values, cols, n_distinct):
-    """Gradients of the critic's weights from d loss / d V (L, W) at the distinct states ``cols``."""
-    z1, h1 = cache
-    grad_z1 = grad_values[:, :, None] * nets["v2"][:, None, :, 0] * (z1 > 0)
-    return {"v1": _scatter_rows(cols, n_distinct, grad_z1), "c1": _col_sum(grad_z1),
-            "v2": _sum_outer(h1, grad_values[:, :, None]), "c2": _col_sum(grad_values)[:, None]}
+@njit(cache=True)
+def choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits):
+    """ε-greedy over the actor, or over the warm-start policy where ``warm_action`` >= 0."""
+    if u0 < eps:
+        return min(int(u1 * A), A - 1)
+    if warm_action >= 0:
+        return warm_action
+    actor_forward(p, s, h1, h2, logits)
+    return sample_action(logits, u2) if sample else argmax(logits)
 
 
-def log_softmax(logits, axis):
-    """Numerically stable log pi."""
-    shifted = logits - logits.max(axis=axis, keepdims=True)
-    return shifted - np.log(np.exp(shifted).sum(axis=axis, keepdims=True))
+@njit(cache=True)
+def workspace(p, batch_size):
+    """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`)."""
+    dt = p.dtype
+    return (np.full(N_STATES, -1), np.empty(batch_size, np.int64), np.empty(batch_size, dt),
+            np.zeros(batch_size), np.zeros((batch_size, A)), np.empty(batch_size, dt), np.empty(A, dt),
+            np.empty(A, dt), np.empty(A, dt), np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt),
+            np.empty(H1, dt), np.empty(HC, dt))
 
 
-def _per_col_sum(where, values, n_cols):
-    """(L, n_cols): sum of ``values`` (L, B) over the batch entries in each column ``where`` (L, B)."""
-    n = len(where)
-    flat = (np.arange(n)[:, None] * n_cols + where).ravel()
-    sums = np.bincount(flat, weights=values.ravel(), minlength=n * n_cols)
-    return sums.reshape(n, n_cols).astype(values.dtype)
+@njit(cache=True)
+def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
+    """g <- gradient of the critic's and the actor's loss on the transitions ``batch`` (indices)
+    of (s, a, r, s', 1 - terminated).
 
-
-def distinct_states(states, width=None):
-    """Each learner's distinct batch states and where each batch entry sits among them.
-
-    Returns (cols (L, width), where (L, B), n_distinct (L,)) with
-    states[l, b] == cols[l, where[l, b]]; columns past a learner's ``n_distinct`` repeat its
-    first state. ``width`` (default: the largest count) must be at least every count.
+    Per-sample terms are summed per distinct state (in float64, then cast), and each network
+    runs its backward pass once per distinct state. ``work``: see :func:`workspace`.
     """
-    n = len(states)
-    ordered = np.sort(states, axis=1)
-    new = np.ones(ordered.shape, bool)
-    new[:, 1:] = ordered[:, 1:] != ordered[:, :-1]
-    col = np.cumsum(new, axis=1) - 1
-    n_distinct = col[:, -1] + 1
-    width = int(n_distinct.max()) if width is None else width
-    rows = np.arange(n)[:, None]
-    cols = np.repeat(ordered[:, :1], width, axis=1)
-    cols[rows, col] = ordered
-    lookup = np.empty((n, N_STATES), np.int64)
-    lookup[rows, ordered] = col
-    return cols, lookup[rows, states], n_distinct
+    index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc = work
+    g[:] = 0.0
+    n_distinct = 0      # index: state -> its position among the batch's distinct states
+    for b in batch:
+        d = index[s[b]]
+        if d < 0:
+            d, n_distinct = n_distinct, n_distinct + 1
+            index[s[b]], states[d] = d, s[b]
+            value[d] = critic_forward(p, s[b], hc)           # V at each distinct state
+            sum_dv[d] = 0.0
+            sum_adv[d] = 0.0
+        target = r[b] + hp[GAMMA] * critic_forward(p, s2[b], hc) * cont[b]
+        error = value[d] - target
+        sum_dv[d] += (error + error) / hp[N_BATCH]            # d critic loss / d V
+        sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
+    dv[:n_distinct] = sum_dv[:n_distinct]
+    for d in range(n_distinct):
+        index[states[d]] = -1
+        critic_forward(p, states[d], hc)
+        critic_backward(p, states[d], dv[d], hc, g)
+        # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
+        actor_forward(p, states[d], h1, h2, logits)
+        softmax(logits, pi, hp[TINY])
+        adv[:] = sum_adv[d]
+        total = adv[0]
+        for k in range(1, A):
+            total += adv[k]
+        for k in range(A):
+            grad_logits[k] = pi[k] * total - adv[k]
+        actor_backward(p, states[d], grad_logits, h1, h2, back, g)
 
 
-def a2c_gradients(nets, batch, gamma, width=None):
-    """Gradients of the critic's MSE and the actor's policy-gradient loss on a batch.
+@njit(cache=True)
+def critic_backward(p, s, grad_v, h, g):
+    """g += the critic's weight gradients at state s from d loss / d V (``h``: its activations there)."""
+    for k in range(HC):
+        grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)   # back through FC(1) and the ReLU
+        g[V1 + s * HC + k] = grad_z                        # the only batch entry of row s
+        g[C1 + k] += grad_z
+        g[V2 + k] += h[k] * grad_v
+    g[C2] += grad_v
 
-    batch: dict of (L, B) arrays s, a, r, s2, done. Both networks run once per distinct
-    state of a learner's batch (``width``: see :func:`distinct_states`) and the per-sample
-    terms are summed per state, which is the same gradient as the per-sample sum.
+
+@njit(cache=True)
+def actor_backward(p, s, grad_logits, h1, h2, back, g):
+    """g += the actor's weight gradients at state s from d loss / d logits (``h1``, ``h2``: its
+    activations there). One pass over the 128 hidden units does both hidden layers; ``back``
+    accumulates d loss / d h1 on the way."""
+    for a in range(A):
+        g[B3 + a] += grad_logits[a]
+    back[:] = 0.0
+    for j in range(H2):
+        if not h2[j] > 0:  # ReLU' = 0: nothing flows through unit j (NaN-free weights assumed; a run
+            continue       # whose weights are not finite is stopped at the end of the episode)
+        grad_h2 = grad_logits[0] * p[W3 + j * A]
+        for a in range(1, A):
+            grad_h2 += grad_logits[a] * p[W3 + j * A + a]
+        for a in range(A):
+            g[W3 + j * A + a] += h2[j] * grad_logits[a]
+        g[B2 + j] += grad_h2
+        for k in range(H1):
+            back[k] += grad_h2 * p[W2 + k * H2 + j]
+            g[W2 + k * H2 + j] += h1[k] * grad_h2
+    for k in range(H1):
+        grad_h1 = _keep_if(back[k], h1[k] > 0)
+        g[W1 + s * H1 + k] = grad_h1                       # the only batch entry of row s
+        g[B1 + k] += grad_h1
+
+
+@njit(cache=True)
+def sgd_step(p, m, g, hp, nesterov):
+    """In place: SGD with (Nesterov) momentum, Keras's rule (m <- mu m - lr g; w <- w + mu m - lr g).
+
+    Velocities and weights whose magnitude falls below hp[TINY] (the smallest normal number,
+    or 0 for none) are set to zero: values that decay geometrically (the momentum of a weight
+    without gradient, the critic's output layer fitting V = 0) would otherwise sit in the
+    subnormal range for good, where every operation on them is 10-100x slower.
     """
-    s, a, r, s2, done = (batch[k] for k in ("s", "a", "r", "s2", "done"))
-    n, n_batch = s.shape
-    cols, where, n_distinct = distinct_states(s, width)
-    rows = np.arange(n)[:, None]
-    values, critic_cache = critic_forward(nets, cols)
-    v = values[rows, where]
-    target = r + gamma * critic_forward(nets, s2)[0] * (1.0 - done)
-    advantage = target - v
-    grad_values = _per_col_sum(where, 2.0 * (v - target) / n_batch, cols.shape[1])
-    grads = critic_backward(nets, critic_cache, grad_values, cols, n_distinct)
-    logits, actor_cache = actor_forward(nets, cols)
-    # d(-mean_b A_b log pi(a_b|s_b)) / d logits(s) = -(sum_{b at s} A_b onehot(a_b) - pi(s) sum_{b at s} A_b) / B
-    weighted = _per_col_sum(where * N_ACTIONS + a, advantage / n_batch, cols.shape[1] * N_ACTIONS)
-    weighted = weighted.reshape(n, -1, N_ACTIONS)
-    grad_logits = np.exp(log_softmax(logits, axis=2)) * weighted.sum(axis=2, keepdims=True) - weighted
-    grads.update(actor_backward(nets, actor_cache, grad_logits, cols, n_distinct))
-    return grads
-
-
-def sgd_step(nets, velocity, grads, lr, momentum, nesterov=True):
-    """In place: Keras's SGD with (Nesterov) momentum on every weight
-    (m <- mu m - lr g; w <- w + mu m - lr g). Overwrites ``grads`` with lr * g."""
-    for k, g in grads.items():
-        g *= lr
-        if momentum == 0:
-            nets[k] -= g
-            continue
-        m = velocity[k]
-        m *= momentum
-        m -= g
-        if nesterov:
-            nets[k] -= g
-            nets[k] += np.multiply(m, momentum, out=g)
+    lr, mu, tiny = hp[LR], hp[MOMENTUM], hp[TINY]
+    for i in range(len(p)):
+        step = lr * g[i]
+        if mu == 0:
+            p[i] -= step
         else:
-            nets[k] += m
+            m[i] = mu * m[i] - step
+            if abs(m[i]) < tiny:
+                m[i] = 0.0
+            if nesterov:
+                p[i] = (p[i] - step) + mu * m[i]
+            else:
+                p[i] += m[i]
+        if abs(p[i]) < tiny:
+            p[i] = 0.0
 
 
-def count_distinct(states):
-    """(L,) number of distinct states in each learner's batch (L, B)."""
-    ordered = np.sort(states, axis=1)
-    return 1 + (ordered[:, 1:] != ordered[:, :-1]).sum(axis=1)
+@njit(cache=True)
+def greedy_policy(p):
+    """(64,) argmax actions of the actor at every state."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    policy = np.empty(N_STATES, np.int64)
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        policy[s] = argmax(logits)
+    return policy
 
 
-def a2c_update(nets, velocity, batch, settings, chunk=512):
-    """In place: one A2C update of every learner on its batch.
+@njit(cache=True)
+def state_values(p):
+    """(64,) critic values of every state."""
+    hc, values = np.empty(HC, p.dtype), np.empty(N_STATES)
+    for s in range(N_STATES):
+        values[s] = critic_forward(p, s, hc)
+    return values
 
-    Learners are grouped by the width their actor pass needs (the count of distinct states
-    in their batch, rounded up to 1, 2, 4, 8, 16 or the batch size), so a learner's
-    arithmetic depends only on its own batch; groups go in chunks of at most ``chunk``.
+
+@njit(cache=True)
+def dead_states(p):
+    """States at which every first-layer ReLU unit of the actor is off (the actor's output there
+    no longer depends on the state, and no gradient reaches its row)."""
+    count = 0
+    for s in range(N_STATES):
+        dead = True
+        for k in range(H1):
+            dead &= p[W1 + s * H1 + k] + p[B1 + k] <= 0
+        count += dead
+    return count
+
+
+@njit(cache=True)
+def _all_finite(p):
+    for x in p:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@njit(cache=True)
+def replay_batch(keys, out):
+    """out <- the len(out) buffer slots with the smallest keys, in slot order: a uniform draw
+    without replacement (a slot is drawn when fewer than len(out) keys are below its own)."""
+    n = 0
+    for i in range(len(keys)):
+        rank = 0
+        for j in range(len(keys)):
+            rank += keys[j] < keys[i]
+        if rank < len(out):
+            out[n] = i
+            n += 1
+
+
+@njit(cache=True)
+def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
+              eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov):
+    """One learner's whole run on one task, from the weights ``p`` (updated in place).
+
+    Returns (episodes done, solved, diverged, env steps, training episodes that entered G);
+    see the module docstring for the recipe.
     """
-    n_batch = batch["s"].shape[1]
-    widths = [w for w in (1, 2, 4, 8, 16) if w < n_batch] + [n_batch]
-    group = np.searchsorted(widths, count_distinct(batch["s"]))
-    grads = {k: np.empty_like(v) for k, v in nets.items()}
-    for g, width in enumerate(widths):
-        members = np.nonzero(group == g)[0]
-        for i in range(0, len(members), chunk):
-            idx = members[i:i + chunk]
-            sub_grads = a2c_gradients(take(nets, idx), take(batch, idx), settings.gamma, width)
-            for k, v in sub_grads.items():
-                grads[k][idx] = v
-    sgd_step(nets, velocity, grads, settings.lr, settings.momentum, settings.nesterov)
+    dt = p.dtype
+    m, g = np.zeros_like(p), np.empty_like(p)
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    buf_s, buf_a, buf_s2 = np.zeros(buffer_size, np.int64), np.zeros(buffer_size, np.int64), np.zeros(
+        buffer_size, np.int64)
+    buf_r, buf_cont = np.zeros(buffer_size, dt), np.zeros(buffer_size, dt)
+    keys, batch, work = np.empty(buffer_size), np.empty(batch_size, np.int64), workspace(p, batch_size)
+    n_draws = 3 + buffer_size
+    counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
+    for episode in range(n_episodes):
+        eps = max(eps_start - episode / n_episodes, 0.0)
+        s = start
+        for _ in range(max_train_steps):
+            u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
+                key, counter, n_draws, 2)
+            warm_action = warm[s] if episode < warm_start else -1
+            a = choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits)
+            s2 = next_state[s, a]
+            slot = n_stored % buffer_size
+            buf_s[slot], buf_a[slot], buf_r[slot], buf_s2[slot] = s, a, reward[s, a], s2
+            buf_cont[slot] = 0.0 if terminal[s2] else 1.0
+            n_stored += 1
+            if n_stored >= buffer_size:
+                for i in range(buffer_size):
+                    keys[i] = uniform(key, counter, n_draws, 3 + i)
+                replay_batch(keys, batch)
+                a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
+                sgd_step(p, m, g, hp, nesterov)
+            counter += np.uint64(1)
+            env_steps += 1
+            s = s2
+            if terminal[s2]:
+                wins += goal[s2]
+                break
+        solved = goal[walk(greedy_policy(p), start, next_state, terminal, max_eval_steps)[-1]]
+        diverged = not _all_finite(p)
+        if solved or diverged:
+            return episode + 1, solved and not diverged, diverged, env_steps, wins
+    return n_episodes, False, False, env_steps, wins
 
 
-def greedy_policies(nets):
-    """(L, 64) argmax actions of every learner's actor over all states."""
-    n = len(nets["w1"])
-    logits, _ = actor_forward(nets, np.broadcast_to(np.arange(N_STATES), (n, N_STATES)))
-    return logits.argmax(axis=2)
+@njit(cache=True)
+def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
+               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov):
+    """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes."""
+    n = len(params)
+    stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                                         np.zeros(n, np.int64))
+    solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
+    for i in range(n):
+        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i] = train_run(
+            params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
+            n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
+            sample, nesterov)
+        policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
+    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values
 
 
-def state_values(nets):
-    """(L, 64) critic values of every state."""
-    return critic_forward(nets, np.broadcast_to(np.arange(N_STATES), (len(nets["v1"]), N_STATES)))[0]
-
-
-def choose_actions(logits, u, eps, warm_actions, greedy="argmax"):
-    """ε-greedy over the actor (or over a warm-start policy where ``warm_actions`` >= 0).
-
-    logits (L, A); u (L, >=3) uniforms; eps (L,); warm_actions (L,) int, -1 = no warm start.
-    """
-    random_action = np.minimum((u[:, 1] * N_ACTIONS).astype(np.int64), N_ACTIONS - 1)
-    if greedy == "argmax":
-        actor_action = logits.argmax(axis=1)
-    elif greedy == "sample":
-        p = np.exp(log_softmax(logits.astype(np.float64), axis=1))
-        actor_action = np.minimum((np.cumsum(p, axis=1) <= u[:, 2:3]).sum(axis=1), N_ACTIONS - 1)
-    else:
-        raise ValueError(f"greedy must be 'argmax' or 'sample', not {greedy!r}")
-    exploit = np.where(warm_actions >= 0, warm_actions, actor_action)
-    return np.where(u[:, 0] < eps, random_action, exploit)
-
-
-def replay_slots(keys, batch_size):
-    """(L, batch_size) buffer slots: those with the smallest keys (a uniform draw without replacement)."""
-    return np.argpartition(keys, batch_size - 1, axis=1)[:, :batch_size]
-
-
-def dead_states(nets):
-    """(L,) number of states at which every first-layer ReLU unit of the actor is off
-    (the actor's output there no longer depends on the state, and no gradient reaches its row)."""
-    z1 = nets["w1"] + nets["b1"][:, None, :]
-    return (z1 <= 0).all(axis=2).sum(axis=1)
-
-
-def is_finite(nets):
-    """(L,) bool: every weight of the learner is finite."""
-    ok = np.ones(len(nets["w1"]), dtype=bool)
-    for v in nets.values():
-        ok &= np.isfinite(v.reshape(len(v), -1)).all(axis=1)
-    return ok
-
-
-# ----------------------------------------------------------------------------- batched trainer
+# ----------------------------------------------------------------------------- runs
 @dataclass
 class A2CResult:
     """Per run: episodes to solve (censored at n_episodes, also for runs that diverged), the
@@ -392,16 +558,27 @@ class A2CResult:
     values: np.ndarray = field(repr=False)
 
 
-def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None,
-              compact_every=0.02, workers=1):
-    """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``), all at once.
+def _train_chunk(job):
+    """Worker entry point: the runs of one chunk (arrays only, so that it pickles cheaply)."""
+    tables, params, keys, warm, settings = job
+    with np.errstate(over="ignore", invalid="ignore"):
+        return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
+                          tables.goal, tables.start, keys, warm, settings.hyper(), settings.n_episodes,
+                          settings.warm_start, float(settings.eps_start), settings.buffer_size,
+                          settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
+                          settings.greedy == "sample", settings.nesterov)
+
+
+def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None, workers=1,
+              chunk_size=16):
+    """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
     warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
-    None for all) mean a standard run. progress: optional tqdm-like bar, updated with
-    finished runs. Finished runs are recorded at once and dropped from the batch whenever
-    they make up ``compact_every`` of it. ``workers``: processes to deal the runs to, round
-    robin; a run's arithmetic does not depend on the other runs in its batch, so the result
-    is the same for any number of workers.
+    None for all) mean a standard run. progress: optional tqdm-like bar, advanced by
+    ``n_episodes`` for each finished run (the episodes it played and those it skipped by
+    stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``
+    to ``workers`` processes (spawned, so that no process holding TensorFlow's threads is
+    forked); they end with the call, also when it is interrupted.
     """
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
@@ -410,249 +587,35 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
             else np.asarray(warm_policies, np.int64))
     if warm.shape != (n, N_STATES):
         raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
-    if workers <= 1 or n < 2:
-        return _train_quietly(tables, seeds, settings, warm, progress, compact_every)
-    parts = [np.arange(n)[i::workers] for i in range(workers)]
-    context = multiprocessing.get_context("spawn")  # no fork of a process that may hold TensorFlow's threads
-    finished = context.Value("l", 0)
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_share_counter,
-                             initargs=(finished,)) as pool:
-        jobs = [pool.submit(_train_quietly, tables.subset(p), seeds[p], settings, warm[p], _SharedCount(),
-                            compact_every) for p in parts]
-        shown, running = 0, True
-        while running:
-            running = bool(wait(jobs, timeout=1.0)[1])
-            now = finished.value  # read once: the workers keep adding to it
-            if progress is not None and now > shown:
-                progress.update(now - shown)
-            shown = now
-        results = [job.result() for job in jobs]
-    return A2CResult(**{f.name: _deal_back([getattr(r, f.name) for r in results], parts, n)
-                        for f in fields(A2CResult)})
-
-
-def _deal_back(pieces, parts, n):
-    """The per-run arrays of the workers, back in the order of the runs."""
-    out = np.empty((n,) + pieces[0].shape[1:], pieces[0].dtype)
-    for piece, idx in zip(pieces, parts):
-        out[idx] = piece
-    return out
-
-
-_FINISHED = None
-
-
-def _share_counter(counter):
-    """Worker initialiser: the shared count of finished runs."""
-    global _FINISHED
-    _FINISHED = counter
-
-
-class _SharedCount:
-    """A progress bar stand-in that adds finished runs to the count shared with the parent."""
-
-    def update(self, k):
-        with _FINISHED.get_lock():
-            _FINISHED.value += k
-
-
-def _train_quietly(tables, seeds, settings, warm, progress, compact_every):
-    # overflowing weights are detected after every episode and reported (``diverged``), so
-    # numpy's overflow warnings would only repeat that on stderr
-    with np.errstate(over="ignore", invalid="ignore"):
-        return _train_a2c(tables, seeds, settings, warm, progress, compact_every)
-
-
-def _train_a2c(tables, seeds, settings, warm, progress, compact_every):
-    """The loop of :func:`train_a2c`."""
-    n, dt = tables.n_tasks, np.dtype(settings.dtype)
-    nets = init_nets(seeds, dt)
-    velocity = {k: np.zeros_like(v) for k, v in nets.items()}
-    result = A2CResult(np.full(n, settings.n_episodes), np.full(n, settings.n_episodes), np.zeros(n, bool),
-                       np.zeros(n, np.int64),
-                       np.zeros(n, np.int64), np.zeros(n, bool), np.zeros(n, np.int64),
-                       np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES)))
-    nb, size = settings.batch_size, settings.buffer_size
-    # per active run: global id, stream key, step counter, state, step in episode, episode
-    run = np.arange(n)
-    keys, counter = learner_keys(seeds), np.zeros(n, np.uint64)
-    state, t, episode = tables.start.copy(), np.zeros(n, np.int64), np.zeros(n, np.int64)
-    done_flag = np.zeros(n, bool)
-    buf = {"s": np.zeros((n, size), np.int64), "a": np.zeros((n, size), np.int64),
-           "r": np.zeros((n, size), dt), "s2": np.zeros((n, size), np.int64), "done": np.zeros((n, size), dt)}
-    n_stored = 0
-    next_flat, reward_flat = tables.next_state.reshape(-1), tables.reward.reshape(-1)
-    terminal = tables.terminal
-    while len(run):
-        u = uniforms(keys, counter, settings.n_draws)
-        counter += np.uint64(1)
-        logits, _ = actor_forward(nets, state[:, None])
-        eps = settings.epsilon(episode)
-        warm_action = np.where(episode < settings.warm_start, warm[run, state], -1)
-        action = choose_actions(logits[:, 0, :], u, eps, warm_action, settings.greedy)
-        sa = (run * N_STATES + state) * N_ACTIONS + action
-        nxt, rew = next_flat[sa], reward_flat[sa]
-        term = terminal[run, nxt]
-        slot = n_stored % size
-        rows = np.arange(len(run))
-        for k, v in (("s", state), ("a", action), ("r", rew), ("s2", nxt), ("done", term)):
-            buf[k][rows, slot] = v
-        n_stored += 1  # every run steps every step, so all buffers fill together
-        if n_stored >= size:
-            pick = replay_slots(u[:, 3:3 + size], nb)
-            batch = {k: np.take_along_axis(v, pick, axis=1) for k, v in buf.items()}
-            a2c_update(nets, velocity, batch, settings)
-        result.env_steps[run] += ~done_flag
-        t += 1
-        state = nxt
-        ended = (term | (t >= settings.max_train_steps)) & ~done_flag
-        if ended.any():
-            e = np.nonzero(ended)[0]
-            episode[e] += 1
-            result.wins[run[e]] += tables.goal[run[e], nxt[e]]
-            sub = take(nets, e)
-            policy = greedy_policies(sub)
-            solved = reaches_goal(policy, tables.subset(run[e]), settings.max_eval_steps)
-            bad = ~is_finite(sub)
-            stop = solved | bad | (episode[e] >= settings.n_episodes)
-            if stop.any():
-                fin, g = e[stop], run[e[stop]]
-                result.stopped_at[g] = episode[fin]
-                # a diverged run never solves: it is censored at the cap like any other unsolved run
-                result.episodes[g] = np.where(solved[stop] & ~bad[stop], episode[fin], settings.n_episodes)
-                result.solved[g] = solved[stop] & ~bad[stop]
-                result.diverged[g] = bad[stop]
-                result.policy[g] = policy[stop]
-                stopped = take(sub, stop)
-                result.values[g] = state_values(stopped)
-                result.dead_states[g] = dead_states(stopped)
-                done_flag[fin] = True
+    params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
+    chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
+    jobs = ((tables.subset(c), params[c], keys[c], warm[c], settings) for c in chunks)
+    out = [None] * len(chunks)
+    if workers <= 1 or len(chunks) < 2:
+        results = map(_train_chunk, jobs)
+        for i, res in enumerate(results):
+            out[i] = res
+            if progress is not None:
+                progress.update(len(chunks[i]) * settings.n_episodes)
+    else:
+        _train_chunk((tables.subset(chunks[0][:1]), params[:1].copy(), keys[:1], warm[:1],
+                      replace(settings, n_episodes=1)))  # compile (or load from the cache) once, here
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:  # terminates the workers on exit
+            for i, res in pool.imap_unordered(_indexed_chunk, enumerate(jobs)):
+                out[i] = res
                 if progress is not None:
-                    progress.update(int(stop.sum()))
-            state[e], t[e] = tables.start[run[e]], 0
-        if done_flag.sum() >= max(1, compact_every * len(run)):
-            keep = ~done_flag
-            run, keys, counter, state, t, episode, done_flag = (
-                x[keep] for x in (run, keys, counter, state, t, episode, done_flag))
-            nets, velocity = take(nets, keep), take(velocity, keep)
-            buf = {k: v[keep] for k, v in buf.items()}
-    return result
+                    progress.update(len(chunks[i]) * settings.n_episodes)
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values = (np.concatenate(x) for x in zip(*out))
+    # a diverged run never solves: it is censored at the cap like any other unsolved run
+    episodes = np.where(solved, stopped_at, settings.n_episodes)
+    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values)
 
 
-# ----------------------------------------------------------------------------- Keras reference
-def build_keras_nets(dtype="float32"):
-    """The dissertation's actor and critic as plain Keras models on one-hot states."""
-    from helpers.tf_setup import keras
-
-    def dense_stack(sizes, name):
-        layers = [keras.Input((sizes[0],), dtype=dtype)]
-        for i, n_out in enumerate(sizes[1:]):
-            last = i == len(sizes) - 2
-            layers.append(keras.layers.Dense(n_out, activation=None if last else "relu",
-                                             kernel_initializer="lecun_uniform", dtype=dtype))
-        return keras.Sequential(layers, name=name)
-
-    return dense_stack(ACTOR_SIZES, "actor"), dense_stack(CRITIC_SIZES, "critic")
+def _indexed_chunk(item):
+    i, job = item
+    return i, _train_chunk(job)
 
 
-class KerasA2C:
-    """One A2C learner written the straightforward way: Keras models, one call per env step."""
-
-    def __init__(self, seed, settings=A2CSettings()):
-        from helpers.tf_setup import keras, tf
-
-        self.tf, self.settings = tf, settings
-        self.actor, self.critic = build_keras_nets(settings.dtype)
-        self.set_nets(init_nets([seed], settings.dtype))
-        make_opt = lambda: keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,  # noqa: E731
-                                                nesterov=settings.nesterov)
-        self.actor_opt, self.critic_opt = make_opt(), make_opt()
-        self.eye = np.eye(N_STATES, dtype=settings.dtype)
-        rows = lambda dtype, shape=(None,): tf.TensorSpec(shape, dtype)  # noqa: E731
-        self._update = tf.function(self._update_step, input_signature=[
-            rows(settings.dtype, (None, N_STATES)), rows(tf.int64), rows(settings.dtype),
-            rows(settings.dtype, (None, N_STATES)), rows(settings.dtype)])
-        self._update.get_concrete_function()  # trace now, so that timing a run excludes tracing
-
-    def set_nets(self, nets, i=0):
-        """Load learner ``i`` of a batched weight dict."""
-        self.actor.set_weights([nets[k][i] for k in ACTOR_KEYS])
-        self.critic.set_weights([nets[k][i] for k in CRITIC_KEYS])
-
-    def nets(self):
-        """The weights as a batched dict with one learner."""
-        weights = self.actor.get_weights() + self.critic.get_weights()
-        return {k: np.asarray(w)[None] for k, w in zip(ACTOR_KEYS + CRITIC_KEYS, weights)}
-
-    def logits(self, states):
-        return self.actor(self.eye[np.atleast_1d(states)], training=False).numpy()
-
-    def _update_step(self, s, a, r, s2, done):
-        tf, gamma = self.tf, self.settings.gamma
-        with tf.GradientTape(persistent=True) as tape:
-            v = self.critic(s, training=True)[:, 0]
-            target = tf.stop_gradient(r + gamma * self.critic(s2, training=True)[:, 0] * (1.0 - done))
-            critic_loss = tf.reduce_mean(tf.square(v - target))
-            advantage = tf.stop_gradient(target - v)
-            neg_logp = tf.nn.sparse_softmax_cross_entropy_with_logits(labels=a, logits=self.actor(s, training=True))
-            actor_loss = tf.reduce_mean(advantage * neg_logp)
-        self.critic_opt.apply_gradients(zip(tape.gradient(critic_loss, self.critic.trainable_variables),
-                                            self.critic.trainable_variables))
-        self.actor_opt.apply_gradients(zip(tape.gradient(actor_loss, self.actor.trainable_variables),
-                                           self.actor.trainable_variables))
-        return critic_loss, actor_loss
-
-    def update(self, s, a, r, s2, done):
-        """One A2C update on a batch of transitions (1-d arrays)."""
-        dt = self.settings.dtype
-        return self._update(self.eye[s], np.asarray(a, np.int64), np.asarray(r, dt),
-                            self.eye[s2], np.asarray(done, dt))
-
-    def greedy_policy(self):
-        return self.logits(np.arange(N_STATES)).argmax(axis=1)
-
-
-def greedy_rollout_reaches_goal(env, policy, max_steps):
-    """Follow ``policy`` on a fresh episode of ``env``; True if it enters G within ``max_steps``."""
-    s, _ = env.reset()
-    for _ in range(max_steps):
-        s, r, terminated, truncated, _ = env.step(int(policy[s]))
-        if terminated or truncated:
-            return bool(terminated and r > 0)
-    return False
-
-
-def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy=None, learner=None):
-    """One learner of :func:`train_a2c`, per step with Keras and a gymnasium env.
-
-    Uses the same draws (:func:`uniforms`) and initial weights, so it should make the same
-    moves. ``learner``: an already built ``KerasA2C(seed, settings)`` (optional).
-    Returns (episodes, solved, env_steps, learner).
-    """
-    learner = KerasA2C(seed, settings) if learner is None else learner
-    key, counter = learner_keys([seed]), 0
-    size = settings.buffer_size
-    buffer = [None] * size
-    n_stored, env_steps = 0, 0
-    for episode in range(settings.n_episodes):
-        s, _ = env.reset()
-        eps = settings.epsilon(episode)
-        use_warm = warm_policy is not None and episode < settings.warm_start
-        for _ in range(settings.max_train_steps):
-            u = uniforms(key, np.array([counter], np.uint64), settings.n_draws)
-            counter += 1
-            warm_action = np.array([warm_policy[s] if use_warm else -1])
-            a = int(choose_actions(learner.logits(s), u, np.array([eps]), warm_action, settings.greedy)[0])
-            s2, r, terminated, truncated, _ = env.step(a)
-            buffer[n_stored % size] = (s, a, r, s2, float(terminated))
-            n_stored += 1
-            env_steps += 1
-            if n_stored >= size:
-                pick = np.argsort(u[0, 3:3 + size])[:settings.batch_size]
-                learner.update(*(np.array(col) for col in zip(*(buffer[i] for i in pick))))
-            s = s2
-            if terminated or truncated:
-                break
-        if greedy_rollout_reaches_goal(eval_env, learner.greedy_policy(), settings.max_eval_steps):
-            return episode + 1, True, env_steps, learner
-    return settings.n_episodes, False, env_steps, learner
+def result_fields():
+    """Names of the per-run arrays of :class:`A2CResult`."""
+    return [f.name for f in fields(A2CResult)]

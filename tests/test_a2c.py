@@ -1,62 +1,59 @@
-"""The batched A2C learner against the straightforward Keras one, and its bookkeeping."""
+"""The compiled A2C learner against the straightforward Keras one, against the numpy learner it
+replaced, and its bookkeeping."""
+import subprocess
+import sys
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from helpers.a2c import (A2CSettings, KerasA2C, a2c_gradients, init_nets, learner_keys, sgd_step,
-                         train_a2c, train_a2c_reference, uniforms)
+from helpers import a2c
+from helpers.a2c import A2CSettings, init_nets, learner_keys, pack, train_a2c, uniforms, unpack
 from helpers.envs import make, tables_from_maps
 from helpers.maps import generate_map
+from helpers.paths import ROOT
+from a2c_reference import KerasA2C, train_a2c_reference
 
-# The dissertation's settings in float64. Keras keeps the learning rate and the momentum as
-# float32 (0.1 -> 0.10000000149, 0.9 -> 0.89999998), so the batched learner is given those
-# same values when the two are compared to ~1e-12.
-F64 = A2CSettings(dtype="float64")
-F64_AS_KERAS = A2CSettings(dtype="float64", lr=float(np.float32(0.1)), momentum=float(np.float32(0.9)))
+# The dissertation's settings in float64, without flushing. Keras keeps the learning rate and
+# the momentum as float32 (0.1 -> 0.10000000149, 0.9 -> 0.89999998), so the compiled learner is
+# given those same values when the two are compared to ~1e-12.
+F64 = A2CSettings(dtype="float64", flush_subnormals=False)
+F64_AS_KERAS = replace(F64, lr=float(np.float32(0.1)), momentum=float(np.float32(0.9)))
+FIXTURE = ROOT / "tests" / "fixtures" / "a2c_numpy_outcomes.npz"
+OUTCOMES = ("episodes", "stopped_at", "solved", "diverged", "env_steps", "wins", "dead_states")
+FIXTURE_SETTINGS = {"dissertation": A2CSettings(n_episodes=150, warm_start=30),
+                    "plain_sgd_sampled": A2CSettings(n_episodes=150, warm_start=30, momentum=0.0, greedy="sample")}
 
 
-def random_batch(rng, n_learners, size=30, n_states=64):
+def random_batch(rng, size=30, n_states=64):
     """Transitions with some rewards and terminals, so that every weight gets a gradient
     (states among the first ``n_states``, so that a batch can repeat a few states)."""
-    return {"s": rng.integers(0, n_states, (n_learners, size)), "a": rng.integers(0, 4, (n_learners, size)),
-            "r": (rng.random((n_learners, size)) < 0.3).astype(float), "s2": rng.integers(0, 64, (n_learners, size)),
-            "done": (rng.random((n_learners, size)) < 0.3).astype(float)}
+    return (rng.integers(0, n_states, size), rng.integers(0, 4, size), (rng.random(size) < 0.3).astype(float),
+            rng.integers(0, 64, size), (rng.random(size) < 0.3).astype(float))
 
 
 @pytest.mark.parametrize("n_states", [64, 3])
-def test_batched_and_keras_learners_make_the_same_updates(n_states):
-    seeds, rng = [3, 4, 5], np.random.default_rng(0)
-    nets = init_nets(seeds, "float64")
-    start = {k: v.copy() for k, v in nets.items()}
-    velocity = {k: np.zeros_like(v) for k, v in nets.items()}
-    keras_learners = [KerasA2C(s, F64) for s in seeds]
-    for _ in range(6):
-        batch = random_batch(rng, len(seeds), n_states=n_states)
-        grads = a2c_gradients(nets, batch, F64.gamma)
-        sgd_step(nets, velocity, grads, F64_AS_KERAS.lr, F64_AS_KERAS.momentum, F64.nesterov)
-        for i, learner in enumerate(keras_learners):
-            learner.update(*(batch[k][i] for k in ("s", "a", "r", "s2", "done")))
-    for i, learner in enumerate(keras_learners):
-        theirs = learner.nets()
-        for k in nets:
-            assert not np.allclose(nets[k][i], start[k][i]) or k in ("b1", "c1"), f"{k} never moved"
-            np.testing.assert_allclose(nets[k][i], theirs[k][0], rtol=1e-9, atol=1e-12, err_msg=k)
+def test_compiled_and_keras_learners_make_the_same_updates(n_states):
+    rng, hp = np.random.default_rng(0), F64_AS_KERAS.hyper()
+    for seed in (3, 4):
+        p = pack(init_nets([seed], "float64"))[0]
+        start, m, g = p.copy(), np.zeros_like(p), np.empty_like(p)
+        work, keras_learner = a2c.workspace(p, 30), KerasA2C(seed, F64)
+        for _ in range(6):
+            s, act, r, s2, done = random_batch(rng, n_states=n_states)
+            a2c.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
+            a2c.sgd_step(p, m, g, hp, True)
+            keras_learner.update(s, act, r, s2, done)
+        ours, theirs = unpack(p), keras_learner.nets()
+        for k in ours:
+            assert not np.allclose(ours[k], unpack(start)[k]) or k in ("b1", "c1"), f"{k} never moved"
+            np.testing.assert_allclose(ours[k], theirs[k], rtol=1e-9, atol=1e-12, err_msg=k)
 
 
-def test_gradients_do_not_depend_on_the_padded_width():
-    rng = np.random.default_rng(4)
-    nets = init_nets([1, 2, 3, 4], "float64")
-    batch = random_batch(rng, 4, n_states=3)
-    batch["s"][0] = 7  # one learner with a single distinct state
-    tight, padded = a2c_gradients(nets, batch, 0.975), a2c_gradients(nets, batch, 0.975, width=30)
-    for k in tight:
-        np.testing.assert_allclose(padded[k], tight[k], rtol=1e-12, atol=1e-15, err_msg=k)
-
-
-@pytest.mark.parametrize("warm", [False, True])
-def test_batched_trainer_follows_the_reference_episode_by_episode(warm):
-    settings = A2CSettings(dtype="float64", n_episodes=12, warm_start=6)
-    as_keras = A2CSettings(dtype="float64", n_episodes=12, warm_start=6, lr=F64_AS_KERAS.lr,
-                           momentum=F64_AS_KERAS.momentum)
+@pytest.mark.parametrize("warm, greedy", [(False, "argmax"), (True, "argmax"), (False, "sample")])
+def test_compiled_trainer_follows_the_reference_episode_by_episode(warm, greedy):
+    settings = replace(F64, n_episodes=12, warm_start=6, greedy=greedy)
+    as_keras = replace(F64_AS_KERAS, n_episodes=12, warm_start=6, greedy=greedy)
     desc = generate_map("bottom", 11)
     policy = np.random.default_rng(1).integers(0, 4, 64) if warm else None
     ref_episodes, ref_solved, ref_steps, learner = train_a2c_reference(make(desc=desc), make(desc=desc), 21,
@@ -65,6 +62,106 @@ def test_batched_trainer_follows_the_reference_episode_by_episode(warm):
     assert (res.episodes[0], res.solved[0], res.env_steps[0]) == (ref_episodes, ref_solved, ref_steps)
     assert ref_steps > settings.buffer_size  # updates happened
     np.testing.assert_array_equal(res.policy[0], learner.greedy_policy())
+
+
+@pytest.fixture(scope="module")
+def numpy_outcomes():
+    return dict(np.load(FIXTURE))
+
+
+_RUNS = {}
+
+
+def fixture_run(fx, name, n_runs=96, **change):
+    """The fixture workload (its first ``n_runs`` runs) under a named setting, run once per module."""
+    key = (name, n_runs, tuple(sorted(change.items())))
+    if key not in _RUNS:
+        _RUNS[key] = train_a2c(tables_from_maps(fx["maps"][:n_runs]), fx["seeds"][:n_runs],
+                               replace(FIXTURE_SETTINGS[name], **change), fx["warm"][:n_runs], workers=2)
+    return _RUNS[key]
+
+
+@pytest.mark.parametrize("name", list(FIXTURE_SETTINGS))
+def test_float64_runs_equal_the_numpy_learner_it_replaced(numpy_outcomes, name):
+    res = fixture_run(numpy_outcomes, name, dtype="float64", flush_subnormals=False)
+    for f in OUTCOMES + ("policy",):
+        np.testing.assert_array_equal(getattr(res, f), numpy_outcomes[f"{name}/float64/{f}"], err_msg=f)
+    ok = ~res.diverged
+    np.testing.assert_allclose(res.values[ok], numpy_outcomes[f"{name}/float64/values"][ok], rtol=0, atol=1e-12)
+    assert res.solved.sum() >= 5 and res.diverged.sum() >= (5 if name == "dissertation" else 0)
+
+
+def differing_runs(res, fx, name, fields):
+    return {f: np.nonzero((getattr(res, f) != fx[f"{name}/{f}"]).reshape(len(res.episodes), -1).any(axis=1))[0]
+            for f in fields}
+
+
+def test_float32_runs_equal_the_numpy_learner_at_the_dissertation_settings(numpy_outcomes):
+    # In float32 the two learners round differently (OpenBLAS's fused multiply-adds and summation
+    # order against plain loops), and a run amplifies a rounding difference. At the dissertation's
+    # argmax settings every trajectory still matches (episodes, steps, wins, solves, divergence);
+    # one final greedy policy of the 96 differs, at a near-tie between two logits.
+    res = fixture_run(numpy_outcomes, "dissertation")
+    differ = differing_runs(res, numpy_outcomes, "dissertation", OUTCOMES + ("policy",))
+    assert all(len(v) == 0 for f, v in differ.items() if f != "policy"), differ
+    assert len(differ["policy"]) <= 1, differ
+
+
+def test_float32_runs_under_sampling_match_the_numpy_learner_on_almost_every_run(numpy_outcomes):
+    # Sampling from pi turns a rounding difference of a probability into another action whenever
+    # the uniform falls between the two values; measured: 3 of the 96 trajectories differ.
+    res = fixture_run(numpy_outcomes, "plain_sgd_sampled")
+    differ = differing_runs(res, numpy_outcomes, "plain_sgd_sampled", OUTCOMES + ("policy",))
+    assert len(set(np.concatenate(list(differ.values())))) <= 4, differ
+    assert abs(int(res.solved.sum()) - int(numpy_outcomes["plain_sgd_sampled/solved"].sum())) <= 1
+
+
+def test_flushing_tiny_values_changes_no_outcome_on_the_fixture_workload(numpy_outcomes):
+    # on half of the workload here (all 96 runs and both settings were compared once: the same)
+    flushed = fixture_run(numpy_outcomes, "dissertation")
+    exact = fixture_run(numpy_outcomes, "dissertation", n_runs=48, flush_subnormals=False)
+    for f in OUTCOMES + ("policy",):
+        np.testing.assert_array_equal(getattr(flushed, f)[:48], getattr(exact, f), err_msg=f)
+    assert 0 < np.abs(flushed.values[:48] - exact.values)[~exact.diverged].max() < 1e-5  # values do differ, a little
+
+
+def test_sgd_step_flushes_tiny_velocities_and_weights_only():
+    settings = A2CSettings()
+    hp, tiny = settings.hyper(), settings.hyper()[a2c.TINY]
+    assert np.float32(1e-31) < tiny < np.float32(1e-29)
+    p = np.array([1.0, tiny / 2, 0.5, 3 * tiny], np.float32)
+    m = np.array([tiny / 3, 0.0, 1e-20, 0.0], np.float32)
+    a2c.sgd_step(p, m, np.zeros(4, np.float32), hp, True)
+    np.testing.assert_array_equal(m, np.array([0.0, 0.0, np.float32(0.9) * np.float32(1e-20), 0.0], np.float32))
+    assert p[1] == 0 and p[3] == np.float32(3 * tiny) and p[0] == 1.0
+    exact = replace(settings, flush_subnormals=False).hyper()
+    m2 = np.array([tiny / 3], np.float32)
+    a2c.sgd_step(np.ones(1, np.float32), m2, np.zeros(1, np.float32), exact, True)
+    assert m2[0] > 0
+
+
+def test_sampled_actions_follow_pi():
+    logits = np.array([0.0, 1.0, -1.0, 0.5])
+    pi = np.exp(logits) / np.exp(logits).sum()
+    u = (np.arange(20000) + 0.5) / 20000
+    counts = np.bincount([a2c.sample_action(logits, x) for x in u], minlength=4) / len(u)
+    np.testing.assert_allclose(counts, pi, atol=1e-3)
+
+
+def test_exploration_follows_the_epsilon_schedule():
+    s = A2CSettings(n_episodes=10, eps_start=0.5)
+    np.testing.assert_allclose(s.epsilon([0, 2, 5, 9]), [0.5, 0.3, 0.0, 0.0])
+    # with a warm policy that never moves (pushes into the top wall) and eps = 1 then falling
+    # by 1/n per episode, the share of random actions in episode e is about 1 - e/n
+    desc = np.full((8, 8), "F")
+    desc[0, 0], desc[7, 7] = "S", "G"
+    up = np.full((1, 64), 3)
+    n = 40
+    res = train_a2c(tables_from_maps(desc[None]), [5], A2CSettings(n_episodes=n, warm_start=n, eps_start=1.0), up)
+    # a random walk of 100 steps from (0,0) rarely reaches G, so the run plays its 40 episodes
+    assert res.stopped_at[0] == n
+    frozen = train_a2c(tables_from_maps(desc[None]), [5], A2CSettings(n_episodes=n, warm_start=n, eps_start=0.0), up)
+    assert frozen.wins[0] == 0 and frozen.env_steps[0] == n * 100  # never explores: up forever, truncated
 
 
 def test_draws_depend_only_on_a_run_own_seed_and_step():
@@ -78,10 +175,17 @@ def test_draws_depend_only_on_a_run_own_seed_and_step():
     assert abs(big.mean() - 0.5) < 0.01 and abs(big.var() - 1 / 12) < 0.005
 
 
-def test_a_run_does_not_depend_on_the_other_runs_in_the_batch():
+def test_replay_batch_takes_the_slots_with_the_smallest_keys():
+    keys = np.random.default_rng(3).random(40)
+    out = np.empty(30, np.int64)
+    a2c.replay_batch(keys, out)
+    np.testing.assert_array_equal(out, np.sort(np.argsort(keys)[:30]))
+
+
+def test_a_run_does_not_depend_on_the_other_runs_in_its_chunk():
     settings = A2CSettings(n_episodes=8)
     maps = np.stack([generate_map("top", 1), generate_map("left", 2), generate_map("right", 3)])
-    together = train_a2c(tables_from_maps(maps), [7, 8, 9], settings)
+    together = train_a2c(tables_from_maps(maps), [7, 8, 9], settings, chunk_size=3)
     alone = train_a2c(tables_from_maps(maps[1:2]), [8], settings)
     assert (together.episodes[1], together.env_steps[1]) == (alone.episodes[0], alone.env_steps[0])
     np.testing.assert_array_equal(together.policy[1], alone.policy[0])
@@ -93,12 +197,15 @@ def test_lecun_uniform_limits_and_zero_biases():
         limit = np.sqrt(3 / fan_in)
         assert np.abs(nets[k]).max() <= limit and np.abs(nets[k]).max() > 0.9 * limit
     assert all(not nets[k].any() for k in ("b1", "b2", "b3", "c1", "c2"))
+    flat = pack(nets)
+    assert flat.shape == (50, a2c.N_PARAMS)
+    for k, v in unpack(flat).items():
+        np.testing.assert_array_equal(v, nets[k])
 
 
 def test_unsolved_runs_are_censored_not_dropped():
-    settings = A2CSettings(n_episodes=2)
     maps = np.stack([generate_map("bottom", s) for s in range(6)])
-    res = train_a2c(tables_from_maps(maps), range(6), settings)
+    res = train_a2c(tables_from_maps(maps), range(6), A2CSettings(n_episodes=2))
     assert len(res.episodes) == 6
     assert ((res.episodes == 2) | res.solved).all()
     assert (res.episodes[~res.solved] == 2).all()
@@ -123,16 +230,29 @@ def test_diverged_runs_are_censored_at_the_cap():
     assert not res.solved[res.diverged].any()
 
 
-def test_worker_processes_give_the_same_runs():
+def test_worker_processes_give_the_same_runs_and_report_episodes():
     maps = np.stack([generate_map(e, s) for s, e in enumerate(["top", "left", "right", "bottom", "top"])])
     settings = A2CSettings(n_episodes=6)
     warm = np.where(np.arange(5)[:, None] % 2 == 0, np.random.default_rng(2).integers(0, 4, (5, 64)), -1)
     one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)
     bar = Counter()
-    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar, workers=2)
+    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar, workers=2, chunk_size=2)
     for f in ("episodes", "env_steps", "wins", "policy", "values", "dead_states"):
         np.testing.assert_array_equal(getattr(one, f), getattr(two, f), err_msg=f)
-    assert bar.n == 5  # every finished run reached the parent's progress bar
+    assert bar.n == 5 * settings.n_episodes  # every run's episodes reached the parent's progress bar
+
+
+@pytest.mark.parametrize("change, words", [(dict(greedy="softmax"), "greedy"), (dict(batch_size=50), "batch_size"),
+                                           (dict(n_episodes=0), "n_episodes"), (dict(dtype="float16"), "dtype")])
+def test_bad_settings_are_refused_by_name(change, words):
+    with pytest.raises(ValueError, match=words):
+        A2CSettings(**change)
+
+
+def test_a_missing_numba_is_an_error_that_says_so():
+    code = "import sys; sys.modules['numba'] = None; import helpers.a2c"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode != 0 and "need numba" in out.stderr
 
 
 class Counter:
