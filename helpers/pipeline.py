@@ -510,6 +510,9 @@ def run(profile, only=None, overrides=None, notebook_dir=None, registry=None, di
             a2c = resolved_parameters("05_a2c_warm_start.ipynb", profile, overrides)
             path = report.write(readme, dirs["results_dir"], n_boot=a2c["n_boot"], seed=a2c["seed"])
             print(f"[{profile}] report: wrote {relative(path)}", flush=True)
+        if stopper.signum:
+            raise StageFailed(f"stopped by {signal.Signals(stopper.signum).name} after the last stage",
+                              exit_code=stopper.exit_code)
     return timings
 
 
