@@ -69,6 +69,9 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         keep = first_solved(goal_edge, solved, tasks_per_edge)
         if keep is not None:
             break
+    else:
+        raise RuntimeError(f"Q-learning with {settings} solved too few of {len(solved)} candidate tasks to keep "
+                           f"{tasks_per_edge} per goal edge; give it more episodes (n_episodes)")
     result = {k: np.concatenate([getattr(p[0], k) for p in parts]) for k in ("q", "won", "steps", "visited")}
     candidate_steps = result["steps"].sum(axis=1)
     result = {k: v[keep] for k, v in result.items()}

@@ -11,8 +11,11 @@ minimises  LAMBDA² (‖w_s‖² + ‖w_a‖²) + ‖w_s'‖²: a unique choice,
 arrival cell wherever the data allow (FrozenLake pays for arriving in G) and leaves
 never-seen columns at 0.
 """
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from helpers.envs import N_ACTIONS
 
@@ -54,9 +57,16 @@ def fit_reward(s, a, s2, r):
     return v / weight
 
 
-def fit_task_rewards(visited, next_state, reward):
-    """Reward vectors (N, 132) of N tasks, each fitted on its own observed tuples."""
-    return np.stack([fit_reward(*observed_transitions(v, n, r)) for v, n, r in zip(visited, next_state, reward)])
+def fit_task_rewards(visited, next_state, reward, threads=2):
+    """Reward vectors (N, 132) of N tasks, each fitted on its own observed tuples.
+
+    The fits are small and independent: they run on ``threads`` threads (LAPACK releases the
+    GIL), each with one BLAS thread, so the result is the same for any number of threads."""
+    def fit(task):
+        return fit_reward(*observed_transitions(*task))
+
+    with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(threads) as pool:
+        return np.stack(list(pool.map(fit, zip(visited, next_state, reward))))
 
 
 def predict(w, s, a, s2):

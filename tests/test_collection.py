@@ -56,3 +56,17 @@ def test_first_solved_keeps_seed_order_per_edge():
 def test_task_seeds_are_distinct_and_stable():
     s = task_seeds(5, 1000)
     assert len(np.unique(s)) == 1000 and np.array_equal(s[:10], task_seeds(5, 10))
+
+
+def test_the_compiled_collection_rebuilds_the_committed_tasks_bit_for_bit():
+    # the compiled Q-learner consumes the same draws as the numpy learner that made data/tasks.npz
+    # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018)
+    committed = load_npz(repo_path("data") / "tasks.npz", keys=TASK_KEYS)
+    rebuilt = collect(tasks_per_edge=200, seed=2018)
+    for k in TASK_KEYS:
+        np.testing.assert_array_equal(rebuilt[k], committed[k], err_msg=k)
+
+
+def test_too_few_solved_candidates_is_a_clear_error():
+    with pytest.raises(RuntimeError, match="solved too few"):
+        collect(tasks_per_edge=1, seed=3, settings=QSettings(n_episodes=1))

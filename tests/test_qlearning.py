@@ -3,7 +3,8 @@ import pytest
 
 from helpers.envs import make, tables_from_maps
 from helpers.maps import EDGES, generate_map
-from helpers.qlearning import QSettings, choose_action, greedy_policy, q_learning, q_learning_reference
+from helpers.qlearning import QSettings, choose_action, greedy_policy, q_learning
+from qlearning_reference import q_learning_reference
 
 SETTINGS = QSettings(n_episodes=300)
 
@@ -68,12 +69,14 @@ def test_epsilon_schedule():
 
 
 def test_choose_action_explores_and_breaks_ties_at_random():
-    q = np.array([[1.0, 1.0], [0.0, 2.0], [1.0, 0.0], [0.5, 2.0]])  # (A=4, 2 states)
-    u = np.array([[0.95, 0.95], [0.0, 0.0], [0.1, 0.9], [0.0, 0.0], [0.3, 0.0], [0.2, 0.0]])
+    q = np.array([[1.0, 0.0, 1.0, 0.5], [0.0, 2.0, 0.0, 2.0]])  # (S=2, A=4)
+    u = np.array([0.95, 0.0, 0.1, 0.0, 0.3, 0.2])
     # state 0: actions 0 and 2 tie at 1.0 and the larger key (0.3) belongs to action 2
-    # state 1: actions 1 and 3 tie at 2.0, keys 0.0 and 0.0 -> first; key 0.9 is on action 0 (not best)
-    assert choose_action(q, u, eps=np.array([0.5, 0.5])).tolist() == [2, 1]
-    assert choose_action(q, u, eps=np.array([1.0, 1.0])).tolist() == [0, 0]  # explore: floor(4 * 0.0)
+    assert choose_action(q, 0, u, 0.5) == 2
+    # state 1: actions 1 and 3 tie with equal keys: the first; the largest key (0.9) is on action 0, not a best one
+    assert choose_action(q, 1, np.array([0.95, 0.0, 0.9, 0.0, 0.0, 0.0]), 0.5) == 1
+    assert choose_action(q, 0, u, 1.0) == 0  # explore: floor(4 * 0.0)
+    assert choose_action(q, 0, np.array([0.2, 0.99, 0, 0, 0, 0]), 0.5) == 3
     counts = np.bincount([greedy_policy(np.zeros((1, 4)), np.random.default_rng(i))[0] for i in range(400)])
     assert counts.min() > 60, "ties in the greedy policy must not all go to Left"
 
