@@ -1,0 +1,69 @@
+"""The conditional policy generators of notebook 06: conditioning is real, saved models
+load with plain Keras, sampling follows the head."""
+import numpy as np
+import pytest
+
+from helpers import conditional as C
+from helpers import conditional_data as cd
+from helpers import conditional_metrics as cm
+from helpers.maps import EDGES, generate_map
+from helpers.tf_setup import keras
+
+SMALL = dict(trunk=(64, 64), latent_dim=4, batch_size=64, disc_units=(64,), learning_rate=2e-3)
+
+
+@pytest.fixture(scope="module")
+def data():
+    maps = np.stack([generate_map(e, 100 + s) for e in EDGES for s in range(60)])
+    return maps, cd.optimal_policies(maps, seed=0)
+
+
+def arrays(maps, policies):
+    return cd.task_planes(maps), cd.one_hot(policies), cd.decision_states(maps)
+
+
+def fit_small(kind, maps, policies, iterations, head="deterministic"):
+    s = C.CondSettings(name=f"test_{kind}", kind=kind, head=head, iterations=iterations, **SMALL)
+    return C.fit(s, *arrays(maps, policies), seed=0)
+
+
+def test_two_maps_give_different_policies_for_the_same_latent(data):
+    maps, policies = data
+    for kind in ("cvae", "cgan"):
+        gen = fit_small(kind, maps, policies, iterations=60).generator
+        z = np.zeros((2, SMALL["latent_dim"]), dtype=np.float32)
+        out = C.model_outputs(gen, cd.task_planes(maps[[0, 1]]), z).argmax(axis=-1)
+        assert (out[0] != out[1]).sum() > 5, kind
+
+
+def test_shuffling_maps_against_policies_lowers_the_solve_rate(data):
+    maps, policies = data
+    shuffled = policies[np.random.default_rng(1).permutation(len(policies))]
+    rates = {}
+    for label, targets in (("true", policies), ("shuffled", shuffled)):
+        gen = fit_small("cvae", maps, targets, iterations=400).generator
+        samples = C.sample_policies(gen, cd.task_planes(maps), 2, seed=3)
+        rates[label] = cm.solve_alone(samples, maps).mean()
+    assert rates["true"] > rates["shuffled"] + 0.2, rates
+
+
+def test_saved_generators_load_with_plain_keras(data, tmp_path):
+    maps, policies = data
+    for kind, head in (("cgan", "stochastic"), ("vae", "deterministic")):
+        gen = fit_small(kind, maps, policies, iterations=2, head=head).generator
+        path = C.save_model(gen, tmp_path / f"{kind}.keras")
+        loaded = keras.saving.load_model(path, compile=False)
+        tasks = cd.task_planes(maps[:3])
+        a = C.sample_policies(gen, tasks, 4, seed=5, head=head)
+        b = C.sample_policies(loaded, tasks, 4, seed=5, head=head)
+        assert np.array_equal(a, b)
+
+
+def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
+    maps, policies = data
+    det = fit_small("cgan", maps, policies, iterations=2).generator
+    out = C.model_outputs(det, cd.task_planes(maps[:4]), np.ones((4, SMALL["latent_dim"]), dtype=np.float32))
+    assert set(np.unique(out)) <= {0.0, 1.0} and np.all(out.sum(axis=-1) == 1)
+    probs = np.tile(np.array([0.1, 0.2, 0.3, 0.4]), (20000, 1))
+    freq = np.bincount(C.draw_actions(probs, np.random.default_rng(0)), minlength=4) / 20000
+    assert np.allclose(freq, [0.1, 0.2, 0.3, 0.4], atol=0.015)

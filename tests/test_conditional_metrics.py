@@ -1,0 +1,112 @@
+"""Held-out metrics and data of notebook 06 on hand-made maps with known answers."""
+import numpy as np
+import pytest
+
+from helpers import conditional_data as cd
+from helpers import conditional_metrics as cm
+from helpers.envs import DOWN, LEFT, RIGHT
+from helpers.maps import edge_states, place
+
+N_DECISION = 64 - 7 - 1  # a map with 7 holes and one G
+
+
+def column_map(hole_in_column=False):
+    """S at (0, 3), G at (7, 3); 7 holes on the right, one of them in column 3 if asked."""
+    holes = [(2, 6), (3, 6), (4, 6), (5, 6), (6, 6), (1, 6)]
+    holes.append((4, 3) if hole_in_column else (0, 5))
+    return place(holes, (0, 3), (7, 3))
+
+
+def all_down():
+    return np.full(64, DOWN, dtype=np.int8)
+
+
+def test_straight_route_solves_within_its_length_only():
+    maps = np.stack([column_map()])
+    p = all_down()[None, None]
+    assert cm.solve_alone(p, maps, max_steps=7)[0, 0]
+    assert not cm.solve_alone(p, maps, max_steps=6)[0, 0]
+    assert not cm.solve_alone(p, np.stack([column_map(hole_in_column=True)]))[0, 0]
+
+
+def test_route_validity_counts_non_hole_start_cells():
+    # only column 3 of the top row reaches G; (0, 5) is a hole, so 7 start cells are usable
+    maps = np.stack([column_map()])
+    assert cm.route_validity(all_down()[None, None], maps, ['bottom'])[0, 0] == pytest.approx(1 / 7)
+
+
+def test_safe_states_counts_steps_into_holes():
+    maps = np.stack([column_map(hole_in_column=True)])
+    # (3, 3) steps down into the hole at (4, 3); (0, 6) steps down into (1, 6)
+    assert cm.safe_states(all_down()[None, None], maps)[0, 0] == pytest.approx((N_DECISION - 2) / N_DECISION)
+
+
+def test_diversity_and_novelty_count_decision_states():
+    maps = np.stack([column_map()])
+    a = all_down()
+    b = a.copy()
+    b[[8, 9, 6 * 8 + 6]] = LEFT          # two decision states and one hole (6, 6) changed
+    pair = np.stack([a, b])[None]
+    assert cm.diversity(pair, maps)[0] == pytest.approx(2 / N_DECISION)
+    nov = cm.novelty(pair, maps, train_policies=np.stack([a, np.full(64, RIGHT)]))
+    assert nov[0, 0] == 0.0 and nov[0, 1] == pytest.approx(2 / N_DECISION)
+
+
+def test_distinct_routes_tell_routes_from_off_route_changes():
+    maps = np.stack([column_map()])
+    a = all_down()
+    off_route = a.copy()
+    off_route[0] = RIGHT                 # (0, 0) is not on the route
+    detour = a.copy()
+    detour[8 * 2 + 3] = LEFT             # at (2, 3) step left, then down column 2 ...
+    detour[8 * 7 + 2] = RIGHT            # ... and right into G at (7, 3)
+    pols = np.stack([a, off_route, detour])[None]
+    solved = cm.solve_alone(pols, maps)
+    assert solved.all()
+    assert cm.distinct_routes(pols, maps, solved)[0] == 2
+
+
+def test_per_map_ranked_source_uses_first_policy_only():
+    maps = np.stack([column_map()])
+    pols = np.stack([all_down(), np.full(64, LEFT, dtype=np.int8)])[None]
+    assert cm.per_map(pols, maps, ['bottom'], ranked=True)["solve alone"][0] == 1.0
+    row = cm.per_map(pols, maps, ['bottom'])
+    assert row["solve alone"][0] == 0.5 and row["any of k"][0] == 1.0
+
+
+def test_goal_distances_and_optimal_policies():
+    maps = np.stack([column_map(hole_in_column=True)])
+    dist = cd.goal_distances(maps)[0]
+    assert dist[7 * 8 + 3] == 0 and dist[7 * 8 + 0] == 3 and dist[4 * 8 + 3] == cd.UNREACHABLE
+    assert dist[0 * 8 + 3] == 9          # around the hole at (4, 3): 7 down + 2 sideways
+    pols = cd.optimal_policies(maps, seed=0, n_per_map=20)
+    assert cm.solve_alone(pols, maps, max_steps=9).all()
+    assert not cm.solve_alone(pols, maps, max_steps=8).any()
+    assert cm.safe_states(pols, maps).min() == 1.0
+    assert len({p.tobytes() for p in pols[0]}) > 1   # ties broken at random
+
+
+def test_task_planes_and_nearest_neighbour():
+    a, b = column_map(), column_map(hole_in_column=True)
+    planes = cd.task_planes(np.stack([a]))[0]
+    assert planes.shape == (192,) and planes[:64].sum() == 7 and planes[64 + 3] == 1 and planes[128 + 59] == 1
+    train = np.stack([b, a, b])
+    assert cm.hamming_neighbours(np.stack([a]), train, 2).tolist() == [[1, 0]]
+
+
+def test_bootstrap_interval_of_constant_column_is_a_point():
+    import pandas as pd
+
+    frame = pd.DataFrame({"x": np.ones(50), "y": np.arange(50.0)})
+    stats = cm.bootstrap(frame, n_boot=200, seed=0)
+    assert stats.loc["x"].tolist() == [1.0, 1.0, 1.0]
+    assert stats.loc["y", "low"] < 24.5 < stats.loc["y", "high"]
+
+
+def test_fresh_maps_exclude_training_maps_and_cover_edges():
+    first, edges = cd.fresh_maps(3, exclude_maps=np.empty((0, 8, 8), dtype="<U1"), seed_base=5)
+    again, _ = cd.fresh_maps(3, exclude_maps=first[:2], seed_base=5)
+    assert sorted(set(edges)) == ["bottom", "left", "right", "top"]
+    assert not {m.tobytes() for m in again} & {m.tobytes() for m in first[:2]}
+    for m, e in zip(first, edges):
+        assert np.argmax(m.reshape(-1) == "G") in edge_states(e)
