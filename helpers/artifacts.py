@@ -10,20 +10,19 @@ import numpy as np
 
 from helpers.paths import profile_of, relative, repo_path
 
-# which notebook writes each artifact (by file name)
-PRODUCERS = {
-    "tasks.npz": "01_data_collection.ipynb",
-    "reward_generator.keras": "02_reward_gan.ipynb",
-    "reward_gan_history.csv": "02_reward_gan.ipynb",
-    "02_reward_gan_metrics.csv": "02_reward_gan.ipynb",
-    "policy_generator.keras": "03_policy_gan.ipynb",
-    "policy_gan_history.csv": "03_policy_gan.ipynb",
-    "03_policy_gan_metrics.csv": "03_policy_gan.ipynb",
-    "03_policy_gan_through_training.csv": "03_policy_gan.ipynb",
-    "reward_runs.csv": "04_reward_warm_start.ipynb",
-    "a2c_runs.csv": "05_a2c_warm_start.ipynb",
+# what each notebook writes: (folder parameter, path inside that folder)
+OUTPUTS = {
+    "01_data_collection.ipynb": (("data_dir", "tasks.npz"),),
+    "02_reward_gan.ipynb": (("data_dir", "models/reward_generator.keras"), ("data_dir", "models/reward_gan_history.csv"),
+                            ("results_dir", "02_reward_gan_metrics.csv")),
+    "03_policy_gan.ipynb": (("data_dir", "models/policy_generator.keras"), ("data_dir", "models/policy_gan_history.csv"),
+                            ("results_dir", "03_policy_gan_metrics.csv"),
+                            ("results_dir", "03_policy_gan_through_training.csv")),
+    "04_reward_warm_start.ipynb": (("results_dir", "reward_runs.csv"),),
+    "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"),),
 }
-
+# which notebook writes each artifact (by file name)
+PRODUCERS = {Path(name).name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
 
 # what each notebook reads from its ``input_dir`` (checked before it does any work)
 INPUTS = {
@@ -32,6 +31,27 @@ INPUTS = {
     "04_reward_warm_start.ipynb": ("models/reward_generator.keras",),
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
 }
+
+
+def digest(path):
+    """sha256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(repo_path(path), "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def fingerprints(notebook, values, which):
+    """{repository-relative path: sha256} of the ``which`` ("inputs" or "outputs") of ``notebook``
+    under its folder parameters ``values``, for the files that exist."""
+    if which == "inputs":
+        paths = [Path(values["input_dir"]) / name for name in INPUTS.get(notebook, ()) if "input_dir" in values]
+    else:
+        paths = [Path(values[key]) / name for key, name in OUTPUTS.get(notebook, ()) if key in values]
+    return {relative(p): digest(p) for p in paths if repo_path(p).exists()}
 
 
 class ArtifactError(RuntimeError):

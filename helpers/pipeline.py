@@ -34,7 +34,7 @@ import sys
 import threading
 import time
 
-from helpers.artifacts import ArtifactError, atomic_path, check_inputs
+from helpers.artifacts import ArtifactError, atomic_path, check_inputs, fingerprints
 from helpers.paths import FAILED_DIR, PROFILE_DIRS, ROOT, RUNNING_DIR, relative, repo_path
 
 KERNEL_NAME = "gan-rl-venv"
@@ -404,6 +404,8 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     papermill_engines.register(engine_name, _engine(clock, stopper))
     beat = threading.Thread(target=clock.heartbeat, args=(heartbeat,), daemon=True)
     beat.start()
+    values = {**parameters_cell(source), **injected}
+    inputs = fingerprints(notebook, values, "inputs")  # what this run reads, as it is now
     stopper.stage_running.set()
     error = None
     start = time.perf_counter()
@@ -423,6 +425,9 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     unfinished = unfinished_cells(nb) if nb is not None else []
     if error is None and nb is not None and not unfinished:
         nb.metadata.setdefault("papermill", {}).update(input_path=relative(source), output_path=relative(final))
+        # the artifacts this run read and wrote, so a later change of either shows (tests/test_pipeline.py)
+        nb.metadata["pipeline"] = dict(status="completed", inputs=inputs,
+                                       outputs=fingerprints(notebook, values, "outputs"))
         _write_notebook(nb, final)
         running.unlink()
         return seconds

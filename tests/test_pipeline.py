@@ -222,3 +222,26 @@ def test_readme_is_self_contained():
     readme = (ROOT / "README.md").read_text()
     assert "../shared" not in readme, "a clone of this repository alone has no ../shared/"
     assert "https://github.com/pjcv89/msc_dissertation" in readme and "Pablo de Jesús Campos Viana" in readme
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_committed_results_were_made_from_the_committed_artifacts(notebook):
+    from helpers.artifacts import digest
+
+    meta = nbformat.read(str(ROOT / "results" / notebook), as_version=4).metadata.get("pipeline")
+    if meta is None:
+        pytest.skip(f"results/{notebook} predates the recorded artifact fingerprints; `make reproduce` records them")
+    assert meta["status"] == "completed" and meta["outputs"], f"results/{notebook} records no outputs"
+    for path, recorded in {**meta["inputs"], **meta["outputs"]}.items():
+        assert (ROOT / path).exists() and digest(ROOT / path) == recorded, (
+            f"{path} changed after results/{notebook} was made: rerun it with "
+            f".venv/bin/python -m helpers.pipeline --profile paper --only {notebook} (and the stages after it)")
+
+
+def test_a_finished_stage_records_what_it_read_and_wrote():
+    nb = nbformat.read(str(ROOT / "tests" / "nbval_reference" / "02_reward_gan.ipynb"), as_version=4)
+    meta = nb.metadata["pipeline"]
+    assert list(meta["inputs"]) == ["build/quick/data/tasks.npz"]
+    assert sorted(meta["outputs"]) == ["build/quick/data/models/reward_gan_history.csv",
+                                       "build/quick/data/models/reward_generator.keras",
+                                       "build/quick/results/02_reward_gan_metrics.csv"]
