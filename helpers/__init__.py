@@ -6,6 +6,7 @@ Stage 1: ``maps`` (map generator), ``envs`` (gymnasium environment and batched t
 Stage 2: ``gans`` (reward and policy GANs), ``gan_metrics`` (their evaluation).
 Stage 3: ``reward_experiment`` (reward warm start), ``a2c`` and ``a2c_experiment``
 (A2C warm start). Shared: ``plots``, ``artifacts`` (atomic artifact I/O), ``paths``,
-``tf_setup`` (quiet, deterministic TensorFlow), ``pipeline`` (papermill profiles),
-``report`` (the README's results section).
+``tf_setup`` (quiet, deterministic TensorFlow), ``params`` (the rules of every notebook
+parameter), ``progress`` (bars over steps that report nothing), ``pipeline`` (papermill
+profiles, failures and signals), ``report`` (the README's results section).
 """
