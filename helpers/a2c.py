@@ -51,7 +51,6 @@ import numpy as np
 
 from helpers.envs import N_ACTIONS
 from helpers.jit import njit
-from helpers.policies import walk
 
 N_STATES = 64
 H1, H2, HC = 4, 128, 4  # actor hidden sizes, critic hidden size
@@ -393,26 +392,42 @@ def actor_backward(p, s, grad_logits, h1, h2, back, g):
 def sgd_step(p, m, g, hp, nesterov):
     """In place: SGD with (Nesterov) momentum, Keras's rule (m <- mu m - lr g; w <- w + mu m - lr g).
 
-    Velocities and weights whose magnitude falls below hp[TINY] (the smallest normal number,
-    or 0 for none) are set to zero: values that decay geometrically (the momentum of a weight
-    without gradient, the critic's output layer fitting V = 0) would otherwise sit in the
-    subnormal range for good, where every operation on them is 10-100x slower.
+    Velocities and weights whose magnitude falls below hp[TINY] (see FLUSH_MARGIN; 0 for none)
+    are set to zero: values that decay geometrically (the momentum of a weight without
+    gradient, the critic's output bias fitting V = 0) would otherwise linger in the subnormal
+    range, where every operation on them is 10-100x slower.
     """
     lr, mu, tiny = hp[LR], hp[MOMENTUM], hp[TINY]
+    if mu == 0:
+        for i in range(len(p)):
+            w = p[i] - lr * g[i]
+            p[i] = _keep_if(w, abs(w) >= tiny)
+        return
     for i in range(len(p)):
         step = lr * g[i]
-        if mu == 0:
-            p[i] -= step
-        else:
-            m[i] = mu * m[i] - step
-            if abs(m[i]) < tiny:
-                m[i] = 0.0
-            if nesterov:
-                p[i] = (p[i] - step) + mu * m[i]
-            else:
-                p[i] += m[i]
-        if abs(p[i]) < tiny:
-            p[i] = 0.0
+        v = mu * m[i] - step
+        v = _keep_if(v, abs(v) >= tiny)
+        m[i] = v
+        w = (p[i] - step) + mu * v if nesterov else p[i] + v
+        p[i] = _keep_if(w, abs(w) >= tiny)
+
+
+@njit(cache=True)
+def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):
+    """Whether the actor's greedy policy, followed from ``start``, enters a goal state within
+    ``max_steps`` moves: :func:`helpers.policies.walk`, with the actor's argmax computed only at
+    the states the walk visits (a collapsed actor walks into a wall within a few moves)."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    seen = np.zeros(N_STATES, np.bool_)
+    s = start
+    for _ in range(max_steps):
+        seen[s] = True
+        actor_forward(p, s, h1, h2, logits)
+        s = next_state[s, argmax(logits)]
+        if terminal[s] or seen[s]:
+            break
+    return goal[s]
 
 
 @njit(cache=True)
@@ -513,7 +528,7 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
             if terminal[s2]:
                 wins += goal[s2]
                 break
-        solved = goal[walk(greedy_policy(p), start, next_state, terminal, max_eval_steps)[-1]]
+        solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
         diverged = not _all_finite(p)
         if solved or diverged:
             return episode + 1, solved and not diverged, diverged, env_steps, wins

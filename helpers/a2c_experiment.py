@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from helpers import stats as stats_
 from helpers.a2c import A2CSettings, N_STATES, train_a2c
 from helpers.envs import N_ACTIONS, tables_from_maps
 from helpers.maps import EDGES, generate_map
@@ -228,14 +229,12 @@ def survival(runs, n_episodes):
                          for arm, g in runs.groupby("arm", sort=False)}, index=pd.Index(grid, name="episode"))
 
 
-def bootstrap_ci(runs, statistic, n_boot, seed, level=0.95):
-    """Percentile CI of ``statistic(runs)`` resampling whole maps (runs on a map are not independent)."""
-    rng = np.random.default_rng(seed)
-    groups = [g for _, g in runs.groupby("map")]
-    draws = [statistic(pd.concat([groups[i] for i in rng.integers(len(groups), size=len(groups))]))
-             for _ in range(n_boot)]
-    lo, hi = np.quantile(draws, [(1 - level) / 2, (1 + level) / 2])
-    return lo, hi
+def bootstrap_ci(runs, column, statistic, n_boot, seed, level=0.95):
+    """Percentile CI of ``statistic`` (e.g. np.mean) of ``runs[column]``, resampling whole maps
+    (runs on a map are not independent): :func:`helpers.stats.bootstrap` in cluster mode."""
+    est = stats_.bootstrap(runs[column].to_numpy(dtype=float), statistic, clusters=runs["map"].to_numpy(),
+                           n_boot=n_boot, level=level, seed=seed)
+    return est.low, est.high
 
 
 def arm_summary(runs, n_boot=1000, seed=0):
@@ -243,8 +242,8 @@ def arm_summary(runs, n_boot=1000, seed=0):
     95% CIs (censored runs count as n_episodes, so a median at the cap means 'not solved')."""
     rows = {}
     for arm, g in runs.groupby("arm", sort=False):
-        rate_ci = bootstrap_ci(g, lambda d: d.solved.mean(), n_boot, seed)
-        med_ci = bootstrap_ci(g, lambda d: d.episodes.median(), n_boot, seed)
+        rate_ci = bootstrap_ci(g, "solved", np.mean, n_boot, seed)
+        med_ci = bootstrap_ci(g, "episodes", np.median, n_boot, seed)
         rows[ARM_LABELS.get(arm, arm)] = {
             "runs": len(g), "solved rate": g.solved.mean(), "solved 95% CI": f"{rate_ci[0]:.2f}-{rate_ci[1]:.2f}",
             "median episodes": g.episodes.median(), "median 95% CI": f"{med_ci[0]:.0f}-{med_ci[1]:.0f}",
