@@ -171,6 +171,15 @@ def findings(table, goals, best, largest):
         pts = table[table["source"] == s].sort_values("train tasks")
         lines.append(f"Data curve, {s}: solve alone " + ", ".join(
             f"{r['solve alone']:.1%} with {int(r['train tasks'])}" for _, r in pts.iterrows()) + " tasks.")
+    for n in sorted(table["train tasks"].dropna().unique()):
+        part = table[(table["train tasks"] == n) & table["source"].isin(gens + curve)]
+        if part.empty:
+            continue
+        g = part.loc[part["solve alone"].idxmax()]
+        sup = value(table, "supervised (argmax)", "solve alone", n)
+        overlap = g["solve alone low"] <= sup[2] and sup[1] <= g["solve alone high"]
+        lines.append(f"With {int(n)} tasks, {g['source']} against the supervised argmax: {g['solve alone']:.1%} vs "
+                     f"{sup[0]:.1%}; the 95% intervals {'overlap' if overlap else 'do not overlap'}.")
     met = goals[goals["met"]]["goal"].tolist()
     missed = goals[~goals["met"]]["goal"].tolist()
     lines.append(f"Goals met: {'; '.join(met) if met else 'none'}. Not met: {'; '.join(missed) if missed else 'none'}.")

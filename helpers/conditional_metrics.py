@@ -159,6 +159,17 @@ def nearest_neighbour_policies(maps, train_maps, train_policies, k):
     return np.asarray(train_policies)[hamming_neighbours(maps, train_maps, k)]
 
 
+def leave_one_out_neighbours(maps, policies, k, max_steps=MAX_STEPS):
+    """Nearest-neighbour baseline within one task set: each map gets the policies of its k
+    nearest *other* maps. Returns (nearest solves, any of k solves), each a share of maps."""
+    a = task_planes(maps)
+    dist = a.sum(axis=1)[:, None] + a.sum(axis=1)[None] - 2 * (a @ a.T)
+    np.fill_diagonal(dist, np.inf)
+    near = np.argsort(dist, axis=1, kind="stable")[:, :k]
+    solved = solve_alone(np.asarray(policies)[near], maps, max_steps)
+    return float(solved[:, 0].mean()), float(solved.any(axis=1).mean())
+
+
 def same_edge_policies(goal_edges, train_edges, train_policies, k, seed):
     """(m, k, 64) training policies drawn at random among the tasks with the same goal edge."""
     rng = np.random.default_rng(seed)

@@ -42,6 +42,9 @@ def plot_data_curve(curve, goals=None):
         if goals and metric in goals:
             ax.axhline(goals[metric], ls="--", color="black", lw=1, label=f"goal {goals[metric]}")
         ax.set_xscale("log", base=2)
+        sizes = sorted(part["train tasks"].unique())
+        ax.set_xticks(sizes, [str(int(n)) for n in sizes])
+        ax.minorticks_off()
         ax.set(xlabel="training tasks", ylabel=metric, title=metric)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()

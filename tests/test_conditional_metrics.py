@@ -110,3 +110,13 @@ def test_fresh_maps_exclude_training_maps_and_cover_edges():
     assert not {m.tobytes() for m in again} & {m.tobytes() for m in first[:2]}
     for m, e in zip(first, edges):
         assert np.argmax(m.reshape(-1) == "G") in edge_states(e)
+
+
+def test_leave_one_out_neighbours_uses_other_maps_only():
+    a, b = column_map(), column_map(hole_in_column=True)
+    maps = np.stack([a, a, b])
+    down, left = all_down(), np.full(64, LEFT, dtype=np.int8)
+    # map 0: nearest other is map 1 (down: solves); map 1: map 0 (left: fails), then map 2
+    # (down: solves a); map 2: map 0 (left) and map 1 (down, into b's hole) both fail
+    nearest, any_k = cm.leave_one_out_neighbours(maps, np.stack([left, down, down]), k=2)
+    assert nearest == pytest.approx(1 / 3) and any_k == pytest.approx(2 / 3)
