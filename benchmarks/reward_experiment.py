@@ -9,7 +9,7 @@ reward generator in ``data_dir``; ``--stand-in`` swaps in the one-hot stand-in s
 import argparse
 import time
 
-from helpers.pipeline import NOTEBOOKS
+from helpers.pipeline import resolved_parameters
 from helpers.qlearning import QSettings
 from helpers import reward_experiment as rx
 
@@ -21,7 +21,7 @@ def main(argv=None):
     parser.add_argument("--data-dir", default="data")
     parser.add_argument("--stand-in", action="store_true", help="use the one-hot stand-in sampler, not the GAN")
     args = parser.parse_args(argv)
-    params = NOTEBOOKS["04_reward_warm_start.ipynb"]["paper"]
+    params = resolved_parameters("04_reward_warm_start.ipynb", "paper")  # the notebook's own values
     settings = QSettings(n_episodes=params["n_episodes"])
 
     start = time.perf_counter()
