@@ -120,7 +120,7 @@ def test_signal_ends_the_stage_and_every_worker(tmp_path, sig):
     proc = start(tmp_path)
     pids = wait_for_pids(tmp_path, proc)
     assert len(pids) == 3 and all(psutil.pid_exists(p) for p in pids)
-    time.sleep(2.5)  # long enough for a heartbeat line
+    time.sleep(5.0)  # long enough for a heartbeat line (they come every 2 s), with margin for a loaded machine
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, (out, err)
