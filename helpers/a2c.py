@@ -45,7 +45,7 @@ or on the number of workers. The per-step Keras learner the kernel is tested aga
 """
 import math
 import multiprocessing
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -630,7 +630,3 @@ def _indexed_chunk(item):
     i, job = item
     return i, _train_chunk(job)
 
-
-def result_fields():
-    """Names of the per-run arrays of :class:`A2CResult`."""
-    return [f.name for f in fields(A2CResult)]
