@@ -21,9 +21,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pandas as pd
 
-from helpers.artifacts import atomic_path, require
 from helpers.envs import N_ACTIONS
-from helpers.gans import straight_through_one_hot
+from helpers.gans import load_generator, save_generator, straight_through_one_hot
 from helpers.tf_setup import keras, seed_everything, tf
 
 N_STATES = 64
@@ -351,13 +350,5 @@ def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent
 
 # ----------------------------------------------------------------------------- save / load
 
-def save_model(model, path):
-    """Write a model to a .keras file atomically."""
-    with atomic_path(path) as tmp:
-        model.save(tmp)
-    return path
-
-
-def load_model(path):
-    """Load with plain ``keras.saving.load_model`` (no custom objects)."""
-    return keras.saving.load_model(require(path), compile=False)
+# the atomic .keras save and the plain ``keras.saving.load_model`` load of helpers.gans serve any model
+save_model, load_model = save_generator, load_generator

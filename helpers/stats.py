@@ -166,11 +166,16 @@ def _mean(x, axis=-1):
     return np.mean(x, axis=axis)
 
 
+def _untied(x, y=None):
+    """The paired differences x - y (or x itself), ties (zeros) dropped."""
+    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
+    return d[d != 0]
+
+
 def wilcoxon(x, y=None):
     """Test(W, p): two-sided Wilcoxon signed-rank test on paired differences, zeros dropped
     (:func:`scipy.stats.wilcoxon`); all ties give (0, 1)."""
-    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
-    d = d[d != 0]
+    d = _untied(x, y)
     if len(d) == 0:
         return NO_EVIDENCE
     res = stats.wilcoxon(d)
@@ -180,8 +185,7 @@ def wilcoxon(x, y=None):
 def sign_test(x, y=None):
     """Test(number of positive differences, p): two-sided exact sign test, zeros dropped
     (:func:`scipy.stats.binomtest`); all ties give (0, 1)."""
-    d = np.asarray(x, dtype=float) if y is None else differences(x, y)
-    d = d[d != 0]
+    d = _untied(x, y)
     if len(d) == 0:
         return NO_EVIDENCE
     k = int((d > 0).sum())
