@@ -29,10 +29,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from helpers import stats as stats_
+from helpers import dissertation, stats as stats_
 from helpers.a2c import A2CSettings, N_STATES, train_a2c
 from helpers.envs import N_ACTIONS, tables_from_maps
-from helpers.maps import EDGES, generate_map
+from helpers.maps import EDGES, generate_map, target_maps  # noqa: F401  (target_maps: used by notebook 05)
 from helpers.policies import reaches_goal
 
 ARMS = ("gan", "standard", "real", "random")
@@ -65,31 +65,9 @@ def named_settings(names, **base):
     return {name: replace(A2CSettings(**base), **DEPARTURES[name]) for name in names}
 ABLATION = ("dissertation", "plain_sgd", "sampled", "plain_sgd_sampled")
 
-# The numbers printed in the dissertation. They were not measured: statistics.ipynb drew
-# them from normal distributions (see original_code_facts.md, section 5).
-DISSERTATION_TABLE_4_3 = pd.Series({"count": 100, "mean": 0.25, "std": 0.11, "min": 0.00, "25%": 0.17,
-                                    "50%": 0.24, "75%": 0.35, "max": 0.49}, name="dissertation")
-DISSERTATION_TABLE_4_4 = pd.DataFrame(
-    {"A2C with WS": [97, 215.28, 58.56, 81.00, 176.00, 213.00, 247.00, 367.00],
-     "A2C": [97, 385.04, 97.08, 172.00, 311.00, 384.00, 454.00, 612.00]},
-    index=["count", "mean", "std", "min", "25%", "50%", "75%", "max"])
 
 
 # ----------------------------------------------------------------------------- inputs
-def target_maps(n_maps, seed, avoid_seeds=()):
-    """(maps (n, 8, 8), goal_edges (n,), map_seeds (n,)): random goal edges, fresh map seeds
-    (never one of ``avoid_seeds``, e.g. the training maps' seeds)."""
-    rng = np.random.default_rng([seed, 5])
-    edges = rng.choice(EDGES, size=n_maps)
-    avoid, seeds = set(int(s) for s in avoid_seeds), []
-    while len(seeds) < n_maps:
-        s = int(rng.integers(2 ** 32))
-        if s not in avoid and s not in seeds:
-            seeds.append(s)
-    maps = np.stack([generate_map(e, s) for e, s in zip(edges, seeds)])
-    return maps, edges, np.array(seeds)
-
-
 def run_seeds(n_maps, runs_per_arm, seed):
     """(n_maps, runs_per_arm) distinct run seeds, shared by all arms (common random numbers)."""
     state = np.random.SeedSequence([seed, 6]).generate_state(n_maps * runs_per_arm, np.uint32)
@@ -211,14 +189,14 @@ def paper_best_vs_baseline(runs):
 def table_4_3(runs):
     """Table 4.3 beside the dissertation's printed (not measured) numbers."""
     return pd.DataFrame({"this repository": describe(paper_fraction_faster(runs)),
-                         "dissertation (not measured)": DISSERTATION_TABLE_4_3})
+                         "dissertation (not measured)": dissertation.TABLE_4_3})
 
 
 def table_4_4(runs):
     """Table 4.4 beside the dissertation's printed (not measured) numbers."""
     pair = paper_best_vs_baseline(runs)
     ours = pd.DataFrame({c: describe(pair[c]) for c in pair})
-    return pd.concat({"this repository": ours, "dissertation (not measured)": DISSERTATION_TABLE_4_4}, axis=1)
+    return pd.concat({"this repository": ours, "dissertation (not measured)": dissertation.TABLE_4_4}, axis=1)
 
 
 # ----------------------------------------------------------------------------- fair view

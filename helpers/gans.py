@@ -378,10 +378,35 @@ def policies_from_outputs(outputs):
 # ----------------------------------------------------------------------------- save / load
 
 def save_generator(generator, path):
-    """Write a generator to a .keras file atomically (write to a temp file, then rename)."""
+    """Write a generator to a .keras file atomically (write to a temp file, then rename).
+
+    The archive is made reproducible: Keras stamps the save time into ``metadata.json`` and into
+    the zip entries, so two saves of the same weights would differ byte for byte (and every
+    downstream stage's recorded input fingerprint with them). :func:`deterministic_keras_archive`
+    drops the stamp; the weights file itself is already byte-stable.
+    """
     with atomic_path(path) as tmp:
         generator.save(tmp)
+        deterministic_keras_archive(tmp)
     return path
+
+
+def deterministic_keras_archive(path):
+    """Rewrite a .keras zip in place with fixed entry times and no ``date_saved`` in its metadata."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive:
+        entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
+    with zipfile.ZipFile(path, "w") as archive:
+        for info, data in entries:
+            if info.filename == "metadata.json":
+                metadata = json.loads(data)
+                metadata.pop("date_saved", None)
+                data = json.dumps(metadata, sort_keys=True).encode()
+            fixed = zipfile.ZipInfo(info.filename, date_time=(1980, 1, 1, 0, 0, 0))
+            fixed.compress_type, fixed.external_attr = info.compress_type, info.external_attr
+            archive.writestr(fixed, data)
 
 
 def load_generator(path):

@@ -122,3 +122,21 @@ def generate_map(goal_edge, seed, n_holes=N_HOLES, size=SIZE, max_tries=10_000):
 def to_rows(desc):
     """The map as a list of row strings, the form gymnasium's FrozenLake takes."""
     return ["".join(row) for row in np.asarray(desc)]
+
+
+def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES):
+    """Fresh evaluation maps made as in data collection, for the warm-start experiments.
+
+    Returns (maps (n, 8, 8), goal_edges (n,), map_seeds (n,)): each map has a random goal edge
+    and a distinct :func:`generate_map` seed that is not one of ``avoid_seeds`` (e.g. the
+    training maps' seeds). Everything follows from ``seed``.
+    """
+    rng = np.random.default_rng([seed, 5])
+    edges = rng.choice(EDGES, size=n_maps)
+    avoid, seeds = set(int(s) for s in avoid_seeds), []
+    while len(seeds) < n_maps:
+        s = int(rng.integers(2 ** 32))
+        if s not in avoid and s not in seeds:
+            seeds.append(s)
+    maps = np.stack([generate_map(e, s, n_holes) for e, s in zip(edges, seeds)])
+    return maps, edges, np.array(seeds)

@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from helpers.dissertation import TABLES_4_1_AND_4_2
 from helpers.envs import TaskTables, tables_with_goal
 from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, hole_map, reachable
 from helpers.policies import reaches_goal
@@ -69,17 +70,6 @@ SHORT_LABELS = {"scratch": "scratch", "prior": "prior Q (GAN)", "edge_prior": "a
                 "goal_prior": "c: GAN goal", "oracle": "b: true reward"}
 GENERATOR_PATH = "models/reward_generator.keras"
 
-# Tables 4.1 and 4.2 as printed in the dissertation (from scratch, prior Q)
-DISSERTATION = {
-    "won_fraction": {
-        "From scratch": [100, 0.51, 0.09, 0.29, 0.46, 0.51, 0.57, 0.73],
-        "Prior Q": [100, 0.54, 0.08, 0.39, 0.48, 0.54, 0.58, 0.74],
-    },
-    "interactions_per_win": {
-        "From scratch": [100, 36.06, 9.13, 26.18, 31.48, 33.66, 36.32, 76.31],
-        "Prior Q": [100, 33.07, 4.07, 24.67, 30.59, 32.67, 34.85, 47.88],
-    },
-}
 DESCRIBE_ROWS = ["observations", "mean", "std", "min", "25th percentile", "50th percentile",
                  "75th percentile", "max"]
 
@@ -452,7 +442,7 @@ def arm_table(runs, metric, arms=("scratch", "prior")):
 def side_by_side(runs, metric):
     """This repository's table beside the dissertation's (two-level columns)."""
     ours = arm_table(runs, metric)
-    theirs = pd.DataFrame(DISSERTATION[metric], index=DESCRIBE_ROWS).reindex(ours.index)
+    theirs = pd.DataFrame(TABLES_4_1_AND_4_2[metric], index=DESCRIBE_ROWS).reindex(ours.index)
     return pd.concat({"this repository": ours, "dissertation": theirs}, axis=1)
 
 

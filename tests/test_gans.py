@@ -114,6 +114,19 @@ def test_sampling_units_and_save_load(tmp_path):
     np.testing.assert_array_equal(gans.sample_policies(ploaded, 7, seed=11), p)
 
 
+def test_saves_are_byte_identical_across_time(tmp_path):
+    """Two saves of the same weights, seconds apart, give the same file (fingerprints stay valid)."""
+    import time
+    from helpers.artifacts import digest
+    gan, _, _ = train_tiny("reward", seed=0)
+    gans.save_generator(gan.generator, tmp_path / "a.keras")
+    time.sleep(2.1)                                              # zip entry times have 2 s resolution
+    gans.save_generator(gan.generator, tmp_path / "b.keras")
+    assert digest(tmp_path / "a.keras") == digest(tmp_path / "b.keras")
+    loaded = keras.saving.load_model(tmp_path / "b.keras")
+    np.testing.assert_array_equal(gans.sample_rewards(loaded, 5, seed=1), gans.sample_rewards(gan.generator, 5, seed=1))
+
+
 def test_load_generator_names_the_notebook(tmp_path):
     from helpers.artifacts import ArtifactError
     with pytest.raises(ArtifactError, match="02_reward_gan"):
