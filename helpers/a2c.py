@@ -23,13 +23,18 @@ The recipe of a run (:func:`train_run`, plain loops compiled with numba):
   critic loss = mean (V(s) - y)^2              (mean squared error, y held fixed)
   actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
   Each network takes one SGD step with Nesterov momentum (Keras's rule:
-  m <- mu m - lr g;  w <- w + mu m - lr g).
+  m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
+  ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
 * Episodes end on entering H or G, or after ``max_train_steps`` steps (a truncation,
   which is bootstrapped like any other non-terminal step).
 * After every episode the actor's greedy (argmax) policy is rolled out from S; the run is
   solved when it enters G within ``max_eval_steps`` moves. Episodes-to-solve is the number
   of episodes done at that moment (1-based); the run stops there. A run whose weights stop
   being finite stops too (``diverged``). A run not solved is censored at ``n_episodes``.
+* Diagnostics (they change nothing): during the first ``warm_start`` episodes (in every run,
+  warm-started or not) the kernel sums, by where each replayed action came from (random,
+  warm-start policy, actor), the size of its advantage-weighted push on the actor, and the
+  norm of the actor's gradient per update (see DIAGNOSTICS).
 
 Why it is fast. The inputs are one-hot, so a batch of 30 transitions holds few distinct
 states (about 3 on average, often 1: an agent pushing into a wall); each network runs once
@@ -67,12 +72,20 @@ N_PARAMS = int(sum(_SIZES))
 A = N_ACTIONS
 # positions in the typed hyper-parameter vector (kernels get their float constants in the
 # weights' dtype, so that float32 arithmetic stays float32)
-GAMMA, LR, MOMENTUM, N_BATCH, TINY = range(5)
+GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP = range(6)
 # Weights, velocities and action probabilities below the smallest normal number times 2**26
 # (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
 # gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
 # subnormal range either.
 FLUSH_MARGIN = 26
+# Per-run diagnostics, summed over the updates of the first ``warm_start`` episodes (the same
+# episodes in a standard run): the pushes of the replayed entries on the actor by the source of
+# their action (see record_pushes), their numbers, the L2 norm of the actor's gradient (before any
+# clipping) and the number of updates.
+SOURCES = ("random", "warm", "actor")
+DIAGNOSTICS = ("push_random", "push_warm", "push_actor", "n_random", "n_warm", "n_actor",
+               "actor_grad", "n_updates")
+PUSH, COUNT, ACTOR_GRAD, N_UPDATES = 0, 3, 6, 7
 
 
 @dataclass(frozen=True)
@@ -108,6 +121,9 @@ class A2CSettings:
     flush_subnormals: bool = True
     """set weights, velocities and action probabilities below 2**FLUSH_MARGIN times the smallest
     normal number to zero, so that no value lingers in the slow subnormal range (module docstring)"""
+    clip_norm: float = 0.0
+    """largest L2 norm of each network's gradient in an update: a longer gradient is scaled down
+    to it before the SGD step (0: no clipping)"""
 
     def __post_init__(self):
         for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps"):
@@ -120,6 +136,8 @@ class A2CSettings:
                              f"({self.buffer_size}): the batch is drawn without replacement")
         if self.greedy not in ("argmax", "sample"):
             raise ValueError(f"A2CSettings.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
+        if not self.clip_norm >= 0:
+            raise ValueError(f"A2CSettings.clip_norm must be 0 (no clipping) or positive, not {self.clip_norm!r}")
         if self.dtype not in ("float32", "float64"):
             raise ValueError(f"A2CSettings.dtype must be 'float32' or 'float64', not {self.dtype!r}")
 
@@ -134,7 +152,7 @@ class A2CSettings:
     def hyper(self):
         """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
         tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
-        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny], self.dtype)
+        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm], self.dtype)
 
 
 # ----------------------------------------------------------------------------- randomness
@@ -292,23 +310,28 @@ def sample_action(logits, u):
 
 @njit(cache=True)
 def choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits):
-    """ε-greedy over the actor, or over the warm-start policy where ``warm_action`` >= 0."""
+    """(action, its source): ε-greedy over the actor, or over the warm-start policy where
+    ``warm_action`` >= 0; the source is 0 for a random action, 1 for the warm-start policy's,
+    2 for the actor's (see SOURCES)."""
     if u0 < eps:
-        return min(int(u1 * A), A - 1)
+        return min(int(u1 * A), A - 1), 0
     if warm_action >= 0:
-        return warm_action
+        return warm_action, 1
     actor_forward(p, s, h1, h2, logits)
-    return sample_action(logits, u2) if sample else argmax(logits)
+    return (sample_action(logits, u2) if sample else argmax(logits)), 2
 
 
 @njit(cache=True)
 def workspace(p, batch_size):
-    """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`)."""
+    """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`); the
+    last three keep, per batch entry, its distinct state's position and its advantage, and per
+    distinct state pi(.|s), for :func:`record_pushes`."""
     dt = p.dtype
     return (np.full(N_STATES, -1), np.empty(batch_size, np.int64), np.empty(batch_size, dt),
             np.zeros(batch_size), np.zeros((batch_size, A)), np.empty(batch_size, dt), np.empty(A, dt),
             np.empty(A, dt), np.empty(A, dt), np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt),
-            np.empty(H1, dt), np.empty(HC, dt))
+            np.empty(H1, dt), np.empty(HC, dt), np.empty(batch_size, np.int64), np.empty(batch_size),
+            np.empty((batch_size, A)))
 
 
 @njit(cache=True)
@@ -319,10 +342,12 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
     Per-sample terms are summed per distinct state (in float64, then cast), and each network
     runs its backward pass once per distinct state. ``work``: see :func:`workspace`.
     """
-    index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc = work
+    (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
+     entry_state, entry_adv, entry_pi) = work
     g[:] = 0.0
     n_distinct = 0      # index: state -> its position among the batch's distinct states
-    for b in batch:
+    for i in range(len(batch)):
+        b = batch[i]
         d = index[s[b]]
         if d < 0:
             d, n_distinct = n_distinct, n_distinct + 1
@@ -334,6 +359,7 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
         error = value[d] - target
         sum_dv[d] += (error + error) / hp[N_BATCH]            # d critic loss / d V
         sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
+        entry_state[i], entry_adv[i] = d, target - value[d]
     dv[:n_distinct] = sum_dv[:n_distinct]
     for d in range(n_distinct):
         index[states[d]] = -1
@@ -342,6 +368,7 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
         # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
         actor_forward(p, states[d], h1, h2, logits)
         softmax(logits, pi, hp[TINY])
+        entry_pi[d] = pi
         adv[:] = sum_adv[d]
         total = adv[0]
         for k in range(1, A):
@@ -349,6 +376,45 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
         for k in range(A):
             grad_logits[k] = pi[k] * total - adv[k]
         actor_backward(p, states[d], grad_logits, h1, h2, back, g)
+
+
+@njit(cache=True)
+def record_pushes(a, source, batch, work, diagnostics):
+    """diagnostics += the size of each batch entry's push on the actor, by where its action came
+    from (source 0: random, 1: warm-start policy, 2: the actor): |A_b| * ||pi(.|s_b) - e_(a_b)||,
+    the length of that entry's term of d actor loss / d logits (before the mean over the batch).
+    Uses the advantages and probabilities that :func:`a2c_gradient` left in ``work``."""
+    entry_state, entry_adv, entry_pi = work[-3], work[-2], work[-1]
+    for i in range(len(batch)):
+        b = batch[i]
+        pi = entry_pi[entry_state[i]]
+        length = 0.0
+        for k in range(A):
+            e = pi[k] - (1.0 if k == a[b] else 0.0)
+            length += e * e
+        diagnostics[PUSH + source[b]] += abs(entry_adv[i]) * np.sqrt(length)
+        diagnostics[COUNT + source[b]] += 1
+
+
+@njit(cache=True)
+def norm(g, lo, hi):
+    """L2 norm of g[lo:hi] (in float64)."""
+    total = 0.0
+    for i in range(lo, hi):
+        total += np.float64(g[i]) * np.float64(g[i])
+    return np.sqrt(total)
+
+
+@njit(cache=True)
+def clip_gradient(g, clip):
+    """Scale the actor's gradient g[:V1] and the critic's g[V1:], each, down to L2 norm ``clip``
+    when longer (gradient-norm clipping per network)."""
+    for lo, hi in ((0, V1), (V1, N_PARAMS)):
+        length = norm(g, lo, hi)
+        if length > clip:
+            scale = clip / length
+            for i in range(lo, hi):
+                g[i] *= scale
 
 
 @njit(cache=True)
@@ -491,14 +557,15 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov):
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
-    Returns (episodes done, solved, diverged, env steps, training episodes that entered G);
-    see the module docstring for the recipe.
+    Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
+    diagnostics (see DIAGNOSTICS)); see the module docstring for the recipe.
     """
     dt = p.dtype
     m, g = np.zeros_like(p), np.empty_like(p)
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     buf_s, buf_a, buf_s2 = np.zeros(buffer_size, np.int64), np.zeros(buffer_size, np.int64), np.zeros(
         buffer_size, np.int64)
+    buf_source, diagnostics = np.zeros(buffer_size, np.int64), np.zeros(len(DIAGNOSTICS))
     buf_r, buf_cont = np.zeros(buffer_size, dt), np.zeros(buffer_size, dt)
     keys, batch, work = np.empty(buffer_size), np.empty(batch_size, np.int64), workspace(p, batch_size)
     n_draws = 3 + buffer_size
@@ -510,10 +577,11 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
             u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
                 key, counter, n_draws, 2)
             warm_action = warm[s] if episode < warm_start else -1
-            a = choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits)
+            a, source = choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits)
             s2 = next_state[s, a]
             slot = n_stored % buffer_size
             buf_s[slot], buf_a[slot], buf_r[slot], buf_s2[slot] = s, a, reward[s, a], s2
+            buf_source[slot] = source
             buf_cont[slot] = 0.0 if terminal[s2] else 1.0
             n_stored += 1
             if n_stored >= buffer_size:
@@ -521,6 +589,12 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
                     keys[i] = uniform(key, counter, n_draws, 3 + i)
                 replay_batch(keys, batch)
                 a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
+                if episode < warm_start:
+                    record_pushes(buf_a, buf_source, batch, work, diagnostics)
+                    diagnostics[ACTOR_GRAD] += norm(g, 0, V1)
+                    diagnostics[N_UPDATES] += 1
+                if hp[CLIP] > 0:
+                    clip_gradient(g, hp[CLIP])
                 sgd_step(p, m, g, hp, nesterov)
             counter += np.uint64(1)
             env_steps += 1
@@ -531,8 +605,8 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
         solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
         diverged = not _all_finite(p)
         if solved or diverged:
-            return episode + 1, solved and not diverged, diverged, env_steps, wins
-    return n_episodes, False, False, env_steps, wins
+            return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics
+    return n_episodes, False, False, env_steps, wins, diagnostics
 
 
 @njit(cache=True)
@@ -544,13 +618,14 @@ def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp
                                          np.zeros(n, np.int64))
     solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
+    diagnostics = np.zeros((n, len(DIAGNOSTICS)))
     for i in range(n):
-        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i] = train_run(
+        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
             params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
             n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
             sample, nesterov)
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
-    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values
+    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics
 
 
 # ----------------------------------------------------------------------------- runs
@@ -560,7 +635,8 @@ class A2CResult:
     episode after which it stopped (solved, diverged or cap), whether it solved, env steps taken,
     training episodes that entered G, whether its weights stopped being finite, and when it
     stopped: states whose actor has no live first-layer unit, its actor's greedy policy and its
-    critic's values."""
+    critic's values; ``diagnostics`` (runs, len(DIAGNOSTICS)): the sums recorded during the
+    warm-start episodes (see DIAGNOSTICS)."""
 
     episodes: np.ndarray
     stopped_at: np.ndarray
@@ -571,6 +647,16 @@ class A2CResult:
     dead_states: np.ndarray
     policy: np.ndarray = field(repr=False)
     values: np.ndarray = field(repr=False)
+    diagnostics: np.ndarray = field(repr=False)
+
+
+def collect_results(outputs, settings):
+    """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics = (
+        np.concatenate(x) for x in zip(*outputs))
+    # a diverged run never solves: it is censored at the cap like any other unsolved run
+    episodes = np.where(solved, stopped_at, settings.n_episodes)
+    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics)
 
 
 def _train_chunk(job):
@@ -620,10 +706,7 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
                 out[i] = res
                 if progress is not None:
                     progress.update(len(chunks[i]) * settings.n_episodes)
-    stopped_at, solved, diverged, env_steps, wins, dead, policy, values = (np.concatenate(x) for x in zip(*out))
-    # a diverged run never solves: it is censored at the cap like any other unsolved run
-    episodes = np.where(solved, stopped_at, settings.n_episodes)
-    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values)
+    return collect_results(out, settings)
 
 
 def _indexed_chunk(item):
