@@ -1,0 +1,81 @@
+"""The discriminator regulariser's compiled gradient (helpers/regularised.py) against TensorFlow's autodiff."""
+import numpy as np
+import pytest
+
+from helpers import a2c
+from helpers import regularised as rg
+
+
+def actor_in_tf(tf, weights):
+    """The actor's softmax table (64, 4) from tf.Variables of its weights (Keras layout)."""
+    x = tf.eye(64, dtype=tf.float64)
+    h1 = tf.nn.relu(x @ weights["w1"] + weights["b1"])
+    h2 = tf.nn.relu(h1 @ weights["w2"] + weights["b2"])
+    return tf.nn.softmax(h2 @ weights["w3"] + weights["b3"], axis=-1)
+
+
+def autodiff(discriminator, p, lam, task=None, sigmoid_inside=True):
+    """(R, {actor weight: dR/dw}) by tf.GradientTape through the Keras discriminator."""
+    from helpers.tf_setup import tf
+
+    nets = a2c.unpack(p[None])
+    weights = {k: tf.Variable(nets[k][0]) for k in a2c.ACTOR_KEYS}
+    with tf.GradientTape() as tape:
+        pi = tf.cast(actor_in_tf(tf, weights), tf.float32)[None]
+        out = discriminator(pi if task is None else [pi, tf.constant(task[None], tf.float32)], training=False)
+        log_d = tf.math.log(out) if sigmoid_inside else tf.math.log_sigmoid(out)
+        value = -lam * tf.cast(tf.reduce_sum(log_d), tf.float64)
+    grads = tape.gradient(value, [weights[k] for k in a2c.ACTOR_KEYS])
+    return float(value.numpy()), {k: g.numpy() for k, g in zip(a2c.ACTOR_KEYS, grads)}
+
+
+def compiled(discriminator, p, lam, task=None):
+    w, sizes, first_bias = rg.export_discriminator(discriminator, task)
+    g = np.zeros_like(p)
+    value = rg.regulariser_gradient(p, w, sizes, first_bias, 0.2, lam, g)
+    return value, {k: v[0] for k, v in a2c.unpack(g[None]).items()}
+
+
+def actor_weights(seed):
+    p = a2c.pack(a2c.init_nets([seed], "float64"))[0]
+    rng = np.random.default_rng(seed)
+    p[a2c.B1:a2c.B1 + a2c.H1] = rng.uniform(0, 0.5, a2c.H1)   # live first-layer units at most states
+    return p
+
+
+def check(value, grads, ref_value, ref_grads):
+    assert value == pytest.approx(ref_value, rel=1e-4)
+    scale = max(np.abs(g).max() for g in ref_grads.values())
+    assert scale > 0
+    for k in a2c.ACTOR_KEYS:
+        np.testing.assert_allclose(grads[k], ref_grads[k], atol=1e-4 * scale, err_msg=k)
+    for k in a2c.CRITIC_KEYS:
+        assert not grads[k].any()   # the regulariser touches the actor only
+
+
+def test_unconditional_discriminator_gradient_matches_autodiff():
+    from helpers import gans
+
+    gans.seed_everything(3)
+    d = gans.build_policy_discriminator()
+    p = actor_weights(5)
+    check(*compiled(d, p, 0.7), *autodiff(d, p, 0.7))
+
+
+def test_conditional_discriminator_gradient_matches_autodiff():
+    from helpers import conditional as C
+
+    settings = C.CondSettings(kind="cgan", disc_units=(64, 32))
+    C.seed_everything(4)
+    d = C.build_discriminator(settings)
+    task = (np.random.default_rng(6).random(C.N_TASK) < 0.1).astype(np.float64)
+    p = actor_weights(7)
+    check(*compiled(d, p, 1.3, task), *autodiff(d, p, 1.3, task, sigmoid_inside=False))
+
+
+def test_conditional_export_needs_the_task():
+    from helpers import conditional as C
+
+    d = C.build_discriminator(C.CondSettings(kind="cgan", disc_units=(8,)))
+    with pytest.raises(ValueError, match="task planes"):
+        rg.export_discriminator(d)
