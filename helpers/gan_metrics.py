@@ -38,7 +38,7 @@ import pandas as pd
 
 from helpers.envs import MAX_EPISODE_STEPS, open_grid_next_state, tables_from_maps
 from helpers.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, non_terminal
-from helpers.policies import follow as follow_one
+from helpers.policies import follow, reaches, solves
 from helpers.rewards import arrival_reward
 
 ROUTE_STEPS = SIZE * SIZE   # 64
@@ -75,22 +75,6 @@ def edge_mask(edge, size=SIZE):
     return mask
 
 
-def follow(policies, starts, next_state, n_steps, stop):
-    """Follow integer policies (n, S) from ``starts`` (n, k) under ``next_state`` (S, A).
-
-    Returns (n, k) bool: whether a state in ``stop`` (S,) bool was entered within
-    ``n_steps`` moves (the start itself does not count).
-    """
-    policies = np.asarray(policies)
-    rows = np.arange(len(policies))[:, None]
-    state = np.array(starts)
-    hit = np.zeros(state.shape, dtype=bool)
-    for _ in range(n_steps):
-        state = next_state[state, policies[rows, state]]
-        hit |= stop[state]
-    return hit
-
-
 def route_validity(policies, n_steps=ROUTE_STEPS):
     """(n, 4) share of start-edge cells whose route reaches each goal edge (columns: EDGES)."""
     policies = np.asarray(policies)
@@ -98,7 +82,7 @@ def route_validity(policies, n_steps=ROUTE_STEPS):
     out = np.zeros((len(policies), len(EDGES)))
     for j, goal_edge in enumerate(EDGES):
         starts = np.broadcast_to(edge_states(OPPOSITE[goal_edge]), (len(policies), SIZE))
-        out[:, j] = follow(policies, starts, grid, n_steps, stop=edge_mask(goal_edge)).mean(axis=1)
+        out[:, j] = reaches(policies, starts, grid, edge_mask(goal_edge), max_steps=n_steps).mean(axis=1)
     return out
 
 
@@ -106,7 +90,7 @@ def route_paths(policy, goal_edge, n_steps=ROUTE_STEPS):
     """The routes (lists of states) from the start-edge cells that reach ``goal_edge``
     on the open grid, for drawing; routes that loop or run out of steps are left out."""
     grid, stop = open_grid_next_state(), edge_mask(goal_edge)
-    paths = [follow_one(policy, s, grid, stop, max_steps=n_steps) for s in edge_states(OPPOSITE[goal_edge])]
+    paths = [follow(policy, s, grid, stop, max_steps=n_steps) for s in edge_states(OPPOSITE[goal_edge])]
     return [p for p in paths if stop[p[-1]]]
 
 
@@ -133,15 +117,8 @@ def coverage_gap(shares, missing=NO_DIRECTION):
 
 def solve_matrix(policies, maps, max_steps=MAX_EPISODE_STEPS):
     """(n, m) bool: policy i, followed from S on map j, enters G within ``max_steps``
-    moves without entering a hole (H and G are absorbing, so the final state decides)."""
-    tables = tables_from_maps(maps)
-    policies = np.asarray(policies)
-    cols = np.arange(len(maps))[None, :]
-    rows = np.arange(len(policies))[:, None]
-    state = np.broadcast_to(tables.start, (len(policies), len(maps))).copy()
-    for _ in range(max_steps):
-        state = tables.next_state[cols, state, policies[rows, state]]
-    return tables.goal[cols, state]
+    moves without entering a hole (:func:`helpers.policies.solves`)."""
+    return solves(policies, tables_from_maps(maps), max_steps)
 
 
 def held_out_maps(n_per_edge, exclude_maps, seed_base=10**6):

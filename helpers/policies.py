@@ -40,3 +40,39 @@ def _reaches_goal(policies, start, next_state, terminal, goal, max_steps):
     for i in range(len(policies)):
         out[i] = goal[i, walk(policies[i], start[i], next_state[i], terminal[i], max_steps)[-1]]
     return out
+
+
+def reaches(policies, starts, next_state, stop, max_steps=64):
+    """(n, k) bool: policy i, followed under the dynamics ``next_state`` (S, A) from each of its
+    starts ``starts[i]`` (n, k), enters a state of ``stop`` (S,) bool within ``max_steps`` >= 1
+    moves (:func:`walk` with ``stop`` as the terminal states; the start itself does not count
+    unless the walk comes back to it)."""
+    policies, starts = np.asarray(policies, np.int64), np.asarray(starts, np.int64)
+    if max_steps < 1:
+        raise ValueError(f"max_steps = {max_steps}: a walk needs at least one move")
+    return _reaches(policies, starts, np.asarray(next_state, np.int64), np.asarray(stop, np.bool_), max_steps)
+
+
+@njit(cache=True)
+def _reaches(policies, starts, next_state, stop, max_steps):
+    out = np.zeros(starts.shape, np.bool_)
+    for i in range(starts.shape[0]):
+        for j in range(starts.shape[1]):
+            out[i, j] = stop[walk(policies[i], starts[i, j], next_state, stop, max_steps)[-1]]
+    return out
+
+
+def solves(policies, tables, max_steps=64):
+    """(n, m) bool: policy i, followed from task j's start, enters task j's goal within
+    ``max_steps`` moves (every policy on every task; :func:`reaches_goal` pairs them one to one)."""
+    return _solves(np.asarray(policies, np.int64), tables.start, tables.next_state, tables.terminal,
+                   tables.goal, max_steps)
+
+
+@njit(cache=True)
+def _solves(policies, start, next_state, terminal, goal, max_steps):
+    out = np.zeros((len(policies), len(start)), np.bool_)
+    for i in range(len(policies)):
+        for j in range(len(start)):
+            out[i, j] = goal[j, walk(policies[i], start[j], next_state[j], terminal[j], max_steps)[-1]]
+    return out

@@ -215,3 +215,31 @@ def test_describe_verdicts_groups_every_judged_metric():
         "  beats only the independent baseline on: b",
         "  ties with both on: d",
     ]
+
+
+# ----------------------------------------------------------------------------- computed statements
+
+def test_verdict_words_are_read_back_from_the_verdicts():
+    from helpers import gan_findings as gf
+
+    assert gf.worse_than("beats independent; worse than resample") == {"resample"}
+    assert gf.worse_than("worse than resample and independent") == {"resample", "independent"}
+    assert gf.worse_than("beats resample and independent") == set() and gf.worse_than("ties") == set()
+    table = pd.DataFrame({"GAN vs baselines": ["beats independent; worse than resample",
+                                               "worse than resample and independent", "ties"]},
+                         index=["m1", "m2", "m3"])
+    wins, losses = gf.verdict_groups(table, "GAN", {"m1": "higher", "m2": "lower", "m3": "higher"})
+    assert wins == {"resample": [], "independent": ["m1"]}
+    assert losses == {"resample": ["m1", "m2"], "independent": ["m2"]}
+    assert gf.listing(["a", "b", "c"]) == "a, b and c" and gf.listing([]) == "none"
+
+
+def test_seed_summary_spans_the_seeds():
+    from helpers import gan_findings as gf
+
+    seeds = pd.DataFrame({"variant": ["x", "x", "y"], "gan_seed": [1, 2, 1], "single-goal rate": [0.2, 0.6, 0.5],
+                          "multi-peak rate": [0.1, 0.3, 0.2], "distinct goals": [10, 13, 9],
+                          "coverage gap (TV to 1/4 each)": [0.3, 0.1, 0.2]})
+    text = gf.seeds_markdown(seeds)
+    assert "`x`, 2 seeds: single-goal rate 0.40 (0.20 to 0.60)" in text
+    assert "distinct goals 11.5 (10 to 13)" in text and "`y`, 1 seed:" in text

@@ -4,17 +4,20 @@ import pandas as pd
 import pytest
 
 from helpers import reward_experiment as rx
+from helpers import reward_goals as rg
+from helpers import reward_tables as rt
 from helpers.artifacts import ArtifactError
-from helpers.maps import OPPOSITE, edge_states, has_path
+from helpers.maps import OPPOSITE, edge_states, has_path, target_maps
 from helpers.qlearning import QSettings
 from helpers.rewards import NEXT_BLOCK, N_FEATURES, reward_table
+from reward_stand_in import one_hot_sampler
 
 SMALL = QSettings(n_episodes=40)
 
 
 @pytest.fixture(scope="module")
 def experiment():
-    return rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=5, settings=SMALL)
+    return rx.run_experiment(one_hot_sampler, n_repeats=12, seed=5, settings=SMALL)
 
 
 @pytest.fixture(scope="module")
@@ -32,32 +35,32 @@ def one_hot_at(cells):
 # ----------------------------------------------------------------------------- edges and goals
 
 def test_edges_of_corners_sides_and_interior():
-    assert rx.edges_of(0) == ("top", "left")
-    assert rx.edges_of(63) == ("bottom", "right")
-    assert rx.edges_of(3) == ("top",)
-    assert rx.edges_of(8 * 4 + 7) == ("right",)
-    assert rx.edges_of(8 * 3 + 3) == ()
-    assert len(rx.all_edge_states()) == 28
+    assert rg.edges_of(0) == ("top", "left")
+    assert rg.edges_of(63) == ("bottom", "right")
+    assert rg.edges_of(3) == ("top",)
+    assert rg.edges_of(8 * 4 + 7) == ("right",)
+    assert rg.edges_of(8 * 3 + 3) == ()
+    assert len(rg.all_edge_states()) == 28
 
 
 def test_place_start_respects_holes_and_reachability():
     holes = np.zeros(64, dtype=bool)
     holes[[48, 57]] = True  # walls off the bottom-left corner cell 56
     rng = np.random.default_rng(0)
-    starts = {rx.place_start(holes, 0, ("top",), rng) for _ in range(300)}
+    starts = {rg.place_start(holes, 0, ("top",), rng) for _ in range(300)}
     assert starts == set(edge_states("bottom")) - {56, 57}
-    assert rx.place_start(holes, 48, ("left",), rng) is None  # goal on a hole
+    assert rg.place_start(holes, 48, ("left",), rng) is None  # goal on a hole
 
 
 def test_sampled_goals_are_on_an_edge_and_rejections_are_counted(experiment):
     s = experiment.sampled
-    assert all(rx.edges_of(g) for g in s.goal)
+    assert all(rg.edges_of(g) for g in s.goal)
     assert s.examined.sum() == len(s.goal) + sum(s.rejected.values())
     assert s.acceptance_rate == pytest.approx(len(s.goal) / s.examined.sum())
     holes = experiment.holes.reshape(len(s.goal), -1) == "H"
     for h, g, st in zip(holes, s.goal, s.start):
         assert not h[g] and not h[st]
-        assert st in np.concatenate([edge_states(OPPOSITE[e]) for e in rx.edges_of(g)])
+        assert st in np.concatenate([edge_states(OPPOSITE[e]) for e in rg.edges_of(g)])
     assert all(has_path(m) for m in experiment.maps["phase1_gan"])
 
 
@@ -70,7 +73,7 @@ def test_sample_goals_rejects_interior_goals_in_order():
         return one_hot_at([27, 36, 5, 60] + [1] * (n - 4))
 
     holes = np.zeros((2, 64), dtype=bool)
-    got = rx.sample_goals(sampler, holes, seed=7, rng=np.random.default_rng(0), pool_size=8)
+    got = rg.sample_goals(sampler, holes, seed=7, rng=np.random.default_rng(0), pool_size=8)
     assert list(got.goal) == [5, 60]
     assert list(got.examined) == [3, 1]
     assert got.rejected == {"goal not on an edge": 2}
@@ -82,14 +85,14 @@ def test_sample_goals_rejects_goals_on_holes_and_asks_for_more():
     holes = np.zeros((1, 64), dtype=bool)
     holes[0, 5] = True
     pools = iter([one_hot_at([5, 5]), one_hot_at([6, 6])])
-    got = rx.sample_goals(lambda n, seed: next(pools), holes, seed=0, rng=np.random.default_rng(0), pool_size=2)
+    got = rg.sample_goals(lambda n, seed: next(pools), holes, seed=0, rng=np.random.default_rng(0), pool_size=2)
     assert list(got.goal) == [6] and got.rejected == {"goal on a hole": 2}
 
 
 def test_sample_goals_rejects_goals_walled_off_from_the_opposite_edge():
     holes = np.zeros((1, 64), dtype=bool)
     holes[0, [1, 8]] = True  # the corner cell 0 is boxed in
-    got = rx.sample_goals(lambda n, seed: one_hot_at([0] * (n - 1) + [7]), holes, seed=0,
+    got = rg.sample_goals(lambda n, seed: one_hot_at([0] * (n - 1) + [7]), holes, seed=0,
                           rng=np.random.default_rng(0), pool_size=3)
     assert list(got.goal) == [7] and got.rejected == {"goal unreachable from the opposite edge": 2}
 
@@ -97,7 +100,7 @@ def test_sample_goals_rejects_goals_walled_off_from_the_opposite_edge():
 def test_user_goal_is_on_another_edge_with_a_valid_start(experiment):
     for g1, g2, s2, edge, m in zip(experiment.sampled.goal, experiment.user_goal, experiment.user_start,
                                    experiment.user_edge, experiment.maps["prior"]):
-        assert g2 in edge_states(edge) and edge not in rx.edges_of(g1)
+        assert g2 in edge_states(edge) and edge not in rg.edges_of(g1)
         assert s2 in edge_states(OPPOSITE[edge])
         flat = m.reshape(-1)
         assert flat[g2] == "G" and flat[s2] == "S" and has_path(m)
@@ -106,7 +109,7 @@ def test_user_goal_is_on_another_edge_with_a_valid_start(experiment):
 def test_user_goal_edges_are_random_not_a_transpose():
     holes = np.zeros((400, 64), dtype=bool)
     goals = np.full(400, 3)  # top edge, never a corner
-    _, _, edges, _ = rx.user_goals(holes, goals, np.random.default_rng(1))
+    _, _, edges, _ = rg.user_goals(holes, goals, np.random.default_rng(1))
     counts = pd.Series(edges).value_counts()
     assert set(counts.index) == {"bottom", "left", "right"}
     assert counts.min() > 100
@@ -114,8 +117,8 @@ def test_user_goal_edges_are_random_not_a_transpose():
 
 def test_uniform_edge_goals_cover_the_edge_cells():
     holes = np.zeros((600, 64), dtype=bool)
-    goals, starts, redraws = rx.uniform_edge_goals(holes, np.random.default_rng(2))
-    assert set(goals) == set(rx.all_edge_states()) and redraws == 0
+    goals, starts, redraws = rg.uniform_edge_goals(holes, np.random.default_rng(2))
+    assert set(goals) == set(rg.all_edge_states()) and redraws == 0
 
 
 # ----------------------------------------------------------------------------- tasks and runs
@@ -141,9 +144,9 @@ def test_every_repeat_is_kept_and_seeded(experiment, runs):
     assert len(runs) == 12 and list(runs["repeat"]) == list(range(12))
     for arm in rx.ARMS:
         assert experiment.won[arm].shape == (12, SMALL.n_episodes)
-    again = rx.runs_frame(rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=5, settings=SMALL))
+    again = rx.runs_frame(rx.run_experiment(one_hot_sampler, n_repeats=12, seed=5, settings=SMALL))
     pd.testing.assert_frame_equal(runs, again)
-    other = rx.runs_frame(rx.run_experiment(rx.one_hot_sampler, n_repeats=12, seed=6, settings=SMALL))
+    other = rx.runs_frame(rx.run_experiment(one_hot_sampler, n_repeats=12, seed=6, settings=SMALL))
     assert not runs["holes"].equals(other["holes"])
 
 
@@ -171,7 +174,7 @@ def test_run_metrics_on_hand_made_logs():
 def test_author_skip_rule_needs_five_early_wins_in_each_checked_run():
     early = {"phase1_gan": [5, 4, 9], "phase1_true": [5, 9, 9], "prior": [6, 9, 9], "scratch": [5, 9, 4]}
     runs = pd.DataFrame({f"early_wins_{a}": v for a, v in early.items()}).assign(early_wins_oracle=[0, 0, 0])
-    assert rx.author_skip_rule(runs).tolist() == [True, False, False]
+    assert rt.author_skip_rule(runs).tolist() == [True, False, False]
 
 
 def test_early_wins_count_the_first_quarter():
@@ -182,68 +185,52 @@ def test_early_wins_count_the_first_quarter():
 
 def test_describe_matches_pandas_on_finite_values():
     x = np.random.default_rng(0).gamma(2.0, 10.0, size=37)
-    ours = rx.describe(x)
+    ours = rt.describe(x)
     theirs = pd.Series(x).describe()
     np.testing.assert_allclose(ours.to_numpy(), theirs[["count", "mean", "std", "min", "25%", "50%", "75%", "max"]])
 
 
 def test_describe_keeps_order_statistics_with_runs_without_a_win():
-    d = rx.describe([10.0, 20.0, 30.0, np.inf])
+    d = rt.describe([10.0, 20.0, 30.0, np.inf])
     assert d["mean"] == np.inf and d["max"] == np.inf
     assert d["min"] == 10.0 and d["50th percentile"] == 25.0 and d["75th percentile"] == np.inf
 
 
 def test_tables_of_no_repeats_are_empty_not_an_error(runs):
-    table = rx.side_by_side(runs.iloc[:0], "interactions_per_win")
+    table = rt.side_by_side(runs.iloc[:0], "interactions_per_win")
     assert table[("this repository", "Prior Q")]["observations"] == 0
     assert np.isnan(table[("this repository", "Prior Q")]["mean"])
 
 
 def test_typical_repeat_is_the_one_nearest_the_median():
     runs = pd.DataFrame({"repeat": [0, 1, 2, 3, 4], "a": [0.0, 0.9, 0.52, 0.5, 0.1], "b": [5, 4, 3, 1, 2]})
-    assert rx.typical_repeat(runs, ["a"]) == 3
-    assert rx.typical_repeat(runs, ["a", "b"]) == 4  # rank distances 0.8, 0.8, 0.4, 0.4, 0.2
-
-
-def test_paired_differences_count_two_failures_as_a_tie():
-    d = rx.paired_differences([np.inf, np.inf, 3.0, 5.0], [np.inf, 4.0, np.inf, 1.0])
-    assert d.tolist() == [0.0, np.inf, -np.inf, 4.0]
-
-
-def test_wilcoxon_and_bootstrap_see_a_clear_shift_and_no_shift():
-    rng = np.random.default_rng(0)
-    shifted = rng.normal(1.0, 0.5, 60)
-    _, p = rx.wilcoxon_test(shifted)
-    lo, hi = rx.bootstrap_ci(shifted, np.mean, np.random.default_rng(1), n_boot=2000)
-    assert p < 1e-6 and 0.8 < lo < 1.0 < hi < 1.2
-    _, p0 = rx.wilcoxon_test(rng.normal(0.0, 0.5, 60))
-    assert p0 > 0.01
-    assert np.isnan(rx.wilcoxon_test(np.zeros(5))[1])
+    assert rt.typical_repeat(runs, ["a"]) == 3
+    assert rt.typical_repeat(runs, ["a", "b"]) == 4  # rank distances 0.8, 0.8, 0.4, 0.4, 0.2
 
 
 def test_tables_from_saved_csv_sit_beside_the_dissertation(runs, tmp_path):
     path = tmp_path / "reward_runs.csv"
     runs.to_csv(path, index=False)
-    tables = rx.dissertation_tables(path)
+    tables = rt.dissertation_tables(path)
     t1, t2 = tables["4.1"], tables["4.2"]
     assert t1[("dissertation", "Prior Q")]["mean"] == 0.54
     assert t2[("dissertation", "From scratch")]["max"] == 76.31
     np.testing.assert_allclose(t1[("this repository", "Prior Q")].to_numpy(),
-                               rx.describe(runs["won_fraction_prior"]).to_numpy())
+                               rt.describe(runs["won_fraction_prior"]).to_numpy())
     assert t2[("this repository", "From scratch")]["runs without a win"] == (runs["wins_scratch"] == 0).sum()
 
 
 def test_comparisons_cover_every_arm(runs):
-    comps = rx.comparisons(runs, n_boot=200)
+    comps = rt.comparisons(runs, n_boot=200)
     assert set(comps["arm"]) == set(rx.PHASE2_ARMS)
     assert (comps["repeats"] == len(runs)).all()
-    assert len(rx.summary_lines(runs, comps)) == len(comps)
+    assert comps["Holm p"].between(comps["p-value"], 1).all()
 
 
 def test_compare_on_a_known_paired_shift():
     base = np.linspace(0.3, 0.7, 20)
     runs = pd.DataFrame({"won_fraction_scratch": base, "won_fraction_prior": base + 0.1})
-    row = rx.compare(runs, "won_fraction", "prior", n_boot=500)
+    row = rt.compare(runs, "won_fraction", "prior", n_boot=500)
     assert row["arm better"] == 20 and row["ties"] == 0
     assert row["mean difference"] == pytest.approx(0.1)
     assert row["mean CI low"] == pytest.approx(0.1) and row["mean CI high"] == pytest.approx(0.1)
@@ -251,12 +238,21 @@ def test_compare_on_a_known_paired_shift():
 
 
 def test_stand_in_sampler_puts_some_goals_off_edge():
-    w = rx.one_hot_sampler(2000, seed=0, off_edge=0.3)
-    on_edge = np.isin(w[:, NEXT_BLOCK].argmax(axis=1), rx.all_edge_states())
+    w = one_hot_sampler(2000, seed=0, off_edge=0.3)
+    on_edge = np.isin(w[:, NEXT_BLOCK].argmax(axis=1), rg.all_edge_states())
     assert 0.65 < on_edge.mean() < 0.75
 
 
 def test_missing_generator_names_its_notebook(tmp_path):
     with pytest.raises(ArtifactError, match="02_reward_gan.ipynb"):
-        rx.gan_sampler(tmp_path)
+        rg.gan_sampler(tmp_path)
 
+
+
+def test_target_maps_are_those_of_helpers_maps_in_the_same_order():
+    avoid = [123, 456]
+    exp = rx.run_experiment(one_hot_sampler, n_repeats=5, seed=11, settings=QSettings(n_episodes=5), avoid_seeds=avoid)
+    maps, edges, seeds = target_maps(5, 11, avoid_seeds=avoid)
+    np.testing.assert_array_equal(exp.map_seeds, seeds)
+    np.testing.assert_array_equal(exp.map_edges, edges)
+    np.testing.assert_array_equal(exp.holes == "H", maps == "H")
