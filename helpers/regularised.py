@@ -28,6 +28,7 @@ from helpers.envs import N_ACTIONS
 from helpers.jit import njit
 
 N_POLICY = N_STATES * N_ACTIONS
+DISC_LEAK = 0.2  # LeakyReLU slope of both discriminators (notebooks 03 and 06)
 
 
 def export_discriminator(model, task=None):
