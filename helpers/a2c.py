@@ -44,12 +44,12 @@ critic's output bias fitting V = 0 at states whose ReLU units are all off) would
 subnormal range for good, where x86 arithmetic is 10-100x slower (2x over a whole run here);
 the kernel sets such weights, velocities and action probabilities to zero, explicitly, below a
 threshold (``flush_subnormals``, see FLUSH_MARGIN). :func:`train_a2c` deals the runs, in chunks, to
-worker processes; a run depends only on its own seed, so results do not depend on the chunking
-or on the number of workers. The per-step Keras learner the kernel is tested against lives in
+Dask workers (:mod:`helpers.sweeps`); a run depends only on its own seed, so results do not depend
+on the chunking or on the number of workers. The per-step Keras learner the kernel is tested against lives in
 ``tests/a2c_reference.py``.
 """
 import math
-import multiprocessing
+from contextlib import closing
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -660,7 +660,7 @@ def collect_results(outputs, settings):
 
 
 def _train_chunk(job):
-    """Worker entry point: the runs of one chunk (arrays only, so that it pickles cheaply)."""
+    """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply)."""
     tables, params, keys, warm, settings = job
     with np.errstate(over="ignore", invalid="ignore"):
         return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
@@ -670,16 +670,35 @@ def _train_chunk(job):
                           settings.greedy == "sample", settings.nesterov)
 
 
+def _chunk_outcomes(jobs, workers, client):
+    """(chunk index, outcomes) as the chunks finish: here, one after another, when there is no
+    ``client`` and one worker (or one chunk); else as units on Dask workers (helpers.sweeps)."""
+    if client is None and (workers <= 1 or len(jobs) < 2):
+        for i, job in enumerate(jobs):
+            yield i, _train_chunk(job)
+        return
+    from helpers.sweeps import map_units
+
+    tables, params, keys, warm, settings = jobs[0]
+    _train_chunk((tables.subset([0]), params[:1].copy(), keys[:1], warm[:1], replace(settings, n_episodes=1)))
+    # ^ compiles the kernels (or loads them from the cache) once, here, before local workers need them
+    yield from map_units(_train_chunk, jobs, client, n_workers=workers, name="a2c-chunk")
+
+
 def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None, workers=1,
-              chunk_size=16):
+              chunk_size=16, client=None):
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
     warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
     None for all) mean a standard run. progress: optional tqdm-like bar, advanced by
     ``n_episodes`` for each finished run (the episodes it played and those it skipped by
-    stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``
-    to ``workers`` processes (spawned, so that no process holding TensorFlow's threads is
-    forked); they end with the call, also when it is interrupted.
+    stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``,
+    each chunk one unit of :func:`helpers.sweeps.map_units`: on ``client`` (a Dask Client, e.g.
+    from :func:`helpers.sweeps.connect`) if given, else on a local cluster of ``workers``
+    processes started for the call (``workers=1``: in this process, no cluster). A run depends
+    only on its own seed, so the results are the same for any ``workers``, ``client`` or
+    ``chunk_size``. Pending chunks are cancelled, and a cluster started here is closed, when the
+    call ends, also when it is interrupted.
     """
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
@@ -690,26 +709,11 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
         raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
     params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
     chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
-    jobs = ((tables.subset(c), params[c], keys[c], warm[c], settings) for c in chunks)
+    jobs = [(tables.subset(c), params[c], keys[c], warm[c], settings) for c in chunks]
     out = [None] * len(chunks)
-    if workers <= 1 or len(chunks) < 2:
-        results = map(_train_chunk, jobs)
-        for i, res in enumerate(results):
+    with closing(_chunk_outcomes(jobs, workers, client)) as outcomes:
+        for i, res in outcomes:
             out[i] = res
             if progress is not None:
                 progress.update(len(chunks[i]) * settings.n_episodes)
-    else:
-        _train_chunk((tables.subset(chunks[0][:1]), params[:1].copy(), keys[:1], warm[:1],
-                      replace(settings, n_episodes=1)))  # compile (or load from the cache) once, here
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:  # terminates the workers on exit
-            for i, res in pool.imap_unordered(_indexed_chunk, enumerate(jobs)):
-                out[i] = res
-                if progress is not None:
-                    progress.update(len(chunks[i]) * settings.n_episodes)
     return collect_results(out, settings)
-
-
-def _indexed_chunk(item):
-    i, job = item
-    return i, _train_chunk(job)
-

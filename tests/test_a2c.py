@@ -2,7 +2,7 @@
 replaced, and its bookkeeping."""
 import subprocess
 import sys
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -62,6 +62,16 @@ def test_compiled_trainer_follows_the_reference_episode_by_episode(warm, greedy)
     assert (res.episodes[0], res.solved[0], res.env_steps[0]) == (ref_episodes, ref_solved, ref_steps)
     assert ref_steps > settings.buffer_size  # updates happened
     np.testing.assert_array_equal(res.policy[0], learner.greedy_policy())
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_workers():
+    """The Dask workers that ``train_a2c(workers=k)`` starts are shared by this module's calls;
+    they are closed at its end (not at exit, after pytest has closed the streams Dask logs to)."""
+    from helpers import sweeps
+
+    yield
+    sweeps.close_shared()
 
 
 @pytest.fixture(scope="module")
@@ -230,20 +240,30 @@ def test_diverged_runs_are_censored_at_the_cap():
     assert not res.solved[res.diverged].any()
 
 
-def test_worker_processes_give_the_same_runs_and_report_episodes():
+def test_runs_are_the_same_for_any_workers_client_and_chunking_and_report_episodes():
+    from helpers.sweeps import shared_client
+
     maps = np.stack([generate_map(e, s) for s, e in enumerate(["top", "left", "right", "bottom", "top"])])
     settings = A2CSettings(n_episodes=6)
     warm = np.where(np.arange(5)[:, None] % 2 == 0, np.random.default_rng(2).integers(0, 4, (5, 64)), -1)
-    one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)
+    one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)  # in this process
     bar = Counter()
-    two = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar, workers=2, chunk_size=2)
-    for f in ("episodes", "env_steps", "wins", "policy", "values", "dead_states"):
-        np.testing.assert_array_equal(getattr(one, f), getattr(two, f), err_msg=f)
+    others = {"2 workers, chunks of 2": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar,
+                                                  workers=2, chunk_size=2),
+              "a client, chunks of 1": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=1,
+                                                 client=shared_client(n_workers=2)),
+              "a client, one chunk": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=5,
+                                               client=shared_client(n_workers=2))}
+    for how, res in others.items():
+        for f in fields(one):
+            np.testing.assert_array_equal(getattr(one, f.name), getattr(res, f.name), err_msg=f"{f.name}, {how}")
+    assert one.episodes.min() < one.episodes.max() or one.env_steps.min() < one.env_steps.max()  # runs differ
     assert bar.n == 5 * settings.n_episodes  # every run's episodes reached the parent's progress bar
 
 
 @pytest.mark.parametrize("change, words", [(dict(greedy="softmax"), "greedy"), (dict(batch_size=50), "batch_size"),
-                                           (dict(n_episodes=0), "n_episodes"), (dict(dtype="float16"), "dtype")])
+                                           (dict(n_episodes=0), "n_episodes"), (dict(dtype="float16"), "dtype"),
+                                           (dict(clip_norm=-1.0), "clip_norm")])
 def test_bad_settings_are_refused_by_name(change, words):
     with pytest.raises(ValueError, match=words):
         A2CSettings(**change)
@@ -262,3 +282,46 @@ class Counter:
 
     def update(self, k):
         self.n += k
+
+
+def test_clipping_scales_each_network_gradient_to_the_norm_on_its_own():
+    g = np.zeros(a2c.N_PARAMS)
+    g[a2c.W1], g[a2c.B3] = 3.0, 4.0          # actor: norm 5
+    g[a2c.V1], g[a2c.C2] = 0.3, 0.4          # critic: norm 0.5, below the clip
+    a2c.clip_gradient(g, 1.0)
+    assert (g[a2c.W1], g[a2c.B3]) == pytest.approx((0.6, 0.8))
+    assert (g[a2c.V1], g[a2c.C2]) == (0.3, 0.4)
+    assert a2c.norm(g, 0, a2c.V1) == pytest.approx(1.0)
+
+
+def test_recorded_pushes_are_the_advantage_weighted_logit_gradients_of_each_entry():
+    rng, hp = np.random.default_rng(5), F64.hyper()
+    p = pack(init_nets([9], "float64"))[0]
+    s, act, r, s2, done = random_batch(rng, n_states=5)
+    source = rng.integers(0, 3, 30)
+    g, work, diag = np.empty_like(p), a2c.workspace(p, 30), np.zeros(len(a2c.DIAGNOSTICS))
+    a2c.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
+    a2c.record_pushes(act, source, np.arange(30), work, diag)
+    nets = unpack(p)
+    relu = lambda x: np.maximum(x, 0)  # noqa: E731
+    value = lambda x: (relu(nets["v1"][0][x] + nets["c1"][0]) @ nets["v2"][0] + nets["c2"][0])[:, 0]  # noqa: E731
+    logits = relu(nets["w1"][0][s] + nets["b1"][0]) @ nets["w2"][0] + nets["b2"][0]
+    logits = relu(logits) @ nets["w3"][0] + nets["b3"][0]
+    pi = np.exp(logits - logits.max(1, keepdims=True))
+    pi /= pi.sum(1, keepdims=True)
+    advantage = r + F64.gamma * value(s2) * (1 - done) - value(s)
+    push = np.abs(advantage) * np.linalg.norm(pi - np.eye(4)[act], axis=1)
+    for k in range(3):
+        assert diag[a2c.COUNT + k] == (source == k).sum()
+        assert diag[a2c.PUSH + k] == pytest.approx(push[source == k].sum(), rel=1e-12)
+
+
+def test_a_clip_longer_than_any_gradient_changes_nothing_and_a_short_one_does():
+    maps = np.stack([generate_map("left", s) for s in range(3)])
+    settings = A2CSettings(n_episodes=20, warm_start=5)
+    plain = train_a2c(tables_from_maps(maps), range(3), settings)
+    loose = train_a2c(tables_from_maps(maps), range(3), replace(settings, clip_norm=1e12))
+    tight = train_a2c(tables_from_maps(maps), range(3), replace(settings, clip_norm=1e-4))
+    np.testing.assert_array_equal(plain.values, loose.values)
+    np.testing.assert_array_equal(plain.diagnostics, loose.diagnostics)  # recorded before any clipping
+    assert not np.allclose(plain.values, tight.values)

@@ -1,0 +1,179 @@
+"""Sweeps on a real 2-worker LocalCluster: results, resume, a killed worker, a raising unit,
+scheduler selection."""
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from helpers import sweeps
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+
+
+# ----------------------------------------------------------------------------- units (run on the workers)
+
+def noisy_unit(x, seed, log=None):
+    """A seeded result with a known answer; appends its parameters to ``log`` when given."""
+    if log is not None:
+        with open(log, "a") as f:
+            f.write(f"{x} {seed}\n")
+    return {"y": 10 * x + seed, "draw": float(np.random.default_rng(seed).random())}
+
+
+def per_map_unit(x, seed):
+    """A unit that returns several rows."""
+    return pd.DataFrame({"map": [0, 1], "value": [x + seed, x - seed]})
+
+
+def killed_once_unit(x, seed, marker):
+    """Unit x == 1 writes its worker's pid to ``marker`` and waits to be killed; its retry
+    (``marker`` exists) returns like the others."""
+    if x == 1 and not Path(marker).exists():
+        Path(marker).with_suffix(".tmp").write_text(str(os.getpid()))
+        Path(marker).with_suffix(".tmp").rename(marker)
+        time.sleep(60)
+    return noisy_unit(x, seed)
+
+
+def raising_unit(x, seed, flag=None):
+    """Unit x == 2 divides by zero (until ``flag`` exists)."""
+    if x == 2 and not (flag and Path(flag).exists()):
+        return {"y": 1 / 0}
+    return noisy_unit(x, seed)
+
+
+GRID = sweeps.grid(x=[0, 1, 2], seed=[5, 6])
+
+
+@pytest.fixture(scope="module")
+def client():
+    with sweeps.connect(n_workers=2, announce=False) as c:
+        yield c
+
+
+def expected(units, fn=noisy_unit):
+    return pd.DataFrame([{**u, **fn(**u)} for u in units])
+
+
+def results(table):
+    return table.drop(columns=["seconds"])
+
+
+# ----------------------------------------------------------------------------- no cluster
+
+def test_grid_varies_the_last_axis_fastest_and_refuses_empty_axes():
+    assert sweeps.grid(a=["p", "q"], seed=np.arange(2)) == [
+        {"a": "p", "seed": 0}, {"a": "p", "seed": 1}, {"a": "q", "seed": 0}, {"a": "q", "seed": 1}]
+    assert type(sweeps.grid(seed=np.arange(1))[0]["seed"]) is int
+    with pytest.raises(ValueError, match="seed"):
+        sweeps.grid(a=[1], seed=[])
+    with pytest.raises(ValueError, match="setting"):
+        sweeps.grid(setting="dissertation")
+
+
+def test_a_unit_key_changes_with_the_function_the_fixed_arguments_and_the_parameters():
+    key = sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 3})
+    assert key == sweeps.unit_key(noisy_unit, {"seed": 2, "x": 1}, {"n": 3})
+    others = [sweeps.unit_key(per_map_unit, {"x": 1, "seed": 2}, {"n": 3}),
+              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 3}, {"n": 3}),
+              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 4}),
+              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": np.arange(3)})]
+    assert len({key, *others}) == 5
+
+
+# ----------------------------------------------------------------------------- on the cluster
+
+def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
+    table = sweeps.run_sweep(noisy_unit, GRID, tmp_path, client, progress=False)
+    assert list(table.columns) == ["x", "seed", "y", "draw", "error", "seconds"]
+    pd.testing.assert_frame_equal(table[["x", "seed", "y", "draw"]], expected(GRID))
+    assert table.error.isna().all() and (table.seconds >= 0).all()
+    assert len(list((tmp_path / "units").glob("*.json"))) == len(GRID)
+    rows = sweeps.run_sweep(per_map_unit, GRID[:2], tmp_path, client, progress=False)
+    assert rows[["x", "seed", "map", "value"]].values.tolist() == [[0, 5, 0, 5], [0, 5, 1, -5], [0, 6, 0, 6],
+                                                                   [0, 6, 1, -6]]
+
+
+class StopAfter:
+    """A progress bar that interrupts the sweep (like Ctrl-C) once ``n`` units are finished."""
+
+    def __init__(self, n):
+        self.n, self.done = n, 0
+
+    def update(self, k=1):
+        self.done += k
+        if self.done >= self.n:
+            raise KeyboardInterrupt
+
+
+def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_path):
+    log = tmp_path / "calls.txt"
+    with pytest.raises(KeyboardInterrupt):
+        sweeps.run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=StopAfter(2))
+    finished = len(list((tmp_path / "sweep" / "units").glob("*.json")))
+    assert finished == 2
+    first_calls = set(log.read_text().splitlines())
+    log.write_text("")
+    resumed = sweeps.run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=False)
+    second_calls = log.read_text().splitlines()
+    assert len(second_calls) == len(GRID) - finished  # the finished units were not run again
+    assert len(first_calls) >= finished and len(set(second_calls)) == len(second_calls)
+    fresh = sweeps.run_sweep(noisy_unit, GRID, tmp_path / "fresh", client, fixed=dict(log=str(log)), progress=False)
+    pd.testing.assert_frame_equal(results(resumed), results(fresh))
+
+
+def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path):
+    client.wait_for_workers(2, timeout=30)
+    marker = tmp_path / "killed.pid"
+    killed = []
+
+    def kill_when_running():
+        deadline = time.monotonic() + 30
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        killed.append(int(marker.read_text()))
+        os.kill(killed[0], signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_when_running, daemon=True)
+    killer.start()
+    table = sweeps.run_sweep(killed_once_unit, GRID, tmp_path / "sweep", client, fixed=dict(marker=str(marker)),
+                             progress=False)
+    killer.join(5)
+    assert killed and killed[0] not in client.run(os.getpid).values()  # that worker process is gone
+    calm = sweeps.run_sweep(killed_once_unit, GRID, tmp_path / "calm", client, fixed=dict(marker=str(marker)),
+                            progress=False)  # marker there: nothing waits, nothing is killed
+    assert table.error.isna().all()
+    pd.testing.assert_frame_equal(results(table), results(calm))
+    pd.testing.assert_frame_equal(table[["x", "seed", "y", "draw"]], expected(GRID))
+
+
+def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(client, tmp_path):
+    flag = tmp_path / "fixed"
+    table = sweeps.run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
+                             progress=False)
+    bad = table[table.error.notna()]
+    assert bad[["x", "seed"]].values.tolist() == [[2, 5], [2, 6]]
+    assert all("ZeroDivisionError" in e and "raising_unit" in e for e in bad.error)  # the traceback
+    assert bad.y.isna().all() and table.y[table.error.isna()].tolist() == [5, 6, 15, 16]
+    assert sweeps.failures(table).error.tolist() == ["ZeroDivisionError: division by zero"] * 2
+    flag.write_text("")
+    again = sweeps.run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
+                             progress=False)
+    assert again.error.isna().all() and again.y.tolist() == [5, 6, 15, 16, 25, 26]
+
+
+def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are_named(client, monkeypatch):
+    monkeypatch.setenv(sweeps.SCHEDULER_ENV, "tcp://127.0.0.1:9")
+    with pytest.raises(sweeps.SchedulerError, match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
+                                                    r"GAN_RL_SCHEDULER\)"):
+        sweeps.connect(timeout=1, announce=False)
+    with sweeps.connect(scheduler=client.scheduler.address, announce=False) as outside:
+        assert outside.scheduler.address == client.scheduler.address
+        assert len(outside.scheduler_info()["workers"]) >= 1
+    with pytest.raises(sweeps.SchedulerError, match=r"'nonsense://x' \(named by the scheduler parameter\)"):
+        sweeps.connect(scheduler="nonsense://x", timeout=1, announce=False)
