@@ -363,4 +363,97 @@ def results_markdown(results_dir="results"):
     lines += ["", "| arm | goal (issue 12) | measured | met |", "|---|---|---|---|"]
     for _, g in goals.iterrows():
         lines.append(f"| {g['arm']} | {g['goal']} | {g['measured']} | {'yes' if g['met'] else '**no**'} |")
+    from helpers.paths import repo_path
+
+    if repo_path(f"{results_dir}/07_regulariser_tests.csv").exists():
+        reg = load_csv(f"{results_dir}/07_regulariser_tests.csv")
+        lines += ["", "Discriminator-regularised A2C (lambda chosen on disjoint maps) against standard A2C:", "",
+                  "| comparison | restricted mean regularised | standard | standard / regularised [95% CI] | Holm p |",
+                  "|---|---|---|---|---|"]
+        for _, r in reg.iterrows():
+            lines.append(f"| {r['comparison']} | {r['restricted mean a']:.0f} | {r['restricted mean b']:.0f} | "
+                         f"{r['b / a']:.2f} [{r['b / a low']:.2f}, {r['b / a high']:.2f}] | {r['sign-flip p (Holm)']:.2g} |")
+    else:
+        lines += ["", "Discriminator-regularised A2C: not run (the trained discriminators are not saved; see notebook 07)."]
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- part 2: regulariser
+DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
+                       "conditional D": ("models/conditional/cgan_det_{size}_discriminator.keras",
+                                         "notebooks/06_conditional_generators.ipynb")}
+
+
+def regulariser_ready(input_dir, size):
+    """(ready, reasons): whether the learner has the regulariser hook and both discriminators are saved."""
+    from helpers.a2c import A2CSettings
+    from helpers.paths import repo_path
+
+    reasons = []
+    if "disc_lambda" not in A2CSettings.__dataclass_fields__:
+        reasons.append("helpers/a2c.py has no discriminator regulariser (A2CSettings.disc_lambda); "
+                       "the hook is /work/team/d_a2c_hook.patch")
+    for name, (path, producer) in DISCRIMINATOR_FILES.items():
+        if not repo_path(f"{input_dir}/{path.format(size=size)}").exists():
+            reasons.append(f"{name} is not saved: {producer} must save it as {path.format(size=size)}")
+    return not reasons, reasons
+
+
+def load_discriminators(input_dir, size, maps):
+    """{name: learner inputs} of both discriminators (the conditional one given each target map)."""
+    from helpers.conditional_data import task_planes
+    from helpers.gans import load_generator
+    from helpers.regularised import learner_inputs
+
+    files = {k: f"{input_dir}/{p.format(size=size)}" for k, (p, _) in DISCRIMINATOR_FILES.items()}
+    return {"unconditional D": learner_inputs(load_generator(require(files["unconditional D"]))),
+            "conditional D": learner_inputs(load_generator(require(files["conditional D"])), task_planes(maps))}
+
+
+def regularised_runs(maps, seeds, settings, discriminators, lambdas, setting_name, workers=1, progress=None):
+    """Standard A2C (no warm start) with the regulariser of each discriminator at each lambda, on every
+    map with the run seeds ``seeds`` (n_maps, runs); one row per run."""
+    from dataclasses import replace
+
+    from helpers.a2c import train_a2c
+    from helpers.envs import tables_from_maps
+
+    n_maps, reps = seeds.shape
+    map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
+    tables = tables_from_maps(maps[map_idx])
+    frames = []
+    for d_name, (w, sizes, biases) in discriminators.items():
+        rows = biases[map_idx] if len(biases) == n_maps else biases
+        for lam in lambdas:
+            res = train_a2c(tables, seeds[map_idx, rep_idx], replace(settings, disc_lambda=float(lam)),
+                            discriminator=(w, sizes, rows), workers=workers, progress=progress)
+            frames.append(pd.DataFrame({"setting": setting_name, "discriminator": d_name, "lambda": lam, "map": map_idx,
+                                        "rep": rep_idx, "episodes": res.episodes, "solved": res.solved,
+                                        "diverged": res.diverged}))
+    return pd.concat(frames, ignore_index=True)
+
+
+def chosen_lambdas(sweep, cap):
+    """Per (setting, discriminator): the lambda with the lowest restricted mean on the sweep maps
+    (ties to the smaller lambda), and the sweep table."""
+    table = sweep.groupby(["setting", "discriminator", "lambda"]).apply(
+        lambda g: pd.Series({"runs": len(g), "solved rate": g.solved.mean(),
+                             "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap)}),
+        include_groups=False)
+    best = table.reset_index().sort_values(["restricted mean episodes", "lambda"]).groupby(
+        ["setting", "discriminator"]).first()["lambda"]
+    return best, table
+
+
+def regulariser_tests(evaluation, standard, n_boot, seed):
+    """Each (setting, discriminator) at its chosen lambda against standard A2C on the same maps and run
+    seeds; Holm over all of them."""
+    rows = []
+    for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False):
+        both = pd.concat([g.assign(arm="regularised"), standard[standard.setting == s].assign(arm="standard")])
+        row = compare(both, "regularised", "standard", n_boot, seed, label="arm")
+        rows.append({**row, "comparison": f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard"})
+    table = pd.DataFrame(rows).set_index("comparison")
+    for col in ("sign-flip p", "log-rank p"):
+        table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
+    return table

@@ -141,3 +141,19 @@ def regulariser_gradient(p, w, sizes, first_bias, leak, lam, g):
             grad_logits[a] = d_logit * x[s * N_ACTIONS + a] * (grad_x[s * N_ACTIONS + a] - inner)
         actor_backward(p, s, grad_logits, h1s[s], h2s[s], back, g)
     return value
+
+
+def conditional_first_biases(model, tasks):
+    """(n, width) first-layer biases of a conditional discriminator with each task (n, 192) folded in
+    (what :func:`export_discriminator` computes for one task), for one learner per map."""
+    dense = [layer for layer in model.layers if type(layer).__name__ == "Dense"]
+    kernel, bias = (np.asarray(w, np.float64) for w in dense[0].get_weights())
+    return bias + np.asarray(tasks, np.float64) @ kernel[N_POLICY:]
+
+
+def learner_inputs(model, tasks=None):
+    """(weights, sizes, first-layer biases (n, width)) for the learner's ``discriminator`` argument:
+    one bias row per task for a conditional discriminator, one row for an unconditional one."""
+    conditional = tasks is not None
+    w, sizes, bias = export_discriminator(model, np.asarray(tasks)[0] if conditional else None)
+    return w, sizes, conditional_first_biases(model, tasks) if conditional else bias[None]
