@@ -17,7 +17,8 @@
   dashboard link is printed. Workers of an outside cluster must be able to import this
   repository's ``helpers`` and read the files the units read (e.g. a shared filesystem).
 * **Reliability**: each finished unit is written at once, atomically, to
-  ``folder/units/<key>.json`` (the key hashes the function, ``fixed`` and ``params``). Run
+  ``folder/units/<key>.json`` (the key hashes the function, ``fixed``, ``params`` and the code of
+  ``helpers/``, so a result made by other code or other arguments is never reused). Run
   again, the sweep skips units whose file is there (it resumes); units that raised are run
   again. A unit whose worker dies is run again by Dask on another worker (up to
   ``distributed.scheduler.allowed-failures`` times, then it is reported as an error), so a
@@ -39,6 +40,7 @@ import uuid
 import warnings
 import logging
 from contextlib import closing
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -90,11 +92,21 @@ def _describe(value):
     return repr(value)
 
 
-def unit_key(fn, params, fixed=None):
-    """The file name of a unit's result: a hash of the function's name, ``fixed`` and ``params``
-    (changing any of them makes a new unit; a stale file is never mistaken for it)."""
-    text = json.dumps({"function": f"{fn.__module__}.{fn.__qualname__}", "fixed": fixed or {}, "params": params},
-                      sort_keys=True, default=_describe)
+def code_version():
+    """sha256 of this repository's ``helpers`` sources: part of every unit's key, so that a unit
+    is never resumed from a result that other code made."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def unit_key(fn, params, fixed=None, version=None):
+    """The file name of a unit's result: a hash of the function's name, ``fixed``, ``params`` and
+    the code ``version`` (default :func:`code_version`). Changing any of them makes a new unit, so
+    a stale file is never mistaken for it."""
+    text = json.dumps({"function": f"{fn.__module__}.{fn.__qualname__}", "fixed": fixed or {}, "params": params,
+                       "code": code_version() if version is None else version}, sort_keys=True, default=_describe)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -240,15 +252,17 @@ def _save(folder, key, record):
 # ----------------------------------------------------------------------------- the sweep
 
 def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_workers=None, progress=True,
-              desc=None):
+              desc=None, version=None):
     """Run ``fn(**fixed, **params)`` for every ``params`` in ``units`` (see :func:`grid`) and
     return the table (module docstring). Units with a result in ``folder`` are not run again
     (those that raised are). ``client``: a Client to use (else the :func:`shared_client` for
     ``scheduler`` and ``n_workers``). ``progress``: True for a tqdm bar
-    over units, False/None for none, or a tqdm-like object (``update(k)``)."""
+    over units, False/None for none, or a tqdm-like object (``update(k)``). ``version``: the code
+    version in the units' keys (default :func:`code_version`)."""
     fixed = dict(fixed or {})
     units = [{k: _plain(v, k) for k, v in u.items()} for u in units]
-    keys = [unit_key(fn, u, fixed) for u in units]
+    version = code_version() if version is None else version
+    keys = [unit_key(fn, u, fixed, version) for u in units]
     if len(set(keys)) != len(keys):
         raise ValueError("the grid holds the same unit twice")
     clash = sorted(set(fixed) & {k for u in units for k in u})
@@ -267,7 +281,7 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
     finally:
         if own_bar:
             bar.close()
-    return sweep_table(fn, units, folder, fixed)
+    return sweep_table(fn, units, folder, fixed, version)
 
 
 def _bar(progress, total, desc):
@@ -283,12 +297,12 @@ def _bar(progress, total, desc):
     return progress, False
 
 
-def sweep_table(fn, units, folder, fixed=None):
+def sweep_table(fn, units, folder, fixed=None, version=None):
     """The table of a sweep from the unit files in ``folder`` (every unit must have one)."""
-    rows, result_columns = [], {}
+    rows, result_columns, version = [], {}, code_version() if version is None else version
     for params in units:
         params = {k: _plain(v, k) for k, v in params.items()}
-        record = _load(folder, unit_key(fn, params, fixed))
+        record = _load(folder, unit_key(fn, params, fixed, version))
         if record is None:
             raise FileNotFoundError(f"{relative(folder)} has no result for the unit {params}: run the sweep first")
         for row in record["rows"] or [{}]:
@@ -302,3 +316,14 @@ def failures(table):
     """The rows of units that raised: their parameters and the last line of their error."""
     bad = table[table["error"].notna()]
     return bad.assign(error=bad["error"].map(lambda e: e.strip().splitlines()[-1]))
+
+
+def check_complete(table, what="sweep"):
+    """Raise a one-line RuntimeError naming the units that raised (their parameters and error), if any."""
+    bad = failures(table)
+    if len(bad):
+        first = bad.iloc[0]
+        params = first.drop(list(RESERVED)).dropna().to_dict()  # a failed unit's row holds only its parameters
+        raise RuntimeError(f"{len(bad)} units of the {what} raised, e.g. {params}: {first['error']} (their "
+                           "tracebacks are in the table's error column; fix the cause and run the sweep again: "
+                           "finished units are kept)")

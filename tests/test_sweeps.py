@@ -4,6 +4,7 @@ import os
 import signal
 import threading
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,10 @@ import pandas as pd
 import pytest
 
 from helpers import sweeps
+
+# the code version in the units' keys is pinned: others' edits of helpers/ while a test runs must not
+# make its finished units look stale
+run_sweep = partial(sweeps.run_sweep, version="test")
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
 
@@ -76,25 +81,26 @@ def test_grid_varies_the_last_axis_fastest_and_refuses_empty_axes():
         sweeps.grid(setting="dissertation")
 
 
-def test_a_unit_key_changes_with_the_function_the_fixed_arguments_and_the_parameters():
+def test_a_unit_key_changes_with_the_function_the_fixed_arguments_the_parameters_and_the_code():
     key = sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 3})
-    assert key == sweeps.unit_key(noisy_unit, {"seed": 2, "x": 1}, {"n": 3})
+    assert key == sweeps.unit_key(noisy_unit, {"seed": 2, "x": 1}, {"n": 3}, version=sweeps.code_version())
     others = [sweeps.unit_key(per_map_unit, {"x": 1, "seed": 2}, {"n": 3}),
               sweeps.unit_key(noisy_unit, {"x": 1, "seed": 3}, {"n": 3}),
               sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 4}),
               sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": np.arange(3)})]
-    assert len({key, *others}) == 5
+    others.append(sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 3}, version="other code"))
+    assert len({key, *others}) == 6
 
 
 # ----------------------------------------------------------------------------- on the cluster
 
 def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
-    table = sweeps.run_sweep(noisy_unit, GRID, tmp_path, client, progress=False)
+    table = run_sweep(noisy_unit, GRID, tmp_path, client, progress=False)
     assert list(table.columns) == ["x", "seed", "y", "draw", "error", "seconds"]
     pd.testing.assert_frame_equal(table[["x", "seed", "y", "draw"]], expected(GRID))
     assert table.error.isna().all() and (table.seconds >= 0).all()
     assert len(list((tmp_path / "units").glob("*.json"))) == len(GRID)
-    rows = sweeps.run_sweep(per_map_unit, GRID[:2], tmp_path, client, progress=False)
+    rows = run_sweep(per_map_unit, GRID[:2], tmp_path, client, progress=False)
     assert rows[["x", "seed", "map", "value"]].values.tolist() == [[0, 5, 0, 5], [0, 5, 1, -5], [0, 6, 0, 6],
                                                                    [0, 6, 1, -6]]
 
@@ -114,16 +120,16 @@ class StopAfter:
 def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_path):
     log = tmp_path / "calls.txt"
     with pytest.raises(KeyboardInterrupt):
-        sweeps.run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=StopAfter(2))
+        run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=StopAfter(2))
     finished = len(list((tmp_path / "sweep" / "units").glob("*.json")))
     assert finished == 2
     first_calls = set(log.read_text().splitlines())
     log.write_text("")
-    resumed = sweeps.run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=False)
+    resumed = run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=False)
     second_calls = log.read_text().splitlines()
     assert len(second_calls) == len(GRID) - finished  # the finished units were not run again
     assert len(first_calls) >= finished and len(set(second_calls)) == len(second_calls)
-    fresh = sweeps.run_sweep(noisy_unit, GRID, tmp_path / "fresh", client, fixed=dict(log=str(log)), progress=False)
+    fresh = run_sweep(noisy_unit, GRID, tmp_path / "fresh", client, fixed=dict(log=str(log)), progress=False)
     pd.testing.assert_frame_equal(results(resumed), results(fresh))
 
 
@@ -141,11 +147,11 @@ def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path
 
     killer = threading.Thread(target=kill_when_running, daemon=True)
     killer.start()
-    table = sweeps.run_sweep(killed_once_unit, GRID, tmp_path / "sweep", client, fixed=dict(marker=str(marker)),
+    table = run_sweep(killed_once_unit, GRID, tmp_path / "sweep", client, fixed=dict(marker=str(marker)),
                              progress=False)
     killer.join(5)
     assert killed and killed[0] not in client.run(os.getpid).values()  # that worker process is gone
-    calm = sweeps.run_sweep(killed_once_unit, GRID, tmp_path / "calm", client, fixed=dict(marker=str(marker)),
+    calm = run_sweep(killed_once_unit, GRID, tmp_path / "calm", client, fixed=dict(marker=str(marker)),
                             progress=False)  # marker there: nothing waits, nothing is killed
     assert table.error.isna().all()
     pd.testing.assert_frame_equal(results(table), results(calm))
@@ -154,17 +160,20 @@ def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path
 
 def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(client, tmp_path):
     flag = tmp_path / "fixed"
-    table = sweeps.run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
+    table = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
                              progress=False)
     bad = table[table.error.notna()]
     assert bad[["x", "seed"]].values.tolist() == [[2, 5], [2, 6]]
     assert all("ZeroDivisionError" in e and "raising_unit" in e for e in bad.error)  # the traceback
     assert bad.y.isna().all() and table.y[table.error.isna()].tolist() == [5, 6, 15, 16]
     assert sweeps.failures(table).error.tolist() == ["ZeroDivisionError: division by zero"] * 2
+    with pytest.raises(RuntimeError, match=r"2 units of the sweep raised, e.g. \{'x': 2, 'seed': 5\}: ZeroDivision"):
+        sweeps.check_complete(table)
     flag.write_text("")
-    again = sweeps.run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
+    again = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
                              progress=False)
     assert again.error.isna().all() and again.y.tolist() == [5, 6, 15, 16, 25, 26]
+    sweeps.check_complete(again)
 
 
 def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are_named(client, monkeypatch):
