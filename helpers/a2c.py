@@ -22,6 +22,8 @@ The recipe of a run (:func:`train_run`, plain loops compiled with numba):
   A = y - V(s)                                 (advantage)
   critic loss = mean (V(s) - y)^2              (mean squared error, y held fixed)
   actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
+  (with A2CSettings.disc_lambda > 0 the actor's loss also gains -lambda log D(pi), the discriminator
+  regulariser of helpers.regularised, its gradient recomputed every disc_every updates)
   Each network takes one SGD step with Nesterov momentum (Keras's rule:
   m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
   ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
@@ -72,7 +74,7 @@ N_PARAMS = int(sum(_SIZES))
 A = N_ACTIONS
 # positions in the typed hyper-parameter vector (kernels get their float constants in the
 # weights' dtype, so that float32 arithmetic stays float32)
-GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP = range(6)
+GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP, DISC = range(7)
 # Weights, velocities and action probabilities below the smallest normal number times 2**26
 # (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
 # gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
@@ -124,11 +126,19 @@ class A2CSettings:
     clip_norm: float = 0.0
     """largest L2 norm of each network's gradient in an update: a longer gradient is scaled down
     to it before the SGD step (0: no clipping)"""
+    disc_lambda: float = 0.0
+    """weight lambda of the discriminator regulariser -lambda log D(pi) added to the actor's loss
+    (helpers.regularised; 0: none, the dissertation); needs train_a2c(..., discriminator=...)"""
+    disc_every: int = 100
+    """updates between two evaluations of the regulariser's gradient (reused in between: one D
+    pass costs about 100 updates)"""
 
     def __post_init__(self):
-        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps"):
+        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
+        if not self.disc_lambda >= 0:
+            raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
         if self.warm_start < 0:
             raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
         if self.batch_size > self.buffer_size:
@@ -152,7 +162,8 @@ class A2CSettings:
     def hyper(self):
         """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
         tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
-        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm], self.dtype)
+        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm,
+                         self.disc_lambda], self.dtype)
 
 
 # ----------------------------------------------------------------------------- randomness
@@ -552,9 +563,13 @@ def replay_batch(keys, out):
             n += 1
 
 
+from helpers.regularised import DISC_LEAK, regulariser_gradient  # noqa: E402  (it uses the actor above)
+
+
 @njit(cache=True)
 def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
-              eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov):
+              eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
+              disc_w, disc_sizes, disc_bias, disc_every):
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
@@ -570,6 +585,7 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
     keys, batch, work = np.empty(buffer_size), np.empty(batch_size, np.int64), workspace(p, batch_size)
     n_draws = 3 + buffer_size
     counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
+    g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
     for episode in range(n_episodes):
         eps = max(eps_start - episode / n_episodes, 0.0)
         s = start
@@ -589,6 +605,11 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
                     keys[i] = uniform(key, counter, n_draws, 3 + i)
                 replay_batch(keys, batch)
                 a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
+                if hp[DISC] > 0:
+                    if n_updates % disc_every == 0:
+                        regulariser_gradient(p, disc_w, disc_sizes, disc_bias, DISC_LEAK, hp[DISC], g_disc)
+                    g += g_disc
+                n_updates += 1
                 if episode < warm_start:
                     record_pushes(buf_a, buf_source, batch, work, diagnostics)
                     diagnostics[ACTOR_GRAD] += norm(g, 0, V1)
@@ -611,7 +632,8 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
 
 @njit(cache=True)
 def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
-               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov):
+               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
+               disc_w, disc_sizes, disc_bias, disc_every):
     """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes."""
     n = len(params)
     stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
@@ -623,7 +645,7 @@ def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp
         stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
             params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
             n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
-            sample, nesterov)
+            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every)
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
     return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics
 
@@ -661,13 +683,14 @@ def collect_results(outputs, settings):
 
 def _train_chunk(job):
     """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply)."""
-    tables, params, keys, warm, settings = job
+    tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
     with np.errstate(over="ignore", invalid="ignore"):
         return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
                           tables.goal, tables.start, keys, warm, settings.hyper(), settings.n_episodes,
                           settings.warm_start, float(settings.eps_start), settings.buffer_size,
                           settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
-                          settings.greedy == "sample", settings.nesterov)
+                          settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
+                          settings.disc_every)
 
 
 def _chunk_outcomes(jobs, workers, client):
@@ -679,14 +702,26 @@ def _chunk_outcomes(jobs, workers, client):
         return
     from helpers.sweeps import map_units
 
-    tables, params, keys, warm, settings = jobs[0]
-    _train_chunk((tables.subset([0]), params[:1].copy(), keys[:1], warm[:1], replace(settings, n_episodes=1)))
+    tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = jobs[0]
+    _train_chunk((tables.subset([0]), params[:1].copy(), keys[:1], warm[:1], replace(settings, n_episodes=1),
+                  (disc_w, disc_sizes, disc_bias[:1])))
     # ^ compiles the kernels (or loads them from the cache) once, here, before local workers need them
     yield from map_units(_train_chunk, jobs, client, n_workers=workers, name="a2c-chunk")
 
 
+def _discriminator_inputs(discriminator, settings, n):
+    """(weights, sizes, biases (n, width)) for the kernels; empty arrays without a discriminator."""
+    if discriminator is None:
+        if settings.disc_lambda > 0:
+            raise ValueError("A2CSettings.disc_lambda > 0 needs train_a2c(..., discriminator=(weights, sizes, biases))")
+        return np.zeros(0), np.zeros(1, np.int64), np.zeros((n, 0))
+    w, sizes, bias = discriminator
+    bias = np.asarray(bias, np.float64)
+    return np.asarray(w, np.float64), np.asarray(sizes, np.int64), np.broadcast_to(np.atleast_2d(bias), (n, bias.shape[-1]))
+
+
 def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None, workers=1,
-              chunk_size=16, client=None):
+              chunk_size=16, client=None, discriminator=None):
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
     warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
@@ -698,7 +733,9 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     processes started for the call (``workers=1``: in this process, no cluster). A run depends
     only on its own seed, so the results are the same for any ``workers``, ``client`` or
     ``chunk_size``. Pending chunks are cancelled, and a cluster started here is closed, when the
-    call ends, also when it is interrupted.
+    call ends, also when it is interrupted. discriminator: for ``settings.disc_lambda`` > 0,
+    (weights, sizes, first-layer biases (N, width) or (width,)) of
+    :func:`helpers.regularised.learner_inputs` (one bias row per run: its task folded in).
     """
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
@@ -708,8 +745,10 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     if warm.shape != (n, N_STATES):
         raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
     params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
+    disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
     chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
-    jobs = [(tables.subset(c), params[c], keys[c], warm[c], settings) for c in chunks]
+    jobs = [(tables.subset(c), params[c], keys[c], warm[c], settings, (disc_w, disc_sizes, disc_bias[c]))
+            for c in chunks]
     out = [None] * len(chunks)
     with closing(_chunk_outcomes(jobs, workers, client)) as outcomes:
         for i, res in outcomes:

@@ -79,3 +79,34 @@ def test_conditional_export_needs_the_task():
     d = C.build_discriminator(C.CondSettings(kind="cgan", disc_units=(8,)))
     with pytest.raises(ValueError, match="task planes"):
         rg.export_discriminator(d)
+
+
+def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
+    # one update of plain SGD: the weights with the regulariser differ from those without it by
+    # exactly -lr * (its gradient at the weights before the update)
+    from dataclasses import replace
+
+    from helpers import gans
+    from helpers.a2c_experiment import SETTINGS
+    from helpers.envs import tables_from_maps
+    from helpers.maps import generate_map
+
+    gans.seed_everything(3)
+    disc = rg.export_discriminator(gans.build_policy_discriminator())
+    tables = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    p0 = actor_weights(5)
+
+    def one_update(lam):
+        s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=lam, disc_every=1, max_train_steps=40)
+        p = p0.copy()
+        out = a2c.train_run(p, tables.next_state[0], tables.reward[0], tables.terminal[0], tables.goal[0],
+                            tables.start[0], a2c.learner_keys([1])[0], np.full(64, -1), s.hyper(), 1, 0,
+                            s.eps_start, s.buffer_size, s.batch_size, s.max_train_steps, s.max_eval_steps,
+                            False, s.nesterov, disc[0], disc[1], disc[2], s.disc_every)
+        assert out[3] == 40   # 40 steps: the replay fills at the last one, so exactly one update
+        return p
+
+    g = np.zeros_like(p0)
+    rg.regulariser_gradient(p0, *disc, rg.DISC_LEAK, 0.5, g)
+    assert np.abs(g).max() > 0
+    np.testing.assert_allclose(one_update(0.5) - one_update(0.0), -0.1 * g, atol=1e-12)
