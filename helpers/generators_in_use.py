@@ -391,8 +391,7 @@ def regulariser_ready(input_dir, size):
 
     reasons = []
     if "disc_lambda" not in A2CSettings.__dataclass_fields__:
-        reasons.append("helpers/a2c.py has no discriminator regulariser (A2CSettings.disc_lambda); "
-                       "the hook is /work/team/d_a2c_hook.patch")
+        reasons.append("helpers/a2c.py has no discriminator regulariser (A2CSettings.disc_lambda)")
     for name, (path, producer) in DISCRIMINATOR_FILES.items():
         if not repo_path(f"{input_dir}/{path.format(size=size)}").exists():
             reasons.append(f"{name} is not saved: {producer} must save it as {path.format(size=size)}")
