@@ -1,5 +1,6 @@
 """Artifact I/O: atomic writes with ordinary file modes, and loads whose one-line errors name
 the notebook that makes a missing or corrupt artifact and the command that rebuilds it."""
+import fnmatch
 import os
 import tempfile
 import zipfile
@@ -10,27 +11,46 @@ import numpy as np
 
 from helpers.paths import profile_of, relative, repo_path
 
-# what each notebook writes: (folder parameter, path inside that folder)
+# what each notebook writes: (folder parameter, path inside that folder; a glob pattern where the
+# file names depend on the notebook's parameters)
 OUTPUTS = {
     "01_data_collection.ipynb": (("data_dir", "tasks.npz"),),
     "02_reward_gan.ipynb": (("data_dir", "models/reward_generator.keras"), ("data_dir", "models/reward_gan_history.csv"),
-                            ("results_dir", "02_reward_gan_metrics.csv")),
+                            ("data_dir", "models/reward_generators.csv"),
+                            ("results_dir", "02_reward_gan_metrics.csv"), ("results_dir", "02_reward_gan_seeds.csv")),
     "03_policy_gan.ipynb": (("data_dir", "models/policy_generator.keras"), ("data_dir", "models/policy_gan_history.csv"),
                             ("results_dir", "03_policy_gan_metrics.csv"),
                             ("results_dir", "03_policy_gan_through_training.csv")),
-    "04_reward_warm_start.ipynb": (("results_dir", "reward_runs.csv"),),
+    "04_reward_warm_start.ipynb": (("results_dir", "reward_runs.csv"), ("results_dir", "reward_seed_runs.csv"),
+                                   ("results_dir", "04_reward_effects.csv")),
     "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"),),
+    "06_conditional_generators.ipynb": (("data_dir", "models/conditional/*.keras"),
+                                        ("data_dir", "models/conditional_data/tasks_*.npz"),
+                                        ("results_dir", "06_conditional_metrics.csv"),
+                                        ("results_dir", "06_conditional_goals.csv"),
+                                        ("results_dir", "06_conditional_data_curve.csv"),
+                                        ("results_dir", "06_conditional_timings.csv")),
 }
-# which notebook writes each artifact (by file name)
-PRODUCERS = {Path(name).name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
+# which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
+PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
 
 # what each notebook reads from its ``input_dir`` (checked before it does any work)
 INPUTS = {
     "02_reward_gan.ipynb": ("tasks.npz",),
     "03_policy_gan.ipynb": ("tasks.npz",),
-    "04_reward_warm_start.ipynb": ("models/reward_generator.keras",),
+    "04_reward_warm_start.ipynb": ("tasks.npz", "models/reward_generator.keras", "models/reward_generators.csv"),
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
+    "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
 }
+
+
+def producer_of(path):
+    """The notebook that writes ``path`` (matched by file name or by an OUTPUTS pattern), or None."""
+    path = Path(path)
+    if path.name in PRODUCERS:
+        return PRODUCERS[path.name]
+    return next((nb for pattern, nb in PRODUCERS.items()
+                 if "*" in pattern and fnmatch.fnmatch(path.as_posix(), f"*{pattern}")), None)
 
 
 def digest(path):
@@ -50,7 +70,8 @@ def fingerprints(notebook, values, which):
     if which == "inputs":
         paths = [Path(values["input_dir"]) / name for name in INPUTS.get(notebook, ()) if "input_dir" in values]
     else:
-        paths = [Path(values[key]) / name for key, name in OUTPUTS.get(notebook, ()) if key in values]
+        paths = [p for key, name in OUTPUTS.get(notebook, ()) if key in values
+                 for p in (sorted(repo_path(values[key]).glob(name)) if "*" in name else [Path(values[key]) / name])]
     return {relative(p): digest(p) for p in paths if repo_path(p).exists()}
 
 
@@ -70,7 +91,7 @@ def rebuild_command(notebook, profile):
 
 def producer_hint(path):
     """'made by notebooks/X; rebuild with: <command>' for the profile whose folder holds ``path``."""
-    notebook = PRODUCERS.get(Path(path).name)
+    notebook = producer_of(path)
     if notebook is None:
         return "rebuild the notebooks that make it (make reproduce)"
     return f"it is made by notebooks/{notebook}; rebuild with: {rebuild_command(notebook, profile_of(path))}"
@@ -121,7 +142,7 @@ def check_inputs(notebook, input_dir, skip=()):
     """Require every input of ``notebook`` under ``input_dir`` (those made by a notebook in
     ``skip`` are left out): a one-line ArtifactError for the first missing or corrupt one."""
     for name in INPUTS.get(notebook, ()):
-        if PRODUCERS.get(Path(name).name) not in skip:
+        if producer_of(name) not in skip:
             require(Path(input_dir) / name)
 
 

@@ -79,22 +79,24 @@ def optimal_policies(maps, seed, n_per_map=1):
     return random_choice(draws, rng).astype(np.int8)
 
 
-def collected_set(n_tasks, seed, path=None, q_episodes=2000):
+def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     """A training set of ``n_tasks`` tasks (a quarter per goal edge) from
     :func:`helpers.collection.collect` with ``seed`` (Q-learning for ``q_episodes``
     episodes; 2000 is notebook 01's setting), plus its optimal policies.
 
     With ``path``, a file made earlier with the same size, seed and episodes is loaded
-    instead of collecting again, and a new collection is saved there. Returns a dict with
-    maps, goal_edge, seed, q_policy (collect's greedy Q-learning policy), policy (optimal),
-    collect_seconds, loaded.
+    instead of collecting again, and a new collection is saved there. ``reuse`` names a
+    second, read-only place to look (e.g. the committed ``data/`` when a hand run writes to
+    ``build/interactive/``). Returns a dict with maps, goal_edge, seed, q_policy (collect's
+    greedy Q-learning policy), policy (optimal), collect_seconds, loaded.
     """
     if n_tasks % len(EDGES):
         raise ValueError(f"n_tasks={n_tasks} must be a multiple of {len(EDGES)} (one quarter per goal edge)")
-    if path is not None and repo_path(path).exists():
-        d = load_npz(path, keys=("maps", "goal_edge", "seed", "q_policy", "policy", "meta"))
-        if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes):
-            return {**d, "collect_seconds": float(d["meta"][2]) / 1000, "loaded": True}
+    for candidate in (path, reuse):
+        if candidate is not None and repo_path(candidate).exists():
+            d = load_npz(candidate, keys=("maps", "goal_edge", "seed", "q_policy", "policy", "meta"))
+            if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes):
+                return {**d, "collect_seconds": float(d["meta"][2]) / 1000, "loaded": True}
     from helpers.collection import collect
     from helpers.qlearning import QSettings
 

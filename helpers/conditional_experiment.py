@@ -16,10 +16,13 @@ LABELS = {
 }
 
 
-def training_sets(sizes, collect_seed, data_dir, q_episodes=2000):
-    """{n: training set} collected (or loaded from ``data_dir/models/conditional_data/``) with seed collect_seed + n."""
-    return {n: cd.collected_set(n, collect_seed + n, path=f"{data_dir}/models/conditional_data/tasks_{n}.npz",
-                                q_episodes=q_episodes) for n in sizes}
+def training_sets(sizes, collect_seed, data_dir, q_episodes=2000, reuse_dir=None):
+    """{n: training set} collected with seed collect_seed + n, or loaded if ``data_dir`` (or, read-only,
+    ``reuse_dir``) holds ``models/conditional_data/tasks_<n>.npz`` made with the same settings."""
+    name = "models/conditional_data/tasks_{}.npz"
+    return {n: cd.collected_set(n, collect_seed + n, path=f"{data_dir}/{name.format(n)}", q_episodes=q_episodes,
+                                reuse=None if reuse_dir is None else f"{reuse_dir}/{name.format(n)}")
+            for n in sizes}
 
 
 def evaluation_maps(n_heldout, n_validation, exclude, seed_base):
@@ -186,15 +189,18 @@ def findings(table, goals, best, largest):
     return lines
 
 
-def results_markdown(results_dir="results"):
-    """The README results section of notebook 06, rendered from its saved tables."""
+def results_markdown(results_dir, n_heldout, k_samples):
+    """The README results section of notebook 06, rendered from its saved tables (``n_heldout`` and
+    ``k_samples``: the notebook's parameters of the run that made them)."""
     from helpers.artifacts import load_csv
 
     table = load_csv(f"{results_dir}/06_conditional_metrics.csv")
     goals = load_csv(f"{results_dir}/06_conditional_goals.csv")
     shown = display_table(table, ("solve alone", "any of k", "safe states", "diversity", "distinct solving routes"))
-    lines = ["### Notebook 06: task-conditioned policy generators on 500 held-out maps",
-             "", "Mean [95% bootstrap interval over maps]; 10 samples per map; solve = reach G from S within 40 steps.", "",
+    lines = [f"### Notebook 06: task-conditioned policy generators on {n_heldout} held-out maps",
+             "", f"Mean [95% bootstrap interval over maps]; {k_samples} samples per map; solve = reach G from S "
+             f"within {cm.MAX_STEPS} steps. Per-source tables: `results/06_conditional_*.csv`; the models, the "
+             "choice of the best family and the figures: `results/06_conditional_generators.ipynb`.", "",
              "| source | train tasks | " + " | ".join(shown.columns) + " |",
              "|---|---|" + "---|" * len(shown.columns)]
     for (source, n), row in shown.iterrows():

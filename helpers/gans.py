@@ -381,9 +381,10 @@ def save_generator(generator, path):
     """Write a generator to a .keras file atomically (write to a temp file, then rename).
 
     The archive is made reproducible: Keras stamps the save time into ``metadata.json`` and into
-    the zip entries, so two saves of the same weights would differ byte for byte (and every
-    downstream stage's recorded input fingerprint with them). :func:`deterministic_keras_archive`
-    drops the stamp; the weights file itself is already byte-stable.
+    the zip entries, and numbers shared objects in ``config.json`` by their memory address, so two
+    saves of the same weights would differ byte for byte (and every downstream stage's recorded
+    input fingerprint with them). :func:`deterministic_keras_archive` removes all three; the
+    weights file itself is already byte-stable.
     """
     with atomic_path(path) as tmp:
         generator.save(tmp)
@@ -392,7 +393,8 @@ def save_generator(generator, path):
 
 
 def deterministic_keras_archive(path):
-    """Rewrite a .keras zip in place with fixed entry times and no ``date_saved`` in its metadata."""
+    """Rewrite a .keras zip in place with fixed entry times, no ``date_saved`` in its metadata and
+    shared-object ids renumbered 1, 2, ... in order of appearance (same sharing, no addresses)."""
     import json
     import zipfile
 
@@ -404,9 +406,21 @@ def deterministic_keras_archive(path):
                 metadata = json.loads(data)
                 metadata.pop("date_saved", None)
                 data = json.dumps(metadata, sort_keys=True).encode()
+            elif info.filename == "config.json":
+                data = json.dumps(renumber_shared_objects(json.loads(data), {})).encode()
             fixed = zipfile.ZipInfo(info.filename, date_time=(1980, 1, 1, 0, 0, 0))
             fixed.compress_type, fixed.external_attr = info.compress_type, info.external_attr
             archive.writestr(fixed, data)
+
+
+def renumber_shared_objects(node, ids):
+    """A copy of a Keras config with every ``shared_object_id`` replaced by its rank of first appearance."""
+    if isinstance(node, list):
+        return [renumber_shared_objects(v, ids) for v in node]
+    if not isinstance(node, dict):
+        return node
+    return {k: ids.setdefault(v, len(ids) + 1) if k == "shared_object_id" else renumber_shared_objects(v, ids)
+            for k, v in node.items()}
 
 
 def load_generator(path):

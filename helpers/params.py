@@ -48,6 +48,16 @@ FOLDER = Rule("a non-empty folder path (a string, relative to the repository roo
               lambda v: isinstance(v, str) and v.strip() != "")
 ITERATION_LIST = Rule("a list of whole numbers >= 0",
                       lambda v: isinstance(v, (list, tuple)) and all(_int(k) and k >= 0 for k in v))
+SEED_LIST = Rule("a non-empty list of distinct whole numbers >= 0 (seeds)",
+                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
+                 and all(_int(k) and k >= 0 for k in v))
+SIZE_LIST = Rule("a non-empty list of distinct whole numbers >= 4, each a multiple of 4 (a quarter per goal edge)",
+                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
+                 and all(_int(k) and k >= 4 and k % 4 == 0 for k in v))
+QUARTERS = Rule("a whole number >= 4 and a multiple of 4 (a quarter per goal edge)",
+                lambda v: _int(v) and v >= 4 and v % 4 == 0)
+LAYER_LIST = Rule("a non-empty list of whole numbers >= 1 (layer widths)",
+                  lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(k) and k >= 1 for k in v))
 OPTIONAL_INDEX = Rule("None or a whole number >= 0", lambda v: v is None or (_int(v) and v >= 0))
 
 
@@ -76,7 +86,7 @@ RULES = {
     "01_data_collection.ipynb": dict(data_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE,
                                      **_Q_LEARNING),
     "02_reward_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, instance_noise=NON_NEGATIVE,
-                                **_GAN),
+                                gan_seeds=SEED_LIST, **_GAN),
     "03_policy_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER,
                                 figure_iterations=ITERATION_LIST, n_heldout_per_edge=COUNT, **_GAN),
     "04_reward_warm_start.ipynb": dict(input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_repeats=COUNT,
@@ -88,6 +98,14 @@ RULES = {
         eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
         buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT,
         n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, workers=COUNT),
+    "06_conditional_generators.ipynb": dict(
+        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
+        collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
+        heldout_seed_base=SEED, k_samples=COUNT, n_boot=COUNT, latent_dim=COUNT, trunk=LAYER_LIST,
+        dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
+        disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
+        mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
+        kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT),
 }
 
 # checks that involve two parameters: (notebook, names, test, what must hold)

@@ -3,7 +3,8 @@
     python -m helpers.report --results-dir results --readme README.md
 
 Tables 4.1-4.4 are rebuilt from ``results/reward_runs.csv`` and ``results/a2c_runs.csv``
-by the experiment modules' own table functions, and placed between the README's
+by the experiment modules' own table functions, notebook 06's tables from
+``results/06_conditional_*.csv``, and placed between the README's
 ``<!-- results:start -->`` and ``<!-- results:end -->`` markers, together with the time
 each notebook of the paper profile took (``results/pipeline_timings.json``).
 """
@@ -40,7 +41,7 @@ def frame_markdown(frame, floatfmt=".2f"):
 
 
 def reward_section(results_dir):
-    from helpers.reward_experiment import dissertation_tables
+    from helpers.reward_tables import dissertation_tables
 
     tables = dissertation_tables(results_dir / "reward_runs.csv")
     return [
@@ -53,15 +54,20 @@ def reward_section(results_dir):
     ]
 
 
+def own_parameters(notebook):
+    """The values of ``notebook``'s parameters cell (those of its paper-scale run)."""
+    from helpers.pipeline import NOTEBOOK_DIR, parameters_cell
+
+    return parameters_cell(NOTEBOOK_DIR / notebook)
+
+
 def a2c_section(results_dir, n_boot=None, seed=None):
     """Tables 4.3, 4.4 and the fair view; ``n_boot``/``seed`` default to notebook 05's own
     parameters, so the confidence intervals agree with the notebook's."""
     from helpers.a2c_experiment import SETTINGS, setting_tables
 
     if n_boot is None or seed is None:
-        from helpers.pipeline import NOTEBOOK_DIR, parameters_cell
-
-        own = parameters_cell(NOTEBOOK_DIR / "05_a2c_warm_start.ipynb")
+        own = own_parameters("05_a2c_warm_start.ipynb")
         n_boot = own["n_boot"] if n_boot is None else n_boot
         seed = own["seed"] if seed is None else seed
     runs = load_csv(results_dir / "a2c_runs.csv")
@@ -86,6 +92,13 @@ def a2c_section(results_dir, n_boot=None, seed=None):
     ]
 
 
+def conditional_section(results_dir):
+    from helpers.conditional_experiment import results_markdown
+
+    own = own_parameters("06_conditional_generators.ipynb")
+    return [results_markdown(results_dir, own["n_heldout"], own["k_samples"])]
+
+
 def timing_section(results_dir):
     path = results_dir / "pipeline_timings.json"
     if not path.exists():
@@ -102,7 +115,7 @@ def timing_section(results_dir):
 def results_markdown(results_dir="results", n_boot=None, seed=None):
     results_dir = repo_path(results_dir)
     parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
-    for section in (reward_section, partial(a2c_section, n_boot=n_boot, seed=seed)):
+    for section in (reward_section, partial(a2c_section, n_boot=n_boot, seed=seed), conditional_section):
         name = getattr(section, "func", section).__name__
         try:
             parts += section(results_dir)

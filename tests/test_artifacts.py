@@ -124,3 +124,18 @@ def test_inputs_are_checked_before_any_work(tmp_path):
         artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path)
     artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path, skip=["01_data_collection.ipynb", "03_policy_gan.ipynb"])
     artifacts.check_inputs("01_data_collection.ipynb", tmp_path)  # reads nothing
+
+
+def test_patterned_outputs_name_their_notebook_and_are_fingerprinted(tmp_path):
+    # notebook 06 writes models whose names depend on its parameters: OUTPUTS holds a pattern
+    with pytest.raises(ArtifactError, match="06_conditional_generators.ipynb"):
+        artifacts.require(tmp_path / "models" / "conditional" / "cvae_800.keras")
+    assert artifacts.producer_of(tmp_path / "models" / "elsewhere" / "cvae_800.keras") is None
+    for name in ("cvae_800.keras", "supervised_800.keras"):
+        save_npz(tmp_path / "models" / "conditional" / name, x=np.arange(3))  # any bytes will do
+    save_csv(tmp_path / "06_conditional_goals.csv", pd.DataFrame({"a": [1]}))
+    prints = artifacts.fingerprints("06_conditional_generators.ipynb",
+                                    dict(data_dir=str(tmp_path), results_dir=str(tmp_path)), "outputs")
+    names = sorted(p.rsplit("/", 1)[-1] for p in prints)
+    assert names == ["06_conditional_goals.csv", "cvae_800.keras", "supervised_800.keras"]
+    assert len(set(prints.values())) == 2     # the two models hold the same bytes, the table others

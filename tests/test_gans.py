@@ -127,6 +127,18 @@ def test_saves_are_byte_identical_across_time(tmp_path):
     np.testing.assert_array_equal(gans.sample_rewards(loaded, 5, seed=1), gans.sample_rewards(gan.generator, 5, seed=1))
 
 
+def test_shared_object_ids_are_renumbered_by_first_appearance():
+    # Keras numbers shared objects by memory address, which differs between processes
+    config = {"layers": [{"dtype": {"shared_object_id": 140604089252688}},
+                         {"dtype": {"shared_object_id": 139649455760592}},
+                         {"dtype": {"shared_object_id": 140604089252688}, "units": 3}]}
+    again = {"layers": [{"dtype": {"shared_object_id": 5}}, {"dtype": {"shared_object_id": 9}},
+                        {"dtype": {"shared_object_id": 5}, "units": 3}]}
+    out = gans.renumber_shared_objects(config, {})
+    assert out == gans.renumber_shared_objects(again, {})
+    assert [layer["dtype"]["shared_object_id"] for layer in out["layers"]] == [1, 2, 1] and out["layers"][2]["units"] == 3
+
+
 def test_load_generator_names_the_notebook(tmp_path):
     from helpers.artifacts import ArtifactError
     with pytest.raises(ArtifactError, match="02_reward_gan"):

@@ -49,7 +49,15 @@ def test_quick_profile_parameters_exist_and_make_the_run_smaller(notebook):
     own = pipeline.parameters_cell(ROOT / "notebooks" / notebook)
     for name, value in pipeline.NOTEBOOKS[notebook]["quick"].items():
         assert name in names, f"{notebook} has no parameter {name}"
-        assert isinstance(value, int) and value < own[name], f"quick {name}={value} does not shrink {own[name]}"
+        assert shrinks(value, own[name]), f"quick {name}={value} does not shrink {own[name]}"
+
+
+def shrinks(quick, paper):
+    """A quick value is a smaller whole number, or a list of whole numbers no longer and with a smaller largest."""
+    if isinstance(quick, list) and isinstance(paper, list):
+        return (0 < len(quick) <= len(paper) and all(isinstance(v, int) for v in quick + paper)
+                and max(quick) < max(paper))
+    return isinstance(quick, int) and isinstance(paper, int) and quick < paper
 
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
@@ -245,3 +253,18 @@ def test_a_finished_stage_records_what_it_read_and_wrote():
     assert sorted(meta["outputs"]) == ["build/quick/data/models/reward_gan_history.csv",
                                        "build/quick/data/models/reward_generator.keras",
                                        "build/quick/results/02_reward_gan_metrics.csv"]
+
+
+def test_conditional_results_section_reads_the_saved_tables(tmp_path):
+    metrics = pd.DataFrame({"source": ["cVAE, deterministic head"], "train tasks": [800.0],
+                            "training data": ["collected"],
+                            **{f"{m}{s}": [v] for m, v in (("solve alone", 0.69), ("any of k", 0.75),
+                                                            ("safe states", 0.97), ("diversity", 0.03),
+                                                            ("distinct solving routes", 1.04))
+                               for s, v in (("", v), (" low", v - 0.01), (" high", v + 0.01))}})
+    metrics.to_csv(tmp_path / "06_conditional_metrics.csv", index=False)
+    pd.DataFrame({"goal": ["solve alone"], "target": [0.97], "measured": [0.69], "source": ["cVAE"],
+                  "met": [False]}).to_csv(tmp_path / "06_conditional_goals.csv", index=False)
+    text = report.conditional_section(tmp_path)[0]
+    assert "on 500 held-out maps" in text and "10 samples per map" in text   # notebook 06's parameters
+    assert "| solve alone | 0.970 | 0.690 | cVAE | **no** |" in text
