@@ -258,7 +258,8 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
     (those that raised are). ``client``: a Client to use (else the :func:`shared_client` for
     ``scheduler`` and ``n_workers``). ``progress``: True for a tqdm bar
     over units, False/None for none, or a tqdm-like object (``update(k)``). ``version``: the code
-    version in the units' keys (default :func:`code_version`)."""
+    version in the units' keys (default :func:`code_version`). The table's ``attrs`` say how many
+    units there are, how many were resumed from ``folder`` and the unit time of those run now."""
     fixed = dict(fixed or {})
     units = [{k: _plain(v, k) for k, v in u.items()} for u in units]
     version = code_version() if version is None else version
@@ -270,6 +271,7 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
         raise ValueError(f"{clash} are both fixed arguments and grid parameters")
     todo = [i for i, k in enumerate(keys) if (_load(folder, k) or {"error": "not run"})["error"] is not None]
     bar, own_bar = _bar(progress, len(units), desc or fn.__name__)
+    seconds = 0.0
     try:
         bar.update(len(units) - len(todo))
         if todo:
@@ -277,11 +279,14 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
             with closing(map_units(_call, jobs, client, scheduler, n_workers, fn.__name__, _lost)) as finished:
                 for j, record in finished:
                     _save(folder, keys[todo[j]], {"params": units[todo[j]], **record})
+                    seconds += record["seconds"]
                     bar.update(1)
     finally:
         if own_bar:
             bar.close()
-    return sweep_table(fn, units, folder, fixed, version)
+    table = sweep_table(fn, units, folder, fixed, version)
+    table.attrs.update(units=len(units), resumed=len(units) - len(todo), run_seconds=seconds)
+    return table
 
 
 def _bar(progress, total, desc):

@@ -186,3 +186,34 @@ def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are
         assert len(outside.scheduler_info()["workers"]) >= 1
     with pytest.raises(sweeps.SchedulerError, match=r"'nonsense://x' \(named by the scheduler parameter\)"):
         sweeps.connect(scheduler="nonsense://x", timeout=1, announce=False)
+
+
+# ----------------------------------------------------------------------------- notebook 08's views
+
+def a2c_table(shift):
+    """A sweep table of two settings x two seeds x three maps: every arm solves ``shift[arm]`` more
+    than standard on every map (standard's rates vary by map)."""
+    rows = []
+    for setting in ("dissertation", "plain_sgd_sampled"):
+        for k in (1, 2):
+            for m, base in enumerate((0.2, 0.5, 0.3)):
+                for arm in ("gan", "standard", "random"):
+                    rows.append(dict(setting=setting, seed=k, map=m, map_seed=100 * k + m, arm=arm, runs=10,
+                                     solved=base + shift.get(arm, 0.0), episodes=500.0, diverged=0, env_steps=1))
+    return pd.DataFrame(rows)
+
+
+def test_a2c_effects_are_per_map_differences_per_seed_and_pooled_over_seeds():
+    from helpers import seed_sweeps as ss
+
+    effects = ss.a2c_effects(a2c_table({"gan": -0.1, "random": 0.0}), n_boot=200)
+    assert len(effects) == 2 * 2 * 2 + 2 * 2  # (setting, seed, arm) rows, then (setting, arm) pooled
+    gan = effects[effects.arm == "gan"]
+    np.testing.assert_allclose(gan["solved-rate difference"], -0.1)
+    np.testing.assert_allclose(gan[["CI low", "CI high"]], -0.1)  # the same difference on every map
+    assert gan.maps.tolist() == [3, 3, 3, 3, 6, 6] and (gan["standard higher"] == gan.maps).all()
+    random = effects[effects.arm == "random"]
+    assert (random["solved-rate difference"] == 0).all() and (random["sign-flip p"] == 1).all()
+    rates = ss.a2c_rates(a2c_table({}), n_boot=200)
+    np.testing.assert_allclose(rates["solved rate"], (0.2 + 0.5 + 0.3) / 3)
+    assert (rates["CI low"] < rates["solved rate"]).all() and (rates["runs"] == 30).all()

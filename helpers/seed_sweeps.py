@@ -1,0 +1,213 @@
+"""Notebook 08: the two warm-start experiments as sweep units over seeds, and their map-level views.
+
+Two sweeps (:func:`helpers.sweeps.run_sweep`), one unit per grid point:
+
+* **reward** (:func:`reward_unit`): notebook 04's protocol (:func:`helpers.reward_seeds.effect_for`)
+  with one reward generator of notebook 02 (variant x GAN training seed) at one experiment seed;
+  one row per repeat, i.e. per target map. The effect is prior - scratch in won fraction.
+* **a2c** (:func:`a2c_unit`): notebook 05's protocol (four arms) under one named setting at one
+  protocol seed; one row per map and arm (runs, solved rate, mean episodes, diverged runs).
+
+A map is the independent unit (runs on one map share it), so every interval resamples maps:
+per unit, a bootstrap over its maps (:mod:`helpers.stats`); pooled over seeds, the reward effect
+uses the crossed GAN-seeds x maps bootstrap of :func:`helpers.reward_seeds.pooled_effects` (every
+GAN seed plays the same maps), and the A2C difference resamples the maps of all protocol seeds
+(each seed draws its own maps, runs and policies). Holm's correction runs over each table's rows.
+"""
+import warnings
+from contextlib import contextmanager
+
+import numpy as np
+import pandas as pd
+from scipy.stats import DegenerateDataWarning
+
+from helpers import stats
+
+REWARD_COLUMNS = ("repeat", "map_seed", "won_fraction_scratch", "won_fraction_prior", "d_won_fraction",
+                  "interactions_per_win_scratch", "interactions_per_win_prior", "d_interactions_per_win")
+REWARD_KEYS = ("variant", "gan_seed", "experiment_seed")
+
+
+# ----------------------------------------------------------------------------- the units (run on workers)
+
+def reward_unit(variant, gan_seed, experiment_seed, input_dir, n_repeats, settings, avoid_seeds=()):
+    """Notebook 04's protocol with notebook 02's generator of ``variant`` trained at ``gan_seed``, at
+    ``experiment_seed``: one row per repeat (map), with the prior - scratch differences."""
+    from helpers.reward_seeds import effect_for, generator_file
+
+    runs = effect_for(f"{input_dir}/{generator_file(variant, gan_seed)}", experiment_seed, n_repeats, settings,
+                      avoid_seeds)
+    return runs[list(REWARD_COLUMNS)]
+
+
+def protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed):
+    """Notebook 05's inputs at protocol seed ``seed``: (maps, goal edges, map seeds, run seeds,
+    {arm: warm-start policies}) for the arms gan, standard, real and random."""
+    from helpers import a2c_experiment as ax
+    from helpers.maps import target_maps
+
+    maps, goal_edges, map_seeds = target_maps(n_maps, seed, avoid_seeds=tasks["seed"])
+    warm = {"gan": ax.gan_policies(generator, n_maps, runs_per_arm, seed), "standard": None,
+            "real": ax.real_policies(goal_edges, tasks["policy"], tasks["goal_edge"], runs_per_arm, seed),
+            "random": ax.random_policies(n_maps, runs_per_arm, seed)}
+    return maps, goal_edges, map_seeds, ax.run_seeds(n_maps, runs_per_arm, seed), warm
+
+
+def a2c_unit(setting, seed, input_dir, n_maps, runs_per_arm, base):
+    """Notebook 05's protocol under the named ``setting`` (built on the A2CSettings fields ``base``)
+    at protocol seed ``seed``: one row per map and arm."""
+    from helpers import a2c_experiment as ax
+    from helpers.artifacts import load_npz, require
+    from helpers.gans import load_generator
+
+    tasks = load_npz(f"{input_dir}/tasks.npz", keys=("seed", "policy", "goal_edge"))
+    generator = load_generator(require(f"{input_dir}/models/policy_generator.keras"))
+    maps, goal_edges, map_seeds, seeds, warm = protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed)
+    runs, _ = ax.run_protocol(maps, goal_edges, map_seeds, warm, seeds, ax.named_settings([setting], **base)[setting],
+                              setting)
+    return runs.groupby(["map", "map_seed", "arm"], sort=False).agg(
+        runs=("solved", "size"), solved=("solved", "mean"), episodes=("episodes", "mean"),
+        diverged=("diverged", "sum"), env_steps=("env_steps", "sum")).reset_index()
+
+
+# ----------------------------------------------------------------------------- reward sweep: views
+
+@contextmanager
+def _degenerate_ok():
+    """Silence scipy's warning for a bootstrap sample without spread (every map the same
+    difference, common in small runs): its zero-width interval is the right answer."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DegenerateDataWarning)
+        yield
+
+
+def reward_effects(table, n_boot=9999, seed=0):
+    """One row per unit (variant, GAN seed, experiment seed): the prior - scratch won-fraction
+    difference with its bootstrap interval over maps and sign-flip p, Holm over every row."""
+    from helpers.reward_seeds import effect_table
+
+    with _degenerate_ok():
+        return effect_table(table, keys=REWARD_KEYS, n_boot=n_boot, seed=seed)
+
+
+def reward_pooled(table, n_boot=9999, seed=0):
+    """Per variant, pooled over GAN seeds and the maps of each experiment seed alone and of all
+    of them (``experiment_seed`` "all"): :func:`helpers.reward_seeds.pooled_effects`."""
+    from helpers.reward_seeds import pooled_effects
+
+    with _degenerate_ok():
+        frames = [pooled_effects(part, n_boot, seed).assign(experiment_seed=k)
+                  for k, part in table.groupby("experiment_seed", sort=True)]
+        frames.append(pooled_effects(table, n_boot, seed).assign(experiment_seed="all"))
+    out = pd.concat(frames, ignore_index=True)
+    return out[["variant", "experiment_seed"] + [c for c in out.columns if c not in ("variant", "experiment_seed")]]
+
+
+# ----------------------------------------------------------------------------- A2C sweep: views
+
+def per_map(table, arm):
+    """Per (setting, seed, map): ``arm``'s solved rate, as a Series."""
+    part = table[table.arm == arm]
+    return part.set_index(["setting", "seed", "map"])["solved"]
+
+
+def a2c_rates(table, n_boot=9999, seed=0):
+    """Per setting, protocol seed and arm: solved rate with a bootstrap interval over maps."""
+    rows = []
+    for (setting, k, arm), part in table.groupby(["setting", "seed", "arm"], sort=False):
+        with _degenerate_ok():
+            est = stats.bootstrap(part["solved"], np.mean, n_boot=n_boot, seed=seed)
+        rows.append({"setting": setting, "seed": k, "arm": arm, "maps": len(part), "runs": int(part["runs"].sum()),
+                     "solved rate": est.estimate, "CI low": est.low, "CI high": est.high,
+                     "diverged runs": int(part["diverged"].sum())})
+    return pd.DataFrame(rows)
+
+
+def difference_row(x, y, n_boot, seed):
+    """Mean of the per-map differences x - y (Series on the same index) with its interval over
+    maps, the sign-flip p and how many maps favour each side."""
+    est = stats.paired_difference(x, y, np.mean, n_boot, seed=seed)
+    d = stats.differences(x, y)
+    return {"maps": len(d), "arm higher": int((d > 0).sum()), "standard higher": int((d < 0).sum()),
+            "solved-rate difference": est.estimate, "CI low": est.low, "CI high": est.high,
+            "sign-flip p": stats.sign_flip_test(x, y, seed=seed).pvalue}
+
+
+def a2c_effects(table, against="standard", n_boot=9999, seed=0):
+    """Each warm-start arm minus ``against`` in solved rate, per map: one row per setting,
+    protocol seed and arm (interval over that seed's maps), then per setting and arm pooled over
+    the maps of every seed (``seed`` "all"). Holm over the rows of each kind."""
+    with _degenerate_ok():
+        return _a2c_effects(table, against, n_boot, seed)
+
+
+def _a2c_effects(table, against, n_boot, seed):
+    base = per_map(table, against)
+    rows = []
+    arms = [a for a in table.arm.unique() if a != against]
+    for pooled in (False, True):
+        part_rows = []
+        for setting in table.setting.unique():
+            for k in (["all"] if pooled else sorted(table[table.setting == setting].seed.unique())):
+                for arm in arms:
+                    x = per_map(table, arm).loc[setting]
+                    y = base.loc[setting]
+                    if not pooled:
+                        x, y = x.loc[k], y.loc[k]
+                    part_rows.append({"setting": setting, "seed": k, "arm": arm, **difference_row(x, y, n_boot, seed)})
+        frame = pd.DataFrame(part_rows)
+        names = [f"{r.setting} / {r.seed} / {r.arm}" for r in frame.itertuples()]
+        frame["Holm p"] = stats.adjust(dict(zip(names, frame["sign-flip p"])), names).to_numpy()
+        rows.append(frame)
+    return pd.concat(rows, ignore_index=True)
+
+
+# ----------------------------------------------------------------------------- what the numbers show
+
+def _interval(est, low, high):
+    return f"{est:+.3f} [95% CI {low:+.3f}, {high:+.3f}]"
+
+
+def reward_findings(effects, pooled):
+    """Sentences, computed from the tables, on the reward warm start across generators and seeds."""
+    lines = []
+    for variant, part in effects.groupby("variant", sort=False):
+        every = pooled[(pooled.variant == variant) & (pooled.experiment_seed == "all")].iloc[0]
+        below, above = int((part["CI high"] < 0).sum()), int((part["CI low"] > 0).sum())
+        lines.append(
+            f"Reward generator `{variant}`: prior - scratch won fraction over {len(part)} units "
+            f"({part.gan_seed.nunique()} GAN seeds x {part.experiment_seed.nunique()} experiment seeds) ranges from "
+            f"{part['won fraction difference'].min():+.3f} to {part['won fraction difference'].max():+.3f}; "
+            f"its interval lies below 0 in {below} of them and above 0 in {above}; pooled over "
+            f"{int(every['GAN seeds'])} GAN seeds x {int(every['maps'])} maps: "
+            f"{_interval(every['won fraction difference'], every['CI low'], every['CI high'])}.")
+    return lines
+
+
+def a2c_findings(effects, rates):
+    """Sentences, computed from the tables, on the A2C warm starts across protocol seeds."""
+    lines = []
+    for setting in effects.setting.unique():
+        std = rates[(rates.setting == setting) & (rates.arm == "standard")]["solved rate"]
+        lines.append(f"Setting `{setting}`: standard A2C solves {std.min():.0%} to {std.max():.0%} of its runs "
+                     f"across {len(std)} protocol seeds.")
+        for arm, part in effects[effects.setting == setting].groupby("arm", sort=False):
+            seeds, every = part[part.seed != "all"], part[part.seed == "all"].iloc[0]
+            lines.append(
+                f"  {arm} - standard: {int((seeds['solved-rate difference'] < 0).sum())} of {len(seeds)} seeds "
+                f"below 0; pooled over {int(every['maps'])} maps: "
+                f"{_interval(every['solved-rate difference'], every['CI low'], every['CI high'])}, "
+                f"Holm p = {every['Holm p']:.2g}.")
+    return lines
+
+
+def cost_line(table, wall_seconds, what):
+    """One line on a sweep just run (:func:`helpers.sweeps.run_sweep`'s table): its units, how many
+    were resumed, its wall time and the unit time of the units run now (the sum of their run
+    times, i.e. their CPU time with one thread per worker)."""
+    n, resumed, busy = table.attrs["units"], table.attrs["resumed"], table.attrs["run_seconds"]
+    line = f"{what}: {n} units ({resumed} resumed from the sweep folder), {wall_seconds:.0f} s wall"
+    if n > resumed:
+        line += (f"; the {n - resumed} units run now took {busy:.0f} s of unit time, "
+                 f"{busy / max(wall_seconds, 1e-9):.2f} workers busy on average")
+    return line
