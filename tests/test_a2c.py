@@ -325,3 +325,5 @@ def test_a_clip_longer_than_any_gradient_changes_nothing_and_a_short_one_does():
     np.testing.assert_array_equal(plain.values, loose.values)
     np.testing.assert_array_equal(plain.diagnostics, loose.diagnostics)  # recorded before any clipping
     assert not np.allclose(plain.values, tight.values)
+    # the recorded norms are those before clipping: far longer than the clip
+    assert (tight.diagnostics[:, a2c.ACTOR_GRAD] / tight.diagnostics[:, a2c.N_UPDATES] > 10 * 1e-4).all()

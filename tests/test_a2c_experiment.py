@@ -1,49 +1,10 @@
-"""Protocol bookkeeping and the tables of the A2C warm-start experiment."""
+"""Protocol bookkeeping of the A2C warm-start experiment: inputs, runs table, settings checks."""
 import numpy as np
-import pandas as pd
 
-from helpers import a2c_experiment as ax
-from helpers.a2c import A2CSettings, train_a2c
-from helpers.artifacts import save_csv
+from helpers import a2c_analysis as an, a2c_experiment as ax
+from helpers.a2c import DIAGNOSTICS, A2CSettings, train_a2c
+from helpers.artifacts import load_csv, save_csv
 from helpers.envs import tables_from_maps
-
-
-def toy_runs():
-    """Two maps, 3 reps; standard rep 0 needs 100 on map 0 and is censored (1000) on map 1."""
-    rows = []
-    episodes = {("standard", 0): [100, 1000], ("standard", 1): [50, 1000], ("standard", 2): [70, 1000],
-                ("gan", 0): [90, 1000], ("gan", 1): [100, 400], ("gan", 2): [300, 1000]}
-    for (arm, rep), per_map in episodes.items():
-        for m, e in enumerate(per_map):
-            rows.append(dict(setting="dissertation", map=m, arm=arm, rep=rep, episodes=e, solved=e < 1000,
-                             diverged=False, warm_policy_solves=False))
-    return pd.DataFrame(rows)
-
-
-def test_table_4_3_counts_strictly_faster_runs_and_ties_at_the_cap_are_not_faster():
-    frac = ax.paper_fraction_faster(toy_runs())
-    np.testing.assert_allclose(frac.to_numpy(), [1 / 3, 1 / 3])
-
-
-def test_table_4_4_takes_the_best_warm_start_on_maps_where_one_won():
-    pair = ax.paper_best_vs_baseline(toy_runs())
-    assert pair.to_dict("list") == {"A2C with WS": [90, 400], "A2C": [100, 1000]}
-    table = ax.table_4_4(toy_runs())
-    assert table.loc["count", ("this repository", "A2C")] == 2
-    assert table.loc["mean", ("dissertation (not measured)", "A2C")] == 385.04
-
-
-def test_survival_counts_only_solved_runs():
-    surv = ax.survival(toy_runs(), 1000)
-    assert surv.loc[1000, "standard"] == 0.5 and surv.loc[99, "gan"] == 1 / 6
-    assert (np.diff(surv.to_numpy(), axis=0) >= 0).all()
-
-
-def test_fair_view_runs_on_toy_data():
-    tests = ax.rank_tests(toy_runs())
-    assert tests.loc["gan vs standard", "maps where best-of-N is lower"] == 0.5
-    summary = ax.arm_summary(toy_runs(), n_boot=50)
-    assert summary.loc[ax.ARM_LABELS["standard"], "solved rate"] == 0.5
 
 
 def test_target_maps_are_seeded_and_avoid_given_seeds():
@@ -68,10 +29,15 @@ def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
     direct = train_a2c(tables_from_maps(maps[[1]]), [seeds[1, 1]], settings)
     row = runs[(runs.arm == "standard") & (runs["map"] == 1) & (runs.rep == 1)].iloc[0]
     assert (row.episodes, row.env_steps) == (direct.episodes[0], direct.env_steps[0])
+    # the diagnostics columns are the kernel's sums divided by their counts
+    sums = dict(zip(DIAGNOSTICS, direct.diagnostics[0]))
+    assert row.actor_grad_norm == sums["actor_grad"] / sums["n_updates"] and np.isnan(row.push_warm)
+    assert sums["n_updates"] > 0 and sums["n_warm"] == 0
+    warm_row = runs[(runs.arm == "random") & (runs["map"] == 1) & (runs.rep == 1)].iloc[0]
+    assert warm_row.push_warm > 0 and np.isnan(warm_row.push_actor)  # the actor never acts during warm start
     runs["arm"] = runs.arm.replace({"random": "gan"})
     save_csv(tmp_path / "a2c_runs.csv", runs)
-    tables = ax.summary_tables(tmp_path / "a2c_runs.csv")
-    assert set(tables) == {"4.3", "4.4", "arms", "tests"}
+    tables = an.setting_tables(load_csv(tmp_path / "a2c_runs.csv"), n_boot=20)
     assert tables["4.3"].loc["count", "this repository"] == 2
 
 
@@ -90,3 +56,30 @@ def test_settings_check_runs_every_named_setting_on_hole_free_maps(monkeypatch):
     for tables in seen:  # the only terminal state of each map is its goal: no holes
         np.testing.assert_array_equal(tables.terminal, tables.goal)
         assert (tables.goal.sum(axis=1) == 1).all()
+
+
+def test_held_out_check_maps_are_hole_free_fresh_and_avoid_what_they_are_told():
+    choice = ax.check_maps(20, 4)
+    again = ax.check_maps(20, 4)
+    assert (choice == again).all() and not (choice == "H").any()
+    protocol = ax.target_maps(5, 4)[0]
+    held = ax.check_maps(60, 4, "held-out", avoid=np.concatenate([choice, protocol]))
+    assert not (held == "H").any() and len(held) == 60
+    assert ax.shared_maps(held, choice) == 0 and ax.shared_maps(held, protocol) == 0
+    assert ax.shared_maps(ax.check_maps(60, 4, "held-out"), choice) > 0  # without avoid, some repeat (256 exist)
+    assert ax.shared_maps(choice[:3], choice) == 3
+
+
+def test_choice_maps_are_the_maps_of_the_original_check():
+    # the settings were chosen on these maps: the same draws as before the held-out check existed
+    rng = np.random.default_rng([2018, 9])
+    edges, seeds = rng.choice(ax.EDGES, size=20), rng.integers(2 ** 32, size=20)
+    original = np.stack([ax.generate_map(e, int(s), n_holes=0) for e, s in zip(edges, seeds)])
+    np.testing.assert_array_equal(ax.check_maps(20, 2018), original)
+
+
+def test_new_named_settings_change_only_what_they_name():
+    base = ax.SETTINGS["dissertation"]
+    assert ax.SETTINGS["dissertation_float64"] == A2CSettings(dtype="float64")
+    assert ax.SETTINGS["dissertation_clipped"].clip_norm > 0 and base.clip_norm == 0
+    assert ax.SETTINGS["dissertation_clipped"] == A2CSettings(clip_norm=ax.SETTINGS["dissertation_clipped"].clip_norm)

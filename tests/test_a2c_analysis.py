@@ -1,0 +1,151 @@
+"""The A2C analysis: the paper's tables, and map-level inference on runs with known answers."""
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+from statsmodels.stats.multitest import multipletests
+
+from helpers import a2c_analysis as an, a2c_findings as fi
+from helpers.a2c_experiment import warm_start_diagnostics
+
+
+def toy_runs():
+    """Two maps, 3 reps; standard rep 0 needs 100 on map 0 and is censored (1000) on map 1."""
+    rows = []
+    episodes = {("standard", 0): [100, 1000], ("standard", 1): [50, 1000], ("standard", 2): [70, 1000],
+                ("gan", 0): [90, 1000], ("gan", 1): [100, 400], ("gan", 2): [300, 1000]}
+    for (arm, rep), per_map in episodes.items():
+        for m, e in enumerate(per_map):
+            rows.append(dict(setting="dissertation", map=m, arm=arm, rep=rep, episodes=e, solved=e < 1000,
+                             diverged=False, warm_policy_solves=False))
+    return pd.DataFrame(rows)
+
+
+def paired_runs(n_maps=6, reps=4, gain=0.5, setting="s"):
+    """On every map the gan arm solves ``gain`` more of its runs than standard (standard solves
+    none of map m's runs when m is even, all when odd, then gan copies it and adds the gain on
+    even maps); identical outcomes within each (map, arm) except for that."""
+    rows = []
+    for m in range(n_maps):
+        for rep in range(reps):
+            std = m % 2 == 1
+            gan = std or rep < gain * reps
+            for arm, solved in (("standard", std), ("gan", gan)):
+                rows.append(dict(setting=setting, map=m, arm=arm, rep=rep, solved=solved,
+                                 episodes=100 if solved else 1000, diverged=False, warm_policy_solves=False))
+    return pd.DataFrame(rows)
+
+
+# ----------------------------------------------------------------------------- paper's view (moved here)
+def test_table_4_3_counts_strictly_faster_runs_and_ties_at_the_cap_are_not_faster():
+    frac = an.paper_fraction_faster(toy_runs())
+    np.testing.assert_allclose(frac.to_numpy(), [1 / 3, 1 / 3])
+
+
+def test_table_4_4_takes_the_best_warm_start_on_maps_where_one_won():
+    pair = an.paper_best_vs_baseline(toy_runs())
+    assert pair.to_dict("list") == {"A2C with WS": [90, 400], "A2C": [100, 1000]}
+    table = an.table_4_4(toy_runs())
+    assert table.loc["count", ("this repository", "A2C")] == 2
+    assert table.loc["mean", ("dissertation (not measured)", "A2C")] == 385.04
+
+
+def test_survival_counts_only_solved_runs():
+    surv = an.survival(toy_runs(), 1000)
+    assert surv.loc[1000, "standard"] == 0.5 and surv.loc[99, "gan"] == 1 / 6
+    assert (np.diff(surv.to_numpy(), axis=0) >= 0).all()
+
+
+def test_arm_summary_rates_and_the_solved_rate_of_runs_that_did_not_diverge():
+    runs = toy_runs()
+    runs.loc[(runs.arm == "gan") & (runs["map"] == 1), "diverged"] = True  # gan's 1 solve on map 1 is lost...
+    runs.loc[(runs.arm == "gan") & (runs["map"] == 1), "solved"] = False
+    summary = an.arm_summary(runs, n_boot=50)
+    gan = summary.loc[an.ARM_LABELS["gan"]]
+    assert gan["solved rate"] == 0.5 and gan["diverged"] == 0.5
+    assert gan["solved, not diverged"] == 1.0  # ... and the 3 runs left all solved
+    assert summary.loc[an.ARM_LABELS["standard"], "solved, not diverged"] == 0.5
+
+
+# ----------------------------------------------------------------------------- map-level inference
+def test_map_outcomes_known_values():
+    runs = toy_runs()
+    runs.loc[(runs.arm == "standard") & (runs["map"] == 1), "diverged"] = True
+    per = an.map_outcomes(runs, cap=1000).set_index(["map", "arm"])
+    assert per.loc[(1, "gan"), "solved"] == pytest.approx(1 / 3)
+    # no censoring before the cap: the restricted mean is the plain mean of the episodes
+    assert per.loc[(0, "gan"), "rmst"] == pytest.approx((90 + 100 + 300) / 3)
+    assert per.loc[(1, "gan"), "rmst"] == pytest.approx((1000 + 400 + 1000) / 3)
+    assert per.loc[(1, "standard"), "diverged"] == 1.0 and np.isnan(per.loc[(1, "standard"), "solved_not_diverged"])
+    assert per.loc[(0, "standard"), "solved_not_diverged"] == 1.0
+
+
+def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
+    table = an.comparisons(paired_runs(n_maps=6, reps=4, gain=0.5), n_boot=200)
+    rate = table.loc["s: gan vs standard, solved rate"]
+    assert rate.maps == 6 and rate.difference == pytest.approx(0.25)  # +0.5 on the 3 even maps, 0 on the odd
+    assert rate["95% CI low"] <= 0.25 <= rate["95% CI high"]
+    # three maps differ, all the same way: of the 2^3 sign patterns only 2 are as extreme
+    assert rate.p == pytest.approx(2 / 8)
+    surv = table.loc["s: gan vs standard, " + an.SURVIVAL]
+    assert surv.difference > 0  # gan solves sooner
+    rmst = table.loc["s: gan vs standard, restricted mean episodes-to-solve"]
+    assert rmst.difference == pytest.approx(-0.5 * 900 / 2)
+
+
+def test_the_map_level_test_is_a_sign_flip_of_the_mean_difference():
+    # per-map differences -3/4 and five times +1/4: the mean is positive, but the one large negative
+    # difference weighs as its size (a rank test would weigh it as its rank: p = 0.53, not 0.84)
+    rows = []
+    for m, (gan, std) in enumerate([(0, 3)] + [(1, 0)] * 5):
+        for rep in range(4):
+            for arm, k in (("gan", gan), ("standard", std)):
+                rows.append(dict(setting="s", map=m, arm=arm, rep=rep, solved=rep < k, episodes=100 if rep < k else 1000,
+                                 diverged=False, warm_policy_solves=False))
+    d = np.array([-0.75] + [0.25] * 5)
+    signs = np.array(list(itertools.product([1, -1], repeat=6)))
+    expected = np.mean(np.abs((signs * d).mean(axis=1)) >= abs(d.mean()) - 1e-12)  # all 64 sign patterns
+    row = an.comparisons(pd.DataFrame(rows), n_boot=100).loc["s: gan vs standard, solved rate"]
+    assert row.difference == pytest.approx(d.mean()) and row.p == pytest.approx(expected)
+
+
+def test_more_runs_on_the_same_maps_add_no_map_level_evidence():
+    # copies of the runs on a map are not new evidence: the map-level p stays where it was,
+    # while the old run-level test grows more confident with every copy
+    few, many = paired_runs(n_maps=8, reps=4), paired_runs(n_maps=8, reps=40)
+    p_few = an.comparisons(few, n_boot=100).loc["s: gan vs standard, solved rate", "p"]
+    p_many = an.comparisons(many, n_boot=100).loc["s: gan vs standard, solved rate", "p"]
+    assert p_few == p_many == pytest.approx(2 / 16)
+    assert an.run_level_p(many, "gan") < an.run_level_p(few, "gan") < p_few
+
+
+def test_holm_over_the_stated_family():
+    table = an.comparisons(pd.concat([paired_runs(setting="a"), paired_runs(gain=0.25, setting="b")]), n_boot=100)
+    held = an.with_holm(table)
+    np.testing.assert_allclose(held["Holm p"], multipletests(table.p, method="holm")[1])
+    assert len(held) == 2 * 1 * (len(an.OUTCOMES) + 1)
+    assert f"all {len(held)} tests" in an.family_statement(held) and "2 settings (a, b)" in an.family_statement(held)
+
+
+def test_dispersion_ratio_of_all_or_nothing_maps():
+    # maps solve all or none of their k runs, half each: var over maps is 0.25 n/(n-1), binomial 0.25/k
+    runs = paired_runs(n_maps=6, reps=4, gain=0.0)
+    assert an.dispersion_ratio(runs[runs.arm == "standard"]) == pytest.approx(4 * 6 / 5)
+
+
+def test_warm_start_diagnostics_are_means_per_entry_and_per_update():
+    sums = np.array([[3.0, 0.0, 2.0, 3, 0, 4, 10.0, 5],
+                     [0.0, 1.0, 0.0, 0, 2, 0, 0.0, 0]])
+    cols = warm_start_diagnostics(sums)
+    np.testing.assert_allclose(cols["push_random"], [1.0, np.nan])
+    np.testing.assert_allclose(cols["push_warm"], [np.nan, 0.5])
+    np.testing.assert_allclose(cols["push_actor"], [0.5, np.nan])
+    np.testing.assert_allclose(cols["actor_grad_norm"], [2.0, np.nan])
+
+
+def test_findings_name_their_setting():
+    table = an.with_holm(an.comparisons(paired_runs(setting="plain_sgd_sampled"), n_boot=100))
+    text = fi.inference_statement(table) + fi.divergence_statement(table)
+    assert all(line.startswith("[plain_sgd_sampled]") for line in text.splitlines())
+    assert "+0.250" in fi.inference_statement(table)
