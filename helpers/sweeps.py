@@ -32,13 +32,13 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import logging
 import os
 import sys
 import time
 import traceback
 import uuid
 import warnings
-import logging
 from contextlib import closing
 from pathlib import Path
 
@@ -240,8 +240,11 @@ def _path(folder, key):
 
 
 def _load(folder, key):
-    path = _path(folder, key)
-    return json.loads(path.read_text()) if path.exists() else None
+    """A unit's record, or None if it has none (or an unreadable one, which is then run again)."""
+    try:
+        return json.loads(_path(folder, key).read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def _save(folder, key, record):
@@ -290,16 +293,19 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
 
 
 def _bar(progress, total, desc):
+    """(bar, whether it was made here) for run_sweep's ``progress``."""
     if progress is True:
         from tqdm import tqdm
 
         return tqdm(total=total, desc=desc, unit="unit", file=sys.stdout), True
     if not progress:
-        class _Silent:
-            def update(self, k=1):
-                pass
-        return _Silent(), False
+        return _NoBar(), False
     return progress, False
+
+
+class _NoBar:
+    def update(self, k=1):
+        pass
 
 
 def sweep_table(fn, units, folder, fixed=None, version=None):
