@@ -124,3 +124,46 @@ def check_statement(check, heldout, shared, setting="plain_sgd_sampled"):
             f"the protocol's: {shared['choice']} and {shared['protocol']} shared); dissertation: "
             f"{check[check.setting == 'dissertation'].solved.mean():.0%} and "
             f"{heldout[heldout.setting == 'dissertation'].solved.mean():.0%}.")
+
+
+def readme_findings(runs, table, checks):
+    """The README's "A2C warm start" findings as markdown bullets, from the runs table, the
+    comparisons with Holm p (:func:`helpers.a2c_analysis.with_holm`) and the settings checks
+    (``results/05_settings_check.csv``); every number names its setting."""
+    def rate(setting, arm):
+        return runs[(runs.setting == setting) & (runs.arm == arm)].solved.mean()
+
+    def div(setting, arm):
+        return runs[(runs.setting == setting) & (runs.arm == arm)].diverged.mean()
+
+    def row(setting, arm, outcome):
+        return _row(table, setting, arm, an.OUTCOMES[outcome])
+
+    settings, arms = list(table.setting.unique()), an.warm_arms(runs)
+    n_maps, reps = runs["map"].nunique(), runs.rep.nunique()
+    lines = [f"Notebook 05 runs {n_maps} target maps x {len(arms) + 1} arms x {reps} runs under each of "
+             f"{len(settings)} named settings ({', '.join(f'`{s}`' for s in settings)}); every comparison is "
+             f"over maps (paired per-map differences, map-bootstrap 95% CIs, sign-flip tests, log-rank "
+             f"stratified by map) with Holm's correction over the {len(table)} tests of the notebook."]
+    for s in settings:
+        parts = []
+        for a in arms:
+            r = row(s, a, "solved")
+            parts.append(f"{LABEL[a]} {rate(s, a):.0%} ({r.difference:+.3f}, CI {r['95% CI low']:+.3f} to "
+                         f"{r['95% CI high']:+.3f}, Holm p = {_p(r['Holm p'])})")
+        divs = ", ".join(f"{LABEL[a]} {div(s, a):.0%}" for a in ["standard"] + arms)
+        ok = ", ".join(f"{LABEL[a]} {row(s, a, 'solved_not_diverged')['arm mean']:.0%}" for a in arms)
+        lines.append(f"`{s}`: standard A2C solves {rate(s, 'standard'):.0%} of its runs within the cap; "
+                     + "; ".join(parts) + f". Runs that diverge: {divs}. Solved among runs that did not "
+                     f"diverge: standard {row(s, arms[0], 'solved_not_diverged')['standard mean']:.0%}, {ok}.")
+    for s in settings[:2]:
+        lines.append(overstatement_statement(runs, table, s))
+    choice, held = checks[checks.maps == "choice"], checks[checks.maps == "held-out"]
+    for s in ("dissertation", "plain_sgd_sampled"):
+        c, h = choice[choice.setting == s], held[held.setting == s]
+        if len(c) and len(h):
+            lines.append(f"Settings check, `{s}`: {c.solved.mean():.0%} of {len(c)} hole-free maps solved within "
+                         f"{int(checks.episodes.max())} episodes on the maps the working setting was chosen on, "
+                         f"{h.solved.mean():.0%} of {len(h)} held-out hole-free maps (disjoint from those and "
+                         f"from the protocol's maps).")
+    return "\n".join(f"  - {line}" for line in lines)

@@ -149,3 +149,14 @@ def test_findings_name_their_setting():
     text = fi.inference_statement(table) + fi.divergence_statement(table)
     assert all(line.startswith("[plain_sgd_sampled]") for line in text.splitlines())
     assert "+0.250" in fi.inference_statement(table)
+
+
+def test_readme_findings_name_a_setting_in_every_bullet():
+    runs = pd.concat([paired_runs(setting="dissertation"), paired_runs(gain=0.25, setting="plain_sgd_sampled")])
+    checks = pd.DataFrame({"setting": ["dissertation", "plain_sgd_sampled"] * 2, "maps": ["choice"] * 2 + ["held-out"] * 2,
+                           "solved": [False, True, True, True], "episodes": [300, 20, 40, 60]})
+    text = fi.readme_findings(runs, an.with_holm(an.comparisons(runs, n_boot=100)), checks)
+    bullets = text.splitlines()
+    assert len(bullets) == 1 + 2 + 2 + 2 and all(b.startswith("  - ") for b in bullets)
+    assert all("`dissertation`" in b or "`plain_sgd_sampled`" in b or b.startswith("  - [") for b in bullets[1:])
+    assert "`plain_sgd_sampled`: 100% of 1 hole-free maps" in text and "GAN 75% (+0.250" in text and "GAN 62% (+0.125" in text
