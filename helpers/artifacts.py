@@ -23,7 +23,7 @@ OUTPUTS = {
                             ("results_dir", "03_policy_gan_through_training.csv")),
     "04_reward_warm_start.ipynb": (("results_dir", "reward_runs.csv"), ("results_dir", "reward_seed_runs.csv"),
                                    ("results_dir", "04_reward_effects.csv")),
-    "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"),),
+    "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"), ("results_dir", "05_settings_check.csv")),
     "06_conditional_generators.ipynb": (("data_dir", "models/conditional/*.keras"),
                                         ("data_dir", "models/conditional_data/tasks_*.npz"),
                                         ("results_dir", "06_conditional_metrics.csv"),

@@ -97,7 +97,7 @@ RULES = {
         warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"),
         eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
         buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT,
-        n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, workers=COUNT),
+        n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
     "06_conditional_generators.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
         collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,

@@ -49,7 +49,7 @@ NOTEBOOKS = {
     "03_policy_gan.ipynb": {"quick": dict(iterations=300)},
     "04_reward_warm_start.ipynb": {"quick": dict(n_repeats=6, n_episodes=300, n_boot=500)},
     "05_a2c_warm_start.ipynb": {"quick": dict(n_maps=4, runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
-                                              check_maps=4, check_episodes=20)},
+                                              check_maps=4, check_episodes=20, heldout_maps=4)},
     "06_conditional_generators.ipynb": {"quick": dict(train_sizes=[40, 80, 160], q_episodes=300, n_heldout=100,
                                                       n_validation=40, n_boot=200, gan_iterations=40,
                                                       vae_iterations=40, supervised_iterations=40)},

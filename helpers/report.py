@@ -64,32 +64,13 @@ def own_parameters(notebook):
 def a2c_section(results_dir, n_boot=None, seed=None):
     """Tables 4.3, 4.4 and the fair view; ``n_boot``/``seed`` default to notebook 05's own
     parameters, so the confidence intervals agree with the notebook's."""
-    from helpers.a2c_experiment import SETTINGS, setting_tables
-
     if n_boot is None or seed is None:
         own = own_parameters("05_a2c_warm_start.ipynb")
         n_boot = own["n_boot"] if n_boot is None else n_boot
         seed = own["seed"] if seed is None else seed
-    runs = load_csv(results_dir / "a2c_runs.csv")
-    parts = []
-    for setting in [s for s in SETTINGS if s in set(runs.setting)]:  # the named settings the run included
-        tables = setting_tables(runs[runs.setting == setting], n_boot, seed)
-        label = ("the dissertation's settings" if setting == "dissertation"
-                 else f"named working setting `{setting}` (see notebook 05)")
-        parts += [
-            f"### Table 4.3, {label}: per map, share of the 10 warm-start runs that solve faster than the standard run",
-            frame_markdown(tables["4.3"]),
-            f"### Table 4.4, {label}: best warm start against the standard run, on maps where one beat it",
-            frame_markdown(tables["4.4"]),
-            f"### All runs, every arm (the fair view), {label}",
-            frame_markdown(tables["arms"]),
-        ]
-    return parts + [
-        "The dissertation's tables 4.3 and 4.4 were not produced by an experiment: the author's "
-        "code drew them from normal distributions (see \"Differences from the original code\" below). "
-        "The numbers above are the first measured ones. Per-run results: `results/a2c_runs.csv`; "
-        "rank tests, survival curves and the settings check: `results/05_a2c_warm_start.ipynb`.",
-    ]
+    from helpers.a2c_analysis import results_markdown
+
+    return results_markdown(results_dir, n_boot, seed)
 
 
 def conditional_section(results_dir):
