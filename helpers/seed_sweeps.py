@@ -28,6 +28,15 @@ REWARD_COLUMNS = ("repeat", "map_seed", "won_fraction_scratch", "won_fraction_pr
 REWARD_KEYS = ("variant", "gan_seed", "experiment_seed")
 
 
+# ----------------------------------------------------------------------------- the grids
+
+def reward_grid(manifest, experiment_seeds):
+    """The reward sweep's units: every generator of notebook 02's manifest (variant, GAN seed) at
+    every experiment seed."""
+    return [dict(variant=g.variant, gan_seed=int(g.gan_seed), experiment_seed=int(k))
+            for g in manifest.itertuples() for k in experiment_seeds]
+
+
 # ----------------------------------------------------------------------------- the units (run on workers)
 
 def reward_unit(variant, gan_seed, experiment_seed, input_dir, n_repeats, settings, avoid_seeds=()):
