@@ -10,7 +10,8 @@
    loads the kernels (not timed: a long sweep pays it once per worker). Printed: wall time of each,
    the ratio (1 worker / 2 workers), the sweep's CPU time (summed over the workers' processes) and
    whether the two tables are identical.
-2. **Per-unit cost.** One A2C unit of ``--unit-maps`` maps x 4 arms x 10 runs x 1000 episodes per setting,
+2. **Per-unit cost.** One reward unit at notebook 04's size (needs notebook 02's manifest in
+   ``--input-dir``); one A2C unit of ``--unit-maps`` maps x 4 arms x 10 runs x 1000 episodes per setting,
    in this process, and the same scaled to the full protocol (100 maps): the cost of one unit of a
    sweep of the full protocol; and the size of a full unit's result.
 3. **Overhead.** ``--tasks`` trivial units through ``helpers.sweeps.map_units`` on a warm 2-worker
@@ -63,6 +64,22 @@ def scaling(args):
           f"(ideal 2.00x); tables identical: {same}")
 
 
+def reward_unit_cost(args):
+    """One reward unit at notebook 04's size (100 repeats, 2000 episodes), after a warm-up unit."""
+    from helpers.artifacts import load_npz
+    from helpers.qlearning import QSettings
+    from helpers.reward_seeds import read_manifest
+
+    manifest = read_manifest(args.input_dir)
+    avoid = load_npz(f"{args.input_dir}/tasks.npz", keys=["seed"])["seed"]
+    unit = dict(variant=manifest.variant[0], gan_seed=int(manifest.gan_seed[0]), experiment_seed=1)
+    ss.reward_unit(**unit, input_dir=args.input_dir, n_repeats=2, settings=QSettings(n_episodes=10), avoid_seeds=avoid)
+    start, cpu = time.perf_counter(), time.process_time()
+    ss.reward_unit(**unit, input_dir=args.input_dir, n_repeats=100, settings=QSettings(), avoid_seeds=avoid)
+    print(f"reward unit ({unit['variant']}, GAN seed {unit['gan_seed']}): 100 repeats x 8 runs x 2000 episodes in "
+          f"{time.perf_counter() - start:.1f} s ({time.process_time() - cpu:.1f} s CPU)")
+
+
 def unit_cost(args):
     warm_up(args.input_dir)
     scale = 100 / args.unit_maps
@@ -110,6 +127,7 @@ def main(argv=None):
     parser.add_argument("--tasks", type=int, default=400)
     args = parser.parse_args(argv)
     overhead(args)
+    reward_unit_cost(args)
     unit_cost(args)
     scaling(args)
 
