@@ -197,10 +197,3 @@ def distinct_actions(policies, terminal):
     """(N,) number of different actions a greedy policy takes over the non-terminal states
     (1 means the actor ignores the state)."""
     return np.array([len(np.unique(p[~t])) for p, t in zip(policies, terminal)])
-
-
-def setting_tables(*args, **kwargs):
-    """Moved to :func:`helpers.a2c_analysis.setting_tables` (kept until helpers/report.py uses it)."""
-    from helpers.a2c_analysis import setting_tables as moved
-
-    return moved(*args, **kwargs)
