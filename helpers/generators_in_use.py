@@ -175,6 +175,12 @@ def hypothesis_sentences(table, several, alpha=0.05):
                      f"{row['b / a high']:.1f}] times the restricted mean episodes of latent CMA-ES "
                      f"({row['restricted mean b']:.0f} against {row['restricted mean a']:.0f}; Holm p = "
                      f"{row['sign-flip p (Holm)']:.2g}): the hypothesis ({several:g} times fewer episodes) {verdict}.")
+        own = table.loc[f"{method_name('CMA-ES', g)} vs {method_name('random', g)}"]
+        helps = own["b / a"] > 1 and own["sign-flip p (Holm)"] < alpha
+        lines.append(f"  In the same z, random search needs {own['b / a']:.2f} [{own['b / a low']:.2f}, {own['b / a high']:.2f}] "
+                     f"times CMA-ES's restricted mean (Holm p = {own['sign-flip p (Holm)']:.2g}): "
+                     + ("CMA-ES's search adds to the generator." if helps else
+                        "CMA-ES adds nothing over drawing z from the prior; the speed-up is the generator's."))
     return lines
 
 
@@ -270,7 +276,7 @@ def warm_tests(runs, settings_names, arms, against, n_boot, seed):
 
 def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal=0.9, speed_goal=5.0, p_goal=0.01):
     """The issue's four goals for each generator arm, computed (``met`` only when it holds under
-    every setting)."""
+    every setting of ``settings_names``: the issue's two)."""
     rows = []
     for arm in GENERATOR_ARMS:
         rate = {s: runs[(runs.setting == s) & (runs.arm == arm)].solved_total.mean() for s in settings_names}
@@ -324,11 +330,13 @@ def warm_findings(runs, goals, vs_standard, vs_supervised, settings_names, warm_
                          f"vs {r['restricted mean b']:.0f} episodes (Holm p = {r['sign-flip p (Holm)']:.2g}): "
                          + ("the generator beats it." if better else "the generator adds nothing beyond it."))
     up = uptake(runs, warm_start)
+    standard = runs[runs.arm == "standard"].groupby("setting").diverged.mean()
     for (s, arm), r in up.iterrows():
         if arm in GENERATOR_ARMS + ("supervised",):
             lines.append(f"{s}, {arm}: of the {int(r.runs)} runs whose warm policy alone solves the map, the learner "
                          f"solves {r.solved_during_warm_start:.0%} during the {warm_start} warm-start episodes and "
-                         f"{r.solved_within_cap:.0%} within the cap.")
+                         f"{r.solved_within_cap:.0%} within the cap; {r.diverged:.0%} of them diverge (weights no "
+                         f"longer finite), against {standard[s]:.0%} of the standard runs.")
     return lines
 
 
