@@ -184,7 +184,7 @@ def hypothesis_sentences(table, several, alpha=0.05):
     return lines
 
 
-def search_survival(runs, cap, label="method"):
+def survival(runs, cap, label="method"):
     """Fraction of runs solved after each episode 1..cap, one column per ``label`` value."""
     grid = np.arange(1, cap + 1)
     return pd.DataFrame({name: [(g.solved & (g.episodes <= e)).mean() for e in grid]
