@@ -142,3 +142,50 @@ def policy_gan_markdown(table, through_training, better):
         "holes of another, so none of these is a replacement for solving the map.",
     ]
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- README
+
+def trade_off_sentence(table, seeds, working="instance-noise", dissertation="dissertation"):
+    """The instance-noise trade-off in one sentence, from notebook 02's comparison ``table`` (one
+    GAN seed) and its per-seed table ``seeds`` (every GAN seed)."""
+    w, d = f"GAN ({working})", f"GAN ({dissertation})"
+    mean = seeds.groupby("variant")[list(SEED_METRICS)].mean()
+    lo, hi = seeds.groupby("variant")["distinct goals"].min(), seeds.groupby("variant")["distinct goals"].max()
+    n = seeds.groupby("variant")["gan_seed"].nunique()
+    gap_word = more_or_fewer(mean.loc[dissertation, "coverage gap (TV to 1/4 each)"],
+                             mean.loc[working, "coverage gap (TV to 1/4 each)"], "more even", "less even", "as even")
+    single, goals = table.loc["single-goal rate"], table.loc["distinct goals"]
+    verdict = "is a trade-off, not a fix:" if (single[w] > single[d]) != (goals[w] > goals[d]) else "compares as follows:"
+    multi = more_or_fewer(mean.loc[working, "multi-peak rate"], mean.loc[dissertation, "multi-peak rate"])
+    return (
+        f"Instance noise (`{working}`) {verdict} its single-goal rate is "
+        f"{more_or_fewer(table.loc['single-goal rate', w], table.loc['single-goal rate', d], 'higher', 'lower', 'equal')} "
+        f"({table.loc['single-goal rate', w]:.2f} against {table.loc['single-goal rate', d]:.2f} at the dissertation's "
+        f"setting in notebook 02's table; {mean.loc[working, 'single-goal rate']:.2f} against "
+        f"{mean.loc[dissertation, 'single-goal rate']:.2f} averaged over {n[working]} GAN seeds), with {multi} samples of "
+        f"several peaks ({mean.loc[working, 'multi-peak rate']:.2f} against {mean.loc[dissertation, 'multi-peak rate']:.2f} "
+        f"over the seeds); it proposes {more_or_fewer(goals[w], goals[d])} distinct goal cells ({int(table.loc['distinct goals', w])} against "
+        f"{int(table.loc['distinct goals', d])}; {lo[working]:.0f} to {hi[working]:.0f} against {lo[dissertation]:.0f} to "
+        f"{hi[dissertation]:.0f} over the seeds) and, averaged over the seeds, {gap_word} edge shares (coverage gap "
+        f"{mean.loc[working, 'coverage gap (TV to 1/4 each)']:.2f} against "
+        f"{mean.loc[dissertation, 'coverage gap (TV to 1/4 each)']:.2f}; "
+        f"{table.loc['coverage gap (TV to 1/4 each)', w]:.2f} against {table.loc['coverage gap (TV to 1/4 each)', d]:.2f} "
+        "in the table).")
+
+
+def readme_reward_gan_section(results_dir):
+    """README blocks for the reward GAN: the per-seed metrics of both settings and the trade-off
+    sentence, read from notebook 02's tables in ``results_dir``."""
+    from pathlib import Path
+
+    from helpers.artifacts import load_csv
+
+    results_dir = Path(results_dir)
+    table = load_csv(results_dir / "02_reward_gan_metrics.csv").set_index("metric")
+    seeds = load_csv(results_dir / "02_reward_gan_seeds.csv")
+    rows = ["| setting | GAN seed | " + " | ".join(SEED_METRICS) + " |", "|---|---|" + "---|" * len(SEED_METRICS)]
+    for _, r in seeds.iterrows():
+        rows.append(f"| `{r['variant']}` | {r['gan_seed']} | " + " | ".join(
+            f"{r[m]:{_fmt(m)}}" for m in SEED_METRICS) + " |")
+    return ["### The reward GAN at every training seed (notebook 02)", "\n".join(rows), trade_off_sentence(table, seeds)]

@@ -178,12 +178,13 @@ def findings_markdown(runs, comps, sampling, effects, pooled, generator):
 
 def effects_markdown_table(effects):
     """The per-seed and pooled effect rows as a compact markdown table."""
-    rows = ["| generator | GAN seed | repeats | prior - scratch, won fraction | 95% CI | Holm p | "
+    rows = ["| generator | GAN seed | repeats (seeds x maps) | prior - scratch, won fraction | 95% CI | Holm p | "
             "interactions per win, median difference | 95% CI |", "|---|---|---|---|---|---|---|---|"]
     for _, r in effects.iterrows():
         holm = "" if pd.isna(r.get("Holm p", np.nan)) else f"{r['Holm p']:.2g}"
-        count = r["repeats"] if not pd.isna(r.get("repeats", np.nan)) else r["maps"]
-        rows.append(f"| `{r['variant']}` | {r['gan_seed']} | {int(count)} | {r['won fraction difference']:+.3f} | "
+        count = (f"{int(r['repeats'])}" if not pd.isna(r.get("repeats", np.nan))
+                 else f"{int(r['GAN seeds'])} x {int(r['maps'])}")
+        rows.append(f"| `{r['variant']}` | {r['gan_seed']} | {count} | {r['won fraction difference']:+.3f} | "
                     f"{r['CI low']:+.3f} to {r['CI high']:+.3f} | {holm} | "
                     f"{r['interactions per win, median difference']:+.1f} | "
                     f"{r['interactions CI low']:+.1f} to {r['interactions CI high']:+.1f} |")

@@ -12,7 +12,10 @@ Three small tables, through the public functions only:
   rate, novelty ...) and notebook 02's reward metrics on fixed samples.
 
 --compare fails, naming the first differing column, unless every column of each old table is
-equal in the new one (new columns are allowed).
+equal in the new one (new columns are allowed). It checked the split of helpers/reward_experiment.py
+(commit "Reward experiment split by concern"): written before, compared equal after, with the old
+seeded map draw still in place. The switch to helpers.maps.target_maps in the same commit then
+changes the maps, as intended, so tables written before that commit no longer compare equal.
 """
 import argparse
 import sys

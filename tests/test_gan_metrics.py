@@ -243,3 +243,18 @@ def test_seed_summary_spans_the_seeds():
     text = gf.seeds_markdown(seeds)
     assert "`x`, 2 seeds: single-goal rate 0.40 (0.20 to 0.60)" in text
     assert "distinct goals 11.5 (10 to 13)" in text and "`y`, 1 seed:" in text
+
+
+def test_trade_off_sentence_reads_both_settings_the_right_way_round():
+    from helpers import gan_findings as gf
+
+    table = pd.DataFrame({"GAN (instance-noise)": [0.4, 20, 0.2], "GAN (dissertation)": [0.7, 8, 0.3]},
+                         index=["single-goal rate", "distinct goals", "coverage gap (TV to 1/4 each)"])
+    seeds = pd.DataFrame({"variant": ["instance-noise", "instance-noise", "dissertation"], "gan_seed": [1, 2, 1],
+                          "single-goal rate": [0.3, 0.5, 0.6], "multi-peak rate": [0.5, 0.3, 0.2],
+                          "distinct goals": [18, 22, 5], "coverage gap (TV to 1/4 each)": [0.1, 0.3, 0.4]})
+    text = gf.trade_off_sentence(table, seeds)
+    assert "is a trade-off" in text and "single-goal rate is lower (0.40 against 0.70" in text
+    assert "0.40 against 0.60 averaged over 2 GAN seeds" in text
+    assert "more distinct goal cells (20 against 8; 18 to 22 against 5 to 5" in text
+    assert "more even edge shares (coverage gap 0.20 against 0.40" in text
