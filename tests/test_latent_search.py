@@ -102,3 +102,24 @@ def test_generator_space_returns_the_generators_softmax():
     assert space.dim == 4 and probs.shape == (5, 64, 4)
     np.testing.assert_allclose(probs.sum(axis=-1), 1.0, rtol=1e-5)
     assert np.array_equal(probs.argmax(axis=-1), gans.generate(gen, z).argmax(axis=-1))
+
+
+def test_ratio_of_restricted_means_resamples_maps_with_both_values():
+    from helpers.generators_in_use import ratio_of_means
+
+    est = ratio_of_means([2.0, 4.0, 6.0], [1.0, 2.0, 3.0], n_boot=200, seed=0)
+    assert (est.estimate, est.low, est.high) == (2.0, 2.0, 2.0)   # every resample keeps the pairs: exactly 2
+    est = ratio_of_means([10.0, 1.0], [1.0, 1.0], n_boot=500, seed=0)
+    assert est.estimate == 5.5 and est.low == 1.0 and est.high == 10.0
+
+
+def test_search_episodes_are_charged_to_the_latent_arm_and_censored_at_the_cap():
+    from helpers.generators_in_use import charge
+
+    frame = pd.DataFrame({"arm": ["latent", "latent", "cvae"], "map": [0, 1, 0], "rep": [0, 0, 0],
+                          "episodes": [30, 995, 30], "solved": [True, True, True]})
+    search = np.array([[4], [10]])
+    out = charge(frame, search, np.array([[True], [False]]), "latent", 1000)
+    assert out.charged.tolist() == [4, 10, 0]
+    assert out.episodes_total.tolist() == [34, 1000, 30]       # 995 + 10 passes the cap: censored
+    assert out.solved_total.tolist() == [True, False, True]
