@@ -252,12 +252,14 @@ def supervised_step(s, net):
 
 @dataclass
 class Fitted:
-    """A trained model: the generator to sample from (head applied), its settings, its curves."""
+    """A trained model: the generator to sample from (head applied), its settings, its curves, and
+    (a cGAN only) the discriminator it trained against, D(policy, task)."""
 
     generator: keras.Model
     settings: CondSettings
     history: pd.DataFrame
     seconds: float
+    discriminator: keras.Model = None
 
 
 def build(s, seed):
@@ -310,7 +312,7 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     history.insert(0, "iteration", np.arange(1, s.iterations + 1))
     net = nets[0] if s.kind in ("cgan", "supervised") else nets[1]
     head = s.head if s.kind == "cgan" else "stochastic"   # a VAE's and the supervised net's heads act at sampling
-    return Fitted(with_head(net, head), s, history, seconds)
+    return Fitted(with_head(net, head), s, history, seconds, nets[1] if s.kind == "cgan" else None)
 
 
 # ----------------------------------------------------------------------------- sampling

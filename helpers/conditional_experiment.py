@@ -47,6 +47,18 @@ def train(settings, data, seed, progress=None):
                  cd.decision_states(data["maps"]), seed, progress)
 
 
+def save_models(fitted, data_dir):
+    """Save every fitted model as ``models/conditional/<family>_<n>.keras`` under ``data_dir``, and each
+    cGAN's discriminator beside it as ``<family>_<n>_discriminator.keras`` (notebook 07 regularises an
+    actor with it). Returns {(family, n): the generator's path}."""
+    paths = {}
+    for (family, n), f in fitted.items():
+        paths[(family, n)] = C.save_model(f.generator, f"{data_dir}/models/conditional/{family}_{n}.keras")
+        if f.discriminator is not None:
+            C.save_model(f.discriminator, f"{data_dir}/models/conditional/{family}_{n}_discriminator.keras")
+    return paths
+
+
 def heads_of(family):
     """The heads a family is judged with: a VAE and the supervised net give both from one model."""
     return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(family, C.HEADS)

@@ -59,6 +59,24 @@ def test_saved_generators_load_with_plain_keras(data, tmp_path):
         assert np.array_equal(a, b)
 
 
+def test_a_cgan_keeps_and_saves_the_discriminator_it_trained(data, tmp_path):
+    from helpers import conditional_experiment as cx
+    maps, policies = data
+    fitted = {("cgan_det", 8): fit_small("cgan", maps, policies, iterations=3),
+              ("cvae", 8): fit_small("cvae", maps, policies, iterations=2)}
+    assert fitted[("cvae", 8)].discriminator is None
+    paths = cx.save_models(fitted, tmp_path)
+    saved = sorted(p.name for p in (tmp_path / "models" / "conditional").glob("*.keras"))
+    assert saved == ["cgan_det_8.keras", "cgan_det_8_discriminator.keras", "cvae_8.keras"]
+    assert str(paths[("cvae", 8)]).endswith("cvae_8.keras")
+    d = fitted[("cgan_det", 8)].discriminator
+    loaded = keras.saving.load_model(tmp_path / "models" / "conditional" / "cgan_det_8_discriminator.keras", compile=False)
+    x = [np.random.default_rng(0).random((3,) + tuple(i.shape[1:])).astype(np.float32) for i in d.inputs]
+    np.testing.assert_allclose(loaded(x, training=False).numpy(), d(x, training=False).numpy(), rtol=1e-6)
+    fresh = C.build(fitted[("cgan_det", 8)].settings, seed=0)[0][1]     # the same network before training
+    assert not np.allclose(fresh(x, training=False).numpy(), d(x, training=False).numpy())
+
+
 def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
     maps, policies = data
     det = fit_small("cgan", maps, policies, iterations=2).generator
