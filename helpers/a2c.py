@@ -729,13 +729,13 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     ``n_episodes`` for each finished run (the episodes it played and those it skipped by
     stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``,
     each chunk one unit of :func:`helpers.sweeps.map_units`: on ``client`` (a Dask Client, e.g.
-    from :func:`helpers.sweeps.connect`) if given, else on a local cluster of ``workers``
-    processes started for the call (``workers=1``: in this process, no cluster). A run depends
-    only on its own seed, so the results are the same for any ``workers``, ``client`` or
-    ``chunk_size``. Pending chunks are cancelled, and a cluster started here is closed, when the
-    call ends, also when it is interrupted. discriminator: for ``settings.disc_lambda`` > 0,
-    (weights, sizes, first-layer biases (N, width) or (width,)) of
-    :func:`helpers.regularised.learner_inputs` (one bias row per run: its task folded in).
+    from :func:`helpers.sweeps.connect`) if given, else on this process's local cluster of
+    ``workers`` processes (:func:`helpers.sweeps.shared_client`: started on first use, reused by
+    later calls; ``workers=1``: in this process, no cluster). A run depends only on its own seed,
+    so the results are the same for any ``workers``, ``client`` or ``chunk_size``. Pending chunks
+    are cancelled when the call ends, also when it is interrupted.
+    discriminator: for ``settings.disc_lambda`` > 0, (weights, sizes, first-layer biases (N, width)
+    or (width,)) of :func:`helpers.regularised.learner_inputs` (one bias row per run: its task folded in).
     """
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
