@@ -23,7 +23,7 @@ The recipe of :func:`regulariser_gradient`, at the actor weights p:
 """
 import numpy as np
 
-from helpers.a2c import H1, H2, N_STATES, actor_backward, actor_forward, softmax
+from helpers.a2c_kernel import H1, H2, N_STATES, actor_backward, actor_forward, softmax
 from helpers.envs import N_ACTIONS
 from helpers.jit import njit
 
