@@ -264,6 +264,7 @@ def results_markdown(results_dir, n_boot, seed):
         ]
     table = with_holm(comparisons(runs, n_boot=n_boot, seed=seed))
     shown = table[["maps", "arm mean", "standard mean", "difference", "95% CI low", "95% CI high", "p", "Holm p"]]
+    shown = shown.astype(object).where(shown.notna(), "")  # the log-rank rows have no means or interval
     parts += [
         "### Every warm-start arm against standard A2C, at the map level",
         "Per map, the outcome of the 10 runs of each arm; the difference is the mean over maps of "
