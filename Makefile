@@ -7,7 +7,7 @@ QUICK     := build/quick
 REFERENCE := tests/nbval_reference
 NBVAL_RUN := build/nbval
 
-.PHONY: venv reproduce test unit-tests quick-pipeline nbval refresh-references benchmarks clean-quick
+.PHONY: venv reproduce test unit-tests notebook-tests quick-pipeline nbval refresh-references benchmarks clean-quick
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,8 +24,14 @@ venv: $(STAMP)
 reproduce: venv
 	$(BIN)/python -m helpers.pipeline --profile paper
 
-# unit tests, then the quick profile through papermill, then nbval against the committed references
-test: unit-tests quick-pipeline nbval
+# unit tests, and beside them (a second job: the machine has 2 cores) the quick profile through
+# papermill followed by nbval against the committed references
+test: venv
+	$(MAKE) -j2 --output-sync=line unit-tests notebook-tests
+
+notebook-tests: venv
+	$(MAKE) quick-pipeline
+	$(MAKE) nbval
 
 unit-tests: venv
 	$(BIN)/python -m pytest tests
@@ -55,6 +61,8 @@ benchmarks: venv
 	$(BIN)/python benchmarks/collection.py
 	$(BIN)/python benchmarks/reward_experiment.py
 	$(BIN)/python benchmarks/a2c.py
+	$(BIN)/python benchmarks/sweeps.py
+	$(BIN)/python benchmarks/latent_search.py
 
 clean-quick:
 	rm -rf $(QUICK)

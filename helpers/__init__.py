@@ -8,7 +8,7 @@ Stage 2: ``gans`` (reward and policy GANs), ``gan_metrics`` (their evaluation),
 Stage 3: ``reward_experiment`` (reward warm-start protocol and runs table), ``reward_goals``
 (its goals and starts), ``reward_tables`` (its tables and paired tests), ``reward_seeds``
 (across reward generators and GAN seeds), ``reward_findings`` (its computed statements and
-README section); ``a2c`` (the compiled actor-critic), ``a2c_experiment`` (A2C warm-start
+README section); ``a2c`` (the actor-critic's settings and batched runs), ``a2c_kernel`` (its compiled learner), ``a2c_experiment`` (A2C warm-start
 protocol and runs table), ``a2c_analysis`` (its map-level inference), ``a2c_findings`` (its
 computed statements). ``dissertation`` holds the tables as printed.
 Beyond the dissertation: ``conditional*`` (notebook 06, task-conditioned generators),

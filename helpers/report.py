@@ -17,6 +17,7 @@ from helpers.artifacts import ArtifactError, atomic_path, load_csv
 from helpers.paths import relative, repo_path
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
+FINDINGS_START, FINDINGS_END = "<!-- findings:start -->", "<!-- findings:end -->"
 
 
 COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
@@ -40,18 +41,16 @@ def frame_markdown(frame, floatfmt=".2f"):
     return "\n".join([header, rule, *rows])
 
 
-def reward_section(results_dir):
-    from helpers.reward_tables import dissertation_tables
+def reward_gan_section(results_dir):
+    from helpers.gan_findings import readme_reward_gan_section
 
-    tables = dissertation_tables(results_dir / "reward_runs.csv")
-    return [
-        "### Table 4.1: share of won episodes in phase 2 (prior Q vs from scratch)",
-        frame_markdown(tables["4.1"]),
-        "### Table 4.2: environment interactions per won episode in phase 2",
-        frame_markdown(tables["4.2"]),
-        "Per-repeat results: `results/reward_runs.csv`; paired tests, bootstrap intervals, the view "
-        "that charges phase 1 to the prior and the control arms: `results/04_reward_warm_start.ipynb`.",
-    ]
+    return readme_reward_gan_section(results_dir)
+
+
+def reward_section(results_dir):
+    from helpers.reward_findings import readme_section
+
+    return readme_section(results_dir)
 
 
 def own_parameters(notebook):
@@ -61,13 +60,16 @@ def own_parameters(notebook):
     return parameters_cell(NOTEBOOK_DIR / notebook)
 
 
+def a2c_parameters(n_boot=None, seed=None):
+    """(n_boot, seed): the given values, else notebook 05's own (so intervals agree with the notebook's)."""
+    own = own_parameters("05_a2c_warm_start.ipynb")
+    return (own["n_boot"] if n_boot is None else n_boot), (own["seed"] if seed is None else seed)
+
+
 def a2c_section(results_dir, n_boot=None, seed=None):
     """Tables 4.3, 4.4 and the fair view; ``n_boot``/``seed`` default to notebook 05's own
     parameters, so the confidence intervals agree with the notebook's."""
-    if n_boot is None or seed is None:
-        own = own_parameters("05_a2c_warm_start.ipynb")
-        n_boot = own["n_boot"] if n_boot is None else n_boot
-        seed = own["seed"] if seed is None else seed
+    n_boot, seed = a2c_parameters(n_boot, seed)
     from helpers.a2c_analysis import results_markdown
 
     return results_markdown(results_dir, n_boot, seed)
@@ -96,7 +98,8 @@ def timing_section(results_dir):
 def results_markdown(results_dir="results", n_boot=None, seed=None):
     results_dir = repo_path(results_dir)
     parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
-    for section in (reward_section, partial(a2c_section, n_boot=n_boot, seed=seed), conditional_section):
+    for section in (reward_gan_section, reward_section, partial(a2c_section, n_boot=n_boot, seed=seed),
+                    conditional_section):
         name = getattr(section, "func", section).__name__
         try:
             parts += section(results_dir)
@@ -106,18 +109,64 @@ def results_markdown(results_dir="results", n_boot=None, seed=None):
     return "\n\n".join(parts)
 
 
-def replace_between_markers(text, body):
-    if START not in text or END not in text:
-        raise ValueError(f"the README has no {START} ... {END} markers to write results between")
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{START}\n{body}\n{END}{tail}"
+def findings_markdown(results_dir="results", n_boot=None, seed=None):
+    """The README's findings in brief, as bullets computed from the tables in ``results_dir`` (each
+    experiment's own sentence functions), so that no finding outlives the numbers it quotes."""
+    from helpers.a2c_analysis import comparisons, with_holm
+    from helpers.a2c_findings import readme_findings
+    from helpers.gan_findings import trade_off_sentence
+    from helpers.reward_findings import effects_sentences
+
+    results_dir = repo_path(results_dir)
+    bullets = []
+    try:
+        gan = load_csv(results_dir / "02_reward_gan_metrics.csv").set_index("metric")
+        seeds = load_csv(results_dir / "02_reward_gan_seeds.csv")
+        bullets.append("* **Reward GAN** (notebook 02). " + trade_off_sentence(gan, seeds))
+    except ArtifactError as err:
+        bullets.append(f"* **Reward GAN**: not produced yet ({err}).")
+    try:
+        effects = load_csv(results_dir / "04_reward_effects.csv")
+        per_seed, pooled = effects[effects["level"] == "GAN seed"], effects[effects["level"] == "pooled"]
+        bullets.append("* **Reward warm start** (notebook 04), prior Q minus scratch on the user's task:\n"
+                       + "\n".join("  " + line for line in effects_sentences(per_seed, pooled)))
+    except ArtifactError as err:
+        bullets.append(f"* **Reward warm start**: not produced yet ({err}).")
+    try:
+        runs = load_csv(results_dir / "a2c_runs.csv")
+        checks = load_csv(results_dir / "05_settings_check.csv")
+        n_boot, seed = a2c_parameters(n_boot, seed)
+        table = with_holm(comparisons(runs, n_boot=n_boot, seed=seed))
+        bullets.append("* **A2C warm start** (notebook 05):\n" + readme_findings(runs, table, checks))
+    except ArtifactError as err:
+        bullets.append(f"* **A2C warm start**: not produced yet ({err}).")
+    try:
+        goals = load_csv(results_dir / "06_conditional_goals.csv")
+        met = [f"{g} ({s}: {m:.3f} against {t:.3f})" for g, s, m, t, ok in
+               goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False) if ok]
+        missed = [f"{g} ({s}: {m:.3f} against {t:.3f})" for g, s, m, t, ok in
+                  goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False) if not ok]
+        bullets.append("* **Generators that know the task** (notebook 06), the issue's goals on held-out maps: "
+                       f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}.")
+    except ArtifactError as err:
+        bullets.append(f"* **Generators that know the task**: not produced yet ({err}).")
+    return "\n".join(["_Written by `python -m helpers.report` from the tables in `" + results_dir.name + "/`._", ""]
+                     + bullets)
+
+
+def replace_between_markers(text, body, start=START, end=END):
+    if start not in text or end not in text:
+        raise ValueError(f"the README has no {start} ... {end} markers to write results between")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{body}\n{end}{tail}"
 
 
 def write(readme="README.md", results_dir="results", n_boot=None, seed=None):
     readme = repo_path(readme)
-    new = replace_between_markers(readme.read_text() if readme.exists() else f"{START}\n{END}\n",
-                                  results_markdown(results_dir, n_boot, seed))
+    text = readme.read_text() if readme.exists() else f"{FINDINGS_START}\n{FINDINGS_END}\n{START}\n{END}\n"
+    new = replace_between_markers(text, results_markdown(results_dir, n_boot, seed))
+    new = replace_between_markers(new, findings_markdown(results_dir, n_boot, seed), FINDINGS_START, FINDINGS_END)
     with atomic_path(readme) as tmp:
         tmp.write_text(new)
     return readme

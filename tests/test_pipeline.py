@@ -53,7 +53,10 @@ def test_quick_profile_parameters_exist_and_make_the_run_smaller(notebook):
 
 
 def shrinks(quick, paper):
-    """A quick value is a smaller whole number, or a list of whole numbers no longer and with a smaller largest."""
+    """A quick value is a smaller whole number, or a list of whole numbers no longer and with a smaller largest;
+    or it pins a whole number where the paper run leaves None (resolved at run time, e.g. a worker count)."""
+    if paper is None:
+        return isinstance(quick, int)
     if isinstance(quick, list) and isinstance(paper, list):
         return (0 < len(quick) <= len(paper) and all(isinstance(v, int) for v in quick + paper)
                 and max(quick) < max(paper))
@@ -236,6 +239,8 @@ def test_readme_is_self_contained():
 def test_committed_results_were_made_from_the_committed_artifacts(notebook):
     from helpers.artifacts import digest
 
+    if not (ROOT / "results" / notebook).exists():
+        pytest.skip(f"results/{notebook} not produced at paper scale yet (make reproduce); the README says so")
     meta = nbformat.read(str(ROOT / "results" / notebook), as_version=4).metadata.get("pipeline")
     if meta is None:
         pytest.skip(f"results/{notebook} predates the recorded artifact fingerprints; `make reproduce` records them")
@@ -268,3 +273,19 @@ def test_conditional_results_section_reads_the_saved_tables(tmp_path):
     text = report.conditional_section(tmp_path)[0]
     assert "on 500 held-out maps" in text and "10 samples per map" in text   # notebook 06's parameters
     assert "| solve alone | 0.970 | 0.690 | cVAE | **no** |" in text
+
+
+def test_missing_results_leave_findings_unwritten(tmp_path):
+    text = report.findings_markdown(tmp_path)
+    bullets = [line for line in text.splitlines() if line.startswith("* ")]
+    assert len(bullets) == 4 and all("not produced yet" in b for b in bullets)
+
+
+def test_findings_are_written_between_their_own_markers(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"a\n{report.FINDINGS_START}\nold finding 0.99\n{report.FINDINGS_END}\nb\n"
+                      f"{report.START}\nold table\n{report.END}\nc\n")
+    report.write(readme, tmp_path)
+    text = readme.read_text()
+    assert "old finding" not in text and "old table" not in text and text.startswith("a\n") and text.endswith("c\n")
+    assert text.index(report.FINDINGS_END) < text.index(report.START)
