@@ -31,6 +31,11 @@ OUTPUTS = {
                                         ("results_dir", "06_conditional_goals.csv"),
                                         ("results_dir", "06_conditional_data_curve.csv"),
                                         ("results_dir", "06_conditional_timings.csv")),
+    "07_generators_in_use.ipynb": tuple(("results_dir", f"07_{name}.csv") for name in (
+        "search_runs", "search_summary", "search_comparisons", "warm_runs", "warm_summary", "warm_tests", "goals",
+        "regulariser_sweep", "regulariser_runs", "regulariser_tests", "timings")),
+    "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
+                        ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv")),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
@@ -42,6 +47,8 @@ INPUTS = {
     "04_reward_warm_start.ipynb": ("tasks.npz", "models/reward_generator.keras", "models/reward_generators.csv"),
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
+    "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras"),
+    "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
 }
 
 

@@ -59,6 +59,9 @@ QUARTERS = Rule("a whole number >= 4 and a multiple of 4 (a quarter per goal edg
 LAYER_LIST = Rule("a non-empty list of whole numbers >= 1 (layer widths)",
                   lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(k) and k >= 1 for k in v))
 OPTIONAL_INDEX = Rule("None or a whole number >= 0", lambda v: v is None or (_int(v) and v >= 0))
+OPTIONAL_COUNT = Rule("None or a whole number >= 1", lambda v: v is None or (_int(v) and v >= 1))
+SCHEDULER = Rule("None or a Dask scheduler address (a non-empty string such as 'tcp://10.0.0.5:8786')",
+                 lambda v: v is None or (isinstance(v, str) and v.strip() != ""))
 
 
 def names_from(choices_of, what):
@@ -80,6 +83,9 @@ _Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLO
                    eps_start=UNIT_CLOSED)
 _GAN = dict(seed=SEED, iterations=COUNT, n_samples=COUNT, learning_rate=POSITIVE, beta_1=UNIT_HALF_OPEN,
             beta_2=UNIT_HALF_OPEN, batch_size=COUNT)
+
+LAMBDA_LIST = Rule("a non-empty list of numbers >= 0 that includes 0 (standard A2C)",
+                   lambda v: isinstance(v, (list, tuple)) and 0 in v and all(_real(x) and x >= 0 for x in v))
 
 # notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
 RULES = {
@@ -106,10 +112,38 @@ RULES = {
         disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
         mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
         kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT),
+    "07_generators_in_use.ipynb": dict(
+        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
+        search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
+        several=POSITIVE, runs_per_arm=COUNT, latent_budget=COUNT, lambdas=LAMBDA_LIST, n_sweep_maps=COUNT,
+        sweep_runs=COUNT, disc_every=COUNT,
+        settings_names=names_from(_a2c_settings, "setting names"), goal_settings=names_from(_a2c_settings, "setting names"),
+        n_episodes=COUNT, warm_start=NON_NEGATIVE_INT,
+        eps_start=UNIT_CLOSED, lr=POSITIVE, momentum=UNIT_HALF_OPEN, nesterov=FLAG, gamma=UNIT_OPEN_CLOSED,
+        buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT, n_boot=COUNT,
+        workers=COUNT),
+    "08_sweeps.ipynb": dict(
+        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, scheduler=SCHEDULER, n_workers=OPTIONAL_COUNT,
+        experiment_seeds=SEED_LIST, n_repeats=COUNT, q_episodes=COUNT,
+        a2c_settings=names_from(_a2c_settings, "setting names"), a2c_seeds=SEED_LIST, n_maps=COUNT,
+        runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
 }
 
 # checks that involve two parameters: (notebook, names, test, what must hold)
 RELATIONS = [
+    ("07_generators_in_use.ipynb", ("warm_start", "n_episodes"), lambda w, n: w <= n, "warm_start must not exceed n_episodes"),
+    ("07_generators_in_use.ipynb", ("batch_size", "buffer_size"), lambda b, s: b <= s,
+     "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"),
+    ("07_generators_in_use.ipynb", ("runs_per_arm",), lambda r: r <= 200,
+     "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one goal edge)"),
+    ("07_generators_in_use.ipynb", ("latent_budget", "n_episodes"), lambda b, n: b < n,
+     "latent_budget must be smaller than n_episodes (its episodes are charged to the run)"),
+    ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
+     "every name in goal_settings must also be in settings_names"),
+    ("08_sweeps.ipynb", ("warm_start", "a2c_episodes"), lambda w, n: w <= n,
+     "warm_start must not exceed a2c_episodes"),
+    ("08_sweeps.ipynb", ("runs_per_arm",), lambda r: r <= 200,
+     "runs_per_arm must be at most 200 (control a draws distinct training policies of one goal edge)"),
     ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
      lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
     ("05_a2c_warm_start.ipynb", ("warm_start", "n_episodes"), lambda w, n: w <= n,

@@ -53,6 +53,12 @@ NOTEBOOKS = {
     "06_conditional_generators.ipynb": {"quick": dict(train_sizes=[40, 80, 160], q_episodes=300, n_heldout=100,
                                                       n_validation=40, n_boot=200, gan_iterations=40,
                                                       vae_iterations=40, supervised_iterations=40)},
+    "07_generators_in_use.ipynb": {"quick": dict(conditional_size=160, n_maps=4, search_seeds=2, budget=100,
+                                                 runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
+                                                 latent_budget=10, n_sweep_maps=2, sweep_runs=1)},
+    "08_sweeps.ipynb": {"quick": dict(n_workers=2, experiment_seeds=[1, 2], n_repeats=4, q_episodes=200,
+                                      a2c_seeds=[1, 2], n_maps=2, runs_per_arm=1, a2c_episodes=20, warm_start=5,
+                                      n_boot=200)},
 }
 
 OUTPUT_PARAMETERS = ("data_dir", "results_dir")            # all the paper profile may inject

@@ -82,6 +82,12 @@ def conditional_section(results_dir):
     return [results_markdown(results_dir, own["n_heldout"], own["k_samples"])]
 
 
+def generators_in_use_section(results_dir):
+    from helpers.generators_in_use import results_markdown
+
+    return [results_markdown(results_dir)]
+
+
 def timing_section(results_dir):
     path = results_dir / "pipeline_timings.json"
     if not path.exists():
@@ -99,7 +105,7 @@ def results_markdown(results_dir="results", n_boot=None, seed=None):
     results_dir = repo_path(results_dir)
     parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
     for section in (reward_gan_section, reward_section, partial(a2c_section, n_boot=n_boot, seed=seed),
-                    conditional_section):
+                    conditional_section, generators_in_use_section):
         name = getattr(section, "func", section).__name__
         try:
             parts += section(results_dir)

@@ -116,7 +116,7 @@ def test_only_accepts_numbers_and_stems_in_pipeline_order():
     assert pipeline.select(None) == NOTEBOOKS
 
 
-@pytest.mark.parametrize("only", [["02_reward_gam"], ["07"], []])
+@pytest.mark.parametrize("only", [["02_reward_gam"], ["99"], []])
 def test_bad_only_lists_the_valid_names(only):
     with pytest.raises(pipeline.PipelineError) as err:
         pipeline.select(only)
@@ -257,7 +257,9 @@ def test_a_finished_stage_records_what_it_read_and_wrote():
     assert list(meta["inputs"]) == ["build/quick/data/tasks.npz"]
     assert sorted(meta["outputs"]) == ["build/quick/data/models/reward_gan_history.csv",
                                        "build/quick/data/models/reward_generator.keras",
-                                       "build/quick/results/02_reward_gan_metrics.csv"]
+                                       "build/quick/data/models/reward_generators.csv",
+                                       "build/quick/results/02_reward_gan_metrics.csv",
+                                       "build/quick/results/02_reward_gan_seeds.csv"]
 
 
 def test_conditional_results_section_reads_the_saved_tables(tmp_path):
