@@ -341,6 +341,13 @@ def warm_findings(runs, goals, vs_standard, vs_supervised, settings_names, warm_
 
 
 # ----------------------------------------------------------------------------- README
+def comparison_rows(table, ratio_format):
+    """Markdown rows of a comparison table (07_search_comparisons / 07_regulariser_tests)."""
+    return [f"| {r['comparison']} | {r['restricted mean a']:.0f} | {r['restricted mean b']:.0f} | "
+            f"{r['b / a']:{ratio_format}} [{r['b / a low']:{ratio_format}}, {r['b / a high']:{ratio_format}}] | "
+            f"{r['sign-flip p (Holm)']:.2g} |" for _, r in table.iterrows()]
+
+
 def results_markdown(results_dir="results"):
     """The README results section of notebook 07, from its saved tables."""
     from helpers.artifacts import load_csv
@@ -357,9 +364,7 @@ def results_markdown(results_dir="results"):
     comp = load_csv(f"{results_dir}/07_search_comparisons.csv")
     lines += ["", "| comparison (a vs b) | restricted mean a | b | b / a [95% CI] | Holm p (sign-flip over maps) |",
               "|---|---|---|---|---|"]
-    for _, r in comp.iterrows():
-        lines.append(f"| {r['comparison']} | {r['restricted mean a']:.0f} | {r['restricted mean b']:.0f} | "
-                     f"{r['b / a']:.1f} [{r['b / a low']:.1f}, {r['b / a high']:.1f}] | {r['sign-flip p (Holm)']:.2g} |")
+    lines += comparison_rows(comp, ".1f")
     warm = load_csv(f"{results_dir}/07_warm_summary.csv")
     lines += ["", "Warm starts in the A2C protocol (search episodes charged to the latent-search arm):", "",
               "| setting | arm | runs | solved rate | solved 95% CI | restricted mean episodes | 95% CI |",
@@ -378,9 +383,7 @@ def results_markdown(results_dir="results"):
         lines += ["", "Discriminator-regularised A2C (lambda chosen on disjoint maps) against standard A2C:", "",
                   "| comparison | restricted mean regularised | standard | standard / regularised [95% CI] | Holm p |",
                   "|---|---|---|---|---|"]
-        for _, r in reg.iterrows():
-            lines.append(f"| {r['comparison']} | {r['restricted mean a']:.0f} | {r['restricted mean b']:.0f} | "
-                         f"{r['b / a']:.2f} [{r['b / a low']:.2f}, {r['b / a high']:.2f}] | {r['sign-flip p (Holm)']:.2g} |")
+        lines += comparison_rows(reg, ".2f")
     else:
         lines += ["", "Discriminator-regularised A2C: not run (the trained discriminators are not saved; see notebook 07)."]
     return "\n".join(lines)

@@ -148,10 +148,10 @@ def findings_markdown(results_dir="results", n_boot=None, seed=None):
         bullets.append(f"* **A2C warm start**: not produced yet ({err}).")
     try:
         goals = load_csv(results_dir / "06_conditional_goals.csv")
-        met = [f"{g} ({s}: {m:.3f} against {t:.3f})" for g, s, m, t, ok in
-               goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False) if ok]
-        missed = [f"{g} ({s}: {m:.3f} against {t:.3f})" for g, s, m, t, ok in
-                  goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False) if not ok]
+        rows = goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False)
+        described = [(f"{g} ({s}: {m:.3f} against {t:.3f})", ok) for g, s, m, t, ok in rows]
+        met = [text for text, ok in described if ok]
+        missed = [text for text, ok in described if not ok]
         bullets.append("* **Generators that know the task** (notebook 06), the issue's goals on held-out maps: "
                        f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}.")
     except ArtifactError as err:
