@@ -240,14 +240,13 @@ def setting_tables(runs, n_boot=1000, seed=0):
 
 
 # ----------------------------------------------------------------------------- README
-def results_markdown(results_dir, n_boot, seed):
-    """The README's A2C results section (a list of markdown parts) from ``results_dir``/a2c_runs.csv:
-    per setting tables 4.3, 4.4 and the per-arm view; then the map-level comparisons with Holm p."""
+def results_markdown(runs, table, n_boot, seed):
+    """The README's A2C results section (a list of markdown parts) from notebook 05's ``runs``
+    (results/a2c_runs.csv) and their map-level comparisons with Holm p (``table``, see
+    :func:`with_holm`): per setting tables 4.3, 4.4 and the per-arm view; then the comparisons."""
     from helpers.a2c_experiment import DEPARTURES
-    from helpers.artifacts import load_csv
     from helpers.report import frame_markdown
 
-    runs = load_csv(results_dir / "a2c_runs.csv")
     parts = []
     settings = [s for s in DEPARTURES if s in set(runs.setting)]
     for setting in settings:
@@ -262,7 +261,6 @@ def results_markdown(results_dir, n_boot, seed):
             f"### All runs, every arm, {label}",
             frame_markdown(tables["arms"]),
         ]
-    table = with_holm(comparisons(runs, n_boot=n_boot, seed=seed))
     shown = table[["maps", "arm mean", "standard mean", "difference", "95% CI low", "95% CI high", "p", "Holm p"]]
     shown = shown.astype(object).where(shown.notna(), "")  # the log-rank rows have no means or interval
     parts += [

@@ -11,7 +11,7 @@ each notebook of the paper profile took (``results/pipeline_timings.json``).
 import argparse
 import json
 import os
-from functools import partial
+from functools import lru_cache, partial
 
 from helpers.artifacts import ArtifactError, atomic_path, load_csv
 from helpers.paths import relative, repo_path
@@ -66,13 +66,30 @@ def a2c_parameters(n_boot=None, seed=None):
     return (own["n_boot"] if n_boot is None else n_boot), (own["seed"] if seed is None else seed)
 
 
+def a2c_comparisons(results_dir, n_boot, seed):
+    """(notebook 05's runs, their map-level comparisons with Holm p) from ``results_dir``/a2c_runs.csv.
+    Both the results section and the findings need them (about 40 s to compute), so they are
+    computed once per version of the file."""
+    path = results_dir / "a2c_runs.csv"
+    version = (path.stat().st_mtime_ns, path.stat().st_size) if path.exists() else None
+    return _a2c_comparisons(path, version, n_boot, seed)
+
+
+@lru_cache(maxsize=2)
+def _a2c_comparisons(path, version, n_boot, seed):
+    from helpers.a2c_analysis import comparisons, with_holm
+
+    runs = load_csv(path)
+    return runs, with_holm(comparisons(runs, n_boot=n_boot, seed=seed))
+
+
 def a2c_section(results_dir, n_boot=None, seed=None):
     """Tables 4.3, 4.4 and the fair view; ``n_boot``/``seed`` default to notebook 05's own
     parameters, so the confidence intervals agree with the notebook's."""
     n_boot, seed = a2c_parameters(n_boot, seed)
     from helpers.a2c_analysis import results_markdown
 
-    return results_markdown(results_dir, n_boot, seed)
+    return results_markdown(*a2c_comparisons(results_dir, n_boot, seed), n_boot, seed)
 
 
 def conditional_section(results_dir):
@@ -86,6 +103,18 @@ def generators_in_use_section(results_dir):
     from helpers.generators_in_use import results_markdown
 
     return [results_markdown(results_dir)]
+
+
+def sweeps_parameters():
+    """(n_boot, seed) of notebook 08's parameters cell, so the README's intervals are the notebook's."""
+    own = own_parameters("08_sweeps.ipynb")
+    return own["n_boot"], own["seed"]
+
+
+def sweeps_section(results_dir):
+    from helpers.seed_sweeps import readme_section
+
+    return readme_section(results_dir, *sweeps_parameters())
 
 
 def timing_section(results_dir):
@@ -105,7 +134,7 @@ def results_markdown(results_dir="results", n_boot=None, seed=None):
     results_dir = repo_path(results_dir)
     parts = ["_Written by `python -m helpers.report` from the tables in `" + str(results_dir.name) + "/`._"]
     for section in (reward_gan_section, reward_section, partial(a2c_section, n_boot=n_boot, seed=seed),
-                    conditional_section, generators_in_use_section):
+                    conditional_section, generators_in_use_section, sweeps_section):
         name = getattr(section, "func", section).__name__
         try:
             parts += section(results_dir)
@@ -118,7 +147,6 @@ def results_markdown(results_dir="results", n_boot=None, seed=None):
 def findings_markdown(results_dir="results", n_boot=None, seed=None):
     """The README's findings in brief, as bullets computed from the tables in ``results_dir`` (each
     experiment's own sentence functions), so that no finding outlives the numbers it quotes."""
-    from helpers.a2c_analysis import comparisons, with_holm
     from helpers.a2c_findings import readme_findings
     from helpers.gan_findings import trade_off_sentence
     from helpers.reward_findings import effects_sentences
@@ -139,10 +167,8 @@ def findings_markdown(results_dir="results", n_boot=None, seed=None):
     except ArtifactError as err:
         bullets.append(f"* **Reward warm start**: not produced yet ({err}).")
     try:
-        runs = load_csv(results_dir / "a2c_runs.csv")
         checks = load_csv(results_dir / "05_settings_check.csv")
-        n_boot, seed = a2c_parameters(n_boot, seed)
-        table = with_holm(comparisons(runs, n_boot=n_boot, seed=seed))
+        runs, table = a2c_comparisons(results_dir, *a2c_parameters(n_boot, seed))
         bullets.append("* **A2C warm start** (notebook 05):\n" + readme_findings(runs, table, checks))
     except ArtifactError as err:
         bullets.append(f"* **A2C warm start**: not produced yet ({err}).")
@@ -156,6 +182,13 @@ def findings_markdown(results_dir="results", n_boot=None, seed=None):
                        f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}.")
     except ArtifactError as err:
         bullets.append(f"* **Generators that know the task**: not produced yet ({err}).")
+    try:
+        from helpers.seed_sweeps import readme_findings
+
+        bullets.append("* **Across seeds** (notebook 08), both warm starts replicated at new seeds:\n"
+                       + "\n".join(readme_findings(results_dir, *sweeps_parameters())))
+    except ArtifactError as err:
+        bullets.append(f"* **Across seeds**: not produced yet ({err}).")
     return "\n".join(["_Written by `python -m helpers.report` from the tables in `" + results_dir.name + "/`._", ""]
                      + bullets)
 

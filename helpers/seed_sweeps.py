@@ -220,3 +220,99 @@ def cost_line(table, wall_seconds, what):
         line += (f"; the {n - resumed} units run now took {busy:.0f} s of unit time, "
                  f"{busy / max(wall_seconds, 1e-9):.2f} workers busy on average")
     return line
+
+
+# ----------------------------------------------------------------------------- the README
+
+def _signed(v):
+    return f"{v:+.3f}"
+
+
+def reward_readme_table(effects, pooled):
+    """Per variant and experiment seed (and ``all``): the pooled prior - scratch difference with its
+    seeds x maps interval, the range of the per-GAN-seed effects and how many units' intervals
+    lie below or above 0."""
+    rows = []
+    for _, r in pooled.sort_values("variant", kind="stable").iterrows():
+        units = effects[effects.variant == r["variant"]]
+        if r["experiment_seed"] != "all":
+            units = units[units.experiment_seed.astype(str) == str(r["experiment_seed"])]
+        rows.append({"generator": f"`{r['variant']}`", "experiment seed": r["experiment_seed"],
+                     "GAN seeds x maps": f"{r['GAN seeds']} x {r['maps']}",
+                     "prior - scratch, won fraction": _signed(r["won fraction difference"]),
+                     "95% CI": f"{_signed(r['CI low'])} to {_signed(r['CI high'])}",
+                     "units": len(units), "unit CI below 0": int((units["CI high"] < 0).sum()),
+                     "unit CI above 0": int((units["CI low"] > 0).sum())})
+    return pd.DataFrame(rows)
+
+
+def a2c_readme_table(table, effects, alpha=0.05):
+    """Per setting and warm-start arm, pooled over every protocol seed's maps: both solved rates,
+    the difference with its interval over maps and Holm p (the pooled family), and over the seeds
+    how many differences are below 0 and how many per-seed rows are Holm-significant."""
+    rows = []
+    pooled = effects.seed.astype(str) == "all"
+    for _, r in effects[pooled].iterrows():
+        seeds = effects[~pooled & (effects.setting == r["setting"]) & (effects.arm == r["arm"])]
+        part = table[table.setting == r["setting"]]
+        rows.append({"setting": f"`{r['setting']}`", "arm": r["arm"],
+                     "standard solved": f"{part[part.arm == 'standard'].solved.mean():.3f}",
+                     "arm solved": f"{part[part.arm == r['arm']].solved.mean():.3f}",
+                     "maps": r["maps"], "arm - standard": _signed(r["solved-rate difference"]),
+                     "95% CI": f"{_signed(r['CI low'])} to {_signed(r['CI high'])}",
+                     "Holm p": f"{r['Holm p']:.2g}",
+                     "seeds below 0": f"{int((seeds['solved-rate difference'] < 0).sum())} of {len(seeds)}",
+                     f"seeds Holm p < {alpha}": int((seeds["Holm p"] < alpha).sum())})
+    return pd.DataFrame(rows)
+
+
+def readme_section(results_dir, n_boot, seed):
+    """The README's sweep results (markdown blocks, like ``helpers.report.reward_section``), read
+    from notebook 08's tables in ``results_dir``; ``n_boot`` and ``seed`` are notebook 08's, so the
+    pooled intervals recomputed here are the notebook's."""
+    from pathlib import Path
+
+    from helpers.artifacts import load_csv
+    from helpers.report import frame_markdown
+
+    results_dir = Path(results_dir)
+    reward = load_csv(results_dir / "08_reward_sweep.csv")
+    r_effects = load_csv(results_dir / "08_reward_effects.csv")
+    a2c = load_csv(results_dir / "08_a2c_sweep.csv")
+    a_effects = load_csv(results_dir / "08_a2c_effects.csv")
+    pooled = reward_pooled(reward, n_boot, seed)
+
+    def table(frame):
+        return frame_markdown(frame.set_index(frame.columns[0]).rename_axis(None))
+
+    return [
+        "### Across seeds (notebook 08)",
+        f"The reward warm start with every generator of notebook 02 ({r_effects.variant.nunique()} variants x "
+        f"{r_effects.gan_seed.nunique()} GAN seeds) at {r_effects.experiment_seed.nunique()} new experiment seeds, "
+        f"{int(r_effects.repeats.iloc[0])} maps each; prior minus scratch in won fraction. A unit is one generator "
+        "at one experiment seed; the pooled interval resamples GAN seeds and maps.",
+        table(reward_readme_table(r_effects, pooled)),
+        f"The A2C protocol of notebook 05 (4 arms x {int(a2c.runs.iloc[0])} runs on each of "
+        f"{a2c.groupby(['setting', 'seed']).map.nunique().iloc[0]} maps) under {a2c.setting.nunique()} named settings at {a2c.seed.nunique()} new protocol seeds; each warm-start "
+        "arm minus standard A2C in solved rate, paired by map, pooled over the maps of every seed (Holm over the "
+        "pooled rows; the per-seed rows are their own family).",
+        table(a2c_readme_table(a2c, a_effects)),
+        "Per unit and map: `results/08_reward_sweep.csv`, `results/08_a2c_sweep.csv`; per unit and seed with "
+        "intervals and Holm p: `results/08_reward_effects.csv`, `results/08_a2c_effects.csv`; figures of the "
+        "effect across seeds: `results/08_sweeps.ipynb`.",
+    ]
+
+
+def readme_findings(results_dir, n_boot, seed):
+    """The README's findings on notebook 08 (markdown bullet lines): :func:`reward_findings` and
+    :func:`a2c_findings` on the tables in ``results_dir``, with notebook 08's ``n_boot`` and ``seed``."""
+    from pathlib import Path
+
+    from helpers.artifacts import load_csv
+
+    results_dir = Path(results_dir)
+    pooled = reward_pooled(load_csv(results_dir / "08_reward_sweep.csv"), n_boot, seed)
+    rates = a2c_rates(load_csv(results_dir / "08_a2c_sweep.csv"), n_boot, seed)
+    lines = (reward_findings(load_csv(results_dir / "08_reward_effects.csv"), pooled)
+             + a2c_findings(load_csv(results_dir / "08_a2c_effects.csv"), rates))
+    return [("    - " if line.startswith("  ") else "  - ") + line.strip() for line in lines]

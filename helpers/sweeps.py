@@ -323,6 +323,18 @@ def sweep_table(fn, units, folder, fixed=None, version=None):
     return pd.DataFrame(rows, columns=columns)
 
 
+def unit_costs(folder):
+    """One row per unit file in ``folder`` (any code version): the unit's parameters, ``seconds``
+    and whether it raised. For estimating what a larger sweep of the same units would cost."""
+    rows = []
+    for path in sorted((repo_path(folder) / "units").glob("*.json")):
+        record = json.loads(path.read_text())
+        rows.append({**record["params"], "seconds": record["seconds"], "failed": record["error"] is not None})
+    if not rows:
+        raise FileNotFoundError(f"{relative(folder)}/units holds no unit results: run the sweep first")
+    return pd.DataFrame(rows)
+
+
 def failures(table):
     """The rows of units that raised: their parameters and the last line of their error."""
     bad = table[table["error"].notna()]

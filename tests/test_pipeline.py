@@ -280,7 +280,7 @@ def test_conditional_results_section_reads_the_saved_tables(tmp_path):
 def test_missing_results_leave_findings_unwritten(tmp_path):
     text = report.findings_markdown(tmp_path)
     bullets = [line for line in text.splitlines() if line.startswith("* ")]
-    assert len(bullets) == 4 and all("not produced yet" in b for b in bullets)
+    assert len(bullets) == 5 and all("not produced yet" in b for b in bullets)
 
 
 def test_findings_are_written_between_their_own_markers(tmp_path):

@@ -169,6 +169,9 @@ def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(clien
     assert sweeps.failures(table).error.tolist() == ["ZeroDivisionError: division by zero"] * 2
     with pytest.raises(RuntimeError, match=r"2 units of the sweep raised, e.g. \{'x': 2, 'seed': 5\}: ZeroDivision"):
         sweeps.check_complete(table)
+    costs = sweeps.unit_costs(tmp_path / "sweep").sort_values(["x", "seed"], ignore_index=True)
+    assert costs[["x", "seed"]].values.tolist() == [[u["x"], u["seed"]] for u in GRID]
+    assert costs.failed.tolist() == [False] * 4 + [True] * 2 and (costs.seconds >= 0).all()
     flag.write_text("")
     again = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
                              progress=False)
@@ -217,3 +220,34 @@ def test_a2c_effects_are_per_map_differences_per_seed_and_pooled_over_seeds():
     rates = ss.a2c_rates(a2c_table({}), n_boot=200)
     np.testing.assert_allclose(rates["solved rate"], (0.2 + 0.5 + 0.3) / 3)
     assert (rates["CI low"] < rates["solved rate"]).all() and (rates["runs"] == 30).all()
+
+
+def test_unit_costs_of_an_empty_folder_say_to_run_the_sweep(tmp_path):
+    with pytest.raises(FileNotFoundError, match="holds no unit results: run the sweep first"):
+        sweeps.unit_costs(tmp_path / "nothing")
+
+
+def test_the_readme_a2c_table_counts_the_seeds_on_each_side_of_zero():
+    from helpers import seed_sweeps as ss
+
+    table = a2c_table({"gan": -0.1, "random": 0.0})
+    rows = ss.a2c_readme_table(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
+    assert len(rows) == 4 and rows.loc[("`dissertation`", "gan"), "arm - standard"] == "-0.100"
+    assert rows.loc[("`dissertation`", "gan"), "seeds below 0"] == "2 of 2"
+    assert rows.loc[("`dissertation`", "random"), "seeds below 0"] == "0 of 2"
+    assert rows.loc[("`dissertation`", "gan"), "standard solved"] == f"{(0.2 + 0.5 + 0.3) / 3:.3f}"
+    assert rows.loc[("`dissertation`", "gan"), "arm solved"] == f"{(0.2 + 0.5 + 0.3) / 3 - 0.1:.3f}"
+
+
+def test_the_readme_reward_table_counts_each_experiment_seeds_own_units():
+    from helpers import seed_sweeps as ss
+
+    effects = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 1, 2, 2],
+                            "CI low": [-0.3, -0.2, 0.1, -0.1], "CI high": [-0.1, 0.1, 0.2, 0.1]})
+    pooled = pd.DataFrame({"variant": ["v"] * 3, "experiment_seed": [1, 2, "all"], "GAN seeds": [2] * 3,
+                           "maps": [5, 5, 10], "won fraction difference": [-0.1, 0.05, -0.025],
+                           "CI low": [-0.2, 0.0, -0.1], "CI high": [0.0, 0.1, 0.05]})
+    rows = ss.reward_readme_table(effects, pooled).set_index("experiment seed")
+    assert rows["units"].tolist() == [2, 2, 4]
+    assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]
+    assert rows.loc["all", "GAN seeds x maps"] == "2 x 10" and rows.loc[2, "95% CI"] == "+0.000 to +0.100"
