@@ -230,8 +230,7 @@ def _signed(v):
 
 def reward_readme_table(effects, pooled):
     """Per variant and experiment seed (and ``all``): the pooled prior - scratch difference with its
-    seeds x maps interval, the range of the per-GAN-seed effects and how many units' intervals
-    lie below or above 0."""
+    seeds x maps interval, and how many units' own intervals (``effects``) lie below or above 0."""
     rows = []
     for _, r in pooled.sort_values("variant", kind="stable").iterrows():
         units = effects[effects.variant == r["variant"]]
@@ -281,6 +280,7 @@ def readme_section(results_dir, n_boot, seed):
     a2c = load_csv(results_dir / "08_a2c_sweep.csv")
     a_effects = load_csv(results_dir / "08_a2c_effects.csv")
     pooled = reward_pooled(reward, n_boot, seed)
+    maps_per_unit = a2c.groupby(["setting", "seed"]).map.nunique().iloc[0]
 
     def table(frame):
         return frame_markdown(frame.set_index(frame.columns[0]).rename_axis(None))
@@ -292,8 +292,8 @@ def readme_section(results_dir, n_boot, seed):
         f"{int(r_effects.repeats.iloc[0])} maps each; prior minus scratch in won fraction. A unit is one generator "
         "at one experiment seed; the pooled interval resamples GAN seeds and maps.",
         table(reward_readme_table(r_effects, pooled)),
-        f"The A2C protocol of notebook 05 (4 arms x {int(a2c.runs.iloc[0])} runs on each of "
-        f"{a2c.groupby(['setting', 'seed']).map.nunique().iloc[0]} maps) under {a2c.setting.nunique()} named settings at {a2c.seed.nunique()} new protocol seeds; each warm-start "
+        f"The A2C protocol of notebook 05 (4 arms x {int(a2c.runs.iloc[0])} runs on each of {maps_per_unit} maps) "
+        f"under {a2c.setting.nunique()} named settings at {a2c.seed.nunique()} new protocol seeds; each warm-start "
         "arm minus standard A2C in solved rate, paired by map, pooled over the maps of every seed (Holm over the "
         "pooled rows; the per-seed rows are their own family).",
         table(a2c_readme_table(a2c, a_effects)),
