@@ -84,6 +84,9 @@ _Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLO
 _GAN = dict(seed=SEED, iterations=COUNT, n_samples=COUNT, learning_rate=POSITIVE, beta_1=UNIT_HALF_OPEN,
             beta_2=UNIT_HALF_OPEN, batch_size=COUNT)
 
+_A2C = dict(eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
+            buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT)
+
 LAMBDA_LIST = Rule("a non-empty list of numbers >= 0 that includes 0 (standard A2C)",
                    lambda v: isinstance(v, (list, tuple)) and 0 in v and all(_real(x) and x >= 0 for x in v))
 
@@ -100,9 +103,7 @@ RULES = {
                                        **_Q_LEARNING),
     "05_a2c_warm_start.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT, n_episodes=COUNT,
-        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"),
-        eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
-        buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT,
+        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"), **_A2C,
         n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
     "06_conditional_generators.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
@@ -118,10 +119,7 @@ RULES = {
         several=POSITIVE, runs_per_arm=COUNT, latent_budget=COUNT, lambdas=LAMBDA_LIST, n_sweep_maps=COUNT,
         sweep_runs=COUNT, disc_every=COUNT,
         settings_names=names_from(_a2c_settings, "setting names"), goal_settings=names_from(_a2c_settings, "setting names"),
-        n_episodes=COUNT, warm_start=NON_NEGATIVE_INT,
-        eps_start=UNIT_CLOSED, lr=POSITIVE, momentum=UNIT_HALF_OPEN, nesterov=FLAG, gamma=UNIT_OPEN_CLOSED,
-        buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT, n_boot=COUNT,
-        workers=COUNT),
+        n_episodes=COUNT, warm_start=NON_NEGATIVE_INT, **_A2C, n_boot=COUNT, workers=COUNT),
     "08_sweeps.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, scheduler=SCHEDULER, n_workers=OPTIONAL_COUNT,
         experiment_seeds=SEED_LIST, n_repeats=COUNT, q_episodes=COUNT,
@@ -129,29 +127,32 @@ RULES = {
         runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
 }
 
+def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
+    """The relations of the A2C warm-start protocol (notebooks 05, 07, 08): the warm start fits in
+    the run, the real-policy control has enough training policies, and (``replay``) a batch fits
+    in the replay."""
+    relations = [
+        (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
+        (notebook, ("runs_per_arm",), lambda r: r <= 200,
+         "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one goal edge)"),
+    ]
+    if replay:
+        relations.append((notebook, ("batch_size", "buffer_size"), lambda b, s: b <= s,
+                          "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"))
+    return relations
+
+
 # checks that involve two parameters: (notebook, names, test, what must hold)
 RELATIONS = [
-    ("07_generators_in_use.ipynb", ("warm_start", "n_episodes"), lambda w, n: w <= n, "warm_start must not exceed n_episodes"),
-    ("07_generators_in_use.ipynb", ("batch_size", "buffer_size"), lambda b, s: b <= s,
-     "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"),
-    ("07_generators_in_use.ipynb", ("runs_per_arm",), lambda r: r <= 200,
-     "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one goal edge)"),
+    ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
+     lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
+    *_warm_start_relations("05_a2c_warm_start.ipynb"),
+    *_warm_start_relations("07_generators_in_use.ipynb"),
     ("07_generators_in_use.ipynb", ("latent_budget", "n_episodes"), lambda b, n: b < n,
      "latent_budget must be smaller than n_episodes (its episodes are charged to the run)"),
     ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
      "every name in goal_settings must also be in settings_names"),
-    ("08_sweeps.ipynb", ("warm_start", "a2c_episodes"), lambda w, n: w <= n,
-     "warm_start must not exceed a2c_episodes"),
-    ("08_sweeps.ipynb", ("runs_per_arm",), lambda r: r <= 200,
-     "runs_per_arm must be at most 200 (control a draws distinct training policies of one goal edge)"),
-    ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
-     lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
-    ("05_a2c_warm_start.ipynb", ("warm_start", "n_episodes"), lambda w, n: w <= n,
-     "warm_start must not exceed n_episodes"),
-    ("05_a2c_warm_start.ipynb", ("batch_size", "buffer_size"), lambda b, s: b <= s,
-     "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"),
-    ("05_a2c_warm_start.ipynb", ("runs_per_arm",), lambda r: r <= 200,
-     "runs_per_arm must be at most 200 (control a draws distinct training policies of one goal edge)"),
+    *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
 ]
 
 

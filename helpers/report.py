@@ -60,10 +60,13 @@ def own_parameters(notebook):
     return parameters_cell(NOTEBOOK_DIR / notebook)
 
 
-def a2c_parameters(n_boot=None, seed=None):
-    """(n_boot, seed): the given values, else notebook 05's own (so intervals agree with the notebook's)."""
-    own = own_parameters("05_a2c_warm_start.ipynb")
+def bootstrap_parameters(notebook, n_boot=None, seed=None):
+    """(n_boot, seed): the given values, else ``notebook``'s own (so intervals agree with the notebook's)."""
+    own = own_parameters(notebook)
     return (own["n_boot"] if n_boot is None else n_boot), (own["seed"] if seed is None else seed)
+
+
+a2c_parameters = partial(bootstrap_parameters, "05_a2c_warm_start.ipynb")
 
 
 def a2c_comparisons(results_dir, n_boot, seed):
@@ -105,10 +108,7 @@ def generators_in_use_section(results_dir):
     return [results_markdown(results_dir)]
 
 
-def sweeps_parameters():
-    """(n_boot, seed) of notebook 08's parameters cell, so the README's intervals are the notebook's."""
-    own = own_parameters("08_sweeps.ipynb")
-    return own["n_boot"], own["seed"]
+sweeps_parameters = partial(bootstrap_parameters, "08_sweeps.ipynb")
 
 
 def sweeps_section(results_dir):

@@ -228,6 +228,11 @@ def _signed(v):
     return f"{v:+.3f}"
 
 
+def _to(low, high):
+    """An interval as a table cell: 'low to high'."""
+    return f"{_signed(low)} to {_signed(high)}"
+
+
 def reward_readme_table(effects, pooled):
     """Per variant and experiment seed (and ``all``): the pooled prior - scratch difference with its
     seeds x maps interval, and how many units' own intervals (``effects``) lie below or above 0."""
@@ -239,7 +244,7 @@ def reward_readme_table(effects, pooled):
         rows.append({"generator": f"`{r['variant']}`", "experiment seed": r["experiment_seed"],
                      "GAN seeds x maps": f"{r['GAN seeds']} x {r['maps']}",
                      "prior - scratch, won fraction": _signed(r["won fraction difference"]),
-                     "95% CI": f"{_signed(r['CI low'])} to {_signed(r['CI high'])}",
+                     "95% CI": _to(r["CI low"], r["CI high"]),
                      "units": len(units), "unit CI below 0": int((units["CI high"] < 0).sum()),
                      "unit CI above 0": int((units["CI low"] > 0).sum())})
     return pd.DataFrame(rows)
@@ -253,33 +258,40 @@ def a2c_readme_table(table, effects, alpha=0.05):
     pooled = effects.seed.astype(str) == "all"
     for _, r in effects[pooled].iterrows():
         seeds = effects[~pooled & (effects.setting == r["setting"]) & (effects.arm == r["arm"])]
-        part = table[table.setting == r["setting"]]
         rows.append({"setting": f"`{r['setting']}`", "arm": r["arm"],
-                     "standard solved": f"{part[part.arm == 'standard'].solved.mean():.3f}",
-                     "arm solved": f"{part[part.arm == r['arm']].solved.mean():.3f}",
+                     "standard solved": f"{per_map(table, 'standard').loc[r['setting']].mean():.3f}",
+                     "arm solved": f"{per_map(table, r['arm']).loc[r['setting']].mean():.3f}",
                      "maps": r["maps"], "arm - standard": _signed(r["solved-rate difference"]),
-                     "95% CI": f"{_signed(r['CI low'])} to {_signed(r['CI high'])}",
+                     "95% CI": _to(r["CI low"], r["CI high"]),
                      "Holm p": f"{r['Holm p']:.2g}",
                      "seeds below 0": f"{int((seeds['solved-rate difference'] < 0).sum())} of {len(seeds)}",
                      f"seeds Holm p < {alpha}": int((seeds["Holm p"] < alpha).sum())})
     return pd.DataFrame(rows)
 
 
-def readme_section(results_dir, n_boot, seed):
-    """The README's sweep results (markdown blocks, like ``helpers.report.reward_section``), read
-    from notebook 08's tables in ``results_dir``; ``n_boot`` and ``seed`` are notebook 08's, so the
-    pooled intervals recomputed here are the notebook's."""
+def readme_tables(results_dir, n_boot, seed):
+    """Notebook 08's saved tables in ``results_dir`` and the views the README needs that the notebook
+    does not save (the pooled reward effects, the A2C solved rates), with notebook 08's ``n_boot``
+    and ``seed``: a dict of DataFrames."""
     from pathlib import Path
 
     from helpers.artifacts import load_csv
-    from helpers.report import frame_markdown
 
     results_dir = Path(results_dir)
-    reward = load_csv(results_dir / "08_reward_sweep.csv")
-    r_effects = load_csv(results_dir / "08_reward_effects.csv")
-    a2c = load_csv(results_dir / "08_a2c_sweep.csv")
-    a_effects = load_csv(results_dir / "08_a2c_effects.csv")
-    pooled = reward_pooled(reward, n_boot, seed)
+    out = {name: load_csv(results_dir / f"08_{name}.csv")
+           for name in ("reward_sweep", "reward_effects", "a2c_sweep", "a2c_effects")}
+    out["reward_pooled"] = reward_pooled(out["reward_sweep"], n_boot, seed)
+    out["a2c_rates"] = a2c_rates(out["a2c_sweep"], n_boot, seed)
+    return out
+
+
+def readme_section(results_dir, n_boot, seed):
+    """The README's sweep results (markdown blocks, like ``helpers.report.reward_section``) from
+    :func:`readme_tables`."""
+    from helpers.report import frame_markdown
+
+    t = readme_tables(results_dir, n_boot, seed)
+    r_effects, a2c = t["reward_effects"], t["a2c_sweep"]
     maps_per_unit = a2c.groupby(["setting", "seed"]).map.nunique().iloc[0]
 
     def table(frame):
@@ -291,12 +303,12 @@ def readme_section(results_dir, n_boot, seed):
         f"{r_effects.gan_seed.nunique()} GAN seeds) at {r_effects.experiment_seed.nunique()} new experiment seeds, "
         f"{int(r_effects.repeats.iloc[0])} maps each; prior minus scratch in won fraction. A unit is one generator "
         "at one experiment seed; the pooled interval resamples GAN seeds and maps.",
-        table(reward_readme_table(r_effects, pooled)),
+        table(reward_readme_table(r_effects, t["reward_pooled"])),
         f"The A2C protocol of notebook 05 (4 arms x {int(a2c.runs.iloc[0])} runs on each of {maps_per_unit} maps) "
         f"under {a2c.setting.nunique()} named settings at {a2c.seed.nunique()} new protocol seeds; each warm-start "
         "arm minus standard A2C in solved rate, paired by map, pooled over the maps of every seed (Holm over the "
         "pooled rows; the per-seed rows are their own family).",
-        table(a2c_readme_table(a2c, a_effects)),
+        table(a2c_readme_table(a2c, t["a2c_effects"])),
         "Per unit and map: `results/08_reward_sweep.csv`, `results/08_a2c_sweep.csv`; per unit and seed with "
         "intervals and Holm p: `results/08_reward_effects.csv`, `results/08_a2c_effects.csv`; figures of the "
         "effect across seeds: `results/08_sweeps.ipynb`.",
@@ -305,14 +317,8 @@ def readme_section(results_dir, n_boot, seed):
 
 def readme_findings(results_dir, n_boot, seed):
     """The README's findings on notebook 08 (markdown bullet lines): :func:`reward_findings` and
-    :func:`a2c_findings` on the tables in ``results_dir``, with notebook 08's ``n_boot`` and ``seed``."""
-    from pathlib import Path
-
-    from helpers.artifacts import load_csv
-
-    results_dir = Path(results_dir)
-    pooled = reward_pooled(load_csv(results_dir / "08_reward_sweep.csv"), n_boot, seed)
-    rates = a2c_rates(load_csv(results_dir / "08_a2c_sweep.csv"), n_boot, seed)
-    lines = (reward_findings(load_csv(results_dir / "08_reward_effects.csv"), pooled)
-             + a2c_findings(load_csv(results_dir / "08_a2c_effects.csv"), rates))
+    :func:`a2c_findings` on :func:`readme_tables`."""
+    t = readme_tables(results_dir, n_boot, seed)
+    lines = (reward_findings(t["reward_effects"], t["reward_pooled"])
+             + a2c_findings(t["a2c_effects"], t["a2c_rates"]))
     return [("    - " if line.startswith("  ") else "  - ") + line.strip() for line in lines]

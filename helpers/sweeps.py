@@ -326,10 +326,8 @@ def sweep_table(fn, units, folder, fixed=None, version=None):
 def unit_costs(folder):
     """One row per unit file in ``folder`` (any code version): the unit's parameters, ``seconds``
     and whether it raised. For estimating what a larger sweep of the same units would cost."""
-    rows = []
-    for path in sorted((repo_path(folder) / "units").glob("*.json")):
-        record = json.loads(path.read_text())
-        rows.append({**record["params"], "seconds": record["seconds"], "failed": record["error"] is not None})
+    records = [json.loads(path.read_text()) for path in sorted(_path(folder, "*").parent.glob("*.json"))]
+    rows = [{**r["params"], "seconds": r["seconds"], "failed": r["error"] is not None} for r in records]
     if not rows:
         raise FileNotFoundError(f"{relative(folder)}/units holds no unit results: run the sweep first")
     return pd.DataFrame(rows)
