@@ -1,5 +1,6 @@
 """Sweeps on a real 2-worker LocalCluster: results, resume, a killed worker, a raising unit,
 scheduler selection."""
+import json
 import os
 import signal
 import threading
@@ -36,11 +37,13 @@ def per_map_unit(x, seed):
 
 
 def killed_once_unit(x, seed, marker):
-    """Unit x == 1 writes its worker's pid to ``marker`` and waits to be killed; its retry
-    (``marker`` exists) returns like the others."""
-    if x == 1 and not Path(marker).exists():
-        Path(marker).with_suffix(".tmp").write_text(str(os.getpid()))
-        Path(marker).with_suffix(".tmp").rename(marker)
+    """Unit (x, seed) == (1, 5), and only it, writes its worker's pid to ``marker`` and waits to be
+    killed; its retry (``marker`` exists) returns like the others. (One unit only: two waiting
+    units could run at once on the two workers and race for the marker.)"""
+    if (x, seed) == (1, 5) and not Path(marker).exists():
+        tmp = Path(marker).with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(str(os.getpid()))
+        tmp.rename(marker)
         time.sleep(60)
     return noisy_unit(x, seed)
 
@@ -121,14 +124,16 @@ def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_p
     log = tmp_path / "calls.txt"
     with pytest.raises(KeyboardInterrupt):
         run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=StopAfter(2))
-    finished = len(list((tmp_path / "sweep" / "units").glob("*.json")))
-    assert finished == 2
-    first_calls = set(log.read_text().splitlines())
+    files = sorted((tmp_path / "sweep" / "units").glob("*.json"))
+    finished = {"{x} {seed}".format(**json.loads(f.read_text())["params"]) for f in files}
+    assert len(files) == len(finished) == 2
     log.write_text("")
     resumed = run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=False)
-    second_calls = log.read_text().splitlines()
-    assert len(second_calls) == len(GRID) - finished  # the finished units were not run again
-    assert len(first_calls) >= finished and len(set(second_calls)) == len(second_calls)
+    # units the interrupted sweep had cancelled may still be finishing on the workers and log a call
+    # here too, so the check is on which units ran, not on how many calls were logged
+    second_calls = set(log.read_text().splitlines())
+    assert resumed.attrs["resumed"] == 2 and not finished & second_calls  # the finished units were not run again
+    assert second_calls == {f"{u['x']} {u['seed']}" for u in GRID} - finished  # the others were
     fresh = run_sweep(noisy_unit, GRID, tmp_path / "fresh", client, fixed=dict(log=str(log)), progress=False)
     pd.testing.assert_frame_equal(results(resumed), results(fresh))
 
