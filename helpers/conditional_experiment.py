@@ -201,6 +201,16 @@ def findings(table, goals, best, largest):
     return lines
 
 
+def goals_sentence(goals):
+    """The README's finding on notebook 06: which of the issue's goals (06_conditional_goals.csv)
+    were met and which were not, each with its source and measured value against its target."""
+    rows = goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False)
+    described = [(f"{g} ({s}: {m:.3f} against {t:.3f})", ok) for g, s, m, t, ok in rows]
+    met = [text for text, ok in described if ok]
+    missed = [text for text, ok in described if not ok]
+    return f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}."
+
+
 def results_markdown(results_dir, n_heldout, k_samples):
     """The README results section of notebook 06, rendered from its saved tables (``n_heldout`` and
     ``k_samples``: the notebook's parameters of the run that made them)."""

@@ -148,6 +148,7 @@ def findings_markdown(results_dir="results", n_boot=None, seed=None):
     """The README's findings in brief, as bullets computed from the tables in ``results_dir`` (each
     experiment's own sentence functions), so that no finding outlives the numbers it quotes."""
     from helpers.a2c_findings import readme_findings
+    from helpers.conditional_experiment import goals_sentence
     from helpers.gan_findings import trade_off_sentence
     from helpers.reward_findings import effects_sentences
 
@@ -174,12 +175,8 @@ def findings_markdown(results_dir="results", n_boot=None, seed=None):
         bullets.append(f"* **A2C warm start**: not produced yet ({err}).")
     try:
         goals = load_csv(results_dir / "06_conditional_goals.csv")
-        rows = goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False)
-        described = [(f"{g} ({s}: {m:.3f} against {t:.3f})", ok) for g, s, m, t, ok in rows]
-        met = [text for text, ok in described if ok]
-        missed = [text for text, ok in described if not ok]
         bullets.append("* **Generators that know the task** (notebook 06), the issue's goals on held-out maps: "
-                       f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}.")
+                       + goals_sentence(goals))
     except ArtifactError as err:
         bullets.append(f"* **Generators that know the task**: not produced yet ({err}).")
     try:

@@ -85,3 +85,16 @@ def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
     probs = np.tile(np.array([0.1, 0.2, 0.3, 0.4]), (20000, 1))
     freq = np.bincount(C.draw_actions(probs, np.random.default_rng(0)), minlength=4) / 20000
     assert np.allclose(freq, [0.1, 0.2, 0.3, 0.4], atol=0.015)
+
+
+def test_the_goals_sentence_splits_met_from_missed_goals_and_names_none():
+    import pandas as pd
+
+    from helpers import conditional_experiment as cx
+
+    goals = pd.DataFrame({"goal": ["solve", "diverse"], "source": ["cGAN", "cVAE"], "measured": [0.91, 0.2],
+                          "target": [0.9, 0.5], "met": [True, False]})
+    assert cx.goals_sentence(goals) == ("met: solve (cGAN: 0.910 against 0.900). "
+                                        "Not met: diverse (cVAE: 0.200 against 0.500).")
+    assert cx.goals_sentence(goals.assign(met=False)).startswith("met: none. Not met: solve (cGAN")
+    assert cx.goals_sentence(goals.assign(met=True)).endswith("Not met: none.")

@@ -23,11 +23,16 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::R
 
 # ----------------------------------------------------------------------------- units (run on the workers)
 
+def call_line(x, seed):
+    """The line a unit's call leaves in the call log (from its parameters)."""
+    return f"{x} {seed}"
+
+
 def noisy_unit(x, seed, log=None):
     """A seeded result with a known answer; appends its parameters to ``log`` when given."""
     if log is not None:
         with open(log, "a") as f:
-            f.write(f"{x} {seed}\n")
+            f.write(call_line(x, seed) + "\n")
     return {"y": 10 * x + seed, "draw": float(np.random.default_rng(seed).random())}
 
 
@@ -125,7 +130,7 @@ def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_p
     with pytest.raises(KeyboardInterrupt):
         run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=StopAfter(2))
     files = sorted((tmp_path / "sweep" / "units").glob("*.json"))
-    finished = {"{x} {seed}".format(**json.loads(f.read_text())["params"]) for f in files}
+    finished = {call_line(**json.loads(f.read_text())["params"]) for f in files}
     assert len(files) == len(finished) == 2
     log.write_text("")
     resumed = run_sweep(noisy_unit, GRID, tmp_path / "sweep", client, fixed=dict(log=str(log)), progress=False)
@@ -133,7 +138,7 @@ def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_p
     # here too, so the check is on which units ran, not on how many calls were logged
     second_calls = set(log.read_text().splitlines())
     assert resumed.attrs["resumed"] == 2 and not finished & second_calls  # the finished units were not run again
-    assert second_calls == {f"{u['x']} {u['seed']}" for u in GRID} - finished  # the others were
+    assert second_calls == {call_line(**u) for u in GRID} - finished  # the others were
     fresh = run_sweep(noisy_unit, GRID, tmp_path / "fresh", client, fixed=dict(log=str(log)), progress=False)
     pd.testing.assert_frame_equal(results(resumed), results(fresh))
 
