@@ -18,11 +18,11 @@ $(STAMP): requirements.txt pyproject.toml
 # the pinned packages, and the project's Jupyter kernel (gan-rl-venv, running this venv's Python),
 # so that `.venv/bin/jupyter lab` lists it right away
 venv: $(STAMP)
-	@$(BIN)/python -m helpers.pipeline --register-kernel
+	@$(BIN)/python -m helpers.run.pipeline --register-kernel
 
 # every notebook at the dissertation's scale; executed copies in results/, artifacts in data/
 reproduce: venv
-	$(BIN)/python -m helpers.pipeline --profile paper
+	$(BIN)/python -m helpers.run.pipeline --profile paper
 
 # unit tests, and beside them (a second job: the machine has 2 cores) the quick profile through
 # papermill followed by nbval against the committed references
@@ -38,7 +38,7 @@ unit-tests: venv
 
 # the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?
 quick-pipeline: venv clean-quick
-	$(BIN)/python -m helpers.pipeline --profile quick
+	$(BIN)/python -m helpers.run.pipeline --profile quick
 	$(BIN)/python -m pytest -q -p no:cacheprovider tests/nbval_figures_check.py
 
 # re-execute the committed quick-profile references (in a scratch copy) and compare every output
@@ -51,7 +51,7 @@ nbval: venv
 
 # on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it)
 refresh-references: venv clean-quick
-	$(BIN)/python -m helpers.pipeline --profile quick
+	$(BIN)/python -m helpers.run.pipeline --profile quick
 	mkdir -p $(REFERENCE)
 	rm -f $(REFERENCE)/*.ipynb
 	cp $(QUICK)/notebooks/*.ipynb $(REFERENCE)/

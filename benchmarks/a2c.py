@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/a2c.py [--runs 400] [--episodes 5] [--keras-runs 4] [--workers 1 2]
 
 Workload: ``--runs`` A2C runs (the dissertation's settings) on as many seeded target maps,
-each for ``--episodes`` episodes. The compiled learner (helpers.a2c.train_a2c) runs all of
+each for ``--episodes`` episodes. The compiled learner (helpers.learners.a2c.train.train_a2c) runs all of
 them, once for each ``--workers`` count (processes the runs are dealt to). The per-step Keras
 learner (tests/a2c_reference.py: Keras models, one call per env step, a gymnasium env) runs
 the first ``--keras-runs`` of the same runs one after another; it handles one run at a time,
@@ -23,12 +23,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from a2c_reference import KerasA2C, train_a2c_reference  # noqa: E402
 
-from helpers.a2c import A2CSettings, train_a2c  # noqa: E402
-from helpers.envs import make, tables_from_maps  # noqa: E402
-from helpers.maps import EDGES, generate_map  # noqa: E402
+from helpers.learners.a2c.train import A2CSettings, train_a2c  # noqa: E402
+from helpers.env.frozenlake import make, tables_from_maps  # noqa: E402
+from helpers.env.maps import EDGES, generate_map  # noqa: E402
 
-FIRST_CALL = ("import time; t = time.perf_counter(); import numpy as np; from helpers.a2c import A2CSettings, train_a2c; "
-              "from helpers.envs import tables_from_maps; from helpers.maps import generate_map; "
+FIRST_CALL = ("import time; t = time.perf_counter(); import numpy as np; from helpers.learners.a2c.train import A2CSettings, train_a2c; "
+              "from helpers.env.frozenlake import tables_from_maps; from helpers.env.maps import generate_map; "
               "train_a2c(tables_from_maps(generate_map('top', 1)[None]), [1], A2CSettings(n_episodes=2)); "
               "print(time.perf_counter() - t)")
 

@@ -5,7 +5,7 @@ one generator call per candidate.
 
 Workload: CMA-ES in the z of notebook 03's policy generator (data/models/policy_generator.keras) on
 ``--maps`` target maps of the A2C protocol x ``--seeds`` optimiser seeds, ``--budget`` episodes each
-(helpers.latent_search.cma_search, default J). The lock-step run searches every (map, seed) pair at
+(helpers.learners.latent_search.cma_search, default J). The lock-step run searches every (map, seed) pair at
 once (one batched generator call and one compiled evaluation per generation). The reference runs the
 pairs of the first ``--reference-maps`` maps one after another, calling the generator once per
 candidate. A search depends only on its own seeds, so both give the same per-search table (checked).
@@ -20,11 +20,11 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from helpers import latent_search as ls  # noqa: E402
+from helpers.learners import latent_search as ls  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
-from helpers.envs import tables_from_maps  # noqa: E402
-from helpers.gans import load_generator  # noqa: E402
-from helpers.maps import target_maps  # noqa: E402
+from helpers.env.frozenlake import tables_from_maps  # noqa: E402
+from helpers.generators.gans import load_generator  # noqa: E402
+from helpers.env.maps import target_maps  # noqa: E402
 
 
 class PerCandidate:

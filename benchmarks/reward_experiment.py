@@ -2,23 +2,23 @@
 
     .venv/bin/python benchmarks/reward_experiment.py [--data-dir data]
 
-Uses the parameters of notebook 04's paper profile (helpers/pipeline.py), the training maps'
+Uses the parameters of notebook 04's paper profile (helpers/run/pipeline.py), the training maps'
 seeds in ``data_dir/tasks.npz`` and the trained reward generator in ``data_dir``: one run of the
 protocol with ``models/reward_generator.keras`` (what notebook 04's tables take), its paired
-tests, and one unit of the across-generator view (:func:`helpers.reward_seeds.effect_for`), which
+tests, and one unit of the across-generator view (:func:`helpers.experiments.reward.seeds.effect_for`), which
 notebook 04 repeats once per generator in notebook 02's manifest. Target: at most 60 s for the
 first on the 2-core machine; the figures vary with load.
 """
 import argparse
 import time
 
-from helpers import reward_experiment as rx
-from helpers import reward_seeds as rs
-from helpers import reward_tables as rt
+from helpers.experiments.reward import protocol as rx
+from helpers.experiments.reward import seeds as rs
+from helpers.experiments.reward import tables as rt
 from helpers.artifacts import load_npz
-from helpers.pipeline import resolved_parameters
-from helpers.qlearning import QSettings
-from helpers.reward_goals import GENERATOR_PATH, gan_sampler
+from helpers.run.pipeline import resolved_parameters
+from helpers.learners.qlearning import QSettings
+from helpers.experiments.reward.goals import GENERATOR_PATH, gan_sampler
 
 TARGET_SECONDS = 60.0
 

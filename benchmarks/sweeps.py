@@ -3,9 +3,9 @@
     .venv/bin/python benchmarks/sweeps.py [--input-dir data] [--seeds 4] [--maps 6] [--runs 5] [--episodes 1000]
                                           [--unit-maps 10] [--tasks 400]
 
-1. **Scaling.** A fixed sweep: notebook 08's A2C unit (``helpers.seed_sweeps.a2c_unit``, all four
+1. **Scaling.** A fixed sweep: notebook 08's A2C unit (``helpers.experiments.seed_sweeps.a2c_unit``, all four
    arms) under the two named settings x ``--seeds`` protocol seeds, each unit ``--maps`` maps x 4 arms x
-   ``--runs`` runs of at most ``--episodes`` episodes, run by ``helpers.sweeps.run_sweep`` on a fresh
+   ``--runs`` runs of at most ``--episodes`` episodes, run by ``helpers.run.sweeps.run_sweep`` on a fresh
    LocalCluster of 1 and then of 2 workers (one thread each). Every worker first imports TensorFlow and
    loads the kernels (not timed: a long sweep pays it once per worker). Printed: wall time of each,
    the ratio (1 worker / 2 workers), the sweep's CPU time (summed over the workers' processes) and
@@ -14,7 +14,7 @@
    ``--input-dir``); one A2C unit of ``--unit-maps`` maps x 4 arms x 10 runs x 1000 episodes per setting,
    in this process, and the same scaled to the full protocol (100 maps): the cost of one unit of a
    sweep of the full protocol; and the size of a full unit's result.
-3. **Overhead.** ``--tasks`` trivial units through ``helpers.sweeps.map_units`` on a warm 2-worker
+3. **Overhead.** ``--tasks`` trivial units through ``helpers.parallel.map_units`` on a warm 2-worker
    cluster: wall time per task, against a plain function call in this process (the reference); and the
    time to start (and close) a 2-worker LocalCluster.
 """
@@ -23,8 +23,9 @@ import json
 import tempfile
 import time
 
-from helpers import seed_sweeps as ss
-from helpers import sweeps
+from helpers.experiments import seed_sweeps as ss
+from helpers import parallel
+from helpers.run import sweeps
 
 SETTINGS = ("dissertation", "plain_sgd_sampled")
 
@@ -41,7 +42,7 @@ def warm_up(input_dir):
 
 def timed_sweep(n_workers, grid, fixed):
     """(wall s, CPU s over the workers, table) of the A2C sweep on a fresh cluster of ``n_workers``."""
-    with sweeps.connect(n_workers=n_workers, announce=False) as client, tempfile.TemporaryDirectory() as folder:
+    with parallel.connect(n_workers=n_workers, announce=False) as client, tempfile.TemporaryDirectory() as folder:
         client.run(warm_up, fixed["input_dir"])
         cpu_before = client.run(time.process_time)
         start = time.perf_counter()
@@ -67,8 +68,8 @@ def scaling(args):
 def reward_unit_cost(args):
     """One reward unit at notebook 04's size (100 repeats, 2000 episodes), after a warm-up unit."""
     from helpers.artifacts import load_npz
-    from helpers.qlearning import QSettings
-    from helpers.reward_seeds import read_manifest
+    from helpers.learners.qlearning import QSettings
+    from helpers.experiments.reward.seeds import read_manifest
 
     manifest = read_manifest(args.input_dir)
     avoid = load_npz(f"{args.input_dir}/tasks.npz", keys=["seed"])["seed"]
@@ -96,12 +97,12 @@ def unit_cost(args):
 
 def overhead(args):
     start = time.perf_counter()
-    client = sweeps.connect(n_workers=2, announce=False)
+    client = parallel.connect(n_workers=2, announce=False)
     started = time.perf_counter() - start
     try:
-        list(sweeps.map_units(trivial, range(20), client))  # warm the workers and the connection
+        list(parallel.map_units(trivial, range(20), client))  # warm the workers and the connection
         start = time.perf_counter()
-        list(sweeps.map_units(trivial, range(args.tasks), client))
+        list(parallel.map_units(trivial, range(args.tasks), client))
         per_task = (time.perf_counter() - start) / args.tasks
     finally:
         start = time.perf_counter()

@@ -93,8 +93,8 @@ def rebuild_command(notebook, profile):
         return (f"run notebooks/{notebook} by hand (it writes build/interactive/), "
                 'or set input_dir = "data" to read the committed artifacts')
     if profile in (None, "paper"):
-        return f"make reproduce (or .venv/bin/python -m helpers.pipeline --profile paper --only {notebook})"
-    return f".venv/bin/python -m helpers.pipeline --profile {profile} --only {notebook}"
+        return f"make reproduce (or .venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook})"
+    return f".venv/bin/python -m helpers.run.pipeline --profile {profile} --only {notebook}"
 
 
 def producer_hint(path):

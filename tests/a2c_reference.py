@@ -1,11 +1,11 @@
 """The reference A2C learner: one run, written the straightforward way (Keras models, one
-call per env step, a gymnasium env). The compiled learner of ``helpers.a2c`` is tested
+call per env step, a gymnasium env). The compiled learner of ``helpers.learners.a2c.train`` is tested
 against it; ``benchmarks/a2c.py`` times it. It follows the recipe in the docstring of
-``helpers/a2c.py`` and uses the same draws (``uniforms``) and initial weights (``init_nets``)."""
+``helpers/learners/a2c/train.py`` and uses the same draws (``uniforms``) and initial weights (``init_nets``)."""
 import numpy as np
 
-from helpers.a2c import A2CSettings, N_STATES, SHAPES, init_nets, learner_keys, uniforms
-from helpers.envs import N_ACTIONS
+from helpers.learners.a2c.train import A2CSettings, N_STATES, SHAPES, init_nets, learner_keys, uniforms
+from helpers.env.frozenlake import N_ACTIONS
 
 ACTOR_SIZES = (N_STATES, 4, 128, N_ACTIONS)
 CRITIC_SIZES = (N_STATES, 4, 1)
@@ -47,7 +47,7 @@ class KerasA2C:
         self._update.get_concrete_function()  # trace now, so that timing a run excludes tracing
 
     def set_nets(self, nets, i=0):
-        """Load learner ``i`` of a batched weight dict (see ``helpers.a2c.init_nets``)."""
+        """Load learner ``i`` of a batched weight dict (see ``helpers.learners.a2c.train.init_nets``)."""
         self.actor.set_weights([nets[k][i] for k in ACTOR_KEYS])
         self.critic.set_weights([nets[k][i] for k in CRITIC_KEYS])
 
@@ -107,7 +107,7 @@ def greedy_rollout_reaches_goal(env, policy, max_steps):
 
 
 def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy=None, learner=None):
-    """One run of ``helpers.a2c.train_a2c``, per step with Keras and a gymnasium env.
+    """One run of ``helpers.learners.a2c.train.train_a2c``, per step with Keras and a gymnasium env.
 
     ``learner``: an already built ``KerasA2C(seed, settings)`` (optional).
     Returns (episodes, solved, env_steps, learner).

@@ -5,7 +5,7 @@
 
 A small protocol (6 maps, 2 runs per arm, all four arms, 150 episodes, warm start 40) under the
 settings `dissertation` and `plain_sgd_sampled`, through the public protocol functions of
-helpers.a2c_experiment. --compare fails, naming the first differing column, unless every
+helpers.experiments.a2c.protocol. --compare fails, naming the first differing column, unless every
 column of the old table is equal in the new one (new columns are allowed).
 """
 import argparse
@@ -17,9 +17,9 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from helpers import a2c_experiment as ax  # noqa: E402
+from helpers.experiments.a2c import protocol as ax  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
-from helpers.gans import load_generator  # noqa: E402
+from helpers.generators.gans import load_generator  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
 
 SEED, N_MAPS, REPS = 5, 6, 2

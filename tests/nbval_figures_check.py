@@ -7,7 +7,7 @@ import nbformat
 import pytest
 
 from helpers.paths import PROFILE_DIRS, repo_path
-from helpers.pipeline import NOTEBOOKS
+from helpers.run.stages import NOTEBOOKS
 
 REFERENCE = repo_path("tests/nbval_reference")
 EXECUTED = repo_path(PROFILE_DIRS["quick"]["notebook_dir"])

@@ -1,9 +1,9 @@
 """The reference Q-learner: one task, per step on the gymnasium environment, written plainly.
-``helpers.qlearning.q_learning`` is tested against it draw for draw; ``benchmarks/collection.py``
+``helpers.learners.qlearning.q_learning`` is tested against it draw for draw; ``benchmarks/collection.py``
 times it."""
 import numpy as np
 
-from helpers.qlearning import N_DRAWS, QSettings
+from helpers.learners.qlearning import N_DRAWS, QSettings
 
 
 def choose_action(q_row, u, eps):

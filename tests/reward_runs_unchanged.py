@@ -12,9 +12,9 @@ Three small tables, through the public functions only:
   rate, novelty ...) and notebook 02's reward metrics on fixed samples.
 
 --compare fails, naming the first differing column, unless every column of each old table is
-equal in the new one (new columns are allowed). It checked the split of helpers/reward_experiment.py
+equal in the new one (new columns are allowed). It checked the split of helpers/experiments/reward/protocol.py
 (commit "Reward experiment split by concern"): written before, compared equal after, with the old
-seeded map draw still in place. The switch to helpers.maps.target_maps in the same commit then
+seeded map draw still in place. The switch to helpers.env.maps.target_maps in the same commit then
 changes the maps, as intended, so tables written before that commit no longer compare equal.
 """
 import argparse
@@ -26,11 +26,11 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from helpers import gan_metrics as gm  # noqa: E402
-from helpers import reward_experiment as rx  # noqa: E402
+from helpers.experiments import gan_eval as gm  # noqa: E402
+from helpers.experiments.reward import protocol as rx  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
-from helpers.qlearning import QSettings  # noqa: E402
+from helpers.learners.qlearning import QSettings  # noqa: E402
 
 SEED, N_REPEATS, SETTINGS = 5, 10, QSettings(n_episodes=60)
 
@@ -45,7 +45,7 @@ def stand_in():
 
 def gan_sampler(data_dir):
     try:
-        from helpers.reward_goals import gan_sampler as sampler
+        from helpers.experiments.reward.goals import gan_sampler as sampler
     except ImportError:
         sampler = rx.gan_sampler
     return sampler(data_dir)
@@ -53,7 +53,7 @@ def gan_sampler(data_dir):
 
 def paper_tables(runs):
     try:
-        from helpers.reward_tables import paper_tables as tables
+        from helpers.experiments.reward.tables import paper_tables as tables
     except ImportError:
         tables = rx.paper_tables
     return tables(runs)
@@ -78,7 +78,7 @@ def reward_tables(runs):
 
 
 def gan_metrics():
-    from helpers.gans import load_generator, sample_policies, sample_rewards
+    from helpers.generators.gans import load_generator, sample_policies, sample_rewards
 
     tasks = load_npz(repo_path("data") / "tasks.npz", keys=("policy", "maps", "reward"))
     heldout = gm.held_out_maps(10, exclude_maps=tasks["maps"])

@@ -7,10 +7,10 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from helpers import a2c_kernel as kernel
-from helpers.a2c import A2CSettings, init_nets, learner_keys, pack, train_a2c, uniforms, unpack
-from helpers.envs import make, tables_from_maps
-from helpers.maps import generate_map
+from helpers.learners.a2c import kernel, nets as layout
+from helpers.learners.a2c.train import A2CSettings, init_nets, learner_keys, pack, train_a2c, uniforms, unpack
+from helpers.env.frozenlake import make, tables_from_maps
+from helpers.env.maps import generate_map
 from helpers.paths import ROOT
 from a2c_reference import KerasA2C, train_a2c_reference
 
@@ -38,11 +38,11 @@ def test_compiled_and_keras_learners_make_the_same_updates(n_states):
     for seed in (3, 4):
         p = pack(init_nets([seed], "float64"))[0]
         start, m, g = p.copy(), np.zeros_like(p), np.empty_like(p)
-        work, keras_learner = kernel.workspace(p, 30), KerasA2C(seed, F64)
+        work, keras_learner = layout.workspace(p, 30), KerasA2C(seed, F64)
         for _ in range(6):
             s, act, r, s2, done = random_batch(rng, n_states=n_states)
-            kernel.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
-            kernel.sgd_step(p, m, g, hp, True)
+            layout.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
+            layout.sgd_step(p, m, g, hp, True)
             keras_learner.update(s, act, r, s2, done)
         ours, theirs = unpack(p), keras_learner.nets()
         for k in ours:
@@ -68,10 +68,10 @@ def test_compiled_trainer_follows_the_reference_episode_by_episode(warm, greedy)
 def shared_workers():
     """The Dask workers that ``train_a2c(workers=k)`` starts are shared by this module's calls;
     they are closed at its end (not at exit, after pytest has closed the streams Dask logs to)."""
-    from helpers import sweeps
+    from helpers import parallel
 
     yield
-    sweeps.close_shared()
+    parallel.close_shared()
 
 
 @pytest.fixture(scope="module")
@@ -137,16 +137,16 @@ def test_flushing_tiny_values_changes_no_outcome_on_the_fixture_workload(numpy_o
 
 def test_sgd_step_flushes_tiny_velocities_and_weights_only():
     settings = A2CSettings()
-    hp, tiny = settings.hyper(), settings.hyper()[kernel.TINY]
+    hp, tiny = settings.hyper(), settings.hyper()[layout.TINY]
     assert np.float32(1e-31) < tiny < np.float32(1e-29)
     p = np.array([1.0, tiny / 2, 0.5, 3 * tiny], np.float32)
     m = np.array([tiny / 3, 0.0, 1e-20, 0.0], np.float32)
-    kernel.sgd_step(p, m, np.zeros(4, np.float32), hp, True)
+    layout.sgd_step(p, m, np.zeros(4, np.float32), hp, True)
     np.testing.assert_array_equal(m, np.array([0.0, 0.0, np.float32(0.9) * np.float32(1e-20), 0.0], np.float32))
     assert p[1] == 0 and p[3] == np.float32(3 * tiny) and p[0] == 1.0
     exact = replace(settings, flush_subnormals=False).hyper()
     m2 = np.array([tiny / 3], np.float32)
-    kernel.sgd_step(np.ones(1, np.float32), m2, np.zeros(1, np.float32), exact, True)
+    layout.sgd_step(np.ones(1, np.float32), m2, np.zeros(1, np.float32), exact, True)
     assert m2[0] > 0
 
 
@@ -154,7 +154,7 @@ def test_sampled_actions_follow_pi():
     logits = np.array([0.0, 1.0, -1.0, 0.5])
     pi = np.exp(logits) / np.exp(logits).sum()
     u = (np.arange(20000) + 0.5) / 20000
-    counts = np.bincount([kernel.sample_action(logits, x) for x in u], minlength=4) / len(u)
+    counts = np.bincount([layout.sample_action(logits, x) for x in u], minlength=4) / len(u)
     np.testing.assert_allclose(counts, pi, atol=1e-3)
 
 
@@ -208,7 +208,7 @@ def test_lecun_uniform_limits_and_zero_biases():
         assert np.abs(nets[k]).max() <= limit and np.abs(nets[k]).max() > 0.9 * limit
     assert all(not nets[k].any() for k in ("b1", "b2", "b3", "c1", "c2"))
     flat = pack(nets)
-    assert flat.shape == (50, kernel.N_PARAMS)
+    assert flat.shape == (50, layout.N_PARAMS)
     for k, v in unpack(flat).items():
         np.testing.assert_array_equal(v, nets[k])
 
@@ -241,7 +241,7 @@ def test_diverged_runs_are_censored_at_the_cap():
 
 
 def test_runs_are_the_same_for_any_workers_client_and_chunking_and_report_episodes():
-    from helpers.sweeps import shared_client
+    from helpers.parallel import shared_client
 
     maps = np.stack([generate_map(e, s) for s, e in enumerate(["top", "left", "right", "bottom", "top"])])
     settings = A2CSettings(n_episodes=6)
@@ -270,7 +270,7 @@ def test_bad_settings_are_refused_by_name(change, words):
 
 
 def test_a_missing_numba_is_an_error_that_says_so():
-    code = "import sys; sys.modules['numba'] = None; import helpers.a2c"
+    code = "import sys; sys.modules['numba'] = None; import helpers.learners.a2c.train"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode != 0 and "need numba" in out.stderr
 
@@ -285,13 +285,13 @@ class Counter:
 
 
 def test_clipping_scales_each_network_gradient_to_the_norm_on_its_own():
-    g = np.zeros(kernel.N_PARAMS)
-    g[kernel.W1], g[kernel.B3] = 3.0, 4.0          # actor: norm 5
-    g[kernel.V1], g[kernel.C2] = 0.3, 0.4          # critic: norm 0.5, below the clip
-    kernel.clip_gradient(g, 1.0)
-    assert (g[kernel.W1], g[kernel.B3]) == pytest.approx((0.6, 0.8))
-    assert (g[kernel.V1], g[kernel.C2]) == (0.3, 0.4)
-    assert kernel.norm(g, 0, kernel.V1) == pytest.approx(1.0)
+    g = np.zeros(layout.N_PARAMS)
+    g[layout.W1], g[layout.B3] = 3.0, 4.0          # actor: norm 5
+    g[layout.V1], g[layout.C2] = 0.3, 0.4          # critic: norm 0.5, below the clip
+    layout.clip_gradient(g, 1.0)
+    assert (g[layout.W1], g[layout.B3]) == pytest.approx((0.6, 0.8))
+    assert (g[layout.V1], g[layout.C2]) == (0.3, 0.4)
+    assert layout.norm(g, 0, layout.V1) == pytest.approx(1.0)
 
 
 def test_recorded_pushes_are_the_advantage_weighted_logit_gradients_of_each_entry():
@@ -299,9 +299,9 @@ def test_recorded_pushes_are_the_advantage_weighted_logit_gradients_of_each_entr
     p = pack(init_nets([9], "float64"))[0]
     s, act, r, s2, done = random_batch(rng, n_states=5)
     source = rng.integers(0, 3, 30)
-    g, work, diag = np.empty_like(p), kernel.workspace(p, 30), np.zeros(len(kernel.DIAGNOSTICS))
-    kernel.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
-    kernel.record_pushes(act, source, np.arange(30), work, diag)
+    g, work, diag = np.empty_like(p), layout.workspace(p, 30), np.zeros(len(layout.DIAGNOSTICS))
+    layout.a2c_gradient(p, s, act, r, s2, 1.0 - done, np.arange(30), hp, g, work)
+    layout.record_pushes(act, source, np.arange(30), work, diag)
     nets = unpack(p)
     relu = lambda x: np.maximum(x, 0)  # noqa: E731
     value = lambda x: (relu(nets["v1"][0][x] + nets["c1"][0]) @ nets["v2"][0] + nets["c2"][0])[:, 0]  # noqa: E731
@@ -312,8 +312,8 @@ def test_recorded_pushes_are_the_advantage_weighted_logit_gradients_of_each_entr
     advantage = r + F64.gamma * value(s2) * (1 - done) - value(s)
     push = np.abs(advantage) * np.linalg.norm(pi - np.eye(4)[act], axis=1)
     for k in range(3):
-        assert diag[kernel.COUNT + k] == (source == k).sum()
-        assert diag[kernel.PUSH + k] == pytest.approx(push[source == k].sum(), rel=1e-12)
+        assert diag[layout.COUNT + k] == (source == k).sum()
+        assert diag[layout.PUSH + k] == pytest.approx(push[source == k].sum(), rel=1e-12)
 
 
 def test_a_clip_longer_than_any_gradient_changes_nothing_and_a_short_one_does():
@@ -326,4 +326,4 @@ def test_a_clip_longer_than_any_gradient_changes_nothing_and_a_short_one_does():
     np.testing.assert_array_equal(plain.diagnostics, loose.diagnostics)  # recorded before any clipping
     assert not np.allclose(plain.values, tight.values)
     # the recorded norms are those before clipping: far longer than the clip
-    assert (tight.diagnostics[:, kernel.ACTOR_GRAD] / tight.diagnostics[:, kernel.N_UPDATES] > 10 * 1e-4).all()
+    assert (tight.diagnostics[:, layout.ACTOR_GRAD] / tight.diagnostics[:, layout.N_UPDATES] > 10 * 1e-4).all()

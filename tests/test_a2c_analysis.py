@@ -6,8 +6,9 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
-from helpers import a2c_analysis as an, a2c_findings as fi
-from helpers.a2c_experiment import warm_start_diagnostics
+from helpers.experiments.a2c import analysis as an
+from helpers.experiments.a2c import findings as fi
+from helpers.experiments.a2c.protocol import warm_start_diagnostics
 
 
 def toy_runs():

@@ -1,10 +1,11 @@
 """Protocol bookkeeping of the A2C warm-start experiment: inputs, runs table, settings checks."""
 import numpy as np
 
-from helpers import a2c_analysis as an, a2c_experiment as ax
-from helpers.a2c import DIAGNOSTICS, A2CSettings, train_a2c
+from helpers.experiments.a2c import analysis as an
+from helpers.experiments.a2c import protocol as ax
+from helpers.learners.a2c.train import DIAGNOSTICS, A2CSettings, train_a2c
 from helpers.artifacts import load_csv, save_csv
-from helpers.envs import tables_from_maps
+from helpers.env.frozenlake import tables_from_maps
 
 
 def test_target_maps_are_seeded_and_avoid_given_seeds():

@@ -56,7 +56,7 @@ def test_missing_artifact_names_the_rebuild_command_of_its_profile():
     assert "rebuild" in str(err.value)
     for path, command in [
         ("build/quick/data/models/reward_generator.keras",
-         ".venv/bin/python -m helpers.pipeline --profile quick --only 02_reward_gan.ipynb"),
+         ".venv/bin/python -m helpers.run.pipeline --profile quick --only 02_reward_gan.ipynb"),
         ("data/models/policy_generator.keras", "make reproduce"),
         ("build/scratch/data/tasks.npz", "--profile scratch --only 01_data_collection.ipynb"),
     ]:
@@ -97,7 +97,7 @@ def test_keras_file_without_a_model_says_corrupt(tmp_path):
 
 
 def test_corrupt_keras_is_reported_by_the_loader_too(tmp_path):
-    from helpers.gans import load_generator
+    from helpers.generators.gans import load_generator
 
     path = tmp_path / "policy_generator.keras"
     path.write_bytes(b"\x00" * 64)

@@ -3,10 +3,10 @@ load with plain Keras, sampling follows the head."""
 import numpy as np
 import pytest
 
-from helpers import conditional as C
-from helpers import conditional_data as cd
-from helpers import conditional_metrics as cm
-from helpers.maps import EDGES, generate_map
+from helpers.generators import conditional as C
+from helpers.experiments.conditional import data as cd
+from helpers.experiments.conditional import metrics as cm
+from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras
 
 SMALL = dict(trunk=(64, 64), latent_dim=4, batch_size=64, disc_units=(64,), learning_rate=2e-3)
@@ -60,7 +60,7 @@ def test_saved_generators_load_with_plain_keras(data, tmp_path):
 
 
 def test_a_cgan_keeps_and_saves_the_discriminator_it_trained(data, tmp_path):
-    from helpers import conditional_experiment as cx
+    from helpers.experiments.conditional import protocol as cx
     maps, policies = data
     fitted = {("cgan_det", 8): fit_small("cgan", maps, policies, iterations=3),
               ("cvae", 8): fit_small("cvae", maps, policies, iterations=2)}
@@ -90,7 +90,7 @@ def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
 def test_the_goals_sentence_splits_met_from_missed_goals_and_names_none():
     import pandas as pd
 
-    from helpers import conditional_experiment as cx
+    from helpers.experiments.conditional import protocol as cx
 
     goals = pd.DataFrame({"goal": ["solve", "diverse"], "source": ["cGAN", "cVAE"], "measured": [0.91, 0.2],
                           "target": [0.9, 0.5], "met": [True, False]})

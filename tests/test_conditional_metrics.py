@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from helpers import conditional_data as cd
-from helpers import conditional_metrics as cm
-from helpers.envs import DOWN, LEFT, RIGHT
-from helpers.maps import edge_states, place
+from helpers.experiments.conditional import data as cd
+from helpers.experiments.conditional import metrics as cm
+from helpers.env.frozenlake import DOWN, LEFT, RIGHT
+from helpers.env.maps import edge_states, place
 
 N_DECISION = 64 - 7 - 1  # a map with 7 holes and one G
 

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from helpers.envs import ENV_ID, DOWN, LEFT, RIGHT, UP, make, tables_from_maps
-from helpers.maps import EDGES, generate_map
+from helpers.env.frozenlake import ENV_ID, DOWN, LEFT, RIGHT, UP, make, tables_from_maps
+from helpers.env.maps import EDGES, generate_map
 
 
 def test_registered_env_passes_check_env():

@@ -3,9 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import gan_metrics as gm
-from helpers.envs import DOWN, LEFT, RIGHT, UP
-from helpers.maps import EDGES, generate_map, place
+from helpers.experiments import gan_eval as gm
+from helpers.env.frozenlake import DOWN, LEFT, RIGHT, UP
+from helpers.env.maps import EDGES, generate_map, place
 
 GOAL_BLOCK = 68  # start of the s' block in a 132-vector
 
@@ -220,7 +220,7 @@ def test_describe_verdicts_groups_every_judged_metric():
 # ----------------------------------------------------------------------------- computed statements
 
 def test_verdict_words_are_read_back_from_the_verdicts():
-    from helpers import gan_findings as gf
+    from helpers.experiments import gan_findings as gf
 
     assert gf.worse_than("beats independent; worse than resample") == {"resample"}
     assert gf.worse_than("worse than resample and independent") == {"resample", "independent"}
@@ -235,7 +235,7 @@ def test_verdict_words_are_read_back_from_the_verdicts():
 
 
 def test_seed_summary_spans_the_seeds():
-    from helpers import gan_findings as gf
+    from helpers.experiments import gan_findings as gf
 
     seeds = pd.DataFrame({"variant": ["x", "x", "y"], "gan_seed": [1, 2, 1], "single-goal rate": [0.2, 0.6, 0.5],
                           "multi-peak rate": [0.1, 0.3, 0.2], "distinct goals": [10, 13, 9],
@@ -246,7 +246,7 @@ def test_seed_summary_spans_the_seeds():
 
 
 def test_trade_off_sentence_reads_both_settings_the_right_way_round():
-    from helpers import gan_findings as gf
+    from helpers.experiments import gan_findings as gf
 
     table = pd.DataFrame({"GAN (instance-noise)": [0.4, 20, 0.2], "GAN (dissertation)": [0.7, 8, 0.3]},
                          index=["single-goal rate", "distinct goals", "coverage gap (TV to 1/4 each)"])

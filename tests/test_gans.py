@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from helpers import gans
-from helpers.maps import EDGES, generate_map
+from helpers.generators import gans
+from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras, tf
 
 TINY = gans.with_settings(gans.REWARD_SETTINGS, name="test", iterations=3)

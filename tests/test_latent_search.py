@@ -1,10 +1,10 @@
-"""Latent and raw policy search (helpers/latent_search.py) on maps with known answers."""
+"""Latent and raw policy search (helpers/learners/latent_search.py) on maps with known answers."""
 import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import latent_search as ls
-from helpers.envs import DOWN, LEFT, RIGHT, tables_from_maps
+from helpers.learners import latent_search as ls
+from helpers.env.frozenlake import DOWN, LEFT, RIGHT, tables_from_maps
 
 
 def desc(rows):
@@ -80,7 +80,7 @@ def test_random_raw_search_needs_one_over_p_episodes():
     # S at (0, 0), G just below it: a uniformly random policy solves with some probability p
     # (measured on 20000 independent random policies); one episode per candidate, so the
     # episodes to the first solve are geometric with mean 1 / p
-    from helpers.policies import reaches_goal
+    from helpers.env.policies import reaches_goal
 
     small = desc(["SFFFFFFF", "GFFFFFFF"] + ["FFFFFFFF"] * 6)
     tables = tables_from_maps(np.stack([small]))
@@ -92,7 +92,7 @@ def test_random_raw_search_needs_one_over_p_episodes():
 
 
 def test_generator_space_returns_the_generators_softmax():
-    from helpers import gans
+    from helpers.generators import gans
 
     settings = gans.with_settings(gans.POLICY_SETTINGS, latent_dim=4)
     gen = gans.build_policy_generator(settings)
@@ -105,7 +105,7 @@ def test_generator_space_returns_the_generators_softmax():
 
 
 def test_ratio_of_restricted_means_resamples_maps_with_both_values():
-    from helpers.generators_in_use import ratio_of_means
+    from helpers.experiments.in_use import ratio_of_means
 
     est = ratio_of_means([2.0, 4.0, 6.0], [1.0, 2.0, 3.0], n_boot=200, seed=0)
     assert (est.estimate, est.low, est.high) == (2.0, 2.0, 2.0)   # every resample keeps the pairs: exactly 2
@@ -114,7 +114,7 @@ def test_ratio_of_restricted_means_resamples_maps_with_both_values():
 
 
 def test_search_episodes_are_charged_to_the_latent_arm_and_censored_at_the_cap():
-    from helpers.generators_in_use import charge
+    from helpers.experiments.in_use import charge
 
     frame = pd.DataFrame({"arm": ["latent", "latent", "cvae"], "map": [0, 1, 0], "rep": [0, 0, 0],
                           "episodes": [30, 995, 30], "solved": [True, True, True]})

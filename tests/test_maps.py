@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from helpers.maps import EDGES, OPPOSITE, edge_cells, generate_map, has_path, max_holes
+from helpers.env.maps import EDGES, OPPOSITE, edge_cells, generate_map, has_path, max_holes
 
 SEEDS = range(60)
 

@@ -9,12 +9,12 @@ import sys
 import nbformat
 import pytest
 
-from helpers import pipeline
+from helpers.run import pipeline, stages
 from helpers.paths import ROOT
 
 REFERENCE = ROOT / "tests" / "nbval_reference"
 SANITIZE = ROOT / "tests" / "nbval_sanitize.cfg"
-NOTEBOOKS = list(pipeline.NOTEBOOKS)
+NOTEBOOKS = list(stages.NOTEBOOKS)
 # the kernel as `make nbval` starts it: tests/conftest.py's Agg backend would hide every figure
 KERNEL_ENV = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
 

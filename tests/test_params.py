@@ -3,10 +3,11 @@ raised by the notebooks themselves before any work (in a real kernel) and by the
 import papermill
 import pytest
 
-from helpers import params
-from helpers.params import ParameterError
+from helpers.run import params
+from helpers.run.params import ParameterError
 from helpers.paths import ROOT
-from helpers.pipeline import ensure_kernel, parameters_cell
+from helpers.run.pipeline import ensure_kernel
+from helpers.run.stages import parameters_cell
 
 
 def defaults(notebook):
@@ -81,7 +82,7 @@ def test_each_notebook_stops_at_its_top_with_a_one_line_error(tmp_path, notebook
 def test_notebook_05_defaults_rebuild_every_named_setting_unchanged():
     from dataclasses import replace
 
-    from helpers import a2c_experiment as ax
+    from helpers.experiments.a2c import protocol as ax
 
     own = defaults("05_a2c_warm_start.ipynb")
     base = {k: own[k] for k in ("n_episodes", "warm_start", "eps_start", "lr", "momentum", "nesterov", "gamma",
@@ -97,7 +98,7 @@ def test_notebook_05_defaults_rebuild_every_named_setting_unchanged():
 
 @pytest.mark.parametrize("notebook", ["02_reward_gan.ipynb", "03_policy_gan.ipynb"])
 def test_gan_notebook_defaults_are_the_named_settings(notebook):
-    from helpers import gans
+    from helpers.generators import gans
 
     own = defaults(notebook)
     training = {k: own[k] for k in ("iterations", "learning_rate", "beta_1", "beta_2", "batch_size")}
@@ -111,7 +112,7 @@ def test_gan_notebook_defaults_are_the_named_settings(notebook):
 def test_gan_settings_are_frozen_and_every_field_is_described():
     import dataclasses
 
-    from helpers import gans
+    from helpers.generators import gans
 
     with pytest.raises(dataclasses.FrozenInstanceError):
         gans.REWARD_SETTINGS.iterations = 1

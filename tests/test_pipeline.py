@@ -9,10 +9,13 @@ import pandas as pd
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from helpers import params, pipeline, report
+from helpers.run import params
+from helpers.run import pipeline, stages
+from helpers import markdown
+from helpers.run import readme as report
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
 
-NOTEBOOKS = list(pipeline.NOTEBOOKS)
+NOTEBOOKS = list(stages.NOTEBOOKS)
 
 
 def read(notebook):
@@ -29,7 +32,7 @@ def parameter_names(notebook):
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "helpers.pipeline", *args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "helpers.run.pipeline", *args], cwd=ROOT, capture_output=True, text=True,
                           timeout=120)
 
 
@@ -40,14 +43,14 @@ def test_paper_profile_injects_only_output_locations(notebook):
     injected = pipeline.parameters(notebook, "paper")
     assert set(injected) <= set(pipeline.OUTPUT_PARAMETERS), f"paper injects {set(injected) - set(pipeline.OUTPUT_PARAMETERS)}"
     assert injected == {k: PROFILE_DIRS["paper"][k] for k in pipeline.OUTPUT_PARAMETERS if k in parameter_names(notebook)}
-    assert set(pipeline.NOTEBOOKS[notebook]) <= {"quick", "paper"} and not pipeline.NOTEBOOKS[notebook].get("paper")
+    assert set(stages.NOTEBOOKS[notebook]) <= {"quick", "paper"} and not stages.NOTEBOOKS[notebook].get("paper")
 
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_quick_profile_parameters_exist_and_make_the_run_smaller(notebook):
     names = parameter_names(notebook)
-    own = pipeline.parameters_cell(ROOT / "notebooks" / notebook)
-    for name, value in pipeline.NOTEBOOKS[notebook]["quick"].items():
+    own = stages.parameters_cell(ROOT / "notebooks" / notebook)
+    for name, value in stages.NOTEBOOKS[notebook]["quick"].items():
         assert name in names, f"{notebook} has no parameter {name}"
         assert shrinks(value, own[name]), f"quick {name}={value} does not shrink {own[name]}"
 
@@ -67,14 +70,14 @@ def shrinks(quick, paper):
 def test_every_parameter_has_a_rule_and_the_defaults_pass(notebook):
     names = parameter_names(notebook)
     assert set(names) == set(params.RULES[notebook]), f"rules differ from the parameters cell of {notebook}"
-    params.check(notebook, pipeline.parameters_cell(ROOT / "notebooks" / notebook))
+    params.check(notebook, stages.parameters_cell(ROOT / "notebooks" / notebook))
     for profile in PROFILE_DIRS:
         params.check(notebook, pipeline.resolved_parameters(notebook, profile))
 
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_a_run_by_hand_reads_committed_inputs_and_writes_only_scratch(notebook):
-    own = pipeline.parameters_cell(ROOT / "notebooks" / notebook)
+    own = stages.parameters_cell(ROOT / "notebooks" / notebook)
     for key, value in INTERACTIVE.items():
         if key in own:
             assert own[key] == value, f"{notebook}: {key} defaults to {own[key]!r}, not {value!r}"
@@ -118,7 +121,7 @@ def test_only_accepts_numbers_and_stems_in_pipeline_order():
 
 @pytest.mark.parametrize("only", [["02_reward_gam"], ["99"], []])
 def test_bad_only_lists_the_valid_names(only):
-    with pytest.raises(pipeline.PipelineError) as err:
+    with pytest.raises(stages.PipelineError) as err:
         pipeline.select(only)
     assert all(nb in str(err.value) for nb in NOTEBOOKS)
 
@@ -150,7 +153,7 @@ def test_bad_parameter_value_is_refused_before_running():
 
 
 def test_paper_profile_refuses_changed_parameters():
-    with pytest.raises(pipeline.PipelineError, match="not allowed with --profile paper"):
+    with pytest.raises(stages.PipelineError, match="not allowed with --profile paper"):
         pipeline.plan("paper", ["04"], {"n_episodes": 5})
 
 
@@ -187,14 +190,14 @@ def test_report_writes_between_markers_only():
 
 def test_frame_markdown_flattens_two_level_columns():
     frame = pd.concat({"ours": pd.DataFrame({"a": [0.5]}), "theirs": pd.DataFrame({"a": [1.0]})}, axis=1)
-    md = report.frame_markdown(frame)
+    md = markdown.frame_markdown(frame)
     assert md.splitlines()[0] == "| | ours / a | theirs / a |"
     assert md.splitlines()[2] == "| 0 | 0.50 | 1.00 |"
 
 
 def test_frame_markdown_prints_counts_as_integers():
     frame = pd.DataFrame({"a": [100.0, 0.25]}, index=["count", "mean"])
-    assert report.frame_markdown(frame).splitlines()[2:] == ["| count | 100 |", "| mean | 0.25 |"]
+    assert markdown.frame_markdown(frame).splitlines()[2:] == ["| count | 100 |", "| mean | 0.25 |"]
 
 
 def test_missing_results_are_reported_not_invented(tmp_path):
@@ -215,7 +218,7 @@ def test_timings_carry_this_machines_core_count(tmp_path):
 
 def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
     dirs = {**PROFILE_DIRS["scratch"], "input_dir": str(tmp_path), "data_dir": str(tmp_path)}
-    with pytest.raises(pipeline.PipelineError, match="05_a2c_warm_start.ipynb: missing artifact .*tasks.npz: it is made"):
+    with pytest.raises(stages.PipelineError, match="05_a2c_warm_start.ipynb: missing artifact .*tasks.npz: it is made"):
         pipeline.plan("scratch", ["05"], dirs=dirs)
     assert len(pipeline.plan("scratch", ["01", "03", "05"], dirs=dirs)) == 3  # made earlier in the same run
 
@@ -248,7 +251,7 @@ def test_committed_results_were_made_from_the_committed_artifacts(notebook):
     for path, recorded in {**meta["inputs"], **meta["outputs"]}.items():
         assert (ROOT / path).exists() and digest(ROOT / path) == recorded, (
             f"{path} changed after results/{notebook} was made: rerun it with "
-            f".venv/bin/python -m helpers.pipeline --profile paper --only {notebook} (and the stages after it)")
+            f".venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook} (and the stages after it)")
 
 
 def test_a_finished_stage_records_what_it_read_and_wrote():

@@ -35,7 +35,7 @@ import os
 import sys
 from pathlib import Path
 
-from helpers import pipeline
+from helpers.run import pipeline
 
 tmp = Path(sys.argv[1])
 dirs = {k: str(tmp / k) for k in ("data_dir", "results_dir", "notebook_dir", "running_dir", "failed_dir")}

@@ -1,10 +1,10 @@
-"""Following policies (helpers/policies.py) on hand-made grids with known answers."""
+"""Following policies (helpers/env/policies.py) on hand-made grids with known answers."""
 import numpy as np
 import pytest
 
-from helpers.envs import DOWN, LEFT, UP, open_grid_next_state, tables_from_maps
-from helpers.maps import edge_states, place
-from helpers.policies import reaches, reaches_goal, solves, walk
+from helpers.env.frozenlake import DOWN, LEFT, UP, open_grid_next_state, tables_from_maps
+from helpers.env.maps import edge_states, place
+from helpers.env.policies import reaches, reaches_goal, solves, walk
 
 GRID = open_grid_next_state()
 

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from helpers.envs import make, tables_from_maps
-from helpers.maps import EDGES, generate_map
-from helpers.qlearning import QSettings, choose_action, greedy_policy, q_learning
+from helpers.env.frozenlake import make, tables_from_maps
+from helpers.env.maps import EDGES, generate_map
+from helpers.learners.qlearning import QSettings, choose_action, greedy_policy, q_learning
 from qlearning_reference import q_learning_reference
 
 SETTINGS = QSettings(n_episodes=300)

@@ -1,9 +1,10 @@
-"""The discriminator regulariser's compiled gradient (helpers/regularised.py) against TensorFlow's autodiff."""
+"""The discriminator regulariser's compiled gradient (helpers/learners/a2c/regulariser.py) against TensorFlow's autodiff."""
 import numpy as np
 import pytest
 
-from helpers import a2c, a2c_kernel as kernel
-from helpers import regularised as rg
+from helpers.learners.a2c import train as a2c
+from helpers.learners.a2c import kernel, nets as layout
+from helpers.learners.a2c import regulariser as rg
 
 
 def actor_in_tf(tf, weights):
@@ -19,14 +20,14 @@ def autodiff(discriminator, p, lam, task=None, sigmoid_inside=True):
     from helpers.tf_setup import tf
 
     nets = a2c.unpack(p[None])
-    weights = {k: tf.Variable(nets[k][0]) for k in kernel.ACTOR_KEYS}
+    weights = {k: tf.Variable(nets[k][0]) for k in layout.ACTOR_KEYS}
     with tf.GradientTape() as tape:
         pi = tf.cast(actor_in_tf(tf, weights), tf.float32)[None]
         out = discriminator(pi if task is None else [pi, tf.constant(task[None], tf.float32)], training=False)
         log_d = tf.math.log(out) if sigmoid_inside else tf.math.log_sigmoid(out)
         value = -lam * tf.cast(tf.reduce_sum(log_d), tf.float64)
-    grads = tape.gradient(value, [weights[k] for k in kernel.ACTOR_KEYS])
-    return float(value.numpy()), {k: g.numpy() for k, g in zip(kernel.ACTOR_KEYS, grads)}
+    grads = tape.gradient(value, [weights[k] for k in layout.ACTOR_KEYS])
+    return float(value.numpy()), {k: g.numpy() for k, g in zip(layout.ACTOR_KEYS, grads)}
 
 
 def compiled(discriminator, p, lam, task=None):
@@ -39,7 +40,7 @@ def compiled(discriminator, p, lam, task=None):
 def actor_weights(seed):
     p = a2c.pack(a2c.init_nets([seed], "float64"))[0]
     rng = np.random.default_rng(seed)
-    p[kernel.B1:kernel.B1 + kernel.H1] = rng.uniform(0, 0.5, kernel.H1)   # live first-layer units at most states
+    p[layout.B1:layout.B1 + layout.H1] = rng.uniform(0, 0.5, layout.H1)   # live first-layer units at most states
     return p
 
 
@@ -47,14 +48,14 @@ def check(value, grads, ref_value, ref_grads):
     assert value == pytest.approx(ref_value, rel=1e-4)
     scale = max(np.abs(g).max() for g in ref_grads.values())
     assert scale > 0
-    for k in kernel.ACTOR_KEYS:
+    for k in layout.ACTOR_KEYS:
         np.testing.assert_allclose(grads[k], ref_grads[k], atol=1e-4 * scale, err_msg=k)
-    for k in kernel.CRITIC_KEYS:
+    for k in layout.CRITIC_KEYS:
         assert not grads[k].any()   # the regulariser touches the actor only
 
 
 def test_unconditional_discriminator_gradient_matches_autodiff():
-    from helpers import gans
+    from helpers.generators import gans
 
     gans.seed_everything(3)
     d = gans.build_policy_discriminator()
@@ -63,7 +64,7 @@ def test_unconditional_discriminator_gradient_matches_autodiff():
 
 
 def test_conditional_discriminator_gradient_matches_autodiff():
-    from helpers import conditional as C
+    from helpers.generators import conditional as C
 
     settings = C.CondSettings(kind="cgan", disc_units=(64, 32))
     C.seed_everything(4)
@@ -74,7 +75,7 @@ def test_conditional_discriminator_gradient_matches_autodiff():
 
 
 def test_conditional_export_needs_the_task():
-    from helpers import conditional as C
+    from helpers.generators import conditional as C
 
     d = C.build_discriminator(C.CondSettings(kind="cgan", disc_units=(8,)))
     with pytest.raises(ValueError, match="task planes"):
@@ -86,10 +87,10 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
     # exactly -lr * (its gradient at the weights before the update)
     from dataclasses import replace
 
-    from helpers import gans
-    from helpers.a2c_experiment import SETTINGS
-    from helpers.envs import tables_from_maps
-    from helpers.maps import generate_map
+    from helpers.generators import gans
+    from helpers.experiments.a2c.protocol import SETTINGS
+    from helpers.env.frozenlake import tables_from_maps
+    from helpers.env.maps import generate_map
 
     gans.seed_everything(3)
     disc = rg.export_discriminator(gans.build_policy_discriminator())
@@ -100,7 +101,7 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
         s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=lam, disc_every=1, max_train_steps=40)
         p = p0.copy()
         out = kernel.train_run(p, tables.next_state[0], tables.reward[0], tables.terminal[0], tables.goal[0],
-                            tables.start[0], kernel.learner_keys([1])[0], np.full(64, -1), s.hyper(), 1, 0,
+                            tables.start[0], layout.learner_keys([1])[0], np.full(64, -1), s.hyper(), 1, 0,
                             s.eps_start, s.buffer_size, s.batch_size, s.max_train_steps, s.max_eval_steps,
                             False, s.nesterov, disc[0], disc[1], disc[2], s.disc_every)
         assert out[3] == 40   # 40 steps: the replay fills at the last one, so exactly one update

@@ -1,15 +1,15 @@
-"""Tests of the reward warm-start protocol (helpers/reward_experiment.py)."""
+"""Tests of the reward warm-start protocol (helpers/experiments/reward/protocol.py)."""
 import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import reward_experiment as rx
-from helpers import reward_goals as rg
-from helpers import reward_tables as rt
+from helpers.experiments.reward import protocol as rx
+from helpers.experiments.reward import goals as rg
+from helpers.experiments.reward import tables as rt
 from helpers.artifacts import ArtifactError
-from helpers.maps import OPPOSITE, edge_states, has_path, target_maps
-from helpers.qlearning import QSettings
-from helpers.rewards import NEXT_BLOCK, N_FEATURES, reward_table
+from helpers.env.maps import OPPOSITE, edge_states, has_path, target_maps
+from helpers.learners.qlearning import QSettings
+from helpers.env.rewards import NEXT_BLOCK, N_FEATURES, reward_table
 from reward_stand_in import one_hot_sampler
 
 SMALL = QSettings(n_episodes=40)

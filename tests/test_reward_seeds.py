@@ -1,11 +1,11 @@
-"""The reward warm start across generators and seeds (helpers/reward_seeds.py, reward_findings.py)."""
+"""The reward warm start across generators and seeds (helpers/experiments/reward/seeds.py, reward_findings.py)."""
 import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import reward_findings as rf
-from helpers import reward_seeds as rs
-from helpers import reward_tables as rt
+from helpers.experiments.reward import findings as rf
+from helpers.experiments.reward import seeds as rs
+from helpers.experiments.reward import tables as rt
 from helpers import stats
 from helpers.artifacts import ArtifactError
 

@@ -1,9 +1,9 @@
 import numpy as np
 
-from helpers.envs import tables_from_maps
-from helpers.maps import EDGES, generate_map
-from helpers.qlearning import QSettings, q_learning
-from helpers.rewards import (A_BLOCK, N_FEATURES, NEXT_BLOCK, S_BLOCK, arrival_reward, features, fit_reward,
+from helpers.env.frozenlake import tables_from_maps
+from helpers.env.maps import EDGES, generate_map
+from helpers.learners.qlearning import QSettings, q_learning
+from helpers.env.rewards import (A_BLOCK, N_FEATURES, NEXT_BLOCK, S_BLOCK, arrival_reward, features, fit_reward,
                              fit_task_rewards, goal_state, observed_transitions, predict, reward_table)
 
 

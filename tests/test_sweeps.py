@@ -12,7 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import sweeps
+from helpers import parallel
+from helpers.paths import ROOT
+from helpers.run import sweeps
 
 # the code version in the units' keys is pinned: others' edits of helpers/ while a test runs must not
 # make its finished units look stale
@@ -65,7 +67,7 @@ GRID = sweeps.grid(x=[0, 1, 2], seed=[5, 6])
 
 @pytest.fixture(scope="module")
 def client():
-    with sweeps.connect(n_workers=2, announce=False) as c:
+    with parallel.connect(n_workers=2, announce=False) as c:
         yield c
 
 
@@ -190,15 +192,15 @@ def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(clien
 
 
 def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are_named(client, monkeypatch):
-    monkeypatch.setenv(sweeps.SCHEDULER_ENV, "tcp://127.0.0.1:9")
-    with pytest.raises(sweeps.SchedulerError, match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
+    monkeypatch.setenv(parallel.SCHEDULER_ENV, "tcp://127.0.0.1:9")
+    with pytest.raises(parallel.SchedulerError, match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
                                                     r"GAN_RL_SCHEDULER\)"):
-        sweeps.connect(timeout=1, announce=False)
-    with sweeps.connect(scheduler=client.scheduler.address, announce=False) as outside:
+        parallel.connect(timeout=1, announce=False)
+    with parallel.connect(scheduler=client.scheduler.address, announce=False) as outside:
         assert outside.scheduler.address == client.scheduler.address
         assert len(outside.scheduler_info()["workers"]) >= 1
-    with pytest.raises(sweeps.SchedulerError, match=r"'nonsense://x' \(named by the scheduler parameter\)"):
-        sweeps.connect(scheduler="nonsense://x", timeout=1, announce=False)
+    with pytest.raises(parallel.SchedulerError, match=r"'nonsense://x' \(named by the scheduler parameter\)"):
+        parallel.connect(scheduler="nonsense://x", timeout=1, announce=False)
 
 
 # ----------------------------------------------------------------------------- notebook 08's views
@@ -217,7 +219,7 @@ def a2c_table(shift):
 
 
 def test_a2c_effects_are_per_map_differences_per_seed_and_pooled_over_seeds():
-    from helpers import seed_sweeps as ss
+    from helpers.experiments import seed_sweeps as ss
 
     effects = ss.a2c_effects(a2c_table({"gan": -0.1, "random": 0.0}), n_boot=200)
     assert len(effects) == 2 * 2 * 2 + 2 * 2  # (setting, seed, arm) rows, then (setting, arm) pooled
@@ -238,7 +240,7 @@ def test_unit_costs_of_an_empty_folder_say_to_run_the_sweep(tmp_path):
 
 
 def test_the_readme_a2c_table_counts_the_seeds_on_each_side_of_zero():
-    from helpers import seed_sweeps as ss
+    from helpers.experiments import seed_sweeps as ss
 
     table = a2c_table({"gan": -0.1, "random": 0.0})
     rows = ss.a2c_readme_table(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
@@ -250,7 +252,7 @@ def test_the_readme_a2c_table_counts_the_seeds_on_each_side_of_zero():
 
 
 def test_the_readme_reward_table_counts_each_experiment_seeds_own_units():
-    from helpers import seed_sweeps as ss
+    from helpers.experiments import seed_sweeps as ss
 
     effects = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 1, 2, 2],
                             "CI low": [-0.3, -0.2, 0.1, -0.1], "CI high": [-0.1, 0.1, 0.2, 0.1]})
@@ -261,3 +263,21 @@ def test_the_readme_reward_table_counts_each_experiment_seeds_own_units():
     assert rows["units"].tolist() == [2, 2, 4]
     assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]
     assert rows.loc["all", "GAN seeds x maps"] == "2 x 10" and rows.loc[2, "95% CI"] == "+0.000 to +0.100"
+
+
+def test_the_code_version_hashes_every_subpackage_recursively(tmp_path):
+    import shutil
+
+    copy = tmp_path / "helpers"
+    shutil.copytree(ROOT / "helpers", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert sweeps.code_version(copy) == sweeps.code_version()
+    deep = sorted(p for p in copy.rglob("*.py") if len(p.relative_to(copy).parts) >= 3)
+    assert deep, "helpers/ has modules two levels down (e.g. learners/a2c/kernel.py)"
+    for path in (deep[0], copy / "env" / "maps.py"):
+        before = sweeps.code_version(copy)
+        path.write_text(path.read_text() + "\n# a change\n")
+        assert sweeps.code_version(copy) != before, f"a change to {path.relative_to(copy)} must make new unit keys"
+    moved = copy / "env" / "maps.py"
+    before = sweeps.code_version(copy)
+    moved.rename(copy / "env" / "maps_moved.py")
+    assert sweeps.code_version(copy) != before, "a renamed module must make new unit keys"

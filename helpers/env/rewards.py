@@ -1,0 +1,100 @@
+"""Reward functions as 132-vectors: linear regression of r on one-hot (s | a | s').
+
+A reward vector w holds three blocks, w = [w_s (64) | w_a (4) | w_s' (64)], and
+R(s, a, s') = w_s[s] + w_a[a] + w_s'[s']. Position k of the s block is state k on
+every map, so the blocks line up across tasks.
+
+Identifiability: the design is rank-deficient (each one-hot block sums to one in every
+row, so a constant can move between blocks; states or actions never seen give empty
+columns), so the exact least-squares fits form an affine family. We take the one that
+minimises  LAMBDA² (‖w_s‖² + ‖w_a‖²) + ‖w_s'‖²: a unique choice, which puts reward on the
+arrival cell wherever the data allow (FrozenLake pays for arriving in G) and leaves
+never-seen columns at 0.
+"""
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import scipy.linalg
+from threadpoolctl import threadpool_limits
+
+from helpers.env.frozenlake import N_ACTIONS
+
+N_STATES = 64
+S_BLOCK = slice(0, N_STATES)
+A_BLOCK = slice(N_STATES, N_STATES + N_ACTIONS)
+NEXT_BLOCK = slice(N_STATES + N_ACTIONS, 2 * N_STATES + N_ACTIONS)
+N_FEATURES = 2 * N_STATES + N_ACTIONS  # 132
+LAMBDA = 1000.0  # weight of the s and a blocks in the norm that picks one fit
+
+
+def features(s, a, s2):
+    """One-hot rows (n, 132) for transitions (s, a, s')."""
+    s, a, s2 = (np.atleast_1d(x) for x in (s, a, s2))
+    x = np.zeros((len(s), N_FEATURES))
+    rows = np.arange(len(s))
+    x[rows, s] = 1.0
+    x[rows, N_STATES + a] = 1.0
+    x[rows, N_STATES + N_ACTIONS + s2] = 1.0
+    return x
+
+
+def observed_transitions(visited, next_state, reward):
+    """The distinct (s, a, s', r) tuples of one deterministic task, from its visited (s, a) mask."""
+    s, a = np.nonzero(visited)
+    return s, a, next_state[s, a], reward[s, a]
+
+
+def fit_reward(s, a, s2, r):
+    """The exact-as-possible least-squares reward vector (132,) of minimum weighted norm."""
+    x = features(s, a, s2)
+    weight = np.ones(N_FEATURES)
+    weight[S_BLOCK] = weight[A_BLOCK] = LAMBDA
+    x, r = x / weight, np.asarray(r, dtype=np.float64)
+    try:
+        v, *_ = np.linalg.lstsq(x, r, rcond=None)  # SVD-based (gelsd), the fastest
+    except np.linalg.LinAlgError:  # gelsd fails to converge on a few tasks: QR-based, also minimum-norm
+        v, *_ = scipy.linalg.lstsq(x, r, lapack_driver="gelsy")
+    return v / weight
+
+
+def fit_task_rewards(visited, next_state, reward, threads=2):
+    """Reward vectors (N, 132) of N tasks, each fitted on its own observed tuples.
+
+    The fits are small and independent: they run on ``threads`` threads (LAPACK releases the
+    GIL), each with one BLAS thread, so the result is the same for any number of threads."""
+    def fit(task):
+        return fit_reward(*observed_transitions(*task))
+
+    with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(threads) as pool:
+        return np.stack(list(pool.map(fit, zip(visited, next_state, reward))))
+
+
+def predict(w, s, a, s2):
+    """R(s, a, s') under reward vector ``w``."""
+    return features(s, a, s2) @ np.asarray(w)
+
+
+def reward_table(w, next_state):
+    """R(s, a) = R(s, a, next_state[s, a]) under the map's dynamics; batched over leading axes.
+
+    w: (..., 132), next_state: (..., S, A) -> (..., S, A).
+    """
+    w = np.asarray(w, dtype=np.float64)
+    ws, wa, wn = w[..., S_BLOCK], w[..., A_BLOCK], w[..., NEXT_BLOCK]
+    arrive = np.take_along_axis(wn[..., None, :], next_state.reshape(*next_state.shape[:-2], 1, -1), axis=-1)
+    return ws[..., :, None] + wa[..., None, :] + arrive.reshape(next_state.shape)
+
+
+def arrival_reward(w, size=8):
+    """The s' block as a (..., size, size) map: the reward for arriving in each cell.
+
+    Under the additive model, max over (a, s') of R(s, a, s') is the same for every s
+    up to w_s[s] (the dissertation's heatmap); the arrival map is what varies.
+    """
+    w = np.asarray(w)
+    return w[..., NEXT_BLOCK].reshape(*w.shape[:-1], size, size)
+
+
+def goal_state(w):
+    """The state with the largest arrival reward (the proposed goal)."""
+    return np.asarray(w)[..., NEXT_BLOCK].argmax(axis=-1)

@@ -1,0 +1,141 @@
+"""Data for the task-conditioned policy generators (notebook 06).
+
+* a task is its map, seen as three planes of 64 binary inputs: holes, S and G
+  (:func:`task_planes`, 192 float32 values);
+* the training policies are shortest-path optimal policies computed on each map by
+  breadth-first value iteration (:func:`optimal_policies`), ties among equally short
+  actions broken at random, so one map has several optimal policies and a generator
+  has a real distribution to learn;
+* training sets of any size come from :func:`helpers.experiments.collection.collect` with their own
+  seed (its maps and Q-learning policies are kept beside the optimal ones);
+* held-out maps are made by :func:`helpers.env.maps.generate_map` from a separate seed
+  range and exclude every training map.
+"""
+import time
+
+import numpy as np
+
+from helpers.artifacts import load_npz, save_npz
+from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
+from helpers.env.maps import EDGES, generate_map
+from helpers.paths import repo_path
+
+PLANES = ("H", "S", "G")
+UNREACHABLE = 10**6  # distance of states from which G cannot be reached
+
+
+def task_planes(maps):
+    """(n, 8, 8) maps -> (n, 192) float32: the hole, S and G planes, flattened in that order."""
+    flat = np.asarray(maps).reshape(len(maps), -1)
+    return np.concatenate([(flat == c) for c in PLANES], axis=1).astype(np.float32)
+
+
+def goal_distances(maps):
+    """(n, 64) int: fewest moves from each state to G (0 at G, UNREACHABLE at holes and
+    at states cut off from G), by value iteration on the deterministic dynamics."""
+    tables = tables_from_maps(maps)
+    n, n_states = tables.terminal.shape
+    holes = tables.terminal & ~tables.goal
+    dist = np.where(tables.goal, 0, UNREACHABLE)
+    rows = np.arange(n)[:, None, None]
+    for _ in range(n_states):
+        via = dist[rows, tables.next_state].min(axis=2) + 1
+        new = np.where(tables.terminal, dist, np.minimum(via, UNREACHABLE))
+        new[holes] = UNREACHABLE
+        if np.array_equal(new, dist):
+            break
+        dist = new
+    return dist
+
+
+def optimal_action_mask(maps):
+    """(n, 64, 4) bool: the actions that lead one step closer to G. Where no action does
+    (holes, G, states cut off from G) the actions that do not enter a hole are allowed,
+    or all four if every action enters a hole."""
+    tables = tables_from_maps(maps)
+    dist = goal_distances(maps)
+    rows = np.arange(len(dist))[:, None, None]
+    after = dist[rows, tables.next_state]
+    best = (after == dist[:, :, None] - 1) & (dist[:, :, None] < UNREACHABLE)
+    holes = tables.terminal & ~tables.goal
+    safe = ~holes[rows, tables.next_state]
+    fallback = np.where(safe.any(axis=2, keepdims=True), safe, True)
+    return np.where(best.any(axis=2, keepdims=True), best, fallback)
+
+
+def random_choice(mask, rng):
+    """(..., 4) bool -> (...) int: one allowed action drawn uniformly at random per row."""
+    keys = np.where(mask, rng.random(mask.shape), -1.0)
+    return keys.argmax(axis=-1)
+
+
+def optimal_policies(maps, seed, n_per_map=1):
+    """(n, 64) (or (n, n_per_map, 64)) int8 shortest-path policies with random tie-breaks."""
+    mask = optimal_action_mask(maps)
+    rng = np.random.default_rng(seed)
+    if n_per_map == 1:
+        return random_choice(mask, rng).astype(np.int8)
+    draws = np.broadcast_to(mask[:, None], (len(mask), n_per_map, *mask.shape[1:]))
+    return random_choice(draws, rng).astype(np.int8)
+
+
+def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
+    """A training set of ``n_tasks`` tasks (a quarter per goal edge) from
+    :func:`helpers.experiments.collection.collect` with ``seed`` (Q-learning for ``q_episodes``
+    episodes; 2000 is notebook 01's setting), plus its optimal policies.
+
+    With ``path``, a file made earlier with the same size, seed and episodes is loaded
+    instead of collecting again, and a new collection is saved there. ``reuse`` names a
+    second, read-only place to look (e.g. the committed ``data/`` when a hand run writes to
+    ``build/interactive/``). Returns a dict with maps, goal_edge, seed, q_policy (collect's
+    greedy Q-learning policy), policy (optimal), collect_seconds, loaded.
+    """
+    if n_tasks % len(EDGES):
+        raise ValueError(f"n_tasks={n_tasks} must be a multiple of {len(EDGES)} (one quarter per goal edge)")
+    for candidate in (path, reuse):
+        if candidate is not None and repo_path(candidate).exists():
+            d = load_npz(candidate, keys=("maps", "goal_edge", "seed", "q_policy", "policy", "meta"))
+            if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes):
+                return {**d, "collect_seconds": float(d["meta"][2]) / 1000, "loaded": True}
+    from helpers.experiments.collection import collect
+    from helpers.learners.qlearning import QSettings
+
+    start = time.perf_counter()
+    raw = collect(tasks_per_edge=n_tasks // len(EDGES), seed=seed, settings=QSettings(n_episodes=q_episodes))
+    seconds = time.perf_counter() - start
+    out = dict(maps=raw["maps"], goal_edge=raw["goal_edge"], seed=raw["seed"],
+               q_policy=raw["policy"].astype(np.int8),
+               policy=optimal_policies(raw["maps"], seed=[seed, 1]),
+               meta=np.array([n_tasks, seed, int(seconds * 1000), q_episodes], dtype=np.int64))
+    if path is not None:
+        save_npz(path, **out)
+    return {**out, "collect_seconds": seconds, "loaded": False}
+
+
+def fresh_maps(n_per_edge, exclude_maps, seed_base):
+    """(4 * n_per_edge, 8, 8) maps and their goal edges, from ``generate_map`` with seeds
+    ``seed_base + j * 10**6 + k`` for edge j, skipping maps in ``exclude_maps`` and repeats."""
+    seen = {m.tobytes() for m in np.asarray(exclude_maps, dtype="<U1")}
+    maps, edges = [], []
+    for j, edge in enumerate(EDGES):
+        k, got = 0, 0
+        while got < n_per_edge:
+            m = generate_map(edge, seed_base + j * 10**6 + k)
+            k += 1
+            if m.tobytes() not in seen:
+                seen.add(m.tobytes())
+                maps.append(m)
+                edges.append(edge)
+                got += 1
+    return np.stack(maps), np.array(edges)
+
+
+def one_hot(policies):
+    """Integer policies (..., 64) -> one-hot float32 (..., 64, 4)."""
+    return np.eye(N_ACTIONS, dtype=np.float32)[np.asarray(policies, dtype=np.int64)]
+
+
+def decision_states(maps):
+    """(n, 64) float32: 1 on the states whose action matters (neither hole nor G)."""
+    flat = np.asarray(maps).reshape(len(maps), -1)
+    return (~np.isin(flat, ["H", "G"])).astype(np.float32)

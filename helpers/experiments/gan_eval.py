@@ -1,0 +1,365 @@
+"""A quantitative evaluation of generated policies and rewards, and two baselines.
+
+The dissertation judged its GANs by eye (section 4.1.1). These numbers say the same
+things with counts, on any number of samples.
+
+Policies (integer actions, (n, 64)):
+
+* **route validity** for goal edge e: the share of the 8 cells of the opposite edge
+  from which following the policy on an open 8x8 grid (no holes; walls stop moves)
+  enters a cell of edge e within 64 steps;
+* **direction**: the goal edge with the highest route validity ("none" when no start
+  reaches its goal edge; ties go to the first edge in ``EDGES`` order);
+* **direction coverage**: the share of samples per direction (a quarter each in the
+  training data);
+* **solve rate**: on held-out maps of the sample's direction, the share on which the
+  policy, followed from S on the real map, reaches G within 100 steps (the
+  environment's time limit) without entering a hole;
+* **novelty**: the Hamming distance to the nearest training policy, counted over the
+  non-terminal states of that training policy's map, as a share of those states;
+* **diversity**: the mean pairwise Hamming distance (share of the 64 states).
+
+Rewards (reward vectors (n, 132); read through the s' block, the arrival map):
+
+* **peaks**: arrival cells with reward >= 0.5, half-way between the training data's
+  background (about 0) and goal level (about 1); **single-goal rate**: exactly one peak;
+* **goal**: the arrival map's argmax; **goal-on-edge rate**: the goal is a border cell;
+* **direction coverage**: share of goals per edge (a corner counts half to each of its
+  two edges), and the share of interior goals;
+* **sharpness**: the peak minus the mean of the other 63 cells (about 1 in training);
+  **margin**: the peak minus the runner-up.
+
+Baselines with no adversarial training: ``resample_rows`` (draw training rows) and
+``independent_columns`` (draw each column independently from its training values,
+which for policies is each state's action from that state's training frequencies).
+"""
+import numpy as np
+import pandas as pd
+
+from helpers.env.frozenlake import MAX_EPISODE_STEPS, open_grid_next_state, tables_from_maps
+from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, non_terminal
+from helpers.env.policies import follow, reaches, solves
+from helpers.env.rewards import arrival_reward
+
+ROUTE_STEPS = SIZE * SIZE   # 64
+PEAK_LEVEL = 0.5
+NO_DIRECTION = "none"
+DIRECTIONS = EDGES + (NO_DIRECTION,)
+
+
+# ----------------------------------------------------------------------------- baselines
+
+def resample_rows(data, n, seed):
+    """n rows drawn with replacement from ``data`` (the resampling baseline)."""
+    data = np.asarray(data)
+    return data[np.random.default_rng(seed).integers(0, len(data), n)]
+
+
+def independent_columns(data, n, seed):
+    """n rows whose every column is drawn independently from that column's training values.
+
+    For integer policies this samples each state's action from the training set's
+    per-state action frequencies; for reward vectors, each coefficient from its marginal.
+    """
+    data = np.asarray(data)
+    rows = np.random.default_rng(seed).integers(0, len(data), (n, data.shape[1]))
+    return np.take_along_axis(data, rows, axis=0)
+
+
+# ----------------------------------------------------------------------------- policies
+
+def edge_mask(edge, size=SIZE):
+    """(size*size,) bool: the states of ``edge``."""
+    mask = np.zeros(size * size, dtype=bool)
+    mask[edge_states(edge, size)] = True
+    return mask
+
+
+def route_validity(policies, n_steps=ROUTE_STEPS):
+    """(n, 4) share of start-edge cells whose route reaches each goal edge (columns: EDGES)."""
+    policies = np.asarray(policies)
+    grid = open_grid_next_state()
+    out = np.zeros((len(policies), len(EDGES)))
+    for j, goal_edge in enumerate(EDGES):
+        starts = np.broadcast_to(edge_states(OPPOSITE[goal_edge]), (len(policies), SIZE))
+        out[:, j] = reaches(policies, starts, grid, edge_mask(goal_edge), max_steps=n_steps).mean(axis=1)
+    return out
+
+
+def route_paths(policy, goal_edge, n_steps=ROUTE_STEPS):
+    """The routes (lists of states) from the start-edge cells that reach ``goal_edge``
+    on the open grid, for drawing; routes that loop or run out of steps are left out."""
+    grid, stop = open_grid_next_state(), edge_mask(goal_edge)
+    paths = [follow(policy, s, grid, stop, max_steps=n_steps) for s in edge_states(OPPOSITE[goal_edge])]
+    return [p for p in paths if stop[p[-1]]]
+
+
+def policy_direction(validity):
+    """Each sample's direction from its (n, 4) route validity: the best goal edge, or "none"."""
+    validity = np.asarray(validity)
+    best = np.array(EDGES)[validity.argmax(axis=1)]
+    return np.where(validity.max(axis=1) > 0, best, NO_DIRECTION)
+
+
+def direction_shares(directions, labels=DIRECTIONS):
+    """Share of samples per direction label, as a Series over ``labels``."""
+    directions = np.asarray(directions)
+    return pd.Series({d: float(np.mean(directions == d)) for d in labels})
+
+
+def coverage_gap(shares, missing=NO_DIRECTION):
+    """Total-variation distance between the shares of the four edges and a uniform quarter each
+    (the share labelled ``missing``, e.g. samples with no direction, counts as missing mass):
+    0 is perfect coverage, 1 the worst."""
+    shares = pd.Series(shares)
+    return 0.5 * (sum(abs(shares.get(e, 0.0) - 0.25) for e in EDGES) + shares.get(missing, 0.0))
+
+
+def solve_matrix(policies, maps, max_steps=MAX_EPISODE_STEPS):
+    """(n, m) bool: policy i, followed from S on map j, enters G within ``max_steps``
+    moves without entering a hole (:func:`helpers.env.policies.solves`)."""
+    return solves(policies, tables_from_maps(maps), max_steps)
+
+
+def held_out_maps(n_per_edge, exclude_maps, seed_base=10**6):
+    """{edge: (n_per_edge, 8, 8) maps} made with ``generate_map`` from seeds ``seed_base + k``,
+    skipping any map identical to one in ``exclude_maps`` (the training maps)."""
+    seen = {m.tobytes() for m in np.asarray(exclude_maps, dtype="<U1")}
+    out = {}
+    for j, edge in enumerate(EDGES):
+        maps, k = [], 0
+        while len(maps) < n_per_edge:
+            m = generate_map(edge, seed_base + j * 10**5 + k)
+            k += 1
+            if m.tobytes() not in seen:
+                maps.append(m)
+        out[edge] = np.stack(maps)
+    return out
+
+
+def held_out_solve_rate(policies, directions, maps_by_edge):
+    """(n,) share of the held-out maps of each sample's direction that the policy solves
+    (0 for samples with no direction)."""
+    policies = np.asarray(policies)
+    rate = np.zeros(len(policies))
+    for edge, maps in maps_by_edge.items():
+        idx = np.flatnonzero(np.asarray(directions) == edge)
+        if len(idx):
+            rate[idx] = solve_matrix(policies[idx], maps).mean(axis=1)
+    return rate
+
+
+def novelty(policies, train_policies, train_maps, chunk=100):
+    """(n,) distance to the nearest training policy: the smallest share of a training map's
+    non-terminal states on which the sample's action differs from that map's policy."""
+    policies, train = np.asarray(policies), np.asarray(train_policies)
+    mask = non_terminal(train_maps)
+    counts = mask.sum(axis=1)
+    out = np.empty(len(policies))
+    for i in range(0, len(policies), chunk):
+        differ = (policies[i:i + chunk, None, :] != train[None]) & mask[None]
+        out[i:i + chunk] = (differ.sum(axis=2) / counts).min(axis=1)
+    return out
+
+
+def mean_pairwise_distance(policies, n_actions=4):
+    """Mean Hamming distance (share of states) over all pairs of distinct samples.
+
+    Exact and O(n * S): per state, the agreeing pairs are sum_a c_a (c_a - 1) / 2.
+    """
+    policies = np.asarray(policies)
+    n = len(policies)
+    if n < 2:
+        return float("nan")
+    counts = np.stack([(policies == a).sum(axis=0) for a in range(n_actions)])  # (A, S)
+    pairs = n * (n - 1) / 2
+    agree = (counts * (counts - 1) / 2).sum(axis=0)
+    return float(((pairs - agree) / pairs).mean())
+
+
+def policy_scores(policies, train_policies, train_maps, maps_by_edge):
+    """Per-sample table: route validity per edge, direction, validity of that direction,
+    held-out solve rate and novelty."""
+    validity = route_validity(policies)
+    directions = policy_direction(validity)
+    frame = pd.DataFrame(validity, columns=[f"validity_{e}" for e in EDGES])
+    frame["direction"] = directions
+    frame["validity"] = validity.max(axis=1)
+    frame["solve_rate"] = held_out_solve_rate(policies, directions, maps_by_edge)
+    frame["novelty"] = novelty(policies, train_policies, train_maps)
+    return frame
+
+
+def policy_summary(policies, train_policies, train_maps, maps_by_edge):
+    """The policy metrics of one set of samples, as a Series (see the module docstring)."""
+    scores = policy_scores(policies, train_policies, train_maps, maps_by_edge)
+    shares = direction_shares(scores["direction"])
+    out = {f"share {d}": shares[d] for d in DIRECTIONS}
+    out["coverage gap (TV to 1/4 each)"] = coverage_gap(shares)
+    for e in EDGES:
+        out[f"route validity {e}"] = scores.loc[scores["direction"] == e, "validity"].mean()
+    out["route validity (own direction)"] = scores["validity"].mean()
+    out["fully valid routes"] = float((scores["validity"] == 1).mean())
+    out["held-out solve rate"] = scores["solve_rate"].mean()
+    out["novelty (mean)"] = scores["novelty"].mean()
+    out["exact copies"] = float((scores["novelty"] == 0).mean())
+    out["diversity"] = mean_pairwise_distance(policies)
+    return pd.Series(out)
+
+
+# ----------------------------------------------------------------------------- rewards
+
+def edge_masks(size=SIZE):
+    """(4, size*size) bool: :func:`edge_mask` of each edge, in the order of EDGES."""
+    return np.stack([edge_mask(e, size) for e in EDGES])
+
+
+def goal_edge_shares(goals, size=SIZE):
+    """Share of goal states per edge (corners count half to each of their edges) and interior."""
+    on_edge = edge_masks(size)[:, np.asarray(goals, dtype=np.int64)]   # (4, n)
+    n_edges = on_edge.sum(axis=0)
+    weights = dict(zip(EDGES, (on_edge / np.maximum(n_edges, 1)).sum(axis=1)))
+    weights["interior"] = float((n_edges == 0).sum())
+    return pd.Series(weights) / max(len(on_edge[0]), 1)
+
+
+def reward_scores(rewards):
+    """Per-sample table of the arrival map: number of peaks, goal state, on edge, sharpness, margin."""
+    arrival = arrival_reward(rewards).reshape(len(rewards), -1)
+    ordered = np.sort(arrival, axis=1)
+    peak = ordered[:, -1]
+    goals = arrival.argmax(axis=1)
+    on_border = edge_masks().any(axis=0)
+    return pd.DataFrame({
+        "peaks": (arrival >= PEAK_LEVEL).sum(axis=1),
+        "goal": goals,
+        "goal_on_edge": on_border[goals],
+        "peak": peak,
+        "sharpness": peak - (arrival.sum(axis=1) - peak) / (arrival.shape[1] - 1),
+        "margin": peak - ordered[:, -2],
+    })
+
+
+def reward_summary(rewards):
+    """The reward metrics of one set of samples, as a Series (see the module docstring)."""
+    scores = reward_scores(rewards)
+    shares = goal_edge_shares(scores["goal"])
+    out = {
+        "single-goal rate": float((scores["peaks"] == 1).mean()),
+        "no-peak rate": float((scores["peaks"] == 0).mean()),
+        "multi-peak rate": float((scores["peaks"] >= 2).mean()),
+        "goal-on-edge rate": float(scores["goal_on_edge"].mean()),
+    }
+    out.update({f"share {k}": v for k, v in shares.items()})
+    out["coverage gap (TV to 1/4 each)"] = coverage_gap(shares, missing="interior")
+    out["sharpness (mean)"] = scores["sharpness"].mean()
+    out["margin (mean)"] = scores["margin"].mean()
+    out["distinct goals"] = float(scores["goal"].nunique())
+    return pd.Series(out)
+
+
+def reward_examples(rewards, n_bad=2):
+    """(index, title) of example samples: one single-goal sample per goal edge (good, like
+    figures 4.1-4.4), then samples with several peaks or no peak (bad, like 4.5-4.8)."""
+    scores = reward_scores(rewards)
+    picks = []
+    for e in EDGES:
+        good = scores.index[(scores["peaks"] == 1) & scores["goal"].isin(edge_states(e))]
+        picks += [(int(i), f"good #{i}: goal on the {e} edge") for i in good[:1]]
+    for label, bad in (("several peaks", scores["peaks"] >= 2), ("no clear peak", scores["peaks"] == 0)):
+        picks += [(int(i), f"bad #{i}: {label}") for i in scores.index[bad][:n_bad]]
+    return picks
+
+
+def policy_examples(policies):
+    """(index, title) of the first sample of each direction."""
+    directions = policy_direction(route_validity(policies))
+    picks = []
+    for e in EDGES:
+        picks += [(int(i), f"#{i}: towards {e}") for i in np.flatnonzero(directions == e)[:1]]
+    return picks
+
+
+# ----------------------------------------------------------------------------- comparison
+
+def verdict(row, better, gan="GAN", baselines=("resample", "independent"), reference="training data"):
+    """Whether the GAN beats each baseline on one metric row, given which way is better.
+
+    ``better`` is "higher", "lower", "closer" (to the reference column) or None (no
+    better direction: reported only).
+    """
+    if better is None or pd.isna(row[gan]):
+        return ""
+    if better == "closer":
+        score = {k: -abs(row[k] - row[reference]) for k in (gan,) + baselines}
+    else:
+        sign = 1.0 if better == "higher" else -1.0
+        score = {k: sign * row[k] for k in (gan,) + baselines}
+    beaten = [b for b in baselines if score[gan] > score[b] + 1e-12]
+    lost = [b for b in baselines if score[gan] < score[b] - 1e-12]
+    parts = []
+    if beaten:
+        parts.append("beats " + " and ".join(beaten))
+    if lost:
+        parts.append("worse than " + " and ".join(lost))
+    return "; ".join(parts) if parts else "ties"
+
+
+def comparison_table(summaries, better, gans=("GAN",)):
+    """Metrics (rows) by source (columns), plus one verdict column per GAN column in ``gans``
+    saying where that GAN beats the two baselines and where it does not.
+
+    ``summaries``: {source name: Series of metrics}, including "resample", "independent"
+    and "training data"; ``better``: {metric: "higher" | "lower" | "closer" | None}.
+    """
+    table = pd.DataFrame(summaries)
+    for gan in gans:
+        table[f"{gan} vs baselines"] = [verdict(table.loc[m], better.get(m), gan=gan) for m in table.index]
+    return table
+
+
+def beaten(verdict_text):
+    """The baselines a verdict string says the GAN beats."""
+    first = verdict_text.split(";")[0]
+    return set(first[len("beats "):].split(" and ")) if first.startswith("beats ") else set()
+
+
+def describe_verdicts(table, better, baselines=("resample", "independent")):
+    """Plain sentences: for each GAN's verdict column, the metrics on which it beats both
+    baselines, only one of them, neither, or ties."""
+    lines = []
+    for col in [c for c in table.columns if c.endswith(" vs baselines")]:
+        judged = [m for m in table.index if better.get(m)]
+        won = {m: beaten(table.loc[m, col]) for m in judged}
+        groups = {
+            "beats both baselines on": [m for m in judged if won[m] == set(baselines)],
+            **{f"beats only the {b} baseline on": [m for m in judged if won[m] == {b}] for b in baselines},
+            "beats neither baseline on": [m for m in judged if not won[m] and table.loc[m, col] != "ties"],
+            "ties with both on": [m for m in judged if table.loc[m, col] == "ties"],
+        }
+        lines.append(f"{col[: -len(' vs baselines')]}:")
+        lines += [f"  {label}: {', '.join(ms)}" for label, ms in groups.items() if ms]
+    return "\n".join(lines)
+
+
+POLICY_BETTER = {
+    **{f"route validity {e}": "higher" for e in EDGES},
+    "share none": "lower",
+    "coverage gap (TV to 1/4 each)": "lower",
+    "route validity (own direction)": "higher",
+    "fully valid routes": "higher",
+    "held-out solve rate": "higher",
+    "exact copies": "lower",
+    "diversity": "closer",
+}
+
+REWARD_BETTER = {
+    "single-goal rate": "higher",
+    "no-peak rate": "lower",
+    "multi-peak rate": "lower",
+    "goal-on-edge rate": "higher",
+    "share interior": "lower",
+    "coverage gap (TV to 1/4 each)": "lower",
+    "sharpness (mean)": "closer",
+    "margin (mean)": "closer",
+}

@@ -1,0 +1,174 @@
+"""The compiled A2C learner (numba): one learner's whole run on one task, as plain loops.
+
+The recipe is in the docstring of :mod:`helpers.learners.a2c.train` (settings, weights and the
+batched :func:`helpers.learners.a2c.train.train_a2c` live there); the networks' passes, the
+gradient and the SGD step are in :mod:`helpers.learners.a2c.nets`, the discriminator prior in
+:mod:`helpers.learners.a2c.regulariser`. This module holds the greedy solve check, the replay
+draw and :func:`train_run` / :func:`train_runs`.
+"""
+import numpy as np
+
+from helpers.jit import njit
+from helpers.learners.a2c.nets import (A, ACTOR_GRAD, B1, CLIP, DIAGNOSTICS, DISC, H1, H2, HC, N_STATES, N_UPDATES,
+                                       V1, W1, a2c_gradient, actor_forward, argmax, choose_action, clip_gradient,
+                                       critic_forward, norm, record_pushes, sgd_step, uniform, workspace)
+from helpers.learners.a2c.regulariser import DISC_LEAK, regulariser_gradient
+
+@njit(cache=True)
+def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):
+    """Whether the actor's greedy policy, followed from ``start``, enters a goal state within
+    ``max_steps`` moves: :func:`helpers.env.policies.walk`, with the actor's argmax computed only at
+    the states the walk visits (a collapsed actor walks into a wall within a few moves)."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    seen = np.zeros(N_STATES, np.bool_)
+    s = start
+    for _ in range(max_steps):
+        seen[s] = True
+        actor_forward(p, s, h1, h2, logits)
+        s = next_state[s, argmax(logits)]
+        if terminal[s] or seen[s]:
+            break
+    return goal[s]
+
+
+@njit(cache=True)
+def greedy_policy(p):
+    """(64,) argmax actions of the actor at every state."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    policy = np.empty(N_STATES, np.int64)
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        policy[s] = argmax(logits)
+    return policy
+
+
+@njit(cache=True)
+def state_values(p):
+    """(64,) critic values of every state."""
+    hc, values = np.empty(HC, p.dtype), np.empty(N_STATES)
+    for s in range(N_STATES):
+        values[s] = critic_forward(p, s, hc)
+    return values
+
+
+@njit(cache=True)
+def dead_states(p):
+    """States at which every first-layer ReLU unit of the actor is off (the actor's output there
+    no longer depends on the state, and no gradient reaches its row)."""
+    count = 0
+    for s in range(N_STATES):
+        dead = True
+        for k in range(H1):
+            dead &= p[W1 + s * H1 + k] + p[B1 + k] <= 0
+        count += dead
+    return count
+
+
+@njit(cache=True)
+def _all_finite(p):
+    for x in p:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@njit(cache=True)
+def replay_batch(keys, out):
+    """out <- the len(out) buffer slots with the smallest keys, in slot order: a uniform draw
+    without replacement (a slot is drawn when fewer than len(out) keys are below its own)."""
+    n = 0
+    for i in range(len(keys)):
+        rank = 0
+        for j in range(len(keys)):
+            rank += keys[j] < keys[i]
+        if rank < len(out):
+            out[n] = i
+            n += 1
+
+
+
+
+@njit(cache=True)
+def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
+              eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
+              disc_w, disc_sizes, disc_bias, disc_every):
+    """One learner's whole run on one task, from the weights ``p`` (updated in place).
+
+    Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
+    diagnostics (see DIAGNOSTICS)); see the module docstring for the recipe.
+    """
+    dt = p.dtype
+    m, g = np.zeros_like(p), np.empty_like(p)
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    buf_s, buf_a, buf_s2 = np.zeros(buffer_size, np.int64), np.zeros(buffer_size, np.int64), np.zeros(
+        buffer_size, np.int64)
+    buf_source, diagnostics = np.zeros(buffer_size, np.int64), np.zeros(len(DIAGNOSTICS))
+    buf_r, buf_cont = np.zeros(buffer_size, dt), np.zeros(buffer_size, dt)
+    keys, batch, work = np.empty(buffer_size), np.empty(batch_size, np.int64), workspace(p, batch_size)
+    n_draws = 3 + buffer_size
+    counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
+    g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
+    for episode in range(n_episodes):
+        eps = max(eps_start - episode / n_episodes, 0.0)
+        s = start
+        for _ in range(max_train_steps):
+            u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
+                key, counter, n_draws, 2)
+            warm_action = warm[s] if episode < warm_start else -1
+            a, source = choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits)
+            s2 = next_state[s, a]
+            slot = n_stored % buffer_size
+            buf_s[slot], buf_a[slot], buf_r[slot], buf_s2[slot] = s, a, reward[s, a], s2
+            buf_source[slot] = source
+            buf_cont[slot] = 0.0 if terminal[s2] else 1.0
+            n_stored += 1
+            if n_stored >= buffer_size:
+                for i in range(buffer_size):
+                    keys[i] = uniform(key, counter, n_draws, 3 + i)
+                replay_batch(keys, batch)
+                a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
+                if hp[DISC] > 0:
+                    if n_updates % disc_every == 0:
+                        regulariser_gradient(p, disc_w, disc_sizes, disc_bias, DISC_LEAK, hp[DISC], g_disc)
+                    g += g_disc
+                n_updates += 1
+                if episode < warm_start:
+                    record_pushes(buf_a, buf_source, batch, work, diagnostics)
+                    diagnostics[ACTOR_GRAD] += norm(g, 0, V1)
+                    diagnostics[N_UPDATES] += 1
+                if hp[CLIP] > 0:
+                    clip_gradient(g, hp[CLIP])
+                sgd_step(p, m, g, hp, nesterov)
+            counter += np.uint64(1)
+            env_steps += 1
+            s = s2
+            if terminal[s2]:
+                wins += goal[s2]
+                break
+        solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
+        diverged = not _all_finite(p)
+        if solved or diverged:
+            return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics
+    return n_episodes, False, False, env_steps, wins, diagnostics
+
+
+@njit(cache=True)
+def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
+               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
+               disc_w, disc_sizes, disc_bias, disc_every):
+    """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes."""
+    n = len(params)
+    stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                                         np.zeros(n, np.int64))
+    solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
+    diagnostics = np.zeros((n, len(DIAGNOSTICS)))
+    for i in range(n):
+        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
+            params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
+            n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
+            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every)
+        policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
+    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics

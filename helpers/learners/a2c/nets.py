@@ -1,0 +1,338 @@
+"""One A2C learner's networks as flat weights, for the compiled kernel (numba).
+
+The flat layout of one learner's weights (actor 64->4->128->4, critic 64->4->1), the
+counter-based random stream, the forward and backward passes of both networks, the action
+choice, the A2C gradient over a replayed batch and the SGD step. The loop that uses them is
+:mod:`helpers.learners.a2c.kernel`; settings and the batched entry point are in
+:mod:`helpers.learners.a2c.train`. Kernels get their float constants in the weights' dtype
+(``hp``, indexed by GAMMA ... DISC), so that float32 arithmetic stays float32.
+"""
+import math
+
+import numpy as np
+
+from helpers.env.frozenlake import N_ACTIONS
+from helpers.jit import njit
+
+N_STATES = 64
+H1, H2, HC = 4, 128, 4  # actor hidden sizes, critic hidden size
+ACTOR_KEYS = ("w1", "b1", "w2", "b2", "w3", "b3")
+CRITIC_KEYS = ("v1", "c1", "v2", "c2")
+# One learner's weights as one flat vector: the actor's kernels (in, out) row-major and biases,
+# then the critic's. The offsets are compile-time constants of the kernels.
+SHAPES = {"w1": (N_STATES, H1), "b1": (H1,), "w2": (H1, H2), "b2": (H2,), "w3": (H2, N_ACTIONS),
+          "b3": (N_ACTIONS,), "v1": (N_STATES, HC), "c1": (HC,), "v2": (HC, 1), "c2": (1,)}
+_SIZES = [math.prod(s) for s in SHAPES.values()]
+OFFSETS = dict(zip(SHAPES, (int(o) for o in np.cumsum([0] + _SIZES[:-1]))))
+W1, B1, W2, B2, W3, B3, V1, C1, V2, C2 = OFFSETS.values()
+N_PARAMS = int(sum(_SIZES))
+A = N_ACTIONS
+# positions in the typed hyper-parameter vector (kernels get their float constants in the
+# weights' dtype, so that float32 arithmetic stays float32)
+GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP, DISC = range(7)
+# Weights, velocities and action probabilities below the smallest normal number times 2**26
+# (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
+# gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
+# subnormal range either.
+FLUSH_MARGIN = 26
+# Per-run diagnostics, summed over the updates of the first ``warm_start`` episodes (the same
+# episodes in a standard run): the pushes of the replayed entries on the actor by the source of
+# their action (see record_pushes), their numbers, the L2 norm of the actor's gradient (before any
+# clipping) and the number of updates.
+SOURCES = ("random", "warm", "actor")
+DIAGNOSTICS = ("push_random", "push_warm", "push_actor", "n_random", "n_warm", "n_actor",
+               "actor_grad", "n_updates")
+PUSH, COUNT, ACTOR_GRAD, N_UPDATES = 0, 3, 6, 7
+
+
+# ----------------------------------------------------------------------------- randomness
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S11, _S27, _S30, _S31 = np.uint64(11), np.uint64(27), np.uint64(30), np.uint64(31)
+
+
+@njit(cache=True)
+def _splitmix(z):
+    """SplitMix64's output function (wrapping uint64 arithmetic)."""
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True)
+def uniform(key, counter, n, j):
+    """Draw ``j`` (0-based) of the ``n`` uniforms in [0, 1) of step ``counter`` of stream ``key``.
+
+    Counter-based, so a run's draws depend only on its own seed and step count, never on
+    which other runs share a process or a chunk.
+    """
+    z = key + counter * np.uint64(n) * _GOLDEN + np.uint64(j + 1) * _GOLDEN
+    return np.float64(_splitmix(_splitmix(z)) >> _S11) * 2.0 ** -53
+
+
+def learner_keys(seeds):
+    """One 64-bit stream key per run seed."""
+    return np.array([np.random.SeedSequence(int(s)).generate_state(1, np.uint64)[0] for s in seeds],
+                    dtype=np.uint64)
+
+
+def uniforms(keys, counters, n):
+    """(L, n) uniforms of step ``counters`` (L,) of the streams ``keys`` (L,) (see :func:`uniform`)."""
+    return _uniforms(np.asarray(keys, np.uint64), np.asarray(counters, np.uint64), n)
+
+
+@njit(cache=True)
+def _uniforms(keys, counters, n):
+    out = np.empty((len(keys), n))
+    for i in range(len(keys)):
+        for j in range(n):
+            out[i, j] = uniform(keys[i], counters[i], n, j)
+    return out
+
+
+# ----------------------------------------------------------------------------- the kernels
+@njit(cache=True)
+def _keep_if(x, on):
+    """x * on as numpy computes it: x where on, else 0 (and NaN stays NaN)."""
+    return x if on else x - x
+
+
+@njit(cache=True)
+def actor_forward(p, s, h1, h2, logits):
+    """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
+    for k in range(H1):
+        h1[k] = np.maximum(p[W1 + s * H1 + k] + p[B1 + k], 0.0)  # a one-hot input picks a kernel row
+    h2[:] = 0.0
+    for k in range(H1):
+        for j in range(H2):
+            h2[j] += h1[k] * p[W2 + k * H2 + j]
+    for j in range(H2):
+        h2[j] = np.maximum(h2[j] + p[B2 + j], 0.0)
+    logits[:] = 0.0
+    for j in range(H2):
+        for a in range(A):
+            logits[a] += h2[j] * p[W3 + j * A + a]
+    for a in range(A):
+        logits[a] += p[B3 + a]
+
+
+@njit(cache=True)
+def critic_forward(p, s, h):
+    """V(s) at the one-hot state s; h keeps the hidden activations."""
+    for k in range(HC):
+        h[k] = np.maximum(p[V1 + s * HC + k] + p[C1 + k], 0.0)
+    v = h[0] * p[V2]
+    for k in range(1, HC):
+        v += h[k] * p[V2 + k]
+    return v + p[C2]
+
+
+@njit(cache=True)
+def argmax(x):
+    """Index of the largest entry, ties to the lowest, the first NaN if any (numpy's rule)."""
+    best = 0
+    for i in range(1, len(x)):
+        if x[i] > x[best] or (x[i] != x[i] and x[best] == x[best]):
+            best = i
+    return best
+
+
+@njit(cache=True)
+def softmax(logits, out, tiny):
+    """pi = exp(logits - logsumexp(logits)) in the dtype of ``out``; probabilities below ``tiny``
+    (the smallest normal number, or 0 for none) are set to zero."""
+    top = logits[0]
+    for a in range(1, A):
+        top = np.maximum(top, logits[a])
+    total = np.exp(logits[0] - top)
+    for a in range(1, A):
+        total += np.exp(logits[a] - top)
+    log_total = np.log(total)
+    for a in range(A):
+        out[a] = np.exp((logits[a] - top) - log_total)
+        if out[a] < tiny:
+            out[a] = 0.0
+
+
+@njit(cache=True)
+def sample_action(logits, u):
+    """A draw from pi(.|s) by inversion of the uniform ``u`` (in float64)."""
+    pi = np.empty(A)
+    softmax(logits.astype(np.float64), pi, 0.0)
+    action, cumulative = 0, 0.0
+    for a in range(A):
+        cumulative += pi[a]
+        if cumulative <= u:
+            action += 1
+    return min(action, A - 1)
+
+
+@njit(cache=True)
+def choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits):
+    """(action, its source): ε-greedy over the actor, or over the warm-start policy where
+    ``warm_action`` >= 0; the source is 0 for a random action, 1 for the warm-start policy's,
+    2 for the actor's (see SOURCES)."""
+    if u0 < eps:
+        return min(int(u1 * A), A - 1), 0
+    if warm_action >= 0:
+        return warm_action, 1
+    actor_forward(p, s, h1, h2, logits)
+    return (sample_action(logits, u2) if sample else argmax(logits)), 2
+
+
+@njit(cache=True)
+def workspace(p, batch_size):
+    """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`); the
+    last three keep, per batch entry, its distinct state's position and its advantage, and per
+    distinct state pi(.|s), for :func:`record_pushes`."""
+    dt = p.dtype
+    return (np.full(N_STATES, -1), np.empty(batch_size, np.int64), np.empty(batch_size, dt),
+            np.zeros(batch_size), np.zeros((batch_size, A)), np.empty(batch_size, dt), np.empty(A, dt),
+            np.empty(A, dt), np.empty(A, dt), np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt),
+            np.empty(H1, dt), np.empty(HC, dt), np.empty(batch_size, np.int64), np.empty(batch_size),
+            np.empty((batch_size, A)))
+
+
+@njit(cache=True)
+def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
+    """g <- gradient of the critic's and the actor's loss on the transitions ``batch`` (indices)
+    of (s, a, r, s', 1 - terminated).
+
+    Per-sample terms are summed per distinct state (in float64, then cast), and each network
+    runs its backward pass once per distinct state. ``work``: see :func:`workspace`.
+    """
+    (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
+     entry_state, entry_adv, entry_pi) = work
+    g[:] = 0.0
+    n_distinct = 0      # index: state -> its position among the batch's distinct states
+    for i in range(len(batch)):
+        b = batch[i]
+        d = index[s[b]]
+        if d < 0:
+            d, n_distinct = n_distinct, n_distinct + 1
+            index[s[b]], states[d] = d, s[b]
+            value[d] = critic_forward(p, s[b], hc)           # V at each distinct state
+            sum_dv[d] = 0.0
+            sum_adv[d] = 0.0
+        target = r[b] + hp[GAMMA] * critic_forward(p, s2[b], hc) * cont[b]
+        error = value[d] - target
+        sum_dv[d] += (error + error) / hp[N_BATCH]            # d critic loss / d V
+        sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
+        entry_state[i], entry_adv[i] = d, target - value[d]
+    dv[:n_distinct] = sum_dv[:n_distinct]
+    for d in range(n_distinct):
+        index[states[d]] = -1
+        critic_forward(p, states[d], hc)
+        critic_backward(p, states[d], dv[d], hc, g)
+        # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
+        actor_forward(p, states[d], h1, h2, logits)
+        softmax(logits, pi, hp[TINY])
+        entry_pi[d] = pi
+        adv[:] = sum_adv[d]
+        total = adv[0]
+        for k in range(1, A):
+            total += adv[k]
+        for k in range(A):
+            grad_logits[k] = pi[k] * total - adv[k]
+        actor_backward(p, states[d], grad_logits, h1, h2, back, g)
+
+
+@njit(cache=True)
+def record_pushes(a, source, batch, work, diagnostics):
+    """diagnostics += the size of each batch entry's push on the actor, by where its action came
+    from (source 0: random, 1: warm-start policy, 2: the actor): |A_b| * ||pi(.|s_b) - e_(a_b)||,
+    the length of that entry's term of d actor loss / d logits (before the mean over the batch).
+    Uses the advantages and probabilities that :func:`a2c_gradient` left in ``work``."""
+    entry_state, entry_adv, entry_pi = work[-3], work[-2], work[-1]
+    for i in range(len(batch)):
+        b = batch[i]
+        pi = entry_pi[entry_state[i]]
+        length = 0.0
+        for k in range(A):
+            e = pi[k] - (1.0 if k == a[b] else 0.0)
+            length += e * e
+        diagnostics[PUSH + source[b]] += abs(entry_adv[i]) * np.sqrt(length)
+        diagnostics[COUNT + source[b]] += 1
+
+
+@njit(cache=True)
+def norm(g, lo, hi):
+    """L2 norm of g[lo:hi] (in float64)."""
+    total = 0.0
+    for i in range(lo, hi):
+        total += np.float64(g[i]) * np.float64(g[i])
+    return np.sqrt(total)
+
+
+@njit(cache=True)
+def clip_gradient(g, clip):
+    """Scale the actor's gradient g[:V1] and the critic's g[V1:], each, down to L2 norm ``clip``
+    when longer (gradient-norm clipping per network)."""
+    for lo, hi in ((0, V1), (V1, N_PARAMS)):
+        length = norm(g, lo, hi)
+        if length > clip:
+            scale = clip / length
+            for i in range(lo, hi):
+                g[i] *= scale
+
+
+@njit(cache=True)
+def critic_backward(p, s, grad_v, h, g):
+    """g += the critic's weight gradients at state s from d loss / d V (``h``: its activations there)."""
+    for k in range(HC):
+        grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)   # back through FC(1) and the ReLU
+        g[V1 + s * HC + k] = grad_z                        # the only batch entry of row s
+        g[C1 + k] += grad_z
+        g[V2 + k] += h[k] * grad_v
+    g[C2] += grad_v
+
+
+@njit(cache=True)
+def actor_backward(p, s, grad_logits, h1, h2, back, g):
+    """g += the actor's weight gradients at state s from d loss / d logits (``h1``, ``h2``: its
+    activations there). One pass over the 128 hidden units does both hidden layers; ``back``
+    accumulates d loss / d h1 on the way."""
+    for a in range(A):
+        g[B3 + a] += grad_logits[a]
+    back[:] = 0.0
+    for j in range(H2):
+        if not h2[j] > 0:  # ReLU' = 0: nothing flows through unit j (NaN-free weights assumed; a run
+            continue       # whose weights are not finite is stopped at the end of the episode)
+        grad_h2 = grad_logits[0] * p[W3 + j * A]
+        for a in range(1, A):
+            grad_h2 += grad_logits[a] * p[W3 + j * A + a]
+        for a in range(A):
+            g[W3 + j * A + a] += h2[j] * grad_logits[a]
+        g[B2 + j] += grad_h2
+        for k in range(H1):
+            back[k] += grad_h2 * p[W2 + k * H2 + j]
+            g[W2 + k * H2 + j] += h1[k] * grad_h2
+    for k in range(H1):
+        grad_h1 = _keep_if(back[k], h1[k] > 0)
+        g[W1 + s * H1 + k] = grad_h1                       # the only batch entry of row s
+        g[B1 + k] += grad_h1
+
+
+@njit(cache=True)
+def sgd_step(p, m, g, hp, nesterov):
+    """In place: SGD with (Nesterov) momentum, Keras's rule (m <- mu m - lr g; w <- w + mu m - lr g).
+
+    Velocities and weights whose magnitude falls below hp[TINY] (see FLUSH_MARGIN; 0 for none)
+    are set to zero: values that decay geometrically (the momentum of a weight without
+    gradient, the critic's output bias fitting V = 0) would otherwise linger in the subnormal
+    range, where every operation on them is 10-100x slower.
+    """
+    lr, mu, tiny = hp[LR], hp[MOMENTUM], hp[TINY]
+    if mu == 0:
+        for i in range(len(p)):
+            w = p[i] - lr * g[i]
+            p[i] = _keep_if(w, abs(w) >= tiny)
+        return
+    for i in range(len(p)):
+        step = lr * g[i]
+        v = mu * m[i] - step
+        v = _keep_if(v, abs(v) >= tiny)
+        m[i] = v
+        w = (p[i] - step) + mu * v if nesterov else p[i] + v
+        p[i] = _keep_if(w, abs(w) >= tiny)

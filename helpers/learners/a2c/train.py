@@ -1,0 +1,277 @@
+"""Advantage actor-critic (section 3.5.2): one learner's whole run as one compiled loop.
+
+One learner = one actor and one critic on one task, with the dissertation's networks on
+one-hot states:
+
+    actor : s (64 one-hot) -> FC(4) ReLU -> FC(128) ReLU -> FC(4) linear = logits of pi(.|s)
+    critic: s (64 one-hot) -> FC(4) ReLU -> FC(1) linear                = V(s)
+
+The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops compiled with numba):
+
+* Behaviour, each step in state s, with u = the step's uniforms (see :func:`uniforms`):
+  with probability eps a uniformly random action; otherwise, during the first
+  ``warm_start`` episodes of a warm-started run, the warm-start policy's action at s;
+  otherwise the actor's action (``greedy="argmax"``: argmax of the logits, ties to the
+  lowest index; ``greedy="sample"``: a draw from pi(.|s)).
+  eps = max(eps_start - episode / n_episodes, 0) for the 0-based episode index.
+* Replay: the last ``buffer_size`` transitions (s, a, r, s', terminated), across episode
+  boundaries. Once it is full, every env step makes one update on a batch of
+  ``batch_size`` distinct transitions drawn uniformly from it.
+* Update, on the batch, with the critic as it is before the update:
+  y = r + gamma * V(s') * (1 - terminated)     (TD target; no bootstrap past H or G)
+  A = y - V(s)                                 (advantage)
+  critic loss = mean (V(s) - y)^2              (mean squared error, y held fixed)
+  actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
+  (with A2CSettings.disc_lambda > 0 the actor's loss also gains -lambda log D(pi), the discriminator
+  regulariser of helpers.learners.a2c.regulariser, its gradient recomputed every disc_every updates)
+  Each network takes one SGD step with Nesterov momentum (Keras's rule:
+  m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
+  ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
+* Episodes end on entering H or G, or after ``max_train_steps`` steps (a truncation,
+  which is bootstrapped like any other non-terminal step).
+* After every episode the actor's greedy (argmax) policy is rolled out from S; the run is
+  solved when it enters G within ``max_eval_steps`` moves. Episodes-to-solve is the number
+  of episodes done at that moment (1-based); the run stops there. A run whose weights stop
+  being finite stops too (``diverged``). A run not solved is censored at ``n_episodes``.
+* Diagnostics (they change nothing): during the first ``warm_start`` episodes (in every run,
+  warm-started or not) the kernel sums, by where each replayed action came from (random,
+  warm-start policy, actor), the size of its advantage-weighted push on the actor, and the
+  norm of the actor's gradient per update (see DIAGNOSTICS).
+
+Why it is fast. The inputs are one-hot, so a batch of 30 transitions holds few distinct
+states (about 3 on average, often 1: an agent pushing into a wall); each network runs once
+per distinct state and the per-sample gradient terms are summed per state, which is the same
+gradient. Values that decay geometrically (the momentum of a weight without gradient, the
+critic's output bias fitting V = 0 at states whose ReLU units are all off) would sit in the
+subnormal range for good, where x86 arithmetic is 10-100x slower (2x over a whole run here);
+the kernel sets such weights, velocities and action probabilities to zero, explicitly, below a
+threshold (``flush_subnormals``, see FLUSH_MARGIN). :func:`train_a2c` deals the runs, in chunks, to
+Dask workers (:mod:`helpers.parallel`); a run depends only on its own seed, so results do not depend
+on the chunking or on the number of workers. The per-step Keras learner the kernel is tested against lives in
+``tests/a2c_reference.py``.
+
+Modules: this one holds the settings, the weights' initialisation and layout conversions, and
+:func:`train_a2c`; the compiled kernels are in :mod:`helpers.learners.a2c.kernel`.
+"""
+import math
+from contextlib import closing
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from helpers.learners.a2c.kernel import train_runs
+from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
+from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES, uniforms  # noqa: F401  (used through this module)
+
+
+@dataclass(frozen=True)
+class A2CSettings:
+    """The dissertation's A2C settings (section 4.2.3); the recipe is in the module docstring."""
+
+    n_episodes: int = 1000
+    """episodes per run at most; an unsolved run is censored here"""
+    warm_start: int = 200
+    """episodes during which a warm-start policy acts on the non-random share of steps"""
+    gamma: float = 0.975
+    """discount factor"""
+    lr: float = 0.1
+    """SGD learning rate of both networks"""
+    momentum: float = 0.9
+    """SGD momentum of both networks (0: plain SGD)"""
+    nesterov: bool = True
+    """Nesterov momentum, Keras's rule (False: classical momentum)"""
+    buffer_size: int = 40
+    """replay memory: the last transitions kept, across episodes"""
+    batch_size: int = 30
+    """transitions per update, drawn without replacement from the replay memory"""
+    eps_start: float = 0.5
+    """exploration rate of episode 0; it falls by 1 / n_episodes per episode, floored at 0"""
+    max_train_steps: int = 100
+    """steps of a training episode before it is truncated"""
+    max_eval_steps: int = 40
+    """moves of the greedy rollout that tests for a solve after every episode"""
+    greedy: str = "argmax"
+    """the actor's action on the non-random share: "argmax" of the logits or "sample" from pi"""
+    dtype: str = "float32"
+    """floating-point type of the weights and of the arithmetic: "float32" or "float64\""""
+    flush_subnormals: bool = True
+    """set weights, velocities and action probabilities below 2**FLUSH_MARGIN times the smallest
+    normal number to zero, so that no value lingers in the slow subnormal range (module docstring)"""
+    clip_norm: float = 0.0
+    """largest L2 norm of each network's gradient in an update: a longer gradient is scaled down
+    to it before the SGD step (0: no clipping)"""
+    disc_lambda: float = 0.0
+    """weight lambda of the discriminator regulariser -lambda log D(pi) added to the actor's loss
+    (helpers.learners.a2c.regulariser; 0: none, the dissertation); needs train_a2c(..., discriminator=...)"""
+    disc_every: int = 100
+    """updates between two evaluations of the regulariser's gradient (reused in between: one D
+    pass costs about 100 updates)"""
+
+    def __post_init__(self):
+        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
+        if not self.disc_lambda >= 0:
+            raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
+        if self.warm_start < 0:
+            raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"A2CSettings.batch_size ({self.batch_size}) cannot exceed buffer_size "
+                             f"({self.buffer_size}): the batch is drawn without replacement")
+        if self.greedy not in ("argmax", "sample"):
+            raise ValueError(f"A2CSettings.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
+        if not self.clip_norm >= 0:
+            raise ValueError(f"A2CSettings.clip_norm must be 0 (no clipping) or positive, not {self.clip_norm!r}")
+        if self.dtype not in ("float32", "float64"):
+            raise ValueError(f"A2CSettings.dtype must be 'float32' or 'float64', not {self.dtype!r}")
+
+    @property
+    def n_draws(self):
+        """Uniforms per learner per step: explore coin, random action, policy draw, replay keys."""
+        return 3 + self.buffer_size
+
+    def epsilon(self, episode):
+        return np.maximum(self.eps_start - np.asarray(episode) / self.n_episodes, 0.0)
+
+    def hyper(self):
+        """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
+        tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
+        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm,
+                         self.disc_lambda], self.dtype)
+
+
+# ----------------------------------------------------------------------------- weights
+def lecun_uniform(rng, fan_in, shape):
+    """Keras's LeCun-uniform draw: U(-sqrt(3 / fan_in), sqrt(3 / fan_in))."""
+    limit = np.sqrt(3.0 / fan_in)
+    return rng.uniform(-limit, limit, size=shape)
+
+
+def init_nets(seeds, dtype="float32"):
+    """Fresh weights, one learner per seed: a dict of (L, ...) arrays in Keras layout
+    (kernels (in, out)), LeCun-uniform kernels and zero biases."""
+    per_run = []
+    for seed in seeds:
+        rng = np.random.default_rng([int(seed), 1])
+        per_run.append({k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape))
+                        .astype(dtype) for k, shape in SHAPES.items()})
+    return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}
+
+
+def pack(nets):
+    """(L, N_PARAMS) flat weight vectors of a dict of (L, ...) weights."""
+    return np.concatenate([nets[k].reshape(len(nets[k]), -1) for k in SHAPES], axis=1)
+
+
+def unpack(flat):
+    """The dict of (L, ...) weights of (L, N_PARAMS) flat vectors."""
+    flat = np.atleast_2d(flat)
+    return {k: flat[:, OFFSETS[k]:OFFSETS[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in SHAPES.items()}
+
+
+# ----------------------------------------------------------------------------- runs
+@dataclass
+class A2CResult:
+    """Per run: episodes to solve (censored at n_episodes, also for runs that diverged), the
+    episode after which it stopped (solved, diverged or cap), whether it solved, env steps taken,
+    training episodes that entered G, whether its weights stopped being finite, and when it
+    stopped: states whose actor has no live first-layer unit, its actor's greedy policy and its
+    critic's values; ``diagnostics`` (runs, len(DIAGNOSTICS)): the sums recorded during the
+    warm-start episodes (see DIAGNOSTICS)."""
+
+    episodes: np.ndarray
+    stopped_at: np.ndarray
+    solved: np.ndarray
+    env_steps: np.ndarray
+    wins: np.ndarray
+    diverged: np.ndarray
+    dead_states: np.ndarray
+    policy: np.ndarray = field(repr=False)
+    values: np.ndarray = field(repr=False)
+    diagnostics: np.ndarray = field(repr=False)
+
+
+def collect_results(outputs, settings):
+    """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics = (
+        np.concatenate(x) for x in zip(*outputs))
+    # a diverged run never solves: it is censored at the cap like any other unsolved run
+    episodes = np.where(solved, stopped_at, settings.n_episodes)
+    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics)
+
+
+def _train_chunk(job):
+    """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply)."""
+    tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
+    with np.errstate(over="ignore", invalid="ignore"):
+        return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
+                          tables.goal, tables.start, keys, warm, settings.hyper(), settings.n_episodes,
+                          settings.warm_start, float(settings.eps_start), settings.buffer_size,
+                          settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
+                          settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
+                          settings.disc_every)
+
+
+def _chunk_outcomes(jobs, workers, client):
+    """(chunk index, outcomes) as the chunks finish: here, one after another, when there is no
+    ``client`` and one worker (or one chunk); else as units on Dask workers (helpers.parallel)."""
+    if client is None and (workers <= 1 or len(jobs) < 2):
+        for i, job in enumerate(jobs):
+            yield i, _train_chunk(job)
+        return
+    from helpers.parallel import map_units
+
+    tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = jobs[0]
+    _train_chunk((tables.subset([0]), params[:1].copy(), keys[:1], warm[:1], replace(settings, n_episodes=1),
+                  (disc_w, disc_sizes, disc_bias[:1])))
+    # ^ compiles the kernels (or loads them from the cache) once, here, before local workers need them
+    yield from map_units(_train_chunk, jobs, client, n_workers=workers, name="a2c-chunk")
+
+
+def _discriminator_inputs(discriminator, settings, n):
+    """(weights, sizes, biases (n, width)) for the kernels; empty arrays without a discriminator."""
+    if discriminator is None:
+        if settings.disc_lambda > 0:
+            raise ValueError("A2CSettings.disc_lambda > 0 needs train_a2c(..., discriminator=(weights, sizes, biases))")
+        return np.zeros(0), np.zeros(1, np.int64), np.zeros((n, 0))
+    w, sizes, bias = discriminator
+    bias = np.asarray(bias, np.float64)
+    return np.asarray(w, np.float64), np.asarray(sizes, np.int64), np.broadcast_to(np.atleast_2d(bias), (n, bias.shape[-1]))
+
+
+def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None, workers=1,
+              chunk_size=16, client=None, discriminator=None):
+    """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
+
+    warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
+    None for all) mean a standard run. progress: optional tqdm-like bar, advanced by
+    ``n_episodes`` for each finished run (the episodes it played and those it skipped by
+    stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``,
+    each chunk one unit of :func:`helpers.parallel.map_units`: on ``client`` (a Dask Client, e.g.
+    from :func:`helpers.parallel.connect`) if given, else on this process's local cluster of
+    ``workers`` processes (:func:`helpers.parallel.shared_client`: started on first use, reused by
+    later calls; ``workers=1``: in this process, no cluster). A run depends only on its own seed,
+    so the results are the same for any ``workers``, ``client`` or ``chunk_size``. Pending chunks
+    are cancelled when the call ends, also when it is interrupted.
+    discriminator: for ``settings.disc_lambda`` > 0, (weights, sizes, first-layer biases (N, width)
+    or (width,)) of :func:`helpers.learners.a2c.regulariser.learner_inputs` (one bias row per run: its task folded in).
+    """
+    n, seeds = tables.n_tasks, np.asarray(seeds)
+    if len(seeds) != n:
+        raise ValueError(f"{len(seeds)} seeds for {n} tasks")
+    warm = (np.full((n, N_STATES), -1, dtype=np.int64) if warm_policies is None
+            else np.asarray(warm_policies, np.int64))
+    if warm.shape != (n, N_STATES):
+        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
+    params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
+    disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
+    chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
+    jobs = [(tables.subset(c), params[c], keys[c], warm[c], settings, (disc_w, disc_sizes, disc_bias[c]))
+            for c in chunks]
+    out = [None] * len(chunks)
+    with closing(_chunk_outcomes(jobs, workers, client)) as outcomes:
+        for i, res in outcomes:
+            out[i] = res
+            if progress is not None:
+                progress.update(len(chunks[i]) * settings.n_episodes)
+    return collect_results(out, settings)

@@ -1,0 +1,198 @@
+"""Checks of notebook parameters: one rule per parameter, one-line errors.
+
+Every notebook calls :func:`validate` right after its parameters cell, and the pipeline
+calls :func:`check` on the values it is about to inject before it runs anything, so a bad
+value stops a run at once with a message naming the parameter, its value and what is
+allowed::
+
+    ParameterError: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: n_episodes must be a whole number >= 1
+"""
+import numbers
+
+
+class ParameterError(ValueError):
+    """A notebook parameter has a value the notebook cannot use."""
+
+
+class Rule:
+    """What a parameter may be: ``allowed`` says it in words, ``test(value)`` checks it."""
+
+    def __init__(self, allowed, test):
+        self.allowed, self.test = allowed, test
+
+    def ok(self, value):
+        try:
+            return bool(self.test(value))
+        except (TypeError, ValueError):
+            return False
+
+
+def _int(v):
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _real(v):
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+COUNT = Rule("a whole number >= 1", lambda v: _int(v) and v >= 1)
+NON_NEGATIVE_INT = Rule("a whole number >= 0", lambda v: _int(v) and v >= 0)
+SEED = Rule("a whole number >= 0 (a seed)", lambda v: _int(v) and v >= 0)
+POSITIVE = Rule("a number > 0", lambda v: _real(v) and v > 0)
+NON_NEGATIVE = Rule("a number >= 0", lambda v: _real(v) and v >= 0)
+UNIT_OPEN_CLOSED = Rule("a number in (0, 1]", lambda v: _real(v) and 0 < v <= 1)
+UNIT_CLOSED = Rule("a number in [0, 1]", lambda v: _real(v) and 0 <= v <= 1)
+UNIT_HALF_OPEN = Rule("a number in [0, 1)", lambda v: _real(v) and 0 <= v < 1)
+FLAG = Rule("True or False", lambda v: isinstance(v, bool))
+FOLDER = Rule("a non-empty folder path (a string, relative to the repository root)",
+              lambda v: isinstance(v, str) and v.strip() != "")
+ITERATION_LIST = Rule("a list of whole numbers >= 0",
+                      lambda v: isinstance(v, (list, tuple)) and all(_int(k) and k >= 0 for k in v))
+SEED_LIST = Rule("a non-empty list of distinct whole numbers >= 0 (seeds)",
+                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
+                 and all(_int(k) and k >= 0 for k in v))
+SIZE_LIST = Rule("a non-empty list of distinct whole numbers >= 4, each a multiple of 4 (a quarter per goal edge)",
+                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
+                 and all(_int(k) and k >= 4 and k % 4 == 0 for k in v))
+QUARTERS = Rule("a whole number >= 4 and a multiple of 4 (a quarter per goal edge)",
+                lambda v: _int(v) and v >= 4 and v % 4 == 0)
+LAYER_LIST = Rule("a non-empty list of whole numbers >= 1 (layer widths)",
+                  lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(k) and k >= 1 for k in v))
+OPTIONAL_INDEX = Rule("None or a whole number >= 0", lambda v: v is None or (_int(v) and v >= 0))
+OPTIONAL_COUNT = Rule("None or a whole number >= 1", lambda v: v is None or (_int(v) and v >= 1))
+SCHEDULER = Rule("None or a Dask scheduler address (a non-empty string such as 'tcp://10.0.0.5:8786')",
+                 lambda v: v is None or (isinstance(v, str) and v.strip() != ""))
+
+
+def names_from(choices_of, what):
+    """A non-empty list of distinct names, each one of ``choices_of()``."""
+    def test(v):
+        choices = choices_of()
+        return (isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
+                and all(isinstance(x, str) and x in choices for x in v))
+    return Rule(f"a non-empty list of distinct {what} from {sorted(choices_of())}", test)
+
+
+def _a2c_settings():
+    from helpers.experiments.a2c.protocol import SETTINGS
+
+    return set(SETTINGS)
+
+
+_Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLOSED, max_steps=COUNT,
+                   eps_start=UNIT_CLOSED)
+_GAN = dict(seed=SEED, iterations=COUNT, n_samples=COUNT, learning_rate=POSITIVE, beta_1=UNIT_HALF_OPEN,
+            beta_2=UNIT_HALF_OPEN, batch_size=COUNT)
+
+_A2C = dict(eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
+            buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT)
+
+LAMBDA_LIST = Rule("a non-empty list of numbers >= 0 that includes 0 (standard A2C)",
+                   lambda v: isinstance(v, (list, tuple)) and 0 in v and all(_real(x) and x >= 0 for x in v))
+
+# notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
+RULES = {
+    "01_data_collection.ipynb": dict(data_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE,
+                                     **_Q_LEARNING),
+    "02_reward_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, instance_noise=NON_NEGATIVE,
+                                gan_seeds=SEED_LIST, **_GAN),
+    "03_policy_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER,
+                                figure_iterations=ITERATION_LIST, n_heldout_per_edge=COUNT, **_GAN),
+    "04_reward_warm_start.ipynb": dict(input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_repeats=COUNT,
+                                       n_boot=COUNT, smooth_window=COUNT, example_repeat=OPTIONAL_INDEX,
+                                       **_Q_LEARNING),
+    "05_a2c_warm_start.ipynb": dict(
+        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT, n_episodes=COUNT,
+        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"), **_A2C,
+        n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
+    "06_conditional_generators.ipynb": dict(
+        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
+        collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
+        heldout_seed_base=SEED, k_samples=COUNT, n_boot=COUNT, latent_dim=COUNT, trunk=LAYER_LIST,
+        dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
+        disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
+        mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
+        kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT),
+    "07_generators_in_use.ipynb": dict(
+        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
+        search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
+        several=POSITIVE, runs_per_arm=COUNT, latent_budget=COUNT, lambdas=LAMBDA_LIST, n_sweep_maps=COUNT,
+        sweep_runs=COUNT, disc_every=COUNT,
+        settings_names=names_from(_a2c_settings, "setting names"), goal_settings=names_from(_a2c_settings, "setting names"),
+        n_episodes=COUNT, warm_start=NON_NEGATIVE_INT, **_A2C, n_boot=COUNT, workers=COUNT),
+    "08_sweeps.ipynb": dict(
+        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, scheduler=SCHEDULER, n_workers=OPTIONAL_COUNT,
+        experiment_seeds=SEED_LIST, n_repeats=COUNT, q_episodes=COUNT,
+        a2c_settings=names_from(_a2c_settings, "setting names"), a2c_seeds=SEED_LIST, n_maps=COUNT,
+        runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
+}
+
+def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
+    """The relations of the A2C warm-start protocol (notebooks 05, 07, 08): the warm start fits in
+    the run, the real-policy control has enough training policies, and (``replay``) a batch fits
+    in the replay."""
+    relations = [
+        (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
+        (notebook, ("runs_per_arm",), lambda r: r <= 200,
+         "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one goal edge)"),
+    ]
+    if replay:
+        relations.append((notebook, ("batch_size", "buffer_size"), lambda b, s: b <= s,
+                          "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"))
+    return relations
+
+
+# checks that involve two parameters: (notebook, names, test, what must hold)
+RELATIONS = [
+    ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
+     lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
+    *_warm_start_relations("05_a2c_warm_start.ipynb"),
+    *_warm_start_relations("07_generators_in_use.ipynb"),
+    ("07_generators_in_use.ipynb", ("latent_budget", "n_episodes"), lambda b, n: b < n,
+     "latent_budget must be smaller than n_episodes (its episodes are charged to the run)"),
+    ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
+     "every name in goal_settings must also be in settings_names"),
+    *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
+]
+
+
+def _notebook(name):
+    return name if name.endswith(".ipynb") else f"{name}.ipynb"
+
+
+def check(notebook, values):
+    """Raise :class:`ParameterError` (one line) for the first value in ``values`` that breaks its
+    notebook's rules; names without a rule are unknown parameters and an error too."""
+    notebook = _notebook(notebook)
+    rules = RULES[notebook]
+    for name, value in values.items():
+        if name not in rules:
+            raise ParameterError(f"{notebook} has no parameter {name!r}; its parameters are {', '.join(rules)}")
+        if not rules[name].ok(value):
+            raise ParameterError(f"{name} = {value!r} is not allowed in {notebook}: "
+                                 f"{name} must be {rules[name].allowed}")
+    for nb, names, test, what in RELATIONS:
+        if nb == notebook and all(n in values for n in names):
+            args = [values[n] for n in names]
+            if not test(*args):
+                shown = ", ".join(f"{n} = {v!r}" for n, v in zip(names, args))
+                raise ParameterError(f"{shown} is not allowed in {notebook}: {what}")
+
+
+def validate(notebook, namespace):
+    """Check every parameter of ``notebook`` as found in ``namespace`` (a notebook's ``globals()``).
+
+    Called from each notebook's first code cell after the parameters; raises
+    :class:`ParameterError` with a one-line message, before any work is done, then checks
+    that the notebook's upstream artifacts exist and are readable (a one-line
+    :class:`helpers.artifacts.ArtifactError` naming the notebook that makes a missing one).
+    """
+    notebook = _notebook(notebook)
+    missing = [name for name in RULES[notebook] if name not in namespace]
+    if missing:
+        raise ParameterError(f"{notebook}: parameters {missing} are not defined; run the parameters cell first")
+    check(notebook, {name: namespace[name] for name in RULES[notebook]})
+    if "input_dir" in namespace:
+        from helpers.artifacts import check_inputs
+
+        check_inputs(notebook, namespace["input_dir"])

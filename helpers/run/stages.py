@@ -1,0 +1,50 @@
+"""The stages of the pipeline: one notebook each, in order, with what makes its quick run small.
+
+Every other value comes from the notebook's own cell tagged ``parameters``
+(:func:`parameters_cell` reads it without running anything).
+"""
+import ast
+
+from helpers.paths import ROOT, relative
+
+NOTEBOOK_DIR = ROOT / "notebooks"
+
+# The stages, in order: notebook -> {"quick": parameters that make it small}. Nothing else:
+# every other value comes from the notebook's own parameters cell.
+NOTEBOOKS = {
+    "01_data_collection.ipynb": {"quick": dict(tasks_per_edge=6)},
+    "02_reward_gan.ipynb": {"quick": dict(iterations=300, gan_seeds=[2018, 2019])},
+    "03_policy_gan.ipynb": {"quick": dict(iterations=300)},
+    "04_reward_warm_start.ipynb": {"quick": dict(n_repeats=6, n_episodes=300, n_boot=500)},
+    "05_a2c_warm_start.ipynb": {"quick": dict(n_maps=4, runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
+                                              check_maps=4, check_episodes=20, heldout_maps=4)},
+    "06_conditional_generators.ipynb": {"quick": dict(train_sizes=[40, 80, 160], q_episodes=300, n_heldout=100,
+                                                      n_validation=40, n_boot=200, gan_iterations=40,
+                                                      vae_iterations=40, supervised_iterations=40)},
+    "07_generators_in_use.ipynb": {"quick": dict(conditional_size=160, n_maps=4, search_seeds=2, budget=100,
+                                                 runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
+                                                 latent_budget=10, n_sweep_maps=2, sweep_runs=1)},
+    "08_sweeps.ipynb": {"quick": dict(n_workers=2, experiment_seeds=[1, 2], n_repeats=4, q_episodes=200,
+                                      a2c_seeds=[1, 2], n_maps=2, runs_per_arm=1, a2c_episodes=20, warm_start=5,
+                                      n_boot=200)},
+}
+
+
+class PipelineError(RuntimeError):
+    """Bad input to the pipeline: a one-line message, printed before anything runs."""
+
+
+def parameters_cell(path):
+    """{name: value} assigned in the notebook's cell tagged ``parameters`` (literals only)."""
+    import nbformat
+
+    nb = nbformat.read(str(path), as_version=4)
+    cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    if len(cells) != 1:
+        raise PipelineError(f"{relative(path)} needs exactly one cell tagged 'parameters' (has {len(cells)})")
+    values = {}
+    for node in ast.parse(cells[0].source).body:
+        if isinstance(node, ast.Assign):
+            for target in node.targets:
+                values[target.id] = ast.literal_eval(node.value)
+    return values
