@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 
 from helpers.artifacts import load_npz
-from helpers.collection import TASK_KEYS, collect, first_solved, task_seeds
-from helpers.envs import tables_from_maps
-from helpers.maps import EDGES
+from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
+from helpers.env.frozenlake import tables_from_maps
+from helpers.env.maps import EDGES
 from helpers.paths import repo_path
-from helpers.policies import reaches_goal
-from helpers.qlearning import QSettings
+from helpers.env.policies import reaches_goal
+from helpers.learners.qlearning import QSettings
 
 
 @pytest.fixture(scope="module")
@@ -60,11 +60,17 @@ def test_task_seeds_are_distinct_and_stable():
 
 def test_the_compiled_collection_rebuilds_the_committed_tasks_bit_for_bit():
     # the compiled Q-learner consumes the same draws as the numpy learner that made data/tasks.npz
-    # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018)
+    # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018). The regressed rewards
+    # are LAPACK least-squares solutions: their last bits depend on the CPU's OpenBLAS kernels
+    # (on an AMD EPYC they differ from the committed ones by at most 2.8e-14), so they are
+    # compared to 1e-12; everything the learner itself computes must match bit for bit.
     committed = load_npz(repo_path("data") / "tasks.npz", keys=TASK_KEYS)
     rebuilt = collect(tasks_per_edge=200, seed=2018)
     for k in TASK_KEYS:
-        np.testing.assert_array_equal(rebuilt[k], committed[k], err_msg=k)
+        if k == "reward":
+            np.testing.assert_allclose(rebuilt[k], committed[k], rtol=0, atol=1e-12, err_msg=k)
+        else:
+            np.testing.assert_array_equal(rebuilt[k], committed[k], err_msg=k)
 
 
 def test_too_few_solved_candidates_is_a_clear_error():
