@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from helpers.learners.a2c import kernel, nets as layout
-from helpers.learners.a2c.train import A2CSettings, init_nets, learner_keys, pack, train_a2c, uniforms, unpack
+from helpers.learners.a2c.nets import learner_keys, uniforms
+from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
 from helpers.env.frozenlake import make, tables_from_maps
 from helpers.env.maps import generate_map
 from helpers.paths import ROOT

@@ -3,7 +3,8 @@ import numpy as np
 
 from helpers.experiments.a2c import analysis as an
 from helpers.experiments.a2c import protocol as ax
-from helpers.learners.a2c.train import DIAGNOSTICS, A2CSettings, train_a2c
+from helpers.learners.a2c.nets import DIAGNOSTICS
+from helpers.learners.a2c.train import A2CSettings, train_a2c
 from helpers.artifacts import load_csv, save_csv
 from helpers.env.frozenlake import tables_from_maps
 

@@ -11,11 +11,12 @@ import gymnasium
 import numpy as np
 from gymnasium.envs.toy_text.frozen_lake import FrozenLakeEnv
 
-from helpers.env.maps import EDGES, SIZE, generate_map, hole_map, to_rows
+from helpers.env.maps import SIZE, generate_map, hole_map, to_rows
 
 ENV_ID = "DynamicFrozenLake-v0"
 MAX_EPISODE_STEPS = 100
 N_ACTIONS = 4
+N_STATES = SIZE * SIZE  # the one declaration of both: every module imports them from here
 LEFT, DOWN, RIGHT, UP = range(N_ACTIONS)
 MOVES = {LEFT: (0, -1), DOWN: (1, 0), RIGHT: (0, 1), UP: (-1, 0)}
 ARROWS = {LEFT: "<", DOWN: "v", RIGHT: ">", UP: "^"}

@@ -17,9 +17,8 @@ import numpy as np
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
-from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 
-N_STATES = 64
 S_BLOCK = slice(0, N_STATES)
 A_BLOCK = slice(N_STATES, N_STATES + N_ACTIONS)
 NEXT_BLOCK = slice(N_STATES + N_ACTIONS, 2 * N_STATES + N_ACTIONS)

@@ -20,8 +20,8 @@ import pandas as pd
 
 from helpers import stats
 from helpers.artifacts import require
+from helpers.env.frozenlake import N_STATES
 
-N_STATES = 64
 GENERATOR_FILES = {"gan": "models/policy_generator.keras",
                    "cgan": "models/conditional/cgan_det_{size}.keras",
                    "cvae": "models/conditional/cvae_{size}.keras"}

@@ -21,11 +21,10 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.generators.gans import load_generator, save_generator, straight_through_one_hot
 from helpers.tf_setup import keras, seed_everything, tf
 
-N_STATES = 64
 N_TASK = 3 * N_STATES
 HEADS = ("deterministic", "stochastic")
 

@@ -39,8 +39,8 @@ import numpy as np
 import pandas as pd
 
 from helpers.artifacts import atomic_path, require
-from helpers.env.frozenlake import N_ACTIONS
-from helpers.env.rewards import N_FEATURES, N_STATES
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
+from helpers.env.rewards import N_FEATURES
 from helpers.tf_setup import keras, seed_everything, tf
 
 REWARD_LOW, REWARD_HIGH = 0.05, 0.95  # sigmoid range that reward units [0, 1] map to

@@ -37,11 +37,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.jit import njit
 from helpers.env.policies import walk
 
-N_STATES = 64
 MAX_DISTANCE = 14  # largest Manhattan distance on an 8 x 8 grid
 
 

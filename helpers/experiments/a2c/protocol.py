@@ -31,8 +31,9 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from helpers.learners.a2c.train import DIAGNOSTICS, N_STATES, SOURCES, A2CSettings, train_a2c
-from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
+from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES
+from helpers.learners.a2c.train import A2CSettings, train_a2c
+from helpers.env.frozenlake import N_ACTIONS, N_STATES, tables_from_maps
 from helpers.env.maps import EDGES, generate_map, target_maps  # noqa: F401  (target_maps: used by notebook 05)
 from helpers.env.policies import reaches_goal
 

@@ -46,13 +46,12 @@ import numpy as np
 import pandas as pd
 
 from helpers.env.frozenlake import TaskTables, tables_with_goal
-from helpers.env.maps import N_HOLES, SIZE, hole_map, target_maps
+from helpers.env.maps import N_HOLES, hole_map, target_maps
 from helpers.env.policies import reaches_goal
 from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.experiments.reward.goals import SampledGoals, sample_goals, uniform_edge_goals, user_goals
 from helpers.env.rewards import NEXT_BLOCK, reward_table
 
-N_STATES = SIZE * SIZE
 PHASE1_ARMS = ("phase1_gan", "phase1_true", "phase1_edge", "scratch")
 PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")
 PRIOR_OF = {"prior": "phase1_gan", "edge_prior": "phase1_edge", "goal_prior": "phase1_true", "oracle": "scratch"}

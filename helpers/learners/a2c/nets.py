@@ -11,10 +11,9 @@ import math
 
 import numpy as np
 
-from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.jit import njit
 
-N_STATES = 64
 H1, H2, HC = 4, 128, 4  # actor hidden sizes, critic hidden size
 ACTOR_KEYS = ("w1", "b1", "w2", "b2", "w3", "b3")
 CRITIC_KEYS = ("v1", "c1", "v2", "c2")

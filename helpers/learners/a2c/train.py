@@ -61,7 +61,6 @@ import numpy as np
 
 from helpers.learners.a2c.kernel import train_runs
 from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
-from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES, uniforms  # noqa: F401  (used through this module)
 
 
 @dataclass(frozen=True)
