@@ -1,4 +1,12 @@
-"""Tables as GitHub markdown: a leaf that knows no experiment."""
+"""Tables as GitHub markdown, and a notebook's closing statement written beside its tables.
+
+A leaf: it knows no experiment. Each notebook's last cell (tagged ``findings``) computes its
+statement from its own saved tables and calls :func:`write_findings`; the README only
+assembles those files (``helpers.run.readme``).
+"""
+from pathlib import Path
+
+from helpers.artifacts import atomic_path
 
 COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
 
@@ -19,3 +27,28 @@ def frame_markdown(frame, floatfmt=".2f"):
     rows = ["| " + str(idx) + " | " + " | ".join(cell(v, idx in COUNT_ROWS) for v in row) + " |"
             for idx, row in frame.iterrows()]
     return "\n".join([header, rule, *rows])
+
+
+def findings_paths(results_dir, notebook):
+    """(statement, tables) files of ``notebook`` ("05_a2c_warm_start.ipynb") in ``results_dir``."""
+    stem = Path(notebook).stem.split("_")[0]
+    return Path(results_dir) / f"{stem}_findings.md", Path(results_dir) / f"{stem}_tables.md"
+
+
+def write_findings(results_dir, notebook, statement, tables=()):
+    """Write ``notebook``'s closing statement (a list of markdown bullets, each a computed sentence)
+    to ``results_dir/NN_findings.md`` and its ``tables`` ((title, markdown table) pairs) to
+    ``results_dir/NN_tables.md``, atomically; print the statement and return the two paths."""
+    if not statement or not all(isinstance(s, str) and s.strip() for s in statement):
+        raise ValueError(f"{notebook}: the statement must be a non-empty list of non-empty sentences")
+    findings, table_file = findings_paths(results_dir, notebook)
+    source = f"<!-- written by notebooks/{notebook} (its cell tagged findings), from its saved tables -->\n"
+    body = "\n".join(f"- {s.strip()}" for s in statement) + "\n"
+    with atomic_path(findings) as tmp:
+        tmp.write_text(source + body)
+    parts = [source.rstrip(), f"# Tables of notebooks/{notebook}"]
+    parts += [f"## {title}\n\n{table}" for title, table in tables]
+    with atomic_path(table_file) as tmp:
+        tmp.write_text("\n\n".join(parts) + "\n")
+    print(body, end="")
+    return findings, table_file
