@@ -20,9 +20,11 @@ $(STAMP): requirements.txt pyproject.toml
 venv: $(STAMP)
 	@$(BIN)/python -m helpers.run.pipeline --register-kernel
 
-# every notebook at the dissertation's scale; executed copies in results/, artifacts in data/
+# every notebook at the dissertation's scale (executed copies in results/, artifacts in data/),
+# then the README's findings and results sections assembled from the files the notebooks wrote
 reproduce: venv
 	$(BIN)/python -m helpers.run.pipeline --profile paper
+	$(BIN)/python -m helpers.run.readme
 
 # unit tests, and beside them (a second job: the machine has 2 cores) the quick profile through
 # papermill followed by nbval against the committed references
@@ -49,13 +51,22 @@ nbval: venv
 	$(BIN)/python -m pytest --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
 	    -p no:cacheprovider $(NBVAL_RUN)
 
-# on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it)
-refresh-references: venv clean-quick
+# on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it).
+# STAGE=05 reruns only that stage and the stages that read what it writes (helpers.artifacts.INPUTS), on
+# the quick outputs already in build/quick/, and replaces only their references.
+refresh-references: venv
+ifdef STAGE
+	stages="$$($(BIN)/python -m helpers.run.pipeline --from $(STAGE) --names)" && \
+	$(BIN)/python -m helpers.run.pipeline --profile quick --only $$stages && \
+	for nb in $$stages; do cp $(QUICK)/notebooks/$$nb $(REFERENCE)/$$nb && echo "refreshed $(REFERENCE)/$$nb"; done
+else
+	rm -rf $(QUICK)
 	$(BIN)/python -m helpers.run.pipeline --profile quick
 	mkdir -p $(REFERENCE)
 	rm -f $(REFERENCE)/*.ipynb
 	cp $(QUICK)/notebooks/*.ipynb $(REFERENCE)/
-	@echo "references refreshed in $(REFERENCE)/: review them with git diff, then commit them"
+endif
+	@echo "review the references with git diff, then commit them"
 
 benchmarks: venv
 	$(BIN)/python benchmarks/collection.py

@@ -40,14 +40,16 @@ OUTPUTS = {
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
 
-# what each notebook reads from its ``input_dir`` (checked before it does any work)
+# what each notebook reads from its ``input_dir`` (checked before it does any work; a glob pattern
+# where the names depend on the notebook's parameters: at least one file must match)
 INPUTS = {
     "02_reward_gan.ipynb": ("tasks.npz",),
     "03_policy_gan.ipynb": ("tasks.npz",),
     "04_reward_warm_start.ipynb": ("tasks.npz", "models/reward_generator.keras", "models/reward_generators.csv"),
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
-    "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras"),
+    "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
+                                   "models/conditional/*.keras", "models/conditional_data/tasks_*.npz"),
     "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
 }
 
@@ -75,12 +77,14 @@ def digest(path):
 def fingerprints(notebook, values, which):
     """{repository-relative path: sha256} of the ``which`` ("inputs" or "outputs") of ``notebook``
     under its folder parameters ``values``, for the files that exist."""
-    if which == "inputs":
-        paths = [Path(values["input_dir"]) / name for name in INPUTS.get(notebook, ()) if "input_dir" in values]
-    else:
-        paths = [p for key, name in OUTPUTS.get(notebook, ()) if key in values
-                 for p in (sorted(repo_path(values[key]).glob(name)) if "*" in name else [Path(values[key]) / name])]
+    files = [("input_dir", name) for name in INPUTS.get(notebook, ())] if which == "inputs" else OUTPUTS.get(notebook, ())
+    paths = [p for key, name in files if key in values for p in _matches(values[key], name)]
     return {relative(p): digest(p) for p in paths if repo_path(p).exists()}
+
+
+def _matches(folder, name):
+    """The files ``name`` (a path, or a glob pattern) stands for inside ``folder``."""
+    return sorted(repo_path(folder).glob(name)) if "*" in name else [Path(folder) / name]
 
 
 class ArtifactError(RuntimeError):
@@ -150,8 +154,13 @@ def check_inputs(notebook, input_dir, skip=()):
     """Require every input of ``notebook`` under ``input_dir`` (those made by a notebook in
     ``skip`` are left out): a one-line ArtifactError for the first missing or corrupt one."""
     for name in INPUTS.get(notebook, ()):
-        if producer_of(name) not in skip:
-            require(Path(input_dir) / name)
+        if producer_of(name) in skip:
+            continue
+        if "*" in name and not _matches(input_dir, name):
+            raise ArtifactError(f"missing artifacts {relative(repo_path(input_dir) / name)}: "
+                                f"{producer_hint(Path(input_dir) / name)}")
+        for path in _matches(input_dir, name):
+            require(path)
 
 
 @contextmanager

@@ -9,7 +9,7 @@ import sys
 import nbformat
 import pytest
 
-from helpers.run import pipeline, stages
+from helpers.run import execute, pipeline, stages
 from helpers.paths import ROOT
 
 REFERENCE = ROOT / "tests" / "nbval_reference"
@@ -49,7 +49,7 @@ def test_reference_matches_the_notebook_and_the_quick_profile(notebook):
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_reference_is_complete_portable_and_has_figures(notebook):
     nb = reference(notebook)
-    assert pipeline.unfinished_cells(nb) == [], "every cell of a reference ran"
+    assert execute.unfinished_cells(nb) == [], "every cell of a reference ran"
     text = json.dumps(nb)
     for machine_path in (str(ROOT), "/tmp/", "/home/"):
         assert machine_path not in text, f"{notebook} carries the machine path {machine_path}"

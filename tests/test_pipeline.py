@@ -10,7 +10,7 @@ import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
 from helpers.run import params
-from helpers.run import pipeline, stages
+from helpers.run import execute, pipeline, stages
 from helpers import markdown
 from helpers.run import readme as report
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
@@ -95,7 +95,7 @@ def test_notebook_validates_its_parameters_right_after_them(notebook):
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_notebooks_use_the_project_kernel_and_store_no_outputs(notebook):
     nb = read(notebook)
-    assert nb.metadata["kernelspec"]["name"] == pipeline.KERNEL_NAME
+    assert nb.metadata["kernelspec"]["name"] == execute.KERNEL_NAME
     for cell in nb.cells:
         assert not cell.get("outputs"), f"{notebook} stores outputs in notebooks/ (executed copies go elsewhere)"
 
@@ -107,7 +107,7 @@ def test_scratch_and_quick_profiles_never_write_the_committed_artifacts():
 
 
 def test_kernel_runs_this_interpreter():
-    name = pipeline.ensure_kernel()
+    name = execute.ensure_kernel()
     spec = KernelSpecManager().get_kernel_spec(name)
     assert spec.argv[0] == sys.executable
 
@@ -175,17 +175,42 @@ def test_unfinished_cells_are_found():
     for cell in nb.cells[:2]:
         cell.metadata["papermill"] = {"status": "completed"}
     nb.cells[0].execution_count = 1  # the second never ran, though papermill calls it completed
-    assert pipeline.unfinished_cells(nb) == [1]
+    assert execute.unfinished_cells(nb) == [1]
 
 
-# ----------------------------------------------------------------------------- the report
+# ----------------------------------------------------------------------------- the README
 
-def test_report_writes_between_markers_only():
+def test_readme_sections_are_written_between_markers_only():
     text = f"intro\n{report.START}\nold\n{report.END}\noutro\n"
     new = report.replace_between_markers(text, "new body")
     assert new == f"intro\n{report.START}\nnew body\n{report.END}\noutro\n"
-    with pytest.raises(ValueError, match="markers"):
+    with pytest.raises(stages.PipelineError, match="markers"):
         report.replace_between_markers("no markers", "x")
+
+
+def test_readme_is_what_the_committed_results_give():
+    readme = (ROOT / "README.md").read_text()
+    assert readme == report.assembled(readme, ROOT / "results"), \
+        "README.md is stale: run .venv/bin/python -m helpers.run.readme and commit it"
+
+
+def test_readme_copies_each_statement_and_links_its_tables(tmp_path):
+    statement = "<!-- provenance -->\n- a sentence with 0.25 [0.1, 0.4]\n"
+    (tmp_path / "05_findings.md").write_text(statement)
+    (tmp_path / "05_tables.md").write_text("<!-- provenance -->\n# tables\n")
+    text = report.findings_markdown(tmp_path)
+    assert "- a sentence with 0.25 [0.1, 0.4]" in text and "provenance" not in text
+    assert f"([tables]({tmp_path.name}/05_tables.md))" in text
+    assert text.count("not produced yet") == len(stages.NOTEBOOKS) - 1
+    assert f"[{tmp_path.name}/05_tables.md]" in report.results_markdown(tmp_path)
+
+
+def test_a_changed_findings_file_makes_the_readme_stale(tmp_path):
+    (tmp_path / "04_findings.md").write_text("- prior minus scratch -0.08\n")
+    readme = f"x\n{report.FINDINGS_START}\n{report.FINDINGS_END}\n{report.START}\n{report.END}\n"
+    fresh = report.assembled(readme, tmp_path)
+    (tmp_path / "04_findings.md").write_text("- prior minus scratch +0.08\n")
+    assert report.assembled(fresh, tmp_path) != fresh
 
 
 def test_frame_markdown_flattens_two_level_columns():
@@ -200,20 +225,15 @@ def test_frame_markdown_prints_counts_as_integers():
     assert markdown.frame_markdown(frame).splitlines()[2:] == ["| count | 100 |", "| mean | 0.25 |"]
 
 
-def test_missing_results_are_reported_not_invented(tmp_path):
-    text = report.results_markdown(tmp_path)
-    assert "not produced yet" in text and "|" not in text.split("not produced yet")[0]
-
-
 def test_timings_carry_this_machines_core_count(tmp_path):
     dirs = dict(results_dir=str(tmp_path))
     pipeline.write_timings("quick", {"01_data_collection.ipynb": 7.0}, dirs)
     saved = json.loads((tmp_path / "pipeline_timings.json").read_text())
     assert saved == {"cpu_count": os.cpu_count(), "seconds": {"01_data_collection.ipynb": 7.0}}
-    heading = report.timing_section(tmp_path)[0]
+    heading = report.results_markdown(tmp_path)
     assert f"{os.cpu_count()}-core machine" in heading
     (tmp_path / "pipeline_timings.json").write_text(json.dumps({"cpu_count": 64, "seconds": {"x": 1.0}}))
-    assert "64-core machine" in report.timing_section(tmp_path)[0]
+    assert "64-core machine" in report.results_markdown(tmp_path)
 
 
 def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
@@ -223,13 +243,22 @@ def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
     assert len(pipeline.plan("scratch", ["01", "03", "05"], dirs=dirs)) == 3  # made earlier in the same run
 
 
-def test_readme_layout_lists_every_committed_module():
-    listed = subprocess.run(["git", "ls-files", "helpers/*.py"], cwd=ROOT, capture_output=True, text=True)
-    modules = listed.stdout.split() if listed.returncode == 0 else [
-        p.relative_to(ROOT).as_posix() for p in (ROOT / "helpers").glob("*.py")]
+def test_every_module_is_on_the_map():
+    """The README names every subpackage of helpers/, and each package's docstring names its modules
+    and subpackages."""
+    import importlib
+
     readme = (ROOT / "README.md").read_text()
-    missing = [m for m in modules if not m.endswith("__init__.py") and f"| `{m}` |" not in readme]
-    assert not missing, f"README's module table lacks {missing}"
+    for init in sorted((ROOT / "helpers").rglob("__init__.py")):
+        package = init.parent
+        name = ".".join(package.relative_to(ROOT).parts)
+        if package.parent == ROOT / "helpers":
+            assert f"`{package.relative_to(ROOT).as_posix()}/`" in readme, f"README's layout lacks {name}"
+        doc = importlib.import_module(name).__doc__ or ""
+        children = [p.stem for p in package.glob("*.py") if p.name != "__init__.py"] + \
+                   [p.name for p in package.iterdir() if (p / "__init__.py").exists()]
+        missing = [c for c in children if f"``{c}``" not in doc]
+        assert not missing, f"the docstring of {name} does not name {missing}"
 
 
 def test_readme_is_self_contained():
@@ -265,32 +294,10 @@ def test_a_finished_stage_records_what_it_read_and_wrote():
                                        "build/quick/results/02_reward_gan_seeds.csv"]
 
 
-def test_conditional_results_section_reads_the_saved_tables(tmp_path):
-    metrics = pd.DataFrame({"source": ["cVAE, deterministic head"], "train tasks": [800.0],
-                            "training data": ["collected"],
-                            **{f"{m}{s}": [v] for m, v in (("solve alone", 0.69), ("any of k", 0.75),
-                                                            ("safe states", 0.97), ("diversity", 0.03),
-                                                            ("distinct solving routes", 1.04))
-                               for s, v in (("", v), (" low", v - 0.01), (" high", v + 0.01))}})
-    metrics.to_csv(tmp_path / "06_conditional_metrics.csv", index=False)
-    pd.DataFrame({"goal": ["solve alone"], "target": [0.97], "measured": [0.69], "source": ["cVAE"],
-                  "met": [False]}).to_csv(tmp_path / "06_conditional_goals.csv", index=False)
-    text = report.conditional_section(tmp_path)[0]
-    assert "on 500 held-out maps" in text and "10 samples per map" in text   # notebook 06's parameters
-    assert "| solve alone | 0.970 | 0.690 | cVAE | **no** |" in text
-
-
-def test_missing_results_leave_findings_unwritten(tmp_path):
-    text = report.findings_markdown(tmp_path)
-    bullets = [line for line in text.splitlines() if line.startswith("* ")]
-    assert len(bullets) == 5 and all("not produced yet" in b for b in bullets)
-
-
-def test_findings_are_written_between_their_own_markers(tmp_path):
-    readme = tmp_path / "README.md"
-    readme.write_text(f"a\n{report.FINDINGS_START}\nold finding 0.99\n{report.FINDINGS_END}\nb\n"
-                      f"{report.START}\nold table\n{report.END}\nc\n")
-    report.write(readme, tmp_path)
-    text = readme.read_text()
-    assert "old finding" not in text and "old table" not in text and text.startswith("a\n") and text.endswith("c\n")
-    assert text.index(report.FINDINGS_END) < text.index(report.START)
+def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
+    assert pipeline.downstream("05") == ["05_a2c_warm_start.ipynb"]
+    assert pipeline.downstream("06") == ["06_conditional_generators.ipynb", "07_generators_in_use.ipynb"]
+    assert pipeline.downstream("02") == ["02_reward_gan.ipynb", "04_reward_warm_start.ipynb", "08_sweeps.ipynb"]
+    assert pipeline.downstream("01") == list(stages.NOTEBOOKS)
+    with pytest.raises(stages.PipelineError, match="--from: no notebook '9'"):
+        pipeline.downstream("9")

@@ -73,7 +73,7 @@ def make_notebook(tmp, kernel_ignores_sigint=False):
 
 
 def start(tmp, *args, grace=5):
-    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "quick", "--no-report",
+    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "quick",
                              *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "GRACE": str(grace)})
 
