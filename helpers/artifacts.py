@@ -90,6 +90,9 @@ def _matches(folder, name):
 class ArtifactError(RuntimeError):
     """A required artifact is missing or unreadable."""
 
+    def _render_traceback_(self):  # IPython (JupyterLab, papermill) shows this one line, not a traceback
+        return [f"{type(self).__name__}: {self}"]
+
 
 def rebuild_command(notebook, profile):
     """The command that remakes ``notebook``'s artifacts under ``profile``."""

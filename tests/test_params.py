@@ -6,7 +6,7 @@ import pytest
 from helpers.run import params
 from helpers.run.params import ParameterError
 from helpers.paths import ROOT
-from helpers.run.pipeline import ensure_kernel
+from helpers.run.execute import ensure_kernel
 from helpers.run.stages import parameters_cell
 
 
@@ -119,3 +119,33 @@ def test_gan_settings_are_frozen_and_every_field_is_described():
     described = gans.field_descriptions(gans.GANSettings)
     assert list(described) == [f.name for f in dataclasses.fields(gans.GANSettings)]
     assert all(text and "\n" not in text for text in described.values())
+
+
+def test_a_misspelled_injected_parameter_is_refused_with_the_closest_name():
+    from helpers.run.params import validate
+
+    namespace = {**parameters_cell(ROOT / "notebooks" / "04_reward_warm_start.ipynb"),
+                 "In": ["", "# Parameters: the dissertation's values\nseed = 2018\n", "# Parameters\nn_episode = 30\n"]}
+    with pytest.raises(ParameterError, match=r"has no parameter 'n_episode' \(did you mean 'n_episodes'\?\)"):
+        validate("04_reward_warm_start.ipynb", namespace)
+    namespace["In"] = namespace["In"][:2]   # the notebook's own parameters cell declares only known names
+    validate("04_reward_warm_start.ipynb", namespace)
+
+
+def test_papermill_shows_a_misspelled_parameter_as_one_line(tmp_path):
+    """Plain papermill (not the pipeline) only warns about an unknown name; the validate cell stops it."""
+    import nbformat
+    import papermill
+
+    source = nbformat.read(str(ROOT / "notebooks" / "04_reward_warm_start.ipynb"), as_version=4)
+    short = nbformat.v4.new_notebook(metadata=source.metadata)
+    short.cells = [c for c in source.cells if c.cell_type == "code"][:2]   # parameters, then validate
+    path = tmp_path / "04_reward_warm_start.ipynb"
+    nbformat.write(short, str(path))
+    with pytest.raises(papermill.PapermillExecutionError) as err:
+        papermill.execute_notebook(str(path), str(tmp_path / "out.ipynb"), parameters={"n_episode": 30},
+                                   cwd=str(ROOT), progress_bar=False, log_output=False)
+    assert err.value.ename == "ParameterError" and "did you mean 'n_episodes'" in err.value.evalue
+    failed = nbformat.read(str(tmp_path / "out.ipynb"), as_version=4)
+    errors = [o for c in failed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    assert len(errors) == 1 and len(errors[0]["traceback"]) == 1, errors[0]["traceback"]

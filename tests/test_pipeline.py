@@ -139,7 +139,7 @@ def test_empty_only_on_the_command_line_lists_the_names():
 
 
 def test_unknown_parameter_is_an_error():
-    result = run_cli("--profile", "quick", "--only", "04", "-p", "n_episode", "5")
+    result = run_cli("--profile", "scratch", "--only", "04", "-p", "n_episode", "5")
     assert result.returncode == 2
     assert "-p n_episode: no selected notebook has a parameter 'n_episode'" in result.stderr
     assert "n_episodes" in result.stderr  # the names it does have
@@ -155,6 +155,12 @@ def test_bad_parameter_value_is_refused_before_running():
 def test_paper_profile_refuses_changed_parameters():
     with pytest.raises(stages.PipelineError, match="not allowed with --profile paper"):
         pipeline.plan("paper", ["04"], {"n_episodes": 5})
+
+
+def test_quick_profile_refuses_changed_parameters():
+    # its outputs are what the figures check and nbval compare with the committed references
+    with pytest.raises(stages.PipelineError, match="not allowed with --profile quick"):
+        pipeline.plan("quick", ["04"], {"n_episodes": 5})
 
 
 def test_parameter_overrides_reach_only_notebooks_that_have_them():

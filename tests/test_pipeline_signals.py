@@ -73,7 +73,7 @@ def make_notebook(tmp, kernel_ignores_sigint=False):
 
 
 def start(tmp, *args, grace=5):
-    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "quick",
+    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "scratch",
                              *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "GRACE": str(grace)})
 
@@ -164,6 +164,18 @@ def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     assert [o["text"] for o in nb.cells[-1].outputs] == ["finished\n"]
     assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())
     assert not (tmp_path / "failed_dir").exists()
+
+
+def test_a_later_success_removes_the_stage_s_old_failure_record(tmp_path):
+    make_notebook(tmp_path)
+    failed = start(tmp_path, "-p", "mode", "fail")
+    failed.communicate(timeout=120)
+    records = sorted(p.name for p in (tmp_path / "failed_dir").iterdir())
+    assert records == ["01_standin.FAILED.ipynb", "01_standin.FAILED.txt"], records
+    ok = start(tmp_path, "-p", "mode", "ok")
+    out, err = ok.communicate(timeout=120)
+    assert ok.returncode == 0, (out, err)
+    assert list((tmp_path / "failed_dir").iterdir()) == [], "a failure record outlived the stage's success"
 
 
 def current_umask():

@@ -289,6 +289,9 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
                                        outputs=fingerprints(notebook, values, "outputs"))
         _write_notebook(nb, final)
         running.unlink()
+        stem = notebook.removesuffix(".ipynb")   # an older failure of this stage is no longer the news
+        for old in (failed_dir / f"{stem}.FAILED.ipynb", failed_dir / f"{stem}.FAILED.txt"):
+            old.unlink(missing_ok=True)
         return seconds
     # -------------------------------------------------- a failed or interrupted stage
     if error is None and nb is None:

@@ -7,11 +7,16 @@ allowed::
 
     ParameterError: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: n_episodes must be a whole number >= 1
 """
+import ast
+import difflib
 import numbers
 
 
 class ParameterError(ValueError):
-    """A notebook parameter has a value the notebook cannot use."""
+    """A notebook parameter has a value the notebook cannot use, or is not a parameter at all."""
+
+    def _render_traceback_(self):  # IPython (JupyterLab, papermill) shows this one line, not a traceback
+        return [f"{type(self).__name__}: {self}"]
 
 
 class Rule:
@@ -188,6 +193,10 @@ def validate(notebook, namespace):
     :class:`helpers.artifacts.ArtifactError` naming the notebook that makes a missing one).
     """
     notebook = _notebook(notebook)
+    for name in sorted(injected_names(namespace) - set(RULES[notebook])):
+        close = difflib.get_close_matches(name, RULES[notebook], n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError(f"{notebook} has no parameter {name!r}{hint}; its parameters are {', '.join(RULES[notebook])}")
     missing = [name for name in RULES[notebook] if name not in namespace]
     if missing:
         raise ParameterError(f"{notebook}: parameters {missing} are not defined; run the parameters cell first")
@@ -196,3 +205,19 @@ def validate(notebook, namespace):
         from helpers.artifacts import check_inputs
 
         check_inputs(notebook, namespace["input_dir"])
+
+
+def injected_names(namespace):
+    """The names papermill injected into a notebook (its cell that starts with ``# Parameters``), read
+    from IPython's input history ``In`` in ``namespace``; empty outside IPython. Papermill itself only
+    warns about a name the notebook does not declare, and runs on with the default."""
+    names = set()
+    for source in namespace.get("In") or ():
+        if isinstance(source, str) and source.lstrip().startswith("# Parameters"):
+            try:
+                body = ast.parse(source).body
+            except SyntaxError:
+                continue
+            names.update(t.id for node in body if isinstance(node, ast.Assign) for t in node.targets
+                         if isinstance(t, ast.Name))
+    return names

@@ -120,6 +120,9 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
         raise PipelineError("-p is not allowed with --profile paper: its outputs are the committed data/ and "
                             "results/, made from the notebooks' own values; edit the parameters cell, or use "
                             "--profile scratch (writes build/scratch/)")
+    if overrides and profile == "quick":
+        raise PipelineError("-p is not allowed with --profile quick: make test and nbval compare its outputs with "
+                            "the committed references; use --profile scratch (writes build/scratch/)")
     known = {nb: parameters_cell(notebook_dir / nb) for nb in stages}
     for name in overrides:
         if not any(name in names for names in known.values()):
