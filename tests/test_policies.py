@@ -55,3 +55,21 @@ def test_solves_is_every_policy_on_every_task_and_agrees_with_reaches_goal():
     assert not solves([down], tables, max_steps=6)[0, 0]
     pairs = np.array([down, left, down])
     np.testing.assert_array_equal(reaches_goal(pairs, tables), got[[0, 1, 0], [0, 1, 2]])
+
+
+def test_reaches_goal_only_for_the_goal_not_for_a_hole_a_loop_or_the_step_limit():
+    # S in the top-left corner, G in the bottom-left, a hole right below S's right neighbour
+    grid = np.full((8, 8), "F")
+    grid[0, 0], grid[7, 0], grid[1, 1] = "S", "G", "H"
+    tables = tables_from_maps(np.stack([grid] * 4))
+    down = np.full(64, DOWN)
+    into_hole = down.copy()
+    into_hole[0] = 2                        # RIGHT from S, then DOWN into the hole at (1, 1)
+    loop = down.copy()
+    loop[8] = UP                            # (0, 0) <-> (1, 0) forever
+    got = reaches_goal([down, into_hole, loop, down], tables, max_steps=64)
+    assert got.tolist() == [True, False, False, True]
+    assert reaches_goal([down], tables_from_maps(grid[None]), max_steps=6).tolist() == [False]   # 7 moves needed
+    assert reaches_goal([down], tables_from_maps(grid[None]), max_steps=7).tolist() == [True]
+    # the walk that ends in the hole really ends there (a hole is terminal, just not the goal)
+    assert walk(into_hole, 0, tables.next_state[1], tables.terminal[1], 64).tolist() == [0, 1, 9]

@@ -111,3 +111,39 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
     rg.regulariser_gradient(p0, *disc, rg.DISC_LEAK, 0.5, g)
     assert np.abs(g).max() > 0
     np.testing.assert_allclose(one_update(0.5) - one_update(0.0), -0.1 * g, atol=1e-12)
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_applied_at_each(every):
+    # A task without reward, terminal states or a goal, and a critic of zeros: the A2C gradient is
+    # exactly zero, so the actor moves by the regulariser alone. Update t must then apply the gradient
+    # computed at the weights of update every * (t // every), at every update in between too.
+    from dataclasses import replace
+
+    from helpers.generators import gans
+    from helpers.experiments.a2c.protocol import SETTINGS
+    from helpers.env.frozenlake import tables_from_maps
+    from helpers.env.maps import generate_map
+
+    gans.seed_everything(3)
+    disc = rg.export_discriminator(gans.build_policy_discriminator())
+    t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    reward, terminal, goal = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
+    p0 = actor_weights(5)
+    p0[layout.V1:] = 0.0                                  # the critic: V = 0 everywhere
+    s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=0.5, disc_every=every, max_train_steps=47)
+    p = p0.copy()
+    out = kernel.train_run(p, t.next_state[0], reward, terminal, goal, t.start[0], layout.learner_keys([1])[0],
+                           np.full(64, -1), s.hyper(), 1, 0, s.eps_start, s.buffer_size, s.batch_size,
+                           s.max_train_steps, s.max_eval_steps, False, s.nesterov, disc[0], disc[1], disc[2],
+                           s.disc_every)
+    assert out[3] == 47   # replay full at step 40: updates at steps 40 ... 47, eight of them
+    expected, g = p0.copy(), np.zeros_like(p0)
+    for update in range(8):
+        if update % every == 0:
+            g[:] = 0.0
+            rg.regulariser_gradient(expected, *disc, rg.DISC_LEAK, 0.5, g)
+        expected -= s.lr * g
+    assert not p[layout.V1:].any()
+    assert np.abs(expected - p0).max() > 1e-6
+    np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
