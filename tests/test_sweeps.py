@@ -145,6 +145,28 @@ def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_p
     pd.testing.assert_frame_equal(results(resumed), results(fresh))
 
 
+def model_unit(x, seed, model):
+    """A unit whose result depends on the file it reads (a stand-in for a trained generator)."""
+    return {"y": float(Path(model).read_text()) * x + seed}
+
+
+def test_a_changed_input_file_reruns_every_unit_that_reads_it(client, tmp_path):
+    model = tmp_path / "generator.txt"
+    model.write_text("1.0")
+    units, folder = GRID[:3], tmp_path / "sweep"
+    first = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False, inputs=[model])
+    again = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False, inputs=[model])
+    assert again.attrs["resumed"] == 3 and again.y.tolist() == first.y.tolist()
+    model.write_text("2.0")   # retrained upstream: same path, same arguments, new bytes
+    retrained = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False,
+                          inputs=[model])
+    assert retrained.attrs["resumed"] == 0, "a unit was resumed from a result of the old model"
+    assert retrained.y.tolist() == [2.0 * u["x"] + u["seed"] for u in units]
+    with pytest.raises(Exception, match="missing artifact"):
+        run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False,
+                  inputs=[tmp_path / "no_such_model.keras"])
+
+
 def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path):
     client.wait_for_workers(2, timeout=30)
     marker = tmp_path / "killed.pid"

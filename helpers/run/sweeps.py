@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from helpers.artifacts import atomic_path
+from helpers.artifacts import atomic_path, digest, require
 from helpers.parallel import map_units
 from helpers.paths import relative, repo_path
 
@@ -93,11 +93,18 @@ def code_version(package=None):
     return h.hexdigest()
 
 
-def unit_key(fn, params, fixed=None, version=None):
-    """The file name of a unit's result: a hash of the function's name, ``fixed``, ``params`` and
-    the code ``version`` (default :func:`code_version`). Changing any of them makes a new unit, so
-    a stale file is never mistaken for it."""
+def input_digests(paths):
+    """{repository-relative path: sha256} of the files a sweep's units read (each must exist)."""
+    return {relative(require(p)): digest(p) for p in sorted(map(str, paths))}
+
+
+def unit_key(fn, params, fixed=None, version=None, inputs=None):
+    """The file name of a unit's result: a hash of the function's name, ``fixed``, ``params``, the
+    code ``version`` (default :func:`code_version`) and ``inputs`` ({path: sha256} of the files the
+    units read, :func:`input_digests`). Changing any of them makes a new unit, so a stale file is
+    never mistaken for it: a retrained model upstream reruns every unit that reads it."""
     text = json.dumps({"function": f"{fn.__module__}.{fn.__qualname__}", "fixed": fixed or {}, "params": params,
+                       **({"inputs": inputs} if inputs else {}),
                        "code": code_version() if version is None else version}, sort_keys=True, default=_describe)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -154,18 +161,20 @@ def _save(folder, key, record):
 # ----------------------------------------------------------------------------- the sweep
 
 def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_workers=None, progress=True,
-              desc=None, version=None):
+              desc=None, version=None, inputs=()):
     """Run ``fn(**fixed, **params)`` for every ``params`` in ``units`` (see :func:`grid`) and
     return the table (module docstring). Units with a result in ``folder`` are not run again
     (those that raised are). ``client``: a Client to use (else the :func:`shared_client` for
     ``scheduler`` and ``n_workers``). ``progress``: True for a tqdm bar
     over units, False/None for none, or a tqdm-like object (``update(k)``). ``version``: the code
-    version in the units' keys (default :func:`code_version`). The table's ``attrs`` say how many
+    version in the units' keys (default :func:`code_version`). ``inputs``: the files the units
+    read (models, data), whose sha256s are part of every key. The table's ``attrs`` say how many
     units there are, how many were resumed from ``folder`` and the unit time of those run now."""
     fixed = dict(fixed or {})
     units = [{k: _plain(v, k) for k, v in u.items()} for u in units]
     version = code_version() if version is None else version
-    keys = [unit_key(fn, u, fixed, version) for u in units]
+    digests = input_digests(inputs)
+    keys = [unit_key(fn, u, fixed, version, digests) for u in units]
     if len(set(keys)) != len(keys):
         raise ValueError("the grid holds the same unit twice")
     clash = sorted(set(fixed) & {k for u in units for k in u})
@@ -186,7 +195,7 @@ def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_work
     finally:
         if own_bar:
             bar.close()
-    table = sweep_table(fn, units, folder, fixed, version)
+    table = sweep_table(fn, units, folder, fixed, version, inputs)
     table.attrs.update(units=len(units), resumed=len(units) - len(todo), run_seconds=seconds)
     return table
 
@@ -207,12 +216,13 @@ class _NoBar:
         pass
 
 
-def sweep_table(fn, units, folder, fixed=None, version=None):
+def sweep_table(fn, units, folder, fixed=None, version=None, inputs=()):
     """The table of a sweep from the unit files in ``folder`` (every unit must have one)."""
     rows, result_columns, version = [], {}, code_version() if version is None else version
+    digests = input_digests(inputs)
     for params in units:
         params = {k: _plain(v, k) for k, v in params.items()}
-        record = _load(folder, unit_key(fn, params, fixed, version))
+        record = _load(folder, unit_key(fn, params, fixed, version, digests))
         if record is None:
             raise FileNotFoundError(f"{relative(folder)} has no result for the unit {params}: run the sweep first")
         for row in record["rows"] or [{}]:
