@@ -160,6 +160,7 @@ def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     proc = start(tmp_path, "-p", "mode", "ok")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, (out, err)
+    assert "without encryption" not in err   # the kernel talks over local IPC sockets, not TCP
     nb = nbformat.read(str(previous), as_version=4)
     assert [o["text"] for o in nb.cells[-1].outputs] == ["finished\n"]
     assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())

@@ -242,6 +242,24 @@ def _write_notebook(nb, path):
         nbformat.write(nb, str(tmp))
 
 
+def _ipc_kernel_manager():
+    """A kernel manager that talks to the kernel over local IPC sockets (in Jupyter's runtime folder)
+    instead of TCP ports: nothing else on the network can reach the kernel, and the kernel no longer
+    warns at every stage that it runs over TCP without encryption."""
+    import uuid
+
+    from jupyter_client.manager import AsyncKernelManager
+    from jupyter_core.paths import jupyter_runtime_dir
+
+    class IPCKernelManager(AsyncKernelManager):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            os.makedirs(jupyter_runtime_dir(), exist_ok=True)
+            self.transport, self.ip = "ipc", os.path.join(jupyter_runtime_dir(), f"gan-rl-{uuid.uuid4().hex[:12]}")
+
+    return IPCKernelManager
+
+
 def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, dirs=None,
               heartbeat=HEARTBEAT_SECONDS):
     """Execute one notebook; returns its wall time, or raises StageFailed (partial notebook kept
@@ -272,7 +290,7 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
         papermill.execute_notebook(
             str(source), str(running), parameters=injected, kernel_name=kernel, engine_name=engine_name,
             cwd=str(source.parent), progress_bar=False, stdout_file=_Output(sys.stdout, clock),
-            stderr_file=_Output(sys.stderr, clock))
+            stderr_file=_Output(sys.stderr, clock), kernel_manager_class=_ipc_kernel_manager())
     except BaseException as err:  # noqa: BLE001 - every way of stopping is reported the same way
         error = err
     finally:
