@@ -239,19 +239,19 @@ def test_unit_costs_of_an_empty_folder_say_to_run_the_sweep(tmp_path):
         sweeps.unit_costs(tmp_path / "nothing")
 
 
-def test_the_readme_a2c_table_counts_the_seeds_on_each_side_of_zero():
+def test_the_a2c_summary_counts_the_seeds_on_each_side_of_zero():
     from helpers.experiments import seed_sweeps as ss
 
     table = a2c_table({"gan": -0.1, "random": 0.0})
-    rows = ss.a2c_readme_table(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
-    assert len(rows) == 4 and rows.loc[("`dissertation`", "gan"), "arm - standard"] == "-0.100"
-    assert rows.loc[("`dissertation`", "gan"), "seeds below 0"] == "2 of 2"
-    assert rows.loc[("`dissertation`", "random"), "seeds below 0"] == "0 of 2"
-    assert rows.loc[("`dissertation`", "gan"), "standard solved"] == f"{(0.2 + 0.5 + 0.3) / 3:.3f}"
-    assert rows.loc[("`dissertation`", "gan"), "arm solved"] == f"{(0.2 + 0.5 + 0.3) / 3 - 0.1:.3f}"
+    rows = ss.a2c_summary(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
+    assert len(rows) == 4 and rows.loc[("dissertation", "gan"), "solved-rate difference"] == pytest.approx(-0.1)
+    assert rows.loc[("dissertation", "gan"), ["seeds below 0", "seeds"]].tolist() == [2, 2]
+    assert rows.loc[("dissertation", "random"), ["seeds below 0", "seeds"]].tolist() == [0, 2]
+    assert rows.loc[("dissertation", "gan"), "standard solved"] == pytest.approx((0.2 + 0.5 + 0.3) / 3)
+    assert rows.loc[("dissertation", "gan"), "arm solved"] == pytest.approx((0.2 + 0.5 + 0.3) / 3 - 0.1)
 
 
-def test_the_readme_reward_table_counts_each_experiment_seeds_own_units():
+def test_the_reward_summary_counts_each_experiment_seeds_own_units():
     from helpers.experiments import seed_sweeps as ss
 
     effects = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 1, 2, 2],
@@ -259,10 +259,11 @@ def test_the_readme_reward_table_counts_each_experiment_seeds_own_units():
     pooled = pd.DataFrame({"variant": ["v"] * 3, "experiment_seed": [1, 2, "all"], "GAN seeds": [2] * 3,
                            "maps": [5, 5, 10], "won fraction difference": [-0.1, 0.05, -0.025],
                            "CI low": [-0.2, 0.0, -0.1], "CI high": [0.0, 0.1, 0.05]})
-    rows = ss.reward_readme_table(effects, pooled).set_index("experiment seed")
+    rows = ss.reward_summary(effects, pooled).set_index("experiment_seed")
     assert rows["units"].tolist() == [2, 2, 4]
     assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]
-    assert rows.loc["all", "GAN seeds x maps"] == "2 x 10" and rows.loc[2, "95% CI"] == "+0.000 to +0.100"
+    assert rows.loc["all", ["GAN seeds", "maps"]].tolist() == [2, 10]
+    assert rows.loc[2, ["CI low", "CI high"]].tolist() == [0.0, 0.1]
 
 
 def test_the_code_version_hashes_every_subpackage_recursively(tmp_path):
