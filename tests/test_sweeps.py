@@ -239,11 +239,11 @@ def test_unit_costs_of_an_empty_folder_say_to_run_the_sweep(tmp_path):
         sweeps.unit_costs(tmp_path / "nothing")
 
 
-def test_the_a2c_summary_counts_the_seeds_on_each_side_of_zero():
+def test_a2c_across_seeds_counts_the_seeds_on_each_side_of_zero():
     from helpers.experiments import seed_sweeps as ss
 
     table = a2c_table({"gan": -0.1, "random": 0.0})
-    rows = ss.a2c_summary(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
+    rows = ss.a2c_across_seeds(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
     assert len(rows) == 4 and rows.loc[("dissertation", "gan"), "solved-rate difference"] == pytest.approx(-0.1)
     assert rows.loc[("dissertation", "gan"), ["seeds below 0", "seeds"]].tolist() == [2, 2]
     assert rows.loc[("dissertation", "random"), ["seeds below 0", "seeds"]].tolist() == [0, 2]
@@ -251,7 +251,7 @@ def test_the_a2c_summary_counts_the_seeds_on_each_side_of_zero():
     assert rows.loc[("dissertation", "gan"), "arm solved"] == pytest.approx((0.2 + 0.5 + 0.3) / 3 - 0.1)
 
 
-def test_the_reward_summary_counts_each_experiment_seeds_own_units():
+def test_reward_across_seeds_counts_each_experiment_seeds_own_units():
     from helpers.experiments import seed_sweeps as ss
 
     effects = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 1, 2, 2],
@@ -259,7 +259,7 @@ def test_the_reward_summary_counts_each_experiment_seeds_own_units():
     pooled = pd.DataFrame({"variant": ["v"] * 3, "experiment_seed": [1, 2, "all"], "GAN seeds": [2] * 3,
                            "maps": [5, 5, 10], "won fraction difference": [-0.1, 0.05, -0.025],
                            "CI low": [-0.2, 0.0, -0.1], "CI high": [0.0, 0.1, 0.05]})
-    rows = ss.reward_summary(effects, pooled).set_index("experiment_seed")
+    rows = ss.reward_across_seeds(effects, pooled).set_index("experiment_seed")
     assert rows["units"].tolist() == [2, 2, 4]
     assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]
     assert rows.loc["all", ["GAN seeds", "maps"]].tolist() == [2, 10]

@@ -160,7 +160,7 @@ def a2c_effects(table, against="standard", n_boot=9999, seed=0):
 
 # ----------------------------------------------------------------------------- summaries over seeds
 
-def reward_summary(effects, pooled):
+def reward_across_seeds(effects, pooled):
     """``pooled``'s rows (:func:`reward_pooled`; per variant and experiment seed, and "all"), sorted by
     variant, with how many units' own intervals (``effects``, :func:`reward_effects`) of that variant
     and experiment seed there are (``units``) and lie below 0 or above 0."""
@@ -174,7 +174,7 @@ def reward_summary(effects, pooled):
     return pd.DataFrame(rows)
 
 
-def a2c_summary(table, effects, alpha=0.05):
+def a2c_across_seeds(table, effects, alpha=0.05):
     """Per setting and warm-start arm, the row of ``effects`` (:func:`a2c_effects`) pooled over every
     protocol seed, with standard's and the arm's solved rates over those maps (``table``, the A2C
     sweep) and, over the seeds: how many (``seeds``), how many per-seed differences lie below 0 and
