@@ -1,8 +1,9 @@
 """A stand-in for the reward generator, for the tests of the reward experiment (not the GAN)."""
 import numpy as np
 
+from helpers.env.frozenlake import N_STATES
+from helpers.env.rewards import N_FEATURES, NEXT_BLOCK
 from helpers.experiments.reward.goals import all_edge_states
-from helpers.env.rewards import N_FEATURES, N_STATES, NEXT_BLOCK
 
 
 def one_hot_sampler(n, seed, off_edge=0.3, noise=0.002):

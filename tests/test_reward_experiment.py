@@ -6,7 +6,7 @@ import pytest
 from helpers.experiments.reward import protocol as rx
 from helpers.experiments.reward import goals as rg
 from helpers.experiments.reward import tables as rt
-from helpers.artifacts import ArtifactError
+from helpers.artifacts import ArtifactError, load_csv
 from helpers.env.maps import OPPOSITE, edge_states, has_path, target_maps
 from helpers.learners.qlearning import QSettings
 from helpers.env.rewards import NEXT_BLOCK, N_FEATURES, reward_table
@@ -211,7 +211,7 @@ def test_typical_repeat_is_the_one_nearest_the_median():
 def test_tables_from_saved_csv_sit_beside_the_dissertation(runs, tmp_path):
     path = tmp_path / "reward_runs.csv"
     runs.to_csv(path, index=False)
-    tables = rt.dissertation_tables(path)
+    tables = rt.paper_tables(load_csv(path))
     t1, t2 = tables["4.1"], tables["4.2"]
     assert t1[("dissertation", "Prior Q")]["mean"] == 0.54
     assert t2[("dissertation", "From scratch")]["max"] == 76.31
@@ -246,7 +246,6 @@ def test_stand_in_sampler_puts_some_goals_off_edge():
 def test_missing_generator_names_its_notebook(tmp_path):
     with pytest.raises(ArtifactError, match="02_reward_gan.ipynb"):
         rg.gan_sampler(tmp_path)
-
 
 
 def test_target_maps_are_those_of_helpers_maps_in_the_same_order():

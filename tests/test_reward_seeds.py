@@ -1,9 +1,8 @@
-"""The reward warm start across generators and seeds (helpers/experiments/reward/seeds.py, reward_findings.py)."""
+"""The reward warm start across generators and seeds (helpers/experiments/reward/seeds.py) and its pooled ratios."""
 import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.experiments.reward import findings as rf
 from helpers.experiments.reward import seeds as rs
 from helpers.experiments.reward import tables as rt
 from helpers import stats
@@ -84,24 +83,8 @@ def test_pooled_ratio_difference_and_its_charged_view():
     assert rt.pooled_ratio_difference(runs, "prior", charged=True, n_boot=199) == (15.0, 15.0, 15.0)
 
 
-def test_direction_words_follow_the_interval():
-    assert rf.direction(-0.3, -0.1, "below", "above", "neither") == "below"
-    assert rf.direction(0.1, 0.3, "below", "above", "neither") == "above"
-    assert rf.direction(-0.1, 0.3, "below", "above", "neither") == "neither"
-
-
-def test_headline_names_the_generator_and_the_verdict():
-    def comps(low, high):
-        return pd.DataFrame([{"metric": "won_fraction", "arm": "prior", "baseline": "scratch",
-                              "mean CI low": low, "mean CI high": high}])
-
-    assert "*worse*" in rf.headline(comps(-0.1, -0.01), "G1") and "G1" in rf.headline(comps(-0.1, -0.01), "G1")
-    assert "as the dissertation claims" in rf.headline(comps(0.01, 0.1), "G1")
-    assert "cannot be told from zero" in rf.headline(comps(-0.01, 0.1), "G1")
-
-
 def test_effects_frame_keeps_both_levels():
     runs = grid_runs([0.1, 0.2], n_maps=4)
-    frame = rf.effects_frame(rs.effect_table(runs, n_boot=99), rs.pooled_effects(runs, n_boot=99))
+    frame = rs.effects_frame(rs.effect_table(runs, n_boot=99), rs.pooled_effects(runs, n_boot=99))
     assert frame["level"].tolist() == ["GAN seed", "GAN seed", "pooled"]
     assert stats.quantile(frame["won fraction difference"], 0.5) == pytest.approx(0.15)

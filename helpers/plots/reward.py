@@ -2,6 +2,8 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
+from helpers.env.rewards import arrival_reward
+from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, PRIOR_OF, SHORT_LABELS, USER_TASK_ARMS
 from helpers.plots.core import draw_map, draw_values, mean_band, smooth
 
 
@@ -14,8 +16,6 @@ def values_of(q):
 
 def plot_example(exp, i=0):
     """Figures 4.19 to 4.24 for repeat ``i``, with the sampled reward and control a."""
-    from helpers.env.rewards import arrival_reward
-
     p1, p2 = exp.maps["phase1_gan"][i], exp.maps["prior"][i]
     fig, axes = plt.subplots(2, 4, figsize=(22, 10))
     draw_values(axes[0, 0], arrival_reward(exp.sampled.reward[i]), desc=p1, fmt=".1f",
@@ -36,8 +36,6 @@ def plot_example(exp, i=0):
 def plot_learning_curves(exp, window=50):
     """Won fraction against episode (smoothed, mean over repeats) for the phase-1 and the
     phase-2 arms, and user-task wins against all interactions spent (phase 1 charged)."""
-    from helpers.experiments.reward.protocol import ARM_LABELS, PRIOR_OF, USER_TASK_ARMS
-
     episodes = np.arange(1, exp.settings.n_episodes + 1)
     fig, axes = plt.subplots(1, 3, figsize=(19, 5))
     for arm in ("phase1_gan", "phase1_true", "phase1_edge"):
@@ -62,8 +60,6 @@ def plot_learning_curves(exp, window=50):
 def plot_distributions(runs):
     """Per-repeat won fraction and interactions per win of the phase-2 arms (runs without a
     win drawn at the top edge), and the paired won-fraction differences against scratch."""
-    from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, SHORT_LABELS, USER_TASK_ARMS
-
     fig, axes = plt.subplots(1, 3, figsize=(19, 5))
     labels = [SHORT_LABELS[a] for a in USER_TASK_ARMS]
     axes[0].boxplot([runs[f"won_fraction_{a}"] for a in USER_TASK_ARMS], tick_labels=labels)

@@ -1,10 +1,7 @@
-"""Where goals and starts go in the reward experiment: edges of a cell, valid starts, and the
-goals of each repeat (the reward generator's, a uniform edge control's and the user's).
+"""Goals and starts of the reward warm start: the reward generator's, a uniform edge control's, the user's.
 
-A goal is usable on a hole map when it lies on an edge, is not a hole, and can be reached from
-some non-hole cell of the opposite edge (for a corner goal, of either opposite edge); the start
-is then a uniformly random such cell. Reward candidates from the generator are taken in order,
-in large pools, and each repeat gets the first usable one; rejections are counted by reason.
+A goal is usable on a hole map when it lies on an edge, is not a hole, and can be reached from a
+non-hole cell of the opposite edge (of either, for a corner); the start is a uniformly random such cell.
 """
 from dataclasses import dataclass, field
 
@@ -14,9 +11,6 @@ from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, reachable
 from helpers.env.rewards import N_FEATURES, goal_state
 
 GENERATOR_PATH = "models/reward_generator.keras"
-
-
-# ----------------------------------------------------------------------------- cells and edges
 
 def edges_of(state, size=SIZE):
     """The edges (in EDGES order) a state lies on: none, one, or two for a corner."""
@@ -44,8 +38,6 @@ def place_start(holes, goal, goal_edges, rng, size=SIZE):
     cells = start_candidates(holes, goal, goal_edges, size)
     return int(rng.choice(cells)) if len(cells) else None
 
-
-# ----------------------------------------------------------------------------- goals
 
 @dataclass
 class SampledGoals:
@@ -78,8 +70,8 @@ def candidate_verdict(w, holes, rng):
 
 
 def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_000):
-    """Take reward candidates from ``sampler(n, seed) -> (n, 132)`` in order, in large
-    pools (one sampler call each), and give each repeat the first one valid on its map."""
+    """:class:`SampledGoals`: reward candidates from ``sampler(n, seed) -> (n, 132)``, taken in order from
+    large pools (one sampler call each); each repeat (row of ``holes``) gets the first one valid on its map."""
     n = len(holes)
     pool_size = pool_size or max(256, 16 * n)
     rewards, goals, starts = [], [], []
@@ -108,9 +100,7 @@ def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_0
 
 
 def uniform_edge_goals(holes, rng):
-    """Per map: a goal uniform over the edge cells (redrawn while invalid) and its start.
-
-    Returns (goals, starts, redraws)."""
+    """(goals, starts, redraws): per map a goal uniform over the edge cells (redrawn while invalid), its start."""
     cells = all_edge_states()
     goals, starts, redraws = [], [], 0
     for h in holes:
@@ -126,10 +116,8 @@ def uniform_edge_goals(holes, rng):
 
 
 def user_goals(holes, phase1_goals, rng):
-    """Per map: the user's goal on a random cell of a random edge that does not hold the
-    phase-1 goal, S on a valid cell of its opposite edge (both redrawn while invalid).
-
-    Returns (goals, starts, goal edges, redraws)."""
+    """(goals, starts, goal edges, redraws): per map the user's goal on a random cell of a random edge that
+    does not hold the phase-1 goal, S on a valid cell of its opposite edge (both redrawn while invalid)."""
     goals, starts, edges, redraws = [], [], [], 0
     for h, g1 in zip(holes, phase1_goals):
         others = [e for e in EDGES if e not in edges_of(g1)]
@@ -159,6 +147,5 @@ def generator_sampler(path):
 
 
 def gan_sampler(data_dir):
-    """:func:`generator_sampler` of the generator notebook 04's main tables use,
-    ``models/reward_generator.keras`` in ``data_dir``."""
+    """:func:`generator_sampler` of ``data_dir``/models/reward_generator.keras (notebook 04's main tables)."""
     return generator_sampler(f"{data_dir}/{GENERATOR_PATH}")

@@ -1,44 +1,11 @@
-"""Reward warm start (sections 3.5.1 and 4.2.2), with the original protocol's biases removed.
+"""The reward warm start's protocol (sections 3.5.1 and 4.2.2), run for many repeats at once.
 
-One repeat of the experiment:
-
-* a target map (frozen cells and holes) from :func:`helpers.env.maps.target_maps`, the maps of the
-  A2C experiment in the same order;
-* phase 1 (unrewarded): a reward vector from the reward generator proposes a goal (its
-  arrival-reward argmax). Candidates whose goal is not on an edge, lies on a hole or
-  cannot be reached from the opposite edge are rejected and the next one is tried; the
-  acceptance rate is reported. S goes to a random reachable cell of the opposite edge,
-  and Q-learning runs with the sampled reward, episodes ending at holes and at that goal;
-* phase 2 (rewarded, same holes): the user's goal goes to a random cell of a random
-  *other* edge, S to a reachable cell of its opposite edge, and Q-learning with the true
-  reward (1 on entering G) starts from several Q tables.
-
-Runs ("arms") per repeat, all batched through :func:`helpers.learners.qlearning.q_learning`:
-
-==============  =====  ==========================================================
-arm             phase  what it is
-==============  =====  ==========================================================
-phase1_gan      1      GAN reward, GAN goal (gives the prior Q)
-phase1_true     1      true reward at the GAN's goal (figure 4.21, value agreement)
-phase1_edge     1      true reward at a goal drawn uniformly from the edge cells
-scratch         2      zero Q (the dissertation's baseline)
-prior           2      Q of ``phase1_gan`` (the dissertation's method)
-edge_prior      2      Q of ``phase1_edge`` (control a: does the GAN matter?)
-goal_prior      2      Q of ``phase1_true`` (control c: the GAN's goal without the
-                       rest of its reward: does the reward's shape matter?)
-oracle          2      Q of ``scratch``, i.e. pre-trained on the user's own task
-                       with the true reward (control b: an upper bound)
-==============  =====  ==========================================================
-
-Goals and starts come from :mod:`helpers.experiments.reward.goals`, tables and paired tests of the per-repeat
-table from :mod:`helpers.experiments.reward.tables`, the across-generator view from :mod:`helpers.experiments.reward.seeds`.
-
-Metrics per run: won fraction (wins / episodes) and interactions per win (environment
-steps / wins). A run with no win has **infinite** interactions per win: it spent its whole
-budget without one success, and any finite stand-in would invent a number. Order
-statistics and rank tests stay meaningful; a mean over runs that include such a run is
-infinite, which the tables show together with the count of such runs and two finite
-summaries (the pooled ratio and the mean over runs with a win).
+A repeat is one target map (:func:`helpers.env.maps.target_maps`, the A2C experiment's maps). Phase 1
+(unrewarded): a sampled reward vector proposes a goal (:mod:`helpers.experiments.reward.goals`) and
+Q-learning runs with that reward. Phase 2 (rewarded, same holes): the user's goal on another edge, learnt
+from several Q tables. Every arm runs in one of two batched :func:`helpers.learners.qlearning.q_learning`
+calls: ``PHASE1_ARMS`` start from zeros, then ``PHASE2_ARMS`` from the final Q of ``PRIOR_OF[arm]``.
+A run with no win has infinite interactions per win (no finite stand-in is invented).
 """
 from dataclasses import dataclass
 
@@ -52,8 +19,8 @@ from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.experiments.reward.goals import SampledGoals, sample_goals, uniform_edge_goals, user_goals
 from helpers.env.rewards import NEXT_BLOCK, reward_table
 
-PHASE1_ARMS = ("phase1_gan", "phase1_true", "phase1_edge", "scratch")
-PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")
+PHASE1_ARMS = ("phase1_gan", "phase1_true", "phase1_edge", "scratch")  # first batch: Q starts at zero
+PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")          # second batch: Q of PRIOR_OF[arm]
 PRIOR_OF = {"prior": "phase1_gan", "edge_prior": "phase1_edge", "goal_prior": "phase1_true", "oracle": "scratch"}
 ARMS = PHASE1_ARMS + PHASE2_ARMS
 USER_TASK_ARMS = ("scratch",) + PHASE2_ARMS
@@ -70,19 +37,6 @@ ARM_LABELS = {
 TABLE_LABELS = {"scratch": "From scratch", "prior": "Prior Q"}  # the dissertation's column names
 SHORT_LABELS = {"scratch": "scratch", "prior": "prior Q (GAN)", "edge_prior": "a: edge goal",
                 "goal_prior": "c: GAN goal", "oracle": "b: true reward"}
-
-
-# ----------------------------------------------------------------------------- tasks and runs
-
-def stack_tables(tables):
-    """One TaskTables holding the tasks of several, in order."""
-    return TaskTables(*(np.concatenate([getattr(t, k) for t in tables])
-                        for k in ("next_state", "reward", "terminal", "goal", "start")))
-
-
-def split(array, n_arms):
-    """Split a batched (n_arms * n, ...) array into a list of n_arms (n, ...) arrays."""
-    return np.split(np.asarray(array), n_arms)
 
 
 @dataclass
@@ -113,26 +67,22 @@ class Experiment:
         return len(self.holes)
 
 
-def episode_count(n_repeats, settings):
-    """Episodes the whole experiment runs (for a progress bar's total)."""
-    return len(ARMS) * n_repeats * settings.n_episodes
-
-
 def seeds_for(seed):
-    """Independent generators for each random part of the protocol."""
+    """{part: numpy Generator}: independent streams for each random part of the protocol."""
     names = ("gan", "placement", "batch1", "batch2", "greedy")
     return dict(zip(names, (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(len(names)))))
 
 
 def run_batches(tables, settings, rngs, progress=None):
-    """Q-learning of every arm: phase-1 arms and scratch in one batch, then the arms
-    that start from a prior Q in a second. Returns (q, won, steps, visited) dicts by arm."""
+    """Q-learning of every arm (``tables``: arm -> TaskTables): PHASE1_ARMS in one batch, then
+    PHASE2_ARMS from their priors' final Q in a second. Returns (q, won, steps, visited) dicts by arm."""
     q, won, steps, visited = {}, {}, {}, {}
     for arms, rng, prior in ((PHASE1_ARMS, rngs["batch1"], False), (PHASE2_ARMS, rngs["batch2"], True)):
         q_init = np.concatenate([q[PRIOR_OF[a]] for a in arms]) if prior else None
-        result = q_learning(stack_tables([tables[a] for a in arms]), settings, rng=rng,
-                            q_init=q_init, progress=progress)
-        parts = (split(x, len(arms)) for x in (result.q, result.won, result.steps, result.visited))
+        batch = TaskTables(*(np.concatenate([getattr(tables[a], k) for a in arms])
+                             for k in ("next_state", "reward", "terminal", "goal", "start")))
+        result = q_learning(batch, settings, rng=rng, q_init=q_init, progress=progress)
+        parts = (np.split(np.asarray(x), len(arms)) for x in (result.q, result.won, result.steps, result.visited))
         for a, qa, wa, sa, va in zip(arms, *parts):
             q[a], won[a], steps[a], visited[a] = qa, wa, sa, va
     return q, won, steps, visited
@@ -140,10 +90,10 @@ def run_batches(tables, settings, rngs, progress=None):
 
 def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes=N_HOLES, avoid_seeds=(),
                    progress=None):
-    """The whole protocol for ``n_repeats`` seeded repeats; ``sampler(n, seed)`` gives (n, 132)
-    reward vectors (the GAN's :func:`helpers.generators.gans.sample_rewards`, or a stand-in). The target
-    maps are :func:`helpers.env.maps.target_maps` ``(n_repeats, seed, avoid_seeds)`` with their S and G
-    removed: the A2C experiment's maps, in the same order, for the same seed and avoided seeds."""
+    """The whole protocol for ``n_repeats`` seeded repeats, as an :class:`Experiment`.
+
+    ``sampler(n, seed)`` gives (n, 132) reward vectors (a generator's, or a stand-in). The target maps
+    are ``target_maps(n_repeats, seed, avoid_seeds)`` with S and G removed."""
     rngs = seeds_for(seed)
     maps, map_edges, map_seeds = target_maps(n_repeats, seed, avoid_seeds=avoid_seeds, n_holes=n_holes)
     holes = np.stack([hole_map(m) for m in maps])
@@ -151,9 +101,8 @@ def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes
     sampled = sample_goals(sampler, is_hole, int(rngs["gan"].integers(2**31)), rngs["placement"])
     edge_goal, edge_start, edge_redraws = uniform_edge_goals(is_hole, rngs["placement"])
     user_goal, user_start, user_edge, user_redraws = user_goals(is_hole, sampled.goal, rngs["placement"])
-    # three distinct tasks per repeat: the GAN's goal (under the GAN's reward for phase1_gan,
-    # the true reward for phase1_true; episodes end at the holes and at G either way), the
-    # control's edge goal, and the user's goal shared by every arm that learns the user's task
+    # three tasks per repeat: the GAN's goal (its reward for phase1_gan, the true one for phase1_true),
+    # the control's edge goal, and the user's goal shared by every arm that learns the user's task
     gan_goal, gan_maps = tables_with_goal(holes, sampled.goal, sampled.start)
     edge_task, edge_maps = tables_with_goal(holes, edge_goal, edge_start)
     user_task, user_maps = tables_with_goal(holes, user_goal, user_start)
@@ -162,8 +111,7 @@ def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes
     maps = {"phase1_gan": gan_maps, "phase1_true": gan_maps, "phase1_edge": edge_maps,
             **dict.fromkeys(USER_TASK_ARMS, user_maps)}
     q, won, steps, visited = run_batches(tables, settings, rngs, progress)
-    return Experiment(settings, seed, holes, map_seeds, map_edges, sampled,
-                      maps, tables, q, won, steps, visited,
+    return Experiment(settings, seed, holes, map_seeds, map_edges, sampled, maps, tables, q, won, steps, visited,
                       edge_goal, edge_start, user_goal, user_start, user_edge,
                       {"edge control": edge_redraws, "user goal": user_redraws})
 
@@ -176,12 +124,9 @@ def per_win(total, wins):
 
 
 def run_metrics(won, steps):
-    """Per-run metrics from episode logs won (n, E) bool and steps (n, E) int.
-
-    won_fraction = wins / episodes; interactions = all env steps; interactions_per_win =
-    interactions / wins (inf with no win); first_win = 1-based episode of the first win
-    (inf with no win); early_wins = wins in the first quarter of the episodes (the first
-    500 of 2000, the window of the author's skip rule)."""
+    """{metric: (n,) array} from episode logs won (n, E) bool and steps (n, E) int: wins, interactions
+    (env steps), won_fraction, interactions_per_win (inf with no win), first_win (1-based episode, inf
+    with no win), early_wins (wins in the first quarter: 500 of 2000, the author's skip-rule window)."""
     won, steps = np.atleast_2d(won).astype(bool), np.atleast_2d(steps)
     wins = won.sum(axis=1)
     interactions = steps.sum(axis=1)
@@ -196,25 +141,17 @@ def value_agreement(q_a, q_b, terminal):
     out = []
     for qa, qb, term in zip(q_a, q_b, terminal):
         va, vb = qa.max(axis=1)[~term], qb.max(axis=1)[~term]
-        ok = va.std() > 0 and vb.std() > 0
-        out.append(np.corrcoef(va, vb)[0, 1] if ok else np.nan)
+        out.append(np.corrcoef(va, vb)[0, 1] if va.std() > 0 and vb.std() > 0 else np.nan)
     return np.array(out)
 
 
-def states_text(states):
-    """State ids as one space-separated string (for a CSV cell)."""
-    return " ".join(str(int(s)) for s in states)
-
-
 def runs_frame(exp):
-    """The per-repeat table: task layout, sampling, and every arm's metrics.
-
-    Columns ``{metric}_{arm}`` for each arm, plus ``charged_interactions_per_win_{arm}``
-    for the arms with a prior: (phase-1 + phase-2 interactions) / phase-2 wins."""
-    n = exp.n_repeats
+    """The per-repeat table of an :class:`Experiment`: task layout, sampling, ``{metric}_{arm}`` for
+    every arm, and ``charged_interactions_per_win_{arm}`` = (phase-1 + phase-2 interactions) / phase-2
+    wins for the arms with a prior."""
     frame = pd.DataFrame({
-        "repeat": np.arange(n), "seed": exp.seed, "map_seed": exp.map_seeds, "map_edge": exp.map_edges,
-        "holes": [states_text(np.flatnonzero(h.reshape(-1) == "H")) for h in exp.holes],
+        "repeat": np.arange(exp.n_repeats), "seed": exp.seed, "map_seed": exp.map_seeds, "map_edge": exp.map_edges,
+        "holes": [" ".join(str(int(s)) for s in np.flatnonzero(h.reshape(-1) == "H")) for h in exp.holes],
         "gan_goal": exp.sampled.goal, "gan_start": exp.sampled.start,
         "gan_candidates": exp.sampled.examined,
         "gan_goal_reward": exp.sampled.reward[:, NEXT_BLOCK].max(axis=1),
@@ -227,8 +164,8 @@ def runs_frame(exp):
     metrics = {}
     for arm in ARMS:
         m = run_metrics(exp.won[arm], exp.steps[arm])
-        policy = greedy_policy(exp.q[arm], greedy_rng)
-        m["greedy_win"] = reaches_goal(policy, exp.tables[arm], max_steps=exp.settings.max_steps)
+        m["greedy_win"] = reaches_goal(greedy_policy(exp.q[arm], greedy_rng), exp.tables[arm],
+                                       max_steps=exp.settings.max_steps)
         metrics[arm] = m
         for key, values in m.items():
             frame[f"{key}_{arm}"] = values
@@ -239,13 +176,3 @@ def runs_frame(exp):
                                                       exp.tables["phase1_gan"].terminal)
     return frame
 
-
-def sampling_report(exp):
-    """How the GAN's candidates fared: examined, accepted, acceptance rate, rejections by
-    reason, and the redraws needed to place the control and user goals."""
-    s = exp.sampled
-    rows = {"candidates examined": int(s.examined.sum()), "accepted": len(s.goal),
-            "acceptance rate": round(float(s.acceptance_rate), 4)}
-    rows.update({f"rejected: {k}": v for k, v in sorted(s.rejected.items())})
-    rows.update({f"redraws: {k}": v for k, v in exp.redraws.items()})
-    return pd.Series(rows, name="value").to_frame()

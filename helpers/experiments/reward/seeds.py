@@ -1,26 +1,10 @@
-"""The reward warm start across reward generators and their GAN training seeds (notebooks 02 and 04).
+"""The reward warm start across reward generators and their GAN training seeds (notebooks 02, 04, 08).
 
-Notebook 02 trains each reward-GAN variant (the dissertation's setting and instance noise) at
-several training seeds, saves every generator under ``models/reward_generators/`` and lists them
-in a manifest with their sha256. Notebook 04 runs its whole protocol once per listed generator,
-at one experiment seed, so every generator meets **the same target maps**; its unit of work is
-:func:`effect_for` (one generator, one experiment seed).
-
-Effects are prior - scratch, per repeat (one repeat = one target map).
-
-* **Per generator and seed**, the repeats are the independent unit: the mean difference in won
-  fraction has a percentile bootstrap interval over repeats and a sign-flip test; the family for
-  the Holm correction is every (generator, GAN seed) row of the table. Interactions per win get the
-  median difference (a mean is undefined when a run never won) with its bootstrap interval.
-* **Pooled per generator**, the estimate is the mean difference over all seeds and maps. Both
-  factors are random (another training run gives another generator, another map another task)
-  and crossed (every seed's generator plays on the same maps), so the interval resamples seeds
-  and maps independently and takes the mean over the resampled grid (the two-factor "pigeonhole"
-  bootstrap, Owen 2007), through :func:`scipy.stats.bootstrap` with two independent samples of
-  indices. A bootstrap over seeds alone would miss the map noise that all seeds share; one over
-  maps alone would treat five training runs as the whole population. With five seeds the seed
-  factor's variance is understated by about a fifth (the bootstrap's (n-1)/n), so the spread of
-  the per-seed effects is reported beside the interval.
+Notebook 02 saves a generator per variant and GAN seed and lists them in a manifest with their sha256;
+notebook 04 runs its protocol once per listed generator at one experiment seed (:func:`effect_for`), so
+every generator meets the same target maps. Effects are prior - scratch per repeat (one target map):
+per generator and seed with intervals over the maps (:func:`effect_table`), and pooled per variant with
+the crossed seeds x maps bootstrap (:func:`pooled_effects`, :func:`two_way_bootstrap`).
 """
 import numpy as np
 import pandas as pd
@@ -30,6 +14,8 @@ from helpers import stats
 from helpers.artifacts import ArtifactError, digest, load_csv, producer_hint, save_csv
 from helpers.paths import relative, repo_path
 from helpers.learners.qlearning import QSettings
+from helpers.experiments.reward.goals import generator_sampler
+from helpers.experiments.reward.protocol import run_experiment, runs_frame
 
 MANIFEST = "models/reward_generators.csv"
 GENERATOR_DIR = "models/reward_generators"
@@ -75,13 +61,9 @@ def read_manifest(data_dir):
 
 def effect_for(generator_path, experiment_seed, n_repeats, settings=QSettings(), avoid_seeds=(), n_holes=7,
                progress=None):
-    """Notebook 04's protocol with the reward generator saved at ``generator_path``, at one
-    experiment seed: the per-repeat table (:func:`helpers.experiments.reward.protocol.runs_frame`) with
-    the generator's path and the per-repeat prior - scratch differences (``d_won_fraction``,
-    ``d_interactions_per_win``; inf - inf counts as 0). Everything follows from the arguments."""
-    from helpers.experiments.reward.protocol import run_experiment, runs_frame
-    from helpers.experiments.reward.goals import generator_sampler
-
+    """Notebook 04's protocol with the reward generator saved at ``generator_path``, at one experiment
+    seed: the per-repeat table (:func:`helpers.experiments.reward.protocol.runs_frame`) with the generator's
+    path and the prior - scratch differences ``d_won_fraction``, ``d_interactions_per_win`` (inf - inf is 0)."""
     sampler = generator_sampler(generator_path)
     exp = run_experiment(sampler, n_repeats=n_repeats, seed=experiment_seed, settings=settings,
                          n_holes=n_holes, avoid_seeds=avoid_seeds, progress=progress)
@@ -90,18 +72,6 @@ def effect_for(generator_path, experiment_seed, n_repeats, settings=QSettings(),
     for metric in ("won_fraction", "interactions_per_win"):
         runs[f"d_{metric}"] = stats.differences(runs[f"{metric}_prior"], runs[f"{metric}_scratch"])
     return runs
-
-
-def seed_runs(manifest, data_dir, experiment_seed, n_repeats, settings=QSettings(), avoid_seeds=(), progress=None):
-    """:func:`effect_for` of every generator in ``manifest``, stacked, with its variant and GAN seed."""
-    frames = []
-    for row in manifest.itertuples():
-        runs = effect_for(f"{data_dir}/{row.path}", experiment_seed, n_repeats, settings, avoid_seeds,
-                          progress=progress)
-        runs.insert(0, "gan_seed", int(row.gan_seed))
-        runs.insert(0, "variant", row.variant)
-        frames.append(runs)
-    return pd.concat(frames, ignore_index=True)
 
 
 # ----------------------------------------------------------------------------- per generator and seed
@@ -179,6 +149,12 @@ def pooled_effects(runs, n_boot=9999, seed=0):
                      "interactions per win, median difference": cost.estimate,
                      "interactions CI low": cost.low, "interactions CI high": cost.high})
     return pd.DataFrame(rows)
+
+
+def effects_frame(effects, pooled):
+    """The per-seed and pooled effects in one table (``level`` says which), as saved by notebook 04."""
+    return pd.concat([effects.assign(level="GAN seed"), pooled.assign(level="pooled", gan_seed="all")],
+                     ignore_index=True)
 
 
 # ----------------------------------------------------------------------------- training them (notebook 02)
