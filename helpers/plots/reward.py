@@ -7,13 +7,6 @@ from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, PRIOR_O
 from helpers.plots.core import draw_map, draw_values, mean_band, smooth
 
 
-def values_of(q):
-    """V(s) = max_a Q(s, a) as a square grid."""
-    v = np.asarray(q).max(axis=-1)
-    size = int(round(np.sqrt(v.size)))
-    return v.reshape(size, size)
-
-
 def plot_example(exp, i=0):
     """Figures 4.19 to 4.24 for repeat ``i``, with the sampled reward and control a."""
     p1, p2 = exp.maps["phase1_gan"][i], exp.maps["prior"][i]
@@ -21,34 +14,36 @@ def plot_example(exp, i=0):
     draw_values(axes[0, 0], arrival_reward(exp.sampled.reward[i]), desc=p1, fmt=".1f",
                 title="sampled reward: arrival reward R(., ., s')")
     draw_map(axes[0, 1], p1, title="4.19: target map, G from the sampled reward")
-    draw_values(axes[0, 2], values_of(exp.q["phase1_true"][i]), desc=p1, title="4.21: V, true reward")
-    draw_values(axes[0, 3], values_of(exp.q["phase1_gan"][i]), desc=p1, title="4.22: V, sampled reward")
-    draw_map(axes[1, 0], p2, title="4.20: same holes, the user's S and G")
-    draw_values(axes[1, 1], values_of(exp.q["prior"][i]), desc=p2, title="4.23: V after phase 2, prior Q")
-    draw_values(axes[1, 2], values_of(exp.q["scratch"][i]), desc=p2, title="4.24: V after phase 2, from scratch")
-    draw_values(axes[1, 3], values_of(exp.q["edge_prior"][i]), desc=p2,
-                title="control a: V after phase 2, uniform-edge prior")
+    for ax, arm, desc, title in ((axes[0, 2], "phase1_true", p1, "4.21: V, true reward"),
+                                 (axes[0, 3], "phase1_gan", p1, "4.22: V, sampled reward"),
+                                 (axes[1, 0], None, p2, "4.20: same holes, the user's S and G"),
+                                 (axes[1, 1], "prior", p2, "4.23: V after phase 2, prior Q"),
+                                 (axes[1, 2], "scratch", p2, "4.24: V after phase 2, from scratch"),
+                                 (axes[1, 3], "edge_prior", p2, "control a: V after phase 2, uniform-edge prior")):
+        if arm is None:
+            draw_map(ax, desc, title=title)
+        else:  # V(s) = max_a Q(s, a)
+            draw_values(ax, exp.q[arm][i].max(axis=-1), desc=desc, title=title)
     fig.suptitle(f"repeat {i}")
     fig.tight_layout()
     return fig
 
 
 def plot_learning_curves(exp, window=50):
-    """Won fraction against episode (smoothed, mean over repeats) for the phase-1 and the
-    phase-2 arms, and user-task wins against all interactions spent (phase 1 charged)."""
+    """Won fraction against episode (smoothed, mean over repeats) in phase 1 and phase 2, and user-task
+    wins against all interactions spent (phase 1 charged)."""
     episodes = np.arange(1, exp.settings.n_episodes + 1)
     fig, axes = plt.subplots(1, 3, figsize=(19, 5))
     for arm in ("phase1_gan", "phase1_true", "phase1_edge"):
         mean_band(axes[0], episodes, smooth(exp.won[arm], window), ARM_LABELS[arm])
     for arm in USER_TASK_ARMS:
         mean_band(axes[1], episodes, smooth(exp.won[arm], window), ARM_LABELS[arm])
-    for arm in USER_TASK_ARMS:
         spent = np.cumsum(exp.steps[arm], axis=1).mean(axis=0)
         if arm in PRIOR_OF:
             spent = spent + exp.steps[PRIOR_OF[arm]].sum(axis=1).mean()
         axes[2].plot(spent, np.cumsum(exp.won[arm], axis=1).mean(axis=0), label=ARM_LABELS[arm])
-    axes[0].set(title="phase 1: won fraction (own goal)", xlabel="episode", ylabel=f"won fraction ({window}-episode mean)")
-    axes[1].set(title="phase 2: won fraction (user's goal)", xlabel="episode", ylabel=f"won fraction ({window}-episode mean)")
+    for ax, title in zip(axes, ("phase 1: won fraction (own goal)", "phase 2: won fraction (user's goal)")):
+        ax.set(title=title, xlabel="episode", ylabel=f"won fraction ({window}-episode mean)")
     axes[2].set(title="user-task wins against all interactions (phase 1 charged)",
                 xlabel="environment interactions (mean over repeats)", ylabel="user-task wins (mean)")
     for ax in axes:
@@ -67,8 +62,7 @@ def plot_distributions(runs):
     per_win = [runs[f"interactions_per_win_{a}"].to_numpy(float) for a in USER_TASK_ARMS]
     top = max(np.nanmax(np.where(np.isfinite(x), x, np.nan)) for x in per_win) * 1.5
     axes[1].boxplot([np.where(np.isfinite(x), x, top) for x in per_win], tick_labels=labels)
-    axes[1].set(yscale="log", title=f"interactions per win (no win drawn at {top:.3g})",
-                ylabel="interactions / wins")
+    axes[1].set(yscale="log", title=f"interactions per win (no win drawn at {top:.3g})", ylabel="interactions / wins")
     for a in PHASE2_ARMS:
         d = runs[f"won_fraction_{a}"] - runs["won_fraction_scratch"]
         axes[2].hist(d, bins=30, alpha=0.5, label=ARM_LABELS[a])
@@ -79,10 +73,9 @@ def plot_distributions(runs):
     return fig
 
 
-def plot_effects(effects, pooled, column="won fraction difference", low="CI low", high="CI high",
-                 xlabel="prior - scratch, won fraction"):
-    """Per generator variant (one panel each), the effect at every GAN seed with its interval and
-    the pooled effect (a diamond) with its interval, against zero."""
+def plot_effects(effects, pooled, column="won fraction difference", low="CI low", high="CI high"):
+    """Per generator variant (one panel each): the effect at every GAN seed and the pooled effect (a diamond),
+    with their intervals, against zero."""
     variants = list(pooled["variant"])
     fig, axes = plt.subplots(1, len(variants), figsize=(6 * len(variants), 3.6), squeeze=False, sharex=True)
     for ax, variant in zip(axes[0], variants):
@@ -95,6 +88,6 @@ def plot_effects(effects, pooled, column="won fraction difference", low="CI low"
                     color="black", capsize=4)
         ax.axvline(0, color="grey", lw=1)
         ax.set_yticks([0, *y], ["pooled", *[f"seed {k}" for k in rows["gan_seed"]]])
-        ax.set(title=f"generator {variant}", xlabel=xlabel)
+        ax.set(title=f"generator {variant}", xlabel="prior - scratch, won fraction")
     fig.tight_layout()
     return fig

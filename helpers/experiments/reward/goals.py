@@ -7,10 +7,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from helpers.artifacts import require
 from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, reachable
 from helpers.env.rewards import N_FEATURES, goal_state
 
 GENERATOR_PATH = "models/reward_generator.keras"
+
 
 def edges_of(state, size=SIZE):
     """The edges (in EDGES order) a state lies on: none, one, or two for a corner."""
@@ -24,18 +26,13 @@ def all_edge_states(size=SIZE):
     return np.unique(np.concatenate([edge_states(e, size) for e in EDGES]))
 
 
-def start_candidates(holes, goal, goal_edges, size=SIZE):
-    """Non-hole cells on the edges opposite ``goal_edges`` from which ``goal`` can be reached."""
-    cells = np.unique(np.concatenate([edge_states(OPPOSITE[e], size) for e in goal_edges]))
-    ok = reachable(holes, goal, size)[cells] & ~np.asarray(holes).reshape(-1)[cells] & (cells != goal)
-    return cells[ok]
-
-
 def place_start(holes, goal, goal_edges, rng, size=SIZE):
-    """A uniformly random valid start for ``goal`` (see :func:`start_candidates`), or None."""
-    if np.asarray(holes).reshape(-1)[goal]:
+    """A random non-hole cell of the edges opposite ``goal_edges`` that reaches ``goal``, or None."""
+    flat = np.asarray(holes).reshape(-1)
+    if flat[goal]:
         return None
-    cells = start_candidates(holes, goal, goal_edges, size)
+    cells = np.unique(np.concatenate([edge_states(OPPOSITE[e], size) for e in goal_edges]))
+    cells = cells[reachable(holes, goal, size)[cells] & ~flat[cells] & (cells != goal)]
     return int(rng.choice(cells)) if len(cells) else None
 
 
@@ -64,9 +61,7 @@ def candidate_verdict(w, holes, rng):
     if np.asarray(holes).reshape(-1)[goal]:
         return "goal on a hole", goal, None
     start = place_start(holes, goal, edges, rng)
-    if start is None:
-        return "goal unreachable from the opposite edge", goal, None
-    return None, goal, start
+    return (None if start is not None else "goal unreachable from the opposite edge"), goal, start
 
 
 def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_000):
@@ -74,9 +69,7 @@ def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_0
     large pools (one sampler call each); each repeat (row of ``holes``) gets the first one valid on its map."""
     n = len(holes)
     pool_size = pool_size or max(256, 16 * n)
-    rewards, goals, starts = [], [], []
-    examined = np.zeros(n, dtype=np.int64)
-    rejected = {}
+    accepted, examined, rejected = [], np.zeros(n, dtype=np.int64), {}
     pool, used, calls = np.empty((0, N_FEATURES)), 0, 0
     for i in range(n):
         while True:
@@ -93,9 +86,8 @@ def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_0
             if reason is None:
                 break
             rejected[reason] = rejected.get(reason, 0) + 1
-        rewards.append(w)
-        goals.append(goal)
-        starts.append(start)
+        accepted.append((w, goal, start))
+    rewards, goals, starts = zip(*accepted)
     return SampledGoals(np.stack(rewards), np.array(goals), np.array(starts), examined, rejected)
 
 
@@ -135,10 +127,7 @@ def user_goals(holes, phase1_goals, rng):
 
 
 def generator_sampler(path):
-    """``sampler(n, seed) -> (n, 132)`` drawing reward vectors from the reward generator saved at
-    ``path`` (an ArtifactError naming notebooks/02_reward_gan.ipynb if it is missing or damaged)."""
-    from helpers.artifacts import require
-
+    """``sampler(n, seed) -> (n, 132)`` of the reward generator at ``path`` (ArtifactError if missing)."""
     path = require(path)  # before importing TensorFlow
     from helpers.generators.gans import load_generator, sample_rewards
 

@@ -1,11 +1,8 @@
-"""The reward warm start's protocol (sections 3.5.1 and 4.2.2), run for many repeats at once.
+"""The reward warm start's protocol (sections 3.5.1 and 4.2.2; notebook 04 describes it), many repeats at once.
 
-A repeat is one target map (:func:`helpers.env.maps.target_maps`, the A2C experiment's maps). Phase 1
-(unrewarded): a sampled reward vector proposes a goal (:mod:`helpers.experiments.reward.goals`) and
-Q-learning runs with that reward. Phase 2 (rewarded, same holes): the user's goal on another edge, learnt
-from several Q tables. Every arm runs in one of two batched :func:`helpers.learners.qlearning.q_learning`
-calls: ``PHASE1_ARMS`` start from zeros, then ``PHASE2_ARMS`` from the final Q of ``PRIOR_OF[arm]``.
-A run with no win has infinite interactions per win (no finite stand-in is invented).
+A repeat is one target map. Every arm runs in one of two batched Q-learning calls: ``PHASE1_ARMS`` from zero
+Q tables, then ``PHASE2_ARMS`` from the final Q of ``PRIOR_OF[arm]``. A run with no win has infinite
+interactions per win (no finite stand-in is invented).
 """
 from dataclasses import dataclass
 
@@ -24,16 +21,10 @@ PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")          # second 
 PRIOR_OF = {"prior": "phase1_gan", "edge_prior": "phase1_edge", "goal_prior": "phase1_true", "oracle": "scratch"}
 ARMS = PHASE1_ARMS + PHASE2_ARMS
 USER_TASK_ARMS = ("scratch",) + PHASE2_ARMS
-ARM_LABELS = {
-    "scratch": "From scratch",
-    "prior": "Prior Q (GAN)",
-    "edge_prior": "Control a: edge-goal prior",
-    "goal_prior": "Control c: GAN-goal prior",
-    "oracle": "Control b: true-reward prior",
-    "phase1_gan": "Phase 1, GAN reward",
-    "phase1_true": "Phase 1, true reward at the GAN goal",
-    "phase1_edge": "Phase 1, uniform edge goal",
-}
+ARM_LABELS = {"scratch": "From scratch", "prior": "Prior Q (GAN)", "edge_prior": "Control a: edge-goal prior",
+              "goal_prior": "Control c: GAN-goal prior", "oracle": "Control b: true-reward prior",
+              "phase1_gan": "Phase 1, GAN reward", "phase1_true": "Phase 1, true reward at the GAN goal",
+              "phase1_edge": "Phase 1, uniform edge goal"}
 TABLE_LABELS = {"scratch": "From scratch", "prior": "Prior Q"}  # the dissertation's column names
 SHORT_LABELS = {"scratch": "scratch", "prior": "prior Q (GAN)", "edge_prior": "a: edge goal",
                 "goal_prior": "c: GAN goal", "oracle": "b: true reward"}
@@ -62,10 +53,6 @@ class Experiment:
     user_edge: np.ndarray
     redraws: dict             # "edge control" / "user goal" -> count
 
-    @property
-    def n_repeats(self):
-        return len(self.holes)
-
 
 def seeds_for(seed):
     """{part: numpy Generator}: independent streams for each random part of the protocol."""
@@ -74,8 +61,8 @@ def seeds_for(seed):
 
 
 def run_batches(tables, settings, rngs, progress=None):
-    """Q-learning of every arm (``tables``: arm -> TaskTables): PHASE1_ARMS in one batch, then
-    PHASE2_ARMS from their priors' final Q in a second. Returns (q, won, steps, visited) dicts by arm."""
+    """(q, won, steps, visited), dicts by arm, of Q-learning every arm on its ``tables[arm]``: PHASE1_ARMS
+    in one batch, then PHASE2_ARMS from their priors' final Q in a second."""
     q, won, steps, visited = {}, {}, {}, {}
     for arms, rng, prior in ((PHASE1_ARMS, rngs["batch1"], False), (PHASE2_ARMS, rngs["batch2"], True)):
         q_init = np.concatenate([q[PRIOR_OF[a]] for a in arms]) if prior else None
@@ -90,10 +77,8 @@ def run_batches(tables, settings, rngs, progress=None):
 
 def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes=N_HOLES, avoid_seeds=(),
                    progress=None):
-    """The whole protocol for ``n_repeats`` seeded repeats, as an :class:`Experiment`.
-
-    ``sampler(n, seed)`` gives (n, 132) reward vectors (a generator's, or a stand-in). The target maps
-    are ``target_maps(n_repeats, seed, avoid_seeds)`` with S and G removed."""
+    """The :class:`Experiment` of ``n_repeats`` seeded repeats; ``sampler(n, seed)`` gives (n, 132) reward
+    vectors (a generator's or a stand-in); the maps are ``target_maps(n_repeats, seed, avoid_seeds)``."""
     rngs = seeds_for(seed)
     maps, map_edges, map_seeds = target_maps(n_repeats, seed, avoid_seeds=avoid_seeds, n_holes=n_holes)
     holes = np.stack([hole_map(m) for m in maps])
@@ -110,13 +95,11 @@ def run_experiment(sampler, n_repeats=100, seed=0, settings=QSettings(), n_holes
               "phase1_true": gan_goal, "phase1_edge": edge_task, **dict.fromkeys(USER_TASK_ARMS, user_task)}
     maps = {"phase1_gan": gan_maps, "phase1_true": gan_maps, "phase1_edge": edge_maps,
             **dict.fromkeys(USER_TASK_ARMS, user_maps)}
-    q, won, steps, visited = run_batches(tables, settings, rngs, progress)
-    return Experiment(settings, seed, holes, map_seeds, map_edges, sampled, maps, tables, q, won, steps, visited,
+    return Experiment(settings, seed, holes, map_seeds, map_edges, sampled, maps, tables,
+                      *run_batches(tables, settings, rngs, progress),  # q, won, steps, visited
                       edge_goal, edge_start, user_goal, user_start, user_edge,
                       {"edge control": edge_redraws, "user goal": user_redraws})
 
-
-# ----------------------------------------------------------------------------- metrics
 
 def per_win(total, wins):
     """Cost per win: ``total`` / ``wins``, inf where there was no win."""
@@ -124,12 +107,10 @@ def per_win(total, wins):
 
 
 def run_metrics(won, steps):
-    """{metric: (n,) array} from episode logs won (n, E) bool and steps (n, E) int: wins, interactions
-    (env steps), won_fraction, interactions_per_win (inf with no win), first_win (1-based episode, inf
-    with no win), early_wins (wins in the first quarter: 500 of 2000, the author's skip-rule window)."""
+    """{metric: (n,)} from episode logs won (n, E) bool and steps (n, E): wins, interactions, won_fraction,
+    interactions_per_win and first_win (1-based; both inf with no win), early_wins (in the first quarter)."""
     won, steps = np.atleast_2d(won).astype(bool), np.atleast_2d(steps)
-    wins = won.sum(axis=1)
-    interactions = steps.sum(axis=1)
+    wins, interactions = won.sum(axis=1), steps.sum(axis=1)
     first = np.where(won.any(axis=1), won.argmax(axis=1) + 1.0, np.inf)
     early = won[:, :max(1, won.shape[1] // 4)].sum(axis=1)
     return {"wins": wins, "interactions": interactions, "won_fraction": wins / won.shape[1],
@@ -146,11 +127,10 @@ def value_agreement(q_a, q_b, terminal):
 
 
 def runs_frame(exp):
-    """The per-repeat table of an :class:`Experiment`: task layout, sampling, ``{metric}_{arm}`` for
-    every arm, and ``charged_interactions_per_win_{arm}`` = (phase-1 + phase-2 interactions) / phase-2
-    wins for the arms with a prior."""
+    """The per-repeat table of an :class:`Experiment`: task layout, sampling, ``{metric}_{arm}`` of every arm,
+    ``charged_interactions_per_win_{arm}`` = (phase-1 + phase-2 interactions) / phase-2 wins."""
     frame = pd.DataFrame({
-        "repeat": np.arange(exp.n_repeats), "seed": exp.seed, "map_seed": exp.map_seeds, "map_edge": exp.map_edges,
+        "repeat": np.arange(len(exp.holes)), "seed": exp.seed, "map_seed": exp.map_seeds, "map_edge": exp.map_edges,
         "holes": [" ".join(str(int(s)) for s in np.flatnonzero(h.reshape(-1) == "H")) for h in exp.holes],
         "gan_goal": exp.sampled.goal, "gan_start": exp.sampled.start,
         "gan_candidates": exp.sampled.examined,

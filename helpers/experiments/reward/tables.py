@@ -11,11 +11,8 @@ from helpers import stats
 from helpers.dissertation import TABLES_4_1_AND_4_2
 from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, PRIOR_OF, TABLE_LABELS, USER_TASK_ARMS
 
-# the dissertation's row labels for helpers.stats.describe's rows
 DESCRIBE_LABELS = {"count": "observations", "mean": "mean", "std": "std", "min": "min", "25%": "25th percentile",
                    "50%": "50th percentile", "75%": "75th percentile", "max": "max"}
-AUTHOR_CHECKED_ARMS = ("phase1_gan", "phase1_true", "prior", "scratch")  # the four runs of the author's script
-AUTHOR_MIN_WINS = 5
 # the Holm family of comparisons(), (metric, arm, baseline): every prior arm against scratch on three
 # metrics (the charged one against scratch's own interactions per win), the GAN prior against controls a, c
 FAMILY = ([(metric, arm, "scratch") for arm in PHASE2_ARMS
@@ -30,14 +27,12 @@ def label(arm):
 
 
 def describe(values):
-    """:func:`helpers.stats.describe` with the dissertation's row labels (count, mean, std and
-    the order statistics; a mean over values that include inf is inf)."""
+    """:func:`helpers.stats.describe` with the dissertation's row labels (a mean over an inf is inf)."""
     return stats.describe(values)[list(DESCRIBE_LABELS)].rename(DESCRIBE_LABELS)
 
 
 def ratio_extras(runs, arm, prefix="interactions_per_win"):
-    """Finite summaries of a cost-per-win column: runs with no win, pooled ratio (all
-    interactions / all wins) and the mean over the runs that won at least once."""
+    """Finite summaries of a cost per win: runs with no win, all interactions / all wins, mean over runs that won."""
     per_win = runs[f"{prefix}_{arm}"].to_numpy(float)
     total = runs[f"interactions_{arm}"].to_numpy(float)
     if prefix.startswith("charged"):
@@ -72,9 +67,10 @@ def paper_tables(runs):
 
 
 def author_skip_rule(runs):
-    """(n,) bool: the repeats the author's script would have kept, i.e. those in which each
-    of its four runs won at least 5 episodes within the first 500 (our ``early_wins``)."""
-    return np.logical_and.reduce([runs[f"early_wins_{a}"] >= AUTHOR_MIN_WINS for a in AUTHOR_CHECKED_ARMS])
+    """(n,) bool: the repeats the author's script kept, those in which each of its four runs won at least 5
+    episodes within the first 500 (our ``early_wins``)."""
+    checked = ("phase1_gan", "phase1_true", "prior", "scratch")  # the four runs of the author's script
+    return np.logical_and.reduce([runs[f"early_wins_{a}"] >= 5 for a in checked])
 
 
 def outcome_table(runs, arms=USER_TASK_ARMS):
@@ -89,19 +85,15 @@ def outcome_table(runs, arms=USER_TASK_ARMS):
 
 
 def typical_repeat(runs, columns=("won_fraction_phase1_true", "won_fraction_scratch", "won_fraction_prior")):
-    """The repeat closest to the median in all ``columns`` at once: the smallest sum of
-    |percentile rank - 0.5| (the one the figures show)."""
+    """The repeat nearest the median in all ``columns`` at once (smallest sum of |percentile rank - 0.5|)."""
     distance = sum((runs[c].rank(pct=True) - 0.5).abs() for c in columns)
     return int(runs["repeat"].iloc[int(np.argmin(distance.to_numpy()))])
 
 
-# ----------------------------------------------------------------------------- paired comparisons
-
 def compare(runs, metric, arm, baseline="scratch", seed=0, n_boot=9999, higher_is_better=True,
             baseline_metric=None):
-    """One paired comparison (a dict) over repeats of column ``{metric}_{arm}`` against
-    ``{baseline_metric or metric}_{baseline}``: differences are arm - baseline, with bootstrap
-    intervals of their mean (NaN when a difference is infinite) and median, and a Wilcoxon test."""
+    """One paired comparison (a dict) of ``{metric}_{arm}`` - ``{baseline_metric or metric}_{baseline}`` over
+    repeats: bootstrap intervals of the mean (NaN if a difference is infinite) and median, Wilcoxon test."""
     x = runs[f"{metric}_{arm}"].to_numpy(float)
     y = runs[f"{baseline_metric or metric}_{baseline}"].to_numpy(float)
     d = stats.differences(x, y)
@@ -128,16 +120,11 @@ def comparisons(runs, seed=0, n_boot=9999, family=FAMILY):
 
 
 def pooled_ratio_difference(runs, arm, baseline="scratch", charged=False, n_boot=9999, seed=0, level=0.95):
-    """Estimate of pooled(arm) - pooled(baseline), pooled = all interactions / all wins (phase 1's
-    interactions added to the arm's when ``charged``), with a percentile bootstrap interval over
-    repeats resampled in pairs (:func:`scipy.stats.bootstrap`, ``paired=True``)."""
-    def parts(a, charge):
-        total = runs[f"interactions_{a}"].to_numpy(float)
-        if charge:
-            total = total + runs[f"interactions_{PRIOR_OF[a]}"].to_numpy(float)
-        return total, runs[f"wins_{a}"].to_numpy(float)
-
-    (ta, wa), (tb, wb) = parts(arm, charged), parts(baseline, False)
+    """Estimate of pooled(arm) - pooled(baseline), pooled = all interactions (phase 1's added to the arm's when
+    ``charged``) / all wins, with a percentile bootstrap interval over repeats resampled in pairs."""
+    ta, wa, tb, wb = (runs[f"{k}_{a}"].to_numpy(float) for a in (arm, baseline) for k in ("interactions", "wins"))
+    if charged:
+        ta = ta + runs[f"interactions_{PRIOR_OF[arm]}"].to_numpy(float)
 
     def difference(ta, wa, tb, wb, axis=-1):
         with np.errstate(divide="ignore", invalid="ignore"):
