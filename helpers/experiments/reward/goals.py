@@ -1,22 +1,18 @@
-"""Where goals and starts go in the reward experiment: edges of a cell, valid starts, and the
-goals of each repeat (the reward generator's, a uniform edge control's and the user's).
+"""Goals and starts of the reward warm start: the reward generator's, a uniform edge control's, the user's.
 
-A goal is usable on a hole map when it lies on an edge, is not a hole, and can be reached from
-some non-hole cell of the opposite edge (for a corner goal, of either opposite edge); the start
-is then a uniformly random such cell. Reward candidates from the generator are taken in order,
-in large pools, and each repeat gets the first usable one; rejections are counted by reason.
+A goal is usable on a hole map when it lies on an edge, is not a hole, and can be reached from a
+non-hole cell of the opposite edge (of either, for a corner); the start is a uniformly random such cell.
 """
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from helpers.artifacts import require
 from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, reachable
 from helpers.env.rewards import N_FEATURES, goal_state
 
 GENERATOR_PATH = "models/reward_generator.keras"
 
-
-# ----------------------------------------------------------------------------- cells and edges
 
 def edges_of(state, size=SIZE):
     """The edges (in EDGES order) a state lies on: none, one, or two for a corner."""
@@ -30,22 +26,15 @@ def all_edge_states(size=SIZE):
     return np.unique(np.concatenate([edge_states(e, size) for e in EDGES]))
 
 
-def start_candidates(holes, goal, goal_edges, size=SIZE):
-    """Non-hole cells on the edges opposite ``goal_edges`` from which ``goal`` can be reached."""
-    cells = np.unique(np.concatenate([edge_states(OPPOSITE[e], size) for e in goal_edges]))
-    ok = reachable(holes, goal, size)[cells] & ~np.asarray(holes).reshape(-1)[cells] & (cells != goal)
-    return cells[ok]
-
-
 def place_start(holes, goal, goal_edges, rng, size=SIZE):
-    """A uniformly random valid start for ``goal`` (see :func:`start_candidates`), or None."""
-    if np.asarray(holes).reshape(-1)[goal]:
+    """A random non-hole cell of the edges opposite ``goal_edges`` that reaches ``goal``, or None."""
+    flat = np.asarray(holes).reshape(-1)
+    if flat[goal]:
         return None
-    cells = start_candidates(holes, goal, goal_edges, size)
+    cells = np.unique(np.concatenate([edge_states(OPPOSITE[e], size) for e in goal_edges]))
+    cells = cells[reachable(holes, goal, size)[cells] & ~flat[cells] & (cells != goal)]
     return int(rng.choice(cells)) if len(cells) else None
 
-
-# ----------------------------------------------------------------------------- goals
 
 @dataclass
 class SampledGoals:
@@ -72,19 +61,15 @@ def candidate_verdict(w, holes, rng):
     if np.asarray(holes).reshape(-1)[goal]:
         return "goal on a hole", goal, None
     start = place_start(holes, goal, edges, rng)
-    if start is None:
-        return "goal unreachable from the opposite edge", goal, None
-    return None, goal, start
+    return (None if start is not None else "goal unreachable from the opposite edge"), goal, start
 
 
 def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_000):
-    """Take reward candidates from ``sampler(n, seed) -> (n, 132)`` in order, in large
-    pools (one sampler call each), and give each repeat the first one valid on its map."""
+    """:class:`SampledGoals`: reward candidates from ``sampler(n, seed) -> (n, 132)``, taken in order from
+    large pools (one sampler call each); each repeat (row of ``holes``) gets the first one valid on its map."""
     n = len(holes)
     pool_size = pool_size or max(256, 16 * n)
-    rewards, goals, starts = [], [], []
-    examined = np.zeros(n, dtype=np.int64)
-    rejected = {}
+    accepted, examined, rejected = [], np.zeros(n, dtype=np.int64), {}
     pool, used, calls = np.empty((0, N_FEATURES)), 0, 0
     for i in range(n):
         while True:
@@ -101,16 +86,13 @@ def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_0
             if reason is None:
                 break
             rejected[reason] = rejected.get(reason, 0) + 1
-        rewards.append(w)
-        goals.append(goal)
-        starts.append(start)
+        accepted.append((w, goal, start))
+    rewards, goals, starts = zip(*accepted)
     return SampledGoals(np.stack(rewards), np.array(goals), np.array(starts), examined, rejected)
 
 
 def uniform_edge_goals(holes, rng):
-    """Per map: a goal uniform over the edge cells (redrawn while invalid) and its start.
-
-    Returns (goals, starts, redraws)."""
+    """(goals, starts, redraws): per map a goal uniform over the edge cells (redrawn while invalid), its start."""
     cells = all_edge_states()
     goals, starts, redraws = [], [], 0
     for h in holes:
@@ -126,10 +108,8 @@ def uniform_edge_goals(holes, rng):
 
 
 def user_goals(holes, phase1_goals, rng):
-    """Per map: the user's goal on a random cell of a random edge that does not hold the
-    phase-1 goal, S on a valid cell of its opposite edge (both redrawn while invalid).
-
-    Returns (goals, starts, goal edges, redraws)."""
+    """(goals, starts, goal edges, redraws): per map the user's goal on a random cell of a random edge that
+    does not hold the phase-1 goal, S on a valid cell of its opposite edge (both redrawn while invalid)."""
     goals, starts, edges, redraws = [], [], [], 0
     for h, g1 in zip(holes, phase1_goals):
         others = [e for e in EDGES if e not in edges_of(g1)]
@@ -147,10 +127,7 @@ def user_goals(holes, phase1_goals, rng):
 
 
 def generator_sampler(path):
-    """``sampler(n, seed) -> (n, 132)`` drawing reward vectors from the reward generator saved at
-    ``path`` (an ArtifactError naming notebooks/02_reward_gan.ipynb if it is missing or damaged)."""
-    from helpers.artifacts import require
-
+    """``sampler(n, seed) -> (n, 132)`` of the reward generator at ``path`` (ArtifactError if missing)."""
     path = require(path)  # before importing TensorFlow
     from helpers.generators.gans import load_generator, sample_rewards
 
@@ -159,6 +136,5 @@ def generator_sampler(path):
 
 
 def gan_sampler(data_dir):
-    """:func:`generator_sampler` of the generator notebook 04's main tables use,
-    ``models/reward_generator.keras`` in ``data_dir``."""
+    """:func:`generator_sampler` of ``data_dir``/models/reward_generator.keras (notebook 04's main tables)."""
     return generator_sampler(f"{data_dir}/{GENERATOR_PATH}")
