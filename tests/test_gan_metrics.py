@@ -180,8 +180,6 @@ def test_verdicts():
     table = gm.comparison_table({"GAN": {"m": 1.0}, "resample": {"m": 0.0}, "independent": {"m": 0.5},
                                  "training data": {"m": 0.0}}, {"m": "higher"})
     assert table.loc["m", "GAN vs baselines"] == "beats resample and independent"
-    text = gm.describe_verdicts(table, {"m": "higher"})
-    assert text.splitlines() == ["GAN:", "  beats both baselines on: m"]
 
 
 def test_route_paths_keep_only_routes_that_arrive():
@@ -201,60 +199,11 @@ def test_example_pickers():
     assert [i for i, _ in gm.policy_examples(pol)] == [1, 2]
 
 
-def test_describe_verdicts_groups_every_judged_metric():
-    table = gm.comparison_table({
-        "GAN": {"a": 1.0, "b": 0.5, "c": 0.0, "d": 0.0, "e": 0.2},
-        "resample": {"a": 0.0, "b": 0.9, "c": 1.0, "d": 0.0, "e": 0.9},
-        "independent": {"a": 0.0, "b": 0.1, "c": 0.0, "d": 0.0, "e": 0.5},
-        "training data": {"a": 0.0, "b": 0.0, "c": 0.0, "d": 0.0, "e": 0.0},
-    }, {"a": "higher", "b": "higher", "c": "lower", "d": "higher", "e": None})
-    assert gm.describe_verdicts(table, {"a": "higher", "b": "higher", "c": "lower", "d": "higher"}).splitlines() == [
-        "GAN:",
-        "  beats both baselines on: a",
-        "  beats only the resample baseline on: c",
-        "  beats only the independent baseline on: b",
-        "  ties with both on: d",
-    ]
-
-
-# ----------------------------------------------------------------------------- computed statements
-
 def test_verdict_words_are_read_back_from_the_verdicts():
-    from helpers.experiments import gan_findings as gf
-
-    assert gf.worse_than("beats independent; worse than resample") == {"resample"}
-    assert gf.worse_than("worse than resample and independent") == {"resample", "independent"}
-    assert gf.worse_than("beats resample and independent") == set() and gf.worse_than("ties") == set()
-    table = pd.DataFrame({"GAN vs baselines": ["beats independent; worse than resample",
-                                               "worse than resample and independent", "ties"]},
-                         index=["m1", "m2", "m3"])
-    wins, losses = gf.verdict_groups(table, "GAN", {"m1": "higher", "m2": "lower", "m3": "higher"})
-    assert wins == {"resample": [], "independent": ["m1"]}
-    assert losses == {"resample": ["m1", "m2"], "independent": ["m2"]}
-    assert gf.listing(["a", "b", "c"]) == "a, b and c" and gf.listing([]) == "none"
-
-
-def test_seed_summary_spans_the_seeds():
-    from helpers.experiments import gan_findings as gf
-
-    seeds = pd.DataFrame({"variant": ["x", "x", "y"], "gan_seed": [1, 2, 1], "single-goal rate": [0.2, 0.6, 0.5],
-                          "multi-peak rate": [0.1, 0.3, 0.2], "distinct goals": [10, 13, 9],
-                          "coverage gap (TV to 1/4 each)": [0.3, 0.1, 0.2]})
-    text = gf.seeds_markdown(seeds)
-    assert "`x`, 2 seeds: single-goal rate 0.40 (0.20 to 0.60)" in text
-    assert "distinct goals 11.5 (10 to 13)" in text and "`y`, 1 seed:" in text
-
-
-def test_trade_off_sentence_reads_both_settings_the_right_way_round():
-    from helpers.experiments import gan_findings as gf
-
-    table = pd.DataFrame({"GAN (instance-noise)": [0.4, 20, 0.2], "GAN (dissertation)": [0.7, 8, 0.3]},
-                         index=["single-goal rate", "distinct goals", "coverage gap (TV to 1/4 each)"])
-    seeds = pd.DataFrame({"variant": ["instance-noise", "instance-noise", "dissertation"], "gan_seed": [1, 2, 1],
-                          "single-goal rate": [0.3, 0.5, 0.6], "multi-peak rate": [0.5, 0.3, 0.2],
-                          "distinct goals": [18, 22, 5], "coverage gap (TV to 1/4 each)": [0.1, 0.3, 0.4]})
-    text = gf.trade_off_sentence(table, seeds)
-    assert "is a trade-off" in text and "single-goal rate is lower (0.40 against 0.70" in text
-    assert "0.40 against 0.60 averaged over 2 GAN seeds" in text
-    assert "more distinct goal cells (20 against 8; 18 to 22 against 5 to 5" in text
-    assert "more even edge shares (coverage gap 0.20 against 0.40" in text
+    worse = lambda text: gm.verdict_parts(text, "worse than")  # noqa: E731
+    assert worse("beats independent; worse than resample") == {"resample"}
+    assert worse("worse than resample and independent") == {"resample", "independent"}
+    assert worse("beats resample and independent") == set() and worse("ties") == set()
+    assert gm.verdict_parts("beats independent; worse than resample") == {"independent"}
+    assert gm.verdict_parts("beats resample and independent") == {"resample", "independent"}
+    assert gm.verdict_parts("worse than resample") == set() and gm.verdict_parts(float("nan")) == set()

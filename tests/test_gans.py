@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from helpers.generators import gans
+from helpers.generators import gans, keras_io
 from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras, tf
 
@@ -134,8 +134,8 @@ def test_shared_object_ids_are_renumbered_by_first_appearance():
                          {"dtype": {"shared_object_id": 140604089252688}, "units": 3}]}
     again = {"layers": [{"dtype": {"shared_object_id": 5}}, {"dtype": {"shared_object_id": 9}},
                         {"dtype": {"shared_object_id": 5}, "units": 3}]}
-    out = gans.renumber_shared_objects(config, {})
-    assert out == gans.renumber_shared_objects(again, {})
+    out = keras_io.renumber_shared_objects(config, {})
+    assert out == keras_io.renumber_shared_objects(again, {})
     assert [layer["dtype"]["shared_object_id"] for layer in out["layers"]] == [1, 2, 1] and out["layers"][2]["units"] == 3
 
 

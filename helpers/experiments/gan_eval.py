@@ -318,28 +318,13 @@ def comparison_table(summaries, better, gans=("GAN",)):
     return table
 
 
-def beaten(verdict_text):
-    """The baselines a verdict string says the GAN beats."""
-    first = verdict_text.split(";")[0]
-    return set(first[len("beats "):].split(" and ")) if first.startswith("beats ") else set()
-
-
-def describe_verdicts(table, better, baselines=("resample", "independent")):
-    """Plain sentences: for each GAN's verdict column, the metrics on which it beats both
-    baselines, only one of them, neither, or ties."""
-    lines = []
-    for col in [c for c in table.columns if c.endswith(" vs baselines")]:
-        judged = [m for m in table.index if better.get(m)]
-        won = {m: beaten(table.loc[m, col]) for m in judged}
-        groups = {
-            "beats both baselines on": [m for m in judged if won[m] == set(baselines)],
-            **{f"beats only the {b} baseline on": [m for m in judged if won[m] == {b}] for b in baselines},
-            "beats neither baseline on": [m for m in judged if not won[m] and table.loc[m, col] != "ties"],
-            "ties with both on": [m for m in judged if table.loc[m, col] == "ties"],
-        }
-        lines.append(f"{col[: -len(' vs baselines')]}:")
-        lines += [f"  {label}: {', '.join(ms)}" for label, ms in groups.items() if ms]
-    return "\n".join(lines)
+def verdict_parts(verdict_text, outcome="beats"):
+    """The baselines a :func:`verdict` string says the GAN beats (``outcome="beats"``) or is worse than
+    (``outcome="worse than"``), as a set (empty for "ties", "" or a missing value)."""
+    for part in verdict_text.split("; ") if isinstance(verdict_text, str) else ():
+        if part.startswith(outcome + " "):
+            return set(part[len(outcome) + 1:].split(" and "))
+    return set()
 
 
 POLICY_BETTER = {

@@ -41,6 +41,7 @@ import pandas as pd
 from helpers.artifacts import atomic_path, require
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.env.rewards import N_FEATURES
+from helpers.generators.keras_io import deterministic_keras_archive
 from helpers.tf_setup import keras, seed_everything, tf
 
 REWARD_LOW, REWARD_HIGH = 0.05, 0.95  # sigmoid range that reward units [0, 1] map to
@@ -378,49 +379,13 @@ def policies_from_outputs(outputs):
 # ----------------------------------------------------------------------------- save / load
 
 def save_generator(generator, path):
-    """Write a generator to a .keras file atomically (write to a temp file, then rename).
-
-    The archive is made reproducible: Keras stamps the save time into ``metadata.json`` and into
-    the zip entries, and numbers shared objects in ``config.json`` by their memory address, so two
-    saves of the same weights would differ byte for byte (and every downstream stage's recorded
-    input fingerprint with them). :func:`deterministic_keras_archive` removes all three; the
-    weights file itself is already byte-stable.
-    """
+    """Write a generator (any Keras model) to ``path`` atomically, as a reproducible archive: the same
+    weights give the same bytes (:func:`helpers.generators.keras_io.deterministic_keras_archive`), so
+    downstream stages' recorded input fingerprints change only when the weights do. Returns ``path``."""
     with atomic_path(path) as tmp:
         generator.save(tmp)
         deterministic_keras_archive(tmp)
     return path
-
-
-def deterministic_keras_archive(path):
-    """Rewrite a .keras zip in place with fixed entry times, no ``date_saved`` in its metadata and
-    shared-object ids renumbered 1, 2, ... in order of appearance (same sharing, no addresses)."""
-    import json
-    import zipfile
-
-    with zipfile.ZipFile(path) as archive:
-        entries = [(info, archive.read(info.filename)) for info in archive.infolist()]
-    with zipfile.ZipFile(path, "w") as archive:
-        for info, data in entries:
-            if info.filename == "metadata.json":
-                metadata = json.loads(data)
-                metadata.pop("date_saved", None)
-                data = json.dumps(metadata, sort_keys=True).encode()
-            elif info.filename == "config.json":
-                data = json.dumps(renumber_shared_objects(json.loads(data), {})).encode()
-            fixed = zipfile.ZipInfo(info.filename, date_time=(1980, 1, 1, 0, 0, 0))
-            fixed.compress_type, fixed.external_attr = info.compress_type, info.external_attr
-            archive.writestr(fixed, data)
-
-
-def renumber_shared_objects(node, ids):
-    """A copy of a Keras config with every ``shared_object_id`` replaced by its rank of first appearance."""
-    if isinstance(node, list):
-        return [renumber_shared_objects(v, ids) for v in node]
-    if not isinstance(node, dict):
-        return node
-    return {k: ids.setdefault(v, len(ids) + 1) if k == "shared_object_id" else renumber_shared_objects(v, ids)
-            for k, v in node.items()}
 
 
 def load_generator(path):
