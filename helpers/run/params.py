@@ -92,8 +92,8 @@ LAMBDA_LIST = Rule("a non-empty list of numbers >= 0 that includes 0 (standard A
 
 # notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
 RULES = {
-    "01_data_collection.ipynb": dict(data_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE,
-                                     **_Q_LEARNING),
+    "01_data_collection.ipynb": dict(data_dir=FOLDER, results_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED,
+                                     spare=NON_NEGATIVE, **_Q_LEARNING),
     "02_reward_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, instance_noise=NON_NEGATIVE,
                                 gan_seeds=SEED_LIST, **_GAN),
     "03_policy_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER,
