@@ -44,14 +44,11 @@ def first_solved(goal_edge, solved, per_edge):
 def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progress=None):
     """Solve candidate tasks with batched Q-learning and return the arrays of ``data/tasks.npz``.
 
-    With a reward only at G, ε-greedy Q-learning under the dissertation's settings does
-    not solve every map: on some (S in a corner, G far away) G is found too rarely for
-    its value to flow back to S, and the final greedy policy does not reach G. We keep
-    only tasks Q-learning solved (the dataset holds optimal policies), so we learn a
-    ``spare`` share of extra candidate maps per edge in the same batch and keep the
-    first ``tasks_per_edge`` solved candidates of each edge, in seed order. Should an
-    edge still lack tasks, another batch of candidates is drawn. The candidates' goal
-    edges and solved flags are returned too, so the notebook can report the rate.
+    Under the dissertation's settings Q-learning does not solve every map (G found too rarely for
+    its value to reach S), and the dataset keeps only solved tasks: each batch learns a ``spare`` share
+    of extra candidates per edge, batches are drawn until every edge has ``tasks_per_edge`` solved
+    candidates, and the first of each edge in seed order are kept. The candidates' goal edges and
+    solved flags are returned too.
     """
     per_batch = tasks_per_edge + int(np.ceil(spare * tasks_per_edge)) + 1
     goal_edge = np.empty(0, dtype="<U6")

@@ -1,37 +1,20 @@
-"""A quantitative evaluation of generated policies and rewards, and two baselines.
+"""Counts for what the dissertation judged by eye (section 4.1.1): generated policies and rewards
+against two baselines without adversarial training, on any number of samples.
 
-The dissertation judged its GANs by eye (section 4.1.1). These numbers say the same
-things with counts, on any number of samples.
+Policies ((n, 64) integer actions): **route validity** to edge e, the share of the 8 cells of the
+opposite edge from which the policy, followed on the open grid (walls stop moves), enters e within
+64 steps; **direction**, the edge of highest validity ("none" if none is reached; ties to the first
+of ``EDGES``), and its shares; **solve rate** on held-out maps of the sample's direction (S to G within
+the 100-step limit, no hole); **novelty**, the Hamming distance to the nearest training policy over
+that map's non-terminal states; **diversity**, the mean pairwise Hamming distance.
 
-Policies (integer actions, (n, 64)):
+Rewards ((n, 132), read through the s' block, the arrival map): **peaks**, cells >= 0.5 (half-way
+between the data's background 0 and goal 1; **single-goal rate**: exactly one); **goal**, the argmax
+(**goal-on-edge rate**: a border cell; shares per edge, a corner counting half to each); **sharpness**,
+the peak minus the mean of the other 63 cells; **margin**, the peak minus the runner-up.
 
-* **route validity** for goal edge e: the share of the 8 cells of the opposite edge
-  from which following the policy on an open 8x8 grid (no holes; walls stop moves)
-  enters a cell of edge e within 64 steps;
-* **direction**: the goal edge with the highest route validity ("none" when no start
-  reaches its goal edge; ties go to the first edge in ``EDGES`` order);
-* **direction coverage**: the share of samples per direction (a quarter each in the
-  training data);
-* **solve rate**: on held-out maps of the sample's direction, the share on which the
-  policy, followed from S on the real map, reaches G within 100 steps (the
-  environment's time limit) without entering a hole;
-* **novelty**: the Hamming distance to the nearest training policy, counted over the
-  non-terminal states of that training policy's map, as a share of those states;
-* **diversity**: the mean pairwise Hamming distance (share of the 64 states).
-
-Rewards (reward vectors (n, 132); read through the s' block, the arrival map):
-
-* **peaks**: arrival cells with reward >= 0.5, half-way between the training data's
-  background (about 0) and goal level (about 1); **single-goal rate**: exactly one peak;
-* **goal**: the arrival map's argmax; **goal-on-edge rate**: the goal is a border cell;
-* **direction coverage**: share of goals per edge (a corner counts half to each of its
-  two edges), and the share of interior goals;
-* **sharpness**: the peak minus the mean of the other 63 cells (about 1 in training);
-  **margin**: the peak minus the runner-up.
-
-Baselines with no adversarial training: ``resample_rows`` (draw training rows) and
-``independent_columns`` (draw each column independently from its training values,
-which for policies is each state's action from that state's training frequencies).
+Baselines: ``resample_rows`` (training rows) and ``independent_columns`` (each column drawn from its
+training values: for policies, each state's action from its training frequencies).
 """
 import numpy as np
 import pandas as pd

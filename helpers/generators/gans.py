@@ -104,10 +104,8 @@ def field_descriptions(cls=None):
 REWARD_SETTINGS = GANSettings(iterations=5000)   # section 3.4.1
 POLICY_SETTINGS = GANSettings(iterations=10000)  # section 3.4.2: "as 3.4.1, except 10000 epochs"
 
-# The reward GAN mode-collapses at the dissertation's settings (notebook 02): the training
-# rewards are nearly exact one-hot patterns, so real and fake never overlap and the
-# discriminator wins on tiny deviations. Instance noise (Sonderby et al. 2016) makes them
-# overlap; it is the only change.
+# At the dissertation's settings the reward GAN mode-collapses on its near one-hot data (notebook 02);
+# instance noise (Sonderby et al. 2016) makes real and fake overlap, and is the only change.
 REWARD_WORKING = GANSettings(name="instance-noise", iterations=5000, instance_noise=0.05)
 
 

@@ -1,8 +1,6 @@
-"""Reproducible .keras archives: the same weights give the same bytes.
-
-Keras stamps the save time into ``metadata.json`` and the zip entries, and numbers shared objects
-in ``config.json`` by memory address; :func:`deterministic_keras_archive` removes all three.
-"""
+"""Reproducible .keras archives (the same weights give the same bytes): Keras stamps the save time into
+``metadata.json`` and the zip entries and numbers shared objects in ``config.json`` by memory address;
+:func:`deterministic_keras_archive` removes all three."""
 import json
 import zipfile
 
