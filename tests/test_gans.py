@@ -1,4 +1,6 @@
 """The two GANs: shapes, the straight-through one-hot, seeded repeatability, save/load."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -167,7 +169,7 @@ def test_minibatch_std_column_sees_the_batch_spread():
 
 def test_working_setting_changes_only_the_instance_noise():
     diss, work = gans.REWARD_SETTINGS, gans.REWARD_WORKING
-    differ = {k for k in gans.asdict(diss) if getattr(diss, k) != getattr(work, k)}
+    differ = {k for k in dataclasses.asdict(diss) if getattr(diss, k) != getattr(work, k)}
     assert differ == {"name", "instance_noise"}
     gan_a, hist_a, _ = train_noisy(seed=4)
     _, hist_b, _ = train_noisy(seed=4)
