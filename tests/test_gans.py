@@ -1,8 +1,10 @@
 """The two GANs: shapes, the straight-through one-hot, seeded repeatability, save/load."""
+import dataclasses
+
 import numpy as np
 import pytest
 
-from helpers.generators import gans
+from helpers.generators import gans, keras_io
 from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras, tf
 
@@ -134,8 +136,8 @@ def test_shared_object_ids_are_renumbered_by_first_appearance():
                          {"dtype": {"shared_object_id": 140604089252688}, "units": 3}]}
     again = {"layers": [{"dtype": {"shared_object_id": 5}}, {"dtype": {"shared_object_id": 9}},
                         {"dtype": {"shared_object_id": 5}, "units": 3}]}
-    out = gans.renumber_shared_objects(config, {})
-    assert out == gans.renumber_shared_objects(again, {})
+    out = keras_io.renumber_shared_objects(config, {})
+    assert out == keras_io.renumber_shared_objects(again, {})
     assert [layer["dtype"]["shared_object_id"] for layer in out["layers"]] == [1, 2, 1] and out["layers"][2]["units"] == 3
 
 
@@ -167,7 +169,7 @@ def test_minibatch_std_column_sees_the_batch_spread():
 
 def test_working_setting_changes_only_the_instance_noise():
     diss, work = gans.REWARD_SETTINGS, gans.REWARD_WORKING
-    differ = {k for k in gans.asdict(diss) if getattr(diss, k) != getattr(work, k)}
+    differ = {k for k in dataclasses.asdict(diss) if getattr(diss, k) != getattr(work, k)}
     assert differ == {"name", "instance_noise"}
     gan_a, hist_a, _ = train_noisy(seed=4)
     _, hist_b, _ = train_noisy(seed=4)
