@@ -1,19 +1,18 @@
-"""Notebook 07's protocol: the trained policy generators put to use on the A2C protocol's
-held-out target maps (search in the latent space, warm starts), with map-level statistics.
+"""Notebook 07's arms and map-level statistics: the trained policy generators put to use on the
+A2C protocol's target maps (search in the latent space, warm starts, the discriminator regulariser).
 
 Conventions, stated once:
 
-* **Maps** are the A2C protocol's target maps (:func:`helpers.experiments.a2c.protocol.target_maps`, the
-  same seed as notebook 05), so every number here sits beside notebook 05's on the same maps.
-  A map is the independent unit: searches (optimiser seeds) and runs on a map share it.
+* **Maps** are the A2C protocol's target maps (:func:`helpers.env.maps.target_maps`, the same seed
+  as notebook 05). A map is the independent unit: searches (optimiser seeds) and runs on a map share it.
 * **Outcome**: episodes to the first solving policy, censored at the cap (the search budget, or
   the A2C protocol's ``n_episodes``). Every censored run sits at the same cap, so the
   Kaplan-Meier restricted mean (:func:`helpers.stats.restricted_mean`) equals the mean of the
   censored episodes, and a map's restricted mean is the mean over its runs.
-* **Map-level tests**: per-map restricted means, paired across methods; sign-flip permutation
-  test of the mean difference (:func:`helpers.stats.sign_flip_test`), a map-bootstrap interval of
-  the ratio of restricted means, and the log-rank test over runs stratified by map
-  (:func:`helpers.stats.stratified_logrank`). Holm's correction over the family named in each table.
+* **Map-level tests** (:func:`compare`): per-map restricted means, paired across arms; sign-flip
+  permutation test of the mean difference, a map-bootstrap interval of the ratio of restricted
+  means, and the log-rank test over runs stratified by map. :func:`holm` corrects over the rows
+  of a table (the notebook names each family).
 """
 import numpy as np
 import pandas as pd
@@ -21,85 +20,57 @@ import pandas as pd
 from helpers import stats
 from helpers.artifacts import require
 from helpers.env.frozenlake import N_STATES
+from helpers.paths import repo_path
 
-GENERATOR_FILES = {"gan": "models/policy_generator.keras",
-                   "cgan": "models/conditional/cgan_det_{size}.keras",
-                   "cvae": "models/conditional/cvae_{size}.keras"}
-SUPERVISED_FILE = "models/conditional/supervised_{size}.keras"
-PRODUCED_BY = {"gan": "notebooks/03_policy_gan.ipynb", "cgan": "notebooks/06_conditional_generators.ipynb",
-               "cvae": "notebooks/06_conditional_generators.ipynb",
-               "supervised": "notebooks/06_conditional_generators.ipynb"}
+MODEL_FILES = {"gan": ("models/policy_generator.keras", "notebooks/03_policy_gan.ipynb"),
+               "cgan": ("models/conditional/cgan_det_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+               "cvae": ("models/conditional/cvae_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+               "supervised": ("models/conditional/supervised_{size}.keras",
+                              "notebooks/06_conditional_generators.ipynb")}
+DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
+                       "conditional D": ("models/conditional/cgan_det_{size}_discriminator.keras",
+                                         "notebooks/06_conditional_generators.ipynb")}
+GENERATORS = ("gan", "cgan", "cvae")
 SPACE_LABELS = {"gan": "unconditional GAN z (notebook 03)", "cgan": "conditional GAN z (notebook 06)",
                 "cvae": "conditional VAE z (notebook 06)", "raw": "raw policy (64 x 4 logits)"}
-GENERATORS = ("gan", "cgan", "cvae")
+WARM_LABELS = {"standard": "A2C (standard)", "cgan": "WS from the conditional GAN", "cvae": "WS from the conditional VAE",
+               "latent": "WS from latent search (cVAE z), search charged", "supervised": "WS from the supervised net",
+               "nearest": "WS from the nearest training task", "real": "WS from a real policy of the goal edge",
+               "random": "WS from a random policy"}
+GENERATOR_ARMS = ("cgan", "cvae", "latent")
 
 
 def method_name(optimiser, space):
     return f"{optimiser} / {space}"
 
 
-def model_paths(input_dir, size):
-    """{name: path} of the three generators and the supervised net (``size``: notebook 06's training size)."""
-    files = {**GENERATOR_FILES, "supervised": SUPERVISED_FILE}
-    return {k: f"{input_dir}/{v.format(size=size)}" for k, v in files.items()}
-
-
 def load_models(input_dir, size):
-    """{name: Keras model}; a missing file is an error naming the notebook that makes it."""
+    """{name: Keras model} of the three generators and the supervised net (``size``: notebook 06's
+    training size); a missing file is an error naming the notebook that makes it."""
     from helpers.generators.gans import load_generator
-    from helpers.paths import repo_path
 
     out = {}
-    for name, path in model_paths(input_dir, size).items():
+    for name, (file, producer) in MODEL_FILES.items():
+        path = f"{input_dir}/{file.format(size=size)}"
         if not repo_path(path).exists():
-            raise FileNotFoundError(f"missing artifact {path}: it is made by {PRODUCED_BY[name]} "
-                                    f"(run it with data_dir = {input_dir!r})")
+            raise FileNotFoundError(f"missing artifact {path}: it is made by {producer} (run it with data_dir = {input_dir!r})")
         out[name] = load_generator(require(path))
     return out
 
 
-# ----------------------------------------------------------------------------- part 1: search
 def search_spaces(models, maps):
-    """{space: search space}: the three generators' z and the raw policy logits."""
+    """{space: search space}: the three generators' z (given the maps' task planes) and the raw policy logits."""
     from helpers.experiments.conditional.data import task_planes
     from helpers.learners.latent_search import GeneratorSpace, RawSpace
 
     tasks = task_planes(maps)
-    spaces = {g: GeneratorSpace(models[g], tasks) for g in GENERATORS}
-    spaces["raw"] = RawSpace()
-    return spaces
+    return {**{g: GeneratorSpace(models[g], tasks) for g in GENERATORS}, "raw": RawSpace()}
 
 
-def run_searches(spaces, tables, seeds, settings, progress=None, timer=None):
-    """CMA-ES and random search in every space, on every map of ``tables`` with every optimiser
-    seed. Returns (per-search DataFrame, {method: SearchResult})."""
-    from helpers.learners.latent_search import cma_search, random_search
-
-    frames, results = [], {}
-    map_ids = np.arange(tables.n_tasks)
-    for space_name, space in spaces.items():
-        for optimiser, search in (("CMA-ES", cma_search), ("random", random_search)):
-            name = method_name(optimiser, space_name)
-            if progress is not None:
-                progress.set_description(name)
-            if timer is not None:
-                with timer(f"search: {name}"):
-                    res = search(space, tables, map_ids, seeds, settings, progress=progress)
-            else:
-                res = search(space, tables, map_ids, seeds, settings, progress=progress)
-            results[name] = res
-            frames.append(res.table.assign(method=name, optimiser=optimiser, space=space_name))
-    runs = pd.concat(frames, ignore_index=True)
-    return runs[["method", "optimiser", "space"] + [c for c in runs.columns if c not in ("method", "optimiser", "space")]], results
-
-
-def per_map_mean(runs, column="episodes"):
-    """(maps x method) mean of ``column`` over each map's runs."""
-    return runs.pivot_table(index="map", columns="method", values=column, aggfunc="mean")
-
-
+# ----------------------------------------------------------------------------- map-level statistics
 def summary(runs, cap, n_boot, seed, group="method"):
-    """Per method: runs, solved rate and restricted mean episodes (map-bootstrap 95% intervals), median."""
+    """Per value of ``group``: runs, maps, solved rate and restricted mean episodes (map-bootstrap
+    95% intervals), median episodes. ``runs`` has columns map, episodes, solved."""
     rows = {}
     for name, g in runs.groupby(group, sort=False):
         rate = stats.bootstrap(g.solved.to_numpy(float), np.mean, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)
@@ -125,7 +96,7 @@ def ratio_of_means(slow, fast, n_boot, seed):
 
 
 def compare(runs, a, b, n_boot, seed, label="method"):
-    """One row: ``a`` against ``b`` (values of ``runs[label]``) on the maps both ran."""
+    """One row (a dict): ``a`` against ``b`` (values of ``runs[label]``) on the maps both ran."""
     per_map = runs.pivot_table(index="map", columns=label, values="episodes", aggfunc="mean")[[a, b]].dropna()
     diff = stats.paired_difference(per_map[a], per_map[b], n_boot=n_boot, seed=seed)
     ratio = ratio_of_means(per_map[b], per_map[a], n_boot, seed)
@@ -140,48 +111,12 @@ def compare(runs, a, b, n_boot, seed, label="method"):
             "log-rank z (stratified by map)": lr.statistic, "log-rank p": lr.pvalue}
 
 
-def comparison_table(runs, pairs, n_boot, seed, label="method"):
-    """:func:`compare` for each (a, b) of ``pairs``, Holm-adjusted over exactly these pairs
-    (separately for the sign-flip and the log-rank p values)."""
-    table = pd.DataFrame([compare(runs, a, b, n_boot, seed, label) for a, b in pairs]).set_index("comparison")
+def holm(table):
+    """``table`` (one row per test, unique index) with Holm-adjusted columns of its sign-flip and
+    log-rank p values, over exactly its rows: the table is the family."""
     for col in ("sign-flip p", "log-rank p"):
         table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
     return table
-
-
-def search_pairs():
-    """The family of search comparisons: each generator's CMA-ES against raw CMA-ES (the
-    dissertation's hypothesis) and against random search in its own z; random search in z against
-    random raw policies; raw CMA-ES against raw random search."""
-    cma, rnd = (lambda s: method_name("CMA-ES", s)), (lambda s: method_name("random", s))
-    pairs = [(cma(g), cma("raw")) for g in GENERATORS]
-    pairs += [(cma(g), rnd(g)) for g in GENERATORS]
-    pairs += [(rnd(g), rnd("raw")) for g in GENERATORS]
-    return pairs + [(cma("raw"), rnd("raw"))]
-
-
-def hypothesis_sentences(table, several, alpha=0.05):
-    """For each generator, whether CMA-ES in its z solves maps ``several`` times faster than CMA-ES
-    over raw policies: the ratio of restricted means and its interval, and the Holm p."""
-    lines = []
-    for g in GENERATORS:
-        row = table.loc[f"{method_name('CMA-ES', g)} vs {method_name('CMA-ES', 'raw')}"]
-        holds = row["b / a low"] >= several and row["sign-flip p (Holm)"] < alpha
-        faster = row["b / a"] > 1 and row["sign-flip p (Holm)"] < alpha
-        verdict = ("holds" if holds else
-                   f"does not hold: it is faster, but not {several:g} times by the interval's lower end" if faster else
-                   "does not hold: no significant speed-up")
-        lines.append(f"{SPACE_LABELS[g]}: raw CMA-ES needs {row['b / a']:.1f} [{row['b / a low']:.1f}, "
-                     f"{row['b / a high']:.1f}] times the restricted mean episodes of latent CMA-ES "
-                     f"({row['restricted mean b']:.0f} against {row['restricted mean a']:.0f}; Holm p = "
-                     f"{row['sign-flip p (Holm)']:.2g}): the hypothesis ({several:g} times fewer episodes) {verdict}.")
-        own = table.loc[f"{method_name('CMA-ES', g)} vs {method_name('random', g)}"]
-        helps = own["b / a"] > 1 and own["sign-flip p (Holm)"] < alpha
-        lines.append(f"  In the same z, random search needs {own['b / a']:.2f} [{own['b / a low']:.2f}, {own['b / a high']:.2f}] "
-                     f"times CMA-ES's restricted mean (Holm p = {own['sign-flip p (Holm)']:.2g}): "
-                     + ("CMA-ES's search adds to the generator." if helps else
-                        "CMA-ES adds nothing over drawing z from the prior; the speed-up is the generator's."))
-    return lines
 
 
 def survival(runs, cap, label="method"):
@@ -191,14 +126,7 @@ def survival(runs, cap, label="method"):
                          for name, g in runs.groupby(label, sort=False)}, index=pd.Index(grid, name="episode"))
 
 
-# ----------------------------------------------------------------------------- part 3: warm starts
-WARM_LABELS = {"standard": "A2C (standard)", "cgan": "WS from the conditional GAN", "cvae": "WS from the conditional VAE",
-               "latent": "WS from latent search (cVAE z), search charged", "supervised": "WS from the supervised net",
-               "nearest": "WS from the nearest training task", "real": "WS from a real policy of the goal edge",
-               "random": "WS from a random policy"}
-GENERATOR_ARMS = ("cgan", "cvae", "latent")
-
-
+# ----------------------------------------------------------------------------- warm starts
 def warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed):
     """{arm: (n_maps, runs, 64) warm-start policies or None} for every arm but ``latent``.
 
@@ -256,27 +184,9 @@ def as_outcome(runs):
     return runs.assign(episodes=runs.episodes_total, solved=runs.solved_total)
 
 
-def warm_pairs(arms, against):
-    return [(a, against) for a in arms if a != against]
-
-
-def warm_tests(runs, settings_names, arms, against, n_boot, seed):
-    """Each arm against ``against`` under every setting, Holm over all of them (one family)."""
-    frames = []
-    for name in settings_names:
-        sub = as_outcome(runs[runs.setting == name])
-        t = pd.DataFrame([compare(sub, a, b, n_boot, seed, label="arm") for a, b in warm_pairs(arms, against)])
-        frames.append(t.assign(setting=name))
-    table = pd.concat(frames, ignore_index=True)
-    table.index = table.setting + ": " + table.comparison
-    for col in ("sign-flip p", "log-rank p"):
-        table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
-    return table
-
-
-def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal=0.9, speed_goal=5.0, p_goal=0.01):
-    """The issue's four goals for each generator arm, computed (``met`` only when it holds under
-    every setting of ``settings_names``: the issue's two)."""
+def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, speed_goal, p_goal, beat_p=0.05):
+    """Issue 12's four goals for each generator arm, computed from the warm-start runs and the two
+    test tables (``met`` only when a goal holds under every setting of ``settings_names``)."""
     rows = []
     for arm in GENERATOR_ARMS:
         rate = {s: runs[(runs.setting == s) & (runs.arm == arm)].solved_total.mean() for s in settings_names}
@@ -292,16 +202,17 @@ def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal=0.9,
         rows.append(dict(arm=label, goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
                          measured="; ".join(f"{s} p = {std[s]['sign-flip p (Holm)']:.2g}" for s in settings_names),
                          met=all(std[s]["sign-flip p (Holm)"] < p_goal and std[s]["b / a"] > 1 for s in settings_names)))
-        rows.append(dict(arm=label, goal="beats the supervised warm start (lower restricted mean, Holm p < 0.05), every setting",
+        rows.append(dict(arm=label, goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
                          measured="; ".join(f"{s} {sup[s]['restricted mean a']:.0f} vs {sup[s]['restricted mean b']:.0f}, "
                                             f"p = {sup[s]['sign-flip p (Holm)']:.2g}" for s in settings_names),
-                         met=all(sup[s]["b / a"] > 1 and sup[s]["sign-flip p (Holm)"] < 0.05 for s in settings_names)))
+                         met=all(sup[s]["b / a"] > 1 and sup[s]["sign-flip p (Holm)"] < beat_p for s in settings_names)))
     return pd.DataFrame(rows)
 
 
 def uptake(runs, warm_start):
     """The mechanism of a warm start, per setting and arm, over the runs whose warm policy alone
-    solves the map: how many the learner solves within the warm-start episodes, and within the cap."""
+    solves the map: how many the learner solves within the warm-start episodes and within the cap,
+    how many end with one action everywhere, how many diverge."""
     sub = runs[runs.warm_policy_solves]
     return sub.groupby(["setting", "arm"], sort=False).agg(
         runs=("solved", "size"), solved_during_warm_start=("episodes", lambda e: float(np.mean(
@@ -310,95 +221,10 @@ def uptake(runs, warm_start):
         diverged=("diverged", "mean"))
 
 
-def warm_findings(runs, goals, vs_standard, vs_supervised, settings_names, warm_start):
-    """Sentences computed from the warm-start runs and tests."""
-    lines = []
-    for s in settings_names:
-        sub = runs[runs.setting == s]
-        rate = sub.groupby("arm", sort=False).solved_total.mean()
-        alone = sub.groupby("arm", sort=False).warm_policy_solves.mean()
-        lines.append(f"{s}: solved within the cap: " + ", ".join(f"{a} {rate[a]:.0%}" for a in rate.index) + ".")
-        lines.append(f"{s}: the warm policy alone solves the map in " + ", ".join(
-            f"{a} {alone[a]:.0%}" for a in alone.index if a != "standard") + " of runs.")
-    met = goals[goals.met]
-    lines.append("Goals met: " + ("; ".join(f"{r.arm}: {r.goal}" for r in met.itertuples()) if len(met) else "none") + ".")
-    for s in settings_names:
-        for arm in GENERATOR_ARMS:
-            r = vs_supervised.loc[f"{s}: {arm} vs supervised"]
-            better = r["b / a"] > 1 and r["sign-flip p (Holm)"] < 0.05
-            lines.append(f"{s}: {arm} against the supervised warm start: restricted mean {r['restricted mean a']:.0f} "
-                         f"vs {r['restricted mean b']:.0f} episodes (Holm p = {r['sign-flip p (Holm)']:.2g}): "
-                         + ("the generator beats it." if better else "the generator adds nothing beyond it."))
-    up = uptake(runs, warm_start)
-    standard = runs[runs.arm == "standard"].groupby("setting").diverged.mean()
-    for (s, arm), r in up.iterrows():
-        if arm in GENERATOR_ARMS + ("supervised",):
-            lines.append(f"{s}, {arm}: of the {int(r.runs)} runs whose warm policy alone solves the map, the learner "
-                         f"solves {r.solved_during_warm_start:.0%} during the {warm_start} warm-start episodes and "
-                         f"{r.solved_within_cap:.0%} within the cap; {r.diverged:.0%} of them diverge (weights no "
-                         f"longer finite), against {standard[s]:.0%} of the standard runs.")
-    return lines
-
-
-# ----------------------------------------------------------------------------- README
-def comparison_rows(table, ratio_format):
-    """Markdown rows of a comparison table (07_search_comparisons / 07_regulariser_tests)."""
-    return [f"| {r['comparison']} | {r['restricted mean a']:.0f} | {r['restricted mean b']:.0f} | "
-            f"{r['b / a']:{ratio_format}} [{r['b / a low']:{ratio_format}}, {r['b / a high']:{ratio_format}}] | "
-            f"{r['sign-flip p (Holm)']:.2g} |" for _, r in table.iterrows()]
-
-
-def results_markdown(results_dir="results"):
-    """The README results section of notebook 07, from its saved tables."""
-    from helpers.artifacts import load_csv
-
-    lines = ["### Notebook 07: the generators in use (latent search, warm starts)", ""]
-    search = load_csv(f"{results_dir}/07_search_summary.csv")
-    lines += ["Search for a solving policy on the A2C protocol's target maps (episodes to the first solving "
-              "policy, censored at the budget; 95% map-bootstrap intervals):", "",
-              "| method | runs | solved rate | solved 95% CI | restricted mean episodes | 95% CI |",
-              "|---|---|---|---|---|---|"]
-    for _, r in search.iterrows():
-        lines.append(f"| {r['method']} | {r['runs']} | {r['solved rate']:.2f} | {r['solved 95% CI']} | "
-                     f"{r['restricted mean episodes']:.0f} | {r['restricted mean 95% CI']} |")
-    comp = load_csv(f"{results_dir}/07_search_comparisons.csv")
-    lines += ["", "| comparison (a vs b) | restricted mean a | b | b / a [95% CI] | Holm p (sign-flip over maps) |",
-              "|---|---|---|---|---|"]
-    lines += comparison_rows(comp, ".1f")
-    warm = load_csv(f"{results_dir}/07_warm_summary.csv")
-    lines += ["", "Warm starts in the A2C protocol (search episodes charged to the latent-search arm):", "",
-              "| setting | arm | runs | solved rate | solved 95% CI | restricted mean episodes | 95% CI |",
-              "|---|---|---|---|---|---|---|"]
-    for _, r in warm.iterrows():
-        lines.append(f"| {r['setting']} | {r['arm']} | {r['runs']} | {r['solved rate']:.2f} | {r['solved 95% CI']} | "
-                     f"{r['restricted mean episodes']:.0f} | {r['restricted mean 95% CI']} |")
-    goals = load_csv(f"{results_dir}/07_goals.csv")
-    lines += ["", "| arm | goal (issue 12) | measured | met |", "|---|---|---|---|"]
-    for _, g in goals.iterrows():
-        lines.append(f"| {g['arm']} | {g['goal']} | {g['measured']} | {'yes' if g['met'] else '**no**'} |")
-    from helpers.paths import repo_path
-
-    if repo_path(f"{results_dir}/07_regulariser_tests.csv").exists():
-        reg = load_csv(f"{results_dir}/07_regulariser_tests.csv")
-        lines += ["", "Discriminator-regularised A2C (lambda chosen on disjoint maps) against standard A2C:", "",
-                  "| comparison | restricted mean regularised | standard | standard / regularised [95% CI] | Holm p |",
-                  "|---|---|---|---|---|"]
-        lines += comparison_rows(reg, ".2f")
-    else:
-        lines += ["", "Discriminator-regularised A2C: not run (the trained discriminators are not saved; see notebook 07)."]
-    return "\n".join(lines)
-
-
-# ----------------------------------------------------------------------------- part 2: regulariser
-DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
-                       "conditional D": ("models/conditional/cgan_det_{size}_discriminator.keras",
-                                         "notebooks/06_conditional_generators.ipynb")}
-
-
+# ----------------------------------------------------------------------------- the regulariser
 def regulariser_ready(input_dir, size):
     """(ready, reasons): whether the learner has the regulariser hook and both discriminators are saved."""
     from helpers.learners.a2c.train import A2CSettings
-    from helpers.paths import repo_path
 
     reasons = []
     if "disc_lambda" not in A2CSettings.__dataclass_fields__:
@@ -410,7 +236,7 @@ def regulariser_ready(input_dir, size):
 
 
 def load_discriminators(input_dir, size, maps):
-    """{name: learner inputs} of both discriminators (the conditional one given each target map)."""
+    """{name: learner inputs} of both discriminators (the conditional one given each of ``maps``)."""
     from helpers.experiments.conditional.data import task_planes
     from helpers.generators.gans import load_generator
     from helpers.learners.a2c.regulariser import learner_inputs
@@ -420,32 +246,26 @@ def load_discriminators(input_dir, size, maps):
             "conditional D": learner_inputs(load_generator(require(files["conditional D"])), task_planes(maps))}
 
 
-def regularised_runs(maps, seeds, settings, discriminators, lambdas, setting_name, workers=1, progress=None):
-    """Standard A2C (no warm start) with the regulariser of each discriminator at each lambda, on every
-    map with the run seeds ``seeds`` (n_maps, runs); one row per run."""
+def regularised_runs(maps, seeds, settings, discriminator, lam, setting_name, disc_name, workers=1):
+    """Standard A2C (no warm start) with the regulariser -``lam`` log D(pi) of ``discriminator``
+    (learner inputs), on every map with the run seeds ``seeds`` (n_maps, runs); one row per run."""
     from dataclasses import replace
 
-    from helpers.learners.a2c.train import train_a2c
     from helpers.env.frozenlake import tables_from_maps
+    from helpers.learners.a2c.train import train_a2c
 
     n_maps, reps = seeds.shape
     map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
-    tables = tables_from_maps(maps[map_idx])
-    frames = []
-    for d_name, (w, sizes, biases) in discriminators.items():
-        rows = biases[map_idx] if len(biases) == n_maps else biases
-        for lam in lambdas:
-            res = train_a2c(tables, seeds[map_idx, rep_idx], replace(settings, disc_lambda=float(lam)),
-                            discriminator=(w, sizes, rows), workers=workers, progress=progress)
-            frames.append(pd.DataFrame({"setting": setting_name, "discriminator": d_name, "lambda": lam, "map": map_idx,
-                                        "rep": rep_idx, "episodes": res.episodes, "solved": res.solved,
-                                        "diverged": res.diverged}))
-    return pd.concat(frames, ignore_index=True)
+    w, sizes, biases = discriminator
+    res = train_a2c(tables_from_maps(maps[map_idx]), seeds[map_idx, rep_idx], replace(settings, disc_lambda=float(lam)),
+                    discriminator=(w, sizes, biases[map_idx] if len(biases) == n_maps else biases), workers=workers)
+    return pd.DataFrame({"setting": setting_name, "discriminator": disc_name, "lambda": lam, "map": map_idx,
+                         "rep": rep_idx, "episodes": res.episodes, "solved": res.solved, "diverged": res.diverged})
 
 
 def chosen_lambdas(sweep, cap):
-    """Per (setting, discriminator): the lambda with the lowest restricted mean on the sweep maps
-    (ties to the smaller lambda), and the sweep table."""
+    """(chosen, table): per (setting, discriminator), the lambda with the lowest restricted mean on
+    the sweep maps (ties to the smaller lambda), and the sweep's table."""
     table = sweep.groupby(["setting", "discriminator", "lambda"]).apply(
         lambda g: pd.Series({"runs": len(g), "solved rate": g.solved.mean(),
                              "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap)}),
@@ -453,17 +273,3 @@ def chosen_lambdas(sweep, cap):
     best = table.reset_index().sort_values(["restricted mean episodes", "lambda"]).groupby(
         ["setting", "discriminator"]).first()["lambda"]
     return best, table
-
-
-def regulariser_tests(evaluation, standard, n_boot, seed):
-    """Each (setting, discriminator) at its chosen lambda against standard A2C on the same maps and run
-    seeds; Holm over all of them."""
-    rows = []
-    for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False):
-        both = pd.concat([g.assign(arm="regularised"), standard[standard.setting == s].assign(arm="standard")])
-        row = compare(both, "regularised", "standard", n_boot, seed, label="arm")
-        rows.append({**row, "comparison": f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard"})
-    table = pd.DataFrame(rows).set_index("comparison")
-    for col in ("sign-flip p", "log-rank p"):
-        table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
-    return table
