@@ -114,6 +114,7 @@ def compare(runs, a, b, n_boot, seed, label="method"):
 def holm(table):
     """``table`` (one row per test, unique index) with Holm-adjusted columns of its sign-flip and
     log-rank p values, over exactly its rows: the table is the family."""
+    table = table.copy()
     for col in ("sign-flip p", "log-rank p"):
         table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
     return table
