@@ -7,7 +7,6 @@ import pytest
 from statsmodels.stats.multitest import multipletests
 
 from helpers.experiments.a2c import analysis as an
-from helpers.experiments.a2c import findings as fi
 from helpers.experiments.a2c.protocol import warm_start_diagnostics
 
 
@@ -126,7 +125,6 @@ def test_holm_over_the_stated_family():
     held = an.with_holm(table)
     np.testing.assert_allclose(held["Holm p"], multipletests(table.p, method="holm")[1])
     assert len(held) == 2 * 1 * (len(an.OUTCOMES) + 1)
-    assert f"all {len(held)} tests" in an.family_statement(held) and "2 settings (a, b)" in an.family_statement(held)
 
 
 def test_dispersion_ratio_of_all_or_nothing_maps():
@@ -143,21 +141,3 @@ def test_warm_start_diagnostics_are_means_per_entry_and_per_update():
     np.testing.assert_allclose(cols["push_warm"], [np.nan, 0.5])
     np.testing.assert_allclose(cols["push_actor"], [0.5, np.nan])
     np.testing.assert_allclose(cols["actor_grad_norm"], [2.0, np.nan])
-
-
-def test_findings_name_their_setting():
-    table = an.with_holm(an.comparisons(paired_runs(setting="plain_sgd_sampled"), n_boot=100))
-    text = fi.inference_statement(table) + fi.divergence_statement(table)
-    assert all(line.startswith("[plain_sgd_sampled]") for line in text.splitlines())
-    assert "+0.250" in fi.inference_statement(table)
-
-
-def test_readme_findings_name_a_setting_in_every_bullet():
-    runs = pd.concat([paired_runs(setting="dissertation"), paired_runs(gain=0.25, setting="plain_sgd_sampled")])
-    checks = pd.DataFrame({"setting": ["dissertation", "plain_sgd_sampled"] * 2, "maps": ["choice"] * 2 + ["held-out"] * 2,
-                           "solved": [False, True, True, True], "episodes": [300, 20, 40, 60]})
-    text = fi.readme_findings(runs, an.with_holm(an.comparisons(runs, n_boot=100)), checks)
-    bullets = text.splitlines()
-    assert len(bullets) == 1 + 2 + 2 + 2 and all(b.startswith("  - ") for b in bullets)
-    assert all("`dissertation`" in b or "`plain_sgd_sampled`" in b or b.startswith("  - [") for b in bullets[1:])
-    assert "`plain_sgd_sampled`: 100% of 1 hole-free maps" in text and "GAN 75% (+0.250" in text and "GAN 62% (+0.125" in text

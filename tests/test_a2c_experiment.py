@@ -1,5 +1,6 @@
 """Protocol bookkeeping of the A2C warm-start experiment: inputs, runs table, settings checks."""
 import numpy as np
+import pandas as pd
 
 from helpers.experiments.a2c import analysis as an
 from helpers.experiments.a2c import protocol as ax
@@ -7,13 +8,15 @@ from helpers.learners.a2c.nets import DIAGNOSTICS
 from helpers.learners.a2c.train import A2CSettings, train_a2c
 from helpers.artifacts import load_csv, save_csv
 from helpers.env.frozenlake import tables_from_maps
+from helpers.env.maps import EDGES, generate_map, target_maps
+from helpers.run import params
 
 
 def test_target_maps_are_seeded_and_avoid_given_seeds():
-    maps, edges, seeds = ax.target_maps(6, 3)
-    maps2, edges2, seeds2 = ax.target_maps(6, 3, avoid_seeds=seeds[:2])
+    maps, edges, seeds = target_maps(6, 3)
+    maps2, edges2, seeds2 = target_maps(6, 3, avoid_seeds=seeds[:2])
     assert (seeds2[:2] != seeds[:2]).all() and not set(seeds2) & set(seeds[:2])
-    again = ax.target_maps(6, 3)
+    again = target_maps(6, 3)
     assert (again[0] == maps).all() and (again[1] == edges).all()
     for desc, edge in zip(maps, edges):
         g = np.argwhere(desc == "G")[0]
@@ -21,7 +24,7 @@ def test_target_maps_are_seeded_and_avoid_given_seeds():
 
 
 def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
-    maps, edges, map_seeds = ax.target_maps(2, 0)
+    maps, edges, map_seeds = target_maps(2, 0)
     seeds = ax.run_seeds(2, 2, 0)
     settings = A2CSettings(n_episodes=4, warm_start=2)
     warm = {"standard": None, "random": ax.random_policies(2, 2, 0)}
@@ -43,28 +46,36 @@ def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
     assert tables["4.3"].loc["count", "this repository"] == 2
 
 
-def test_settings_check_runs_every_named_setting_on_hole_free_maps(monkeypatch):
-    seen = []
+def test_notebook_loop_over_arms_gives_the_rows_of_run_protocol():
+    maps, edges, map_seeds = target_maps(2, 1)
+    seeds, settings = ax.run_seeds(2, 2, 1), A2CSettings(n_episodes=4, warm_start=2)
+    warm = {"random": ax.random_policies(2, 2, 1), "standard": None}
+    runs, policies = ax.run_protocol(maps, edges, map_seeds, warm, seeds, settings, "s")
+    tables = tables_from_maps(maps.repeat(2, axis=0))
+    frames = []
+    for k, (arm, policy) in enumerate(warm.items()):
+        result = train_a2c(tables, seeds.ravel(), settings, None if policy is None else policy.reshape(-1, 64))
+        frames.append(ax.arm_runs(result, tables, policy, seeds, edges, map_seeds, "s", arm, settings.max_eval_steps))
+        np.testing.assert_array_equal(result.policy, policies[4 * k:4 * (k + 1)])
+    pd.testing.assert_frame_equal(pd.concat(frames, ignore_index=True), runs)
 
-    def spy(tables, *args, **kwargs):
-        seen.append(tables)
-        return train_a2c(tables, *args, **kwargs)
 
-    monkeypatch.setattr(ax, "train_a2c", spy)
-    check = ax.settings_check(["dissertation", "plain_sgd_sampled"], 3, 3, 0)
+def test_settings_check_rows_come_from_one_run_per_hole_free_map():
+    tables = tables_from_maps(ax.check_maps(3, 0))
+    np.testing.assert_array_equal(tables.terminal, tables.goal)  # the only terminal state of each map is its goal
+    assert (tables.goal.sum(axis=1) == 1).all()
+    named = ax.named_settings(["dissertation", "plain_sgd_sampled"], n_episodes=3)
+    check = pd.concat([ax.check_runs(train_a2c(tables, ax.run_seeds(3, 1, 0)[:, 0], s), name, "choice")
+                       for name, s in named.items()])
     assert check.groupby("setting").size().to_dict() == {"dissertation": 3, "plain_sgd_sampled": 3}
-    assert (check.episodes <= 3).all()
-    assert len(seen) == 2
-    for tables in seen:  # the only terminal state of each map is its goal: no holes
-        np.testing.assert_array_equal(tables.terminal, tables.goal)
-        assert (tables.goal.sum(axis=1) == 1).all()
+    assert (check.episodes <= 3).all() and (check.maps == "choice").all() and list(check["map"]) == [0, 1, 2] * 2
 
 
 def test_held_out_check_maps_are_hole_free_fresh_and_avoid_what_they_are_told():
     choice = ax.check_maps(20, 4)
     again = ax.check_maps(20, 4)
     assert (choice == again).all() and not (choice == "H").any()
-    protocol = ax.target_maps(5, 4)[0]
+    protocol = target_maps(5, 4)[0]
     held = ax.check_maps(60, 4, "held-out", avoid=np.concatenate([choice, protocol]))
     assert not (held == "H").any() and len(held) == 60
     assert ax.shared_maps(held, choice) == 0 and ax.shared_maps(held, protocol) == 0
@@ -75,8 +86,8 @@ def test_held_out_check_maps_are_hole_free_fresh_and_avoid_what_they_are_told():
 def test_choice_maps_are_the_maps_of_the_original_check():
     # the settings were chosen on these maps: the same draws as before the held-out check existed
     rng = np.random.default_rng([2018, 9])
-    edges, seeds = rng.choice(ax.EDGES, size=20), rng.integers(2 ** 32, size=20)
-    original = np.stack([ax.generate_map(e, int(s), n_holes=0) for e, s in zip(edges, seeds)])
+    edges, seeds = rng.choice(EDGES, size=20), rng.integers(2 ** 32, size=20)
+    original = np.stack([generate_map(e, int(s), n_holes=0) for e, s in zip(edges, seeds)])
     np.testing.assert_array_equal(ax.check_maps(20, 2018), original)
 
 
@@ -85,3 +96,12 @@ def test_new_named_settings_change_only_what_they_name():
     assert ax.SETTINGS["dissertation_float64"] == A2CSettings(dtype="float64")
     assert ax.SETTINGS["dissertation_clipped"].clip_norm > 0 and base.clip_norm == 0
     assert ax.SETTINGS["dissertation_clipped"] == A2CSettings(clip_norm=ax.SETTINGS["dissertation_clipped"].clip_norm)
+
+
+def test_the_named_settings_table_is_the_one_list_of_names():
+    names = [name for name, _, _ in ax.NAMED_SETTINGS]
+    assert list(ax.SETTINGS) == names == list(ax.settings_table().index)
+    assert ax.settings_table().loc["plain_sgd_sampled", "changes"] == "momentum=0.0, greedy='sample'"
+    assert ax.settings_table().loc["dissertation", "changes"] == "none"
+    rule = params.RULES["05_a2c_warm_start.ipynb"]["settings_names"]
+    assert rule.ok(names) and not rule.ok(["not_a_setting"])

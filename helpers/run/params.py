@@ -74,9 +74,10 @@ def names_from(choices_of, what):
 
 
 def _a2c_settings():
-    from helpers.experiments.a2c.protocol import SETTINGS
+    """The names of the named A2C settings: the rows of helpers.experiments.a2c.protocol.NAMED_SETTINGS."""
+    from helpers.experiments.a2c.protocol import NAMED_SETTINGS
 
-    return set(SETTINGS)
+    return {name for name, _, _ in NAMED_SETTINGS}
 
 
 _Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLOSED, max_steps=COUNT,

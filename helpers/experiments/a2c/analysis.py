@@ -7,7 +7,7 @@ per map and arm, the paired per-map difference (arm minus standard), a map-boots
 of its mean and a sign-flip test over maps (:mod:`helpers.stats`); episodes-to-solve is compared
 by a log-rank test stratified by map. Unsolved runs, diverged ones included, are censored at
 the episode cap. Holm's correction runs over the family of every test of :func:`comparisons`
-(all settings, arms and outcomes), stated by :func:`family_statement`.
+(all settings, arms and outcomes).
 """
 import numpy as np
 import pandas as pd
@@ -25,7 +25,6 @@ OUTCOMES = {
     "solved_not_diverged": "solved rate of the runs that did not diverge",
 }
 SURVIVAL = "episodes-to-solve (survival)"
-PUSHES = ("push_random", "push_warm", "push_actor")
 
 
 def warm_arms(runs):
@@ -170,14 +169,6 @@ def with_holm(table):
     return out
 
 
-def family_statement(table):
-    """One sentence that states the family of the Holm correction."""
-    n_set, n_arm, n_out = table.setting.nunique(), table.arm.nunique(), table.outcome.nunique()
-    return (f"Holm's correction runs over all {len(table)} tests of this table: {n_set} settings "
-            f"({', '.join(table.setting.unique())}) x {n_arm} warm-start arms against standard x {n_out} "
-            f"tests ({'; '.join(table.outcome.unique())}).")
-
-
 # ----------------------------------------------------------------------------- why warm starts diverge
 def push_table(runs):
     """Per setting and arm, over the first ``warm_start`` episodes (see helpers.learners.a2c.train.DIAGNOSTICS):
@@ -220,7 +211,7 @@ def dispersion_ratio(runs):
 
 def run_level_p(runs, arm, against=AGAINST):
     """The old run-level Mann-Whitney p of episodes-to-solve (every run taken as independent),
-    kept only to say what it overstated (see helpers.experiments.a2c.findings)."""
+    kept only to say what it overstated (notebook 05's findings)."""
     return float(mannwhitneyu(runs[runs.arm == arm].episodes, runs[runs.arm == against].episodes).pvalue)
 
 
@@ -237,42 +228,3 @@ def example_run(runs):
 def setting_tables(runs, n_boot=1000, seed=0):
     """The tables of one setting's runs: {"4.3", "4.4", "arms"}."""
     return {"4.3": table_4_3(runs), "4.4": table_4_4(runs), "arms": arm_summary(runs, n_boot, seed)}
-
-
-# ----------------------------------------------------------------------------- README
-def results_markdown(runs, table, n_boot, seed):
-    """The README's A2C results section (a list of markdown parts) from notebook 05's ``runs``
-    (results/a2c_runs.csv) and their map-level comparisons with Holm p (``table``, see
-    :func:`with_holm`): per setting tables 4.3, 4.4 and the per-arm view; then the comparisons."""
-    from helpers.experiments.a2c.protocol import DEPARTURES
-    from helpers.markdown import frame_markdown
-
-    parts = []
-    settings = [s for s in DEPARTURES if s in set(runs.setting)]
-    for setting in settings:
-        tables = setting_tables(runs[runs.setting == setting], n_boot, seed)
-        label = ("the dissertation's settings" if setting == "dissertation"
-                 else f"named setting `{setting}` (see notebook 05)")
-        parts += [
-            f"### Table 4.3, {label}: per map, share of the 10 warm-start runs that solve faster than the standard run",
-            frame_markdown(tables["4.3"]),
-            f"### Table 4.4, {label}: best warm start against the standard run, on maps where one beat it",
-            frame_markdown(tables["4.4"]),
-            f"### All runs, every arm, {label}",
-            frame_markdown(tables["arms"]),
-        ]
-    shown = table[["maps", "arm mean", "standard mean", "difference", "95% CI low", "95% CI high", "p", "Holm p"]]
-    shown = shown.astype(object).where(shown.notna(), "")  # the log-rank rows have no means or interval
-    parts += [
-        "### Every warm-start arm against standard A2C, at the map level",
-        "Per map, the outcome of the 10 runs of each arm; the difference is the mean over maps of "
-        "(arm minus standard), with a map-bootstrap 95% interval and a sign-flip test over maps; "
-        "episodes-to-solve is also compared by a log-rank test stratified by map (difference = z). "
-        + family_statement(table),
-        frame_markdown(shown, floatfmt=".3g"),
-        "The dissertation's tables 4.3 and 4.4 were not produced by an experiment: the author's "
-        "code drew them from normal distributions (see \"Differences from the original code\" below). "
-        "The numbers above are the first measured ones. Per-run results: `results/a2c_runs.csv`; "
-        "survival curves, the settings checks and the divergence diagnostics: `results/05_a2c_warm_start.ipynb`.",
-    ]
-    return parts

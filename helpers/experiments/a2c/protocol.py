@@ -1,79 +1,69 @@
-"""A2C warm start from sampled policies (sections 3.5.2 and 4.2.3): protocol, arms, tables.
+"""A2C warm start from sampled policies (sections 3.5.2 and 4.2.3): named settings, arms, inputs
+and the per-run table. Notebook 05 holds the protocol's loop; notebooks 07 and 08 run it through
+:func:`run_protocol`.
 
-Protocol, per setting of :class:`helpers.learners.a2c.train.A2CSettings`:
+* Target maps: made as in data collection (:func:`helpers.env.maps.target_maps`), each with a
+  random goal edge and a seed that no training map uses.
+* Arms, each ``runs_per_arm`` runs per map, differing only in the policy followed on the
+  non-random share of the first ``warm_start`` episodes (:data:`ARM_LABELS`): gan (a policy of
+  the policy generator), standard (none), real (a training policy of the map's goal edge),
+  random (uniformly random actions).
+* Run seeds depend on (map, rep) only (:func:`run_seeds`): rep j of every arm starts from the
+  same weights and random stream (common random numbers).
 
-* ``n_maps`` target maps made as in data collection (:func:`helpers.env.maps.generate_map`),
-  each with a random goal edge and a seed that no training map uses;
-* on every map, ``runs_per_arm`` runs of each arm:
-
-  ==========  ===========================================================================
-  arm         warm-start policy followed (on the non-random share) for the first episodes
-  ==========  ===========================================================================
-  gan         a policy sampled from the policy generator (the dissertation's method)
-  standard    none: plain A2C (the dissertation's baseline; its rep 0 is "the" baseline)
-  real        a real training policy of the map's goal edge, from data/tasks.npz (control a)
-  random      a uniformly random policy (control b)
-  ==========  ===========================================================================
-
-* run seeds depend on (map, rep) only, so rep j of every arm on a map starts from the same
-  actor and critic weights and consumes the same random stream (common random numbers):
-  arms differ only in the policy followed during warm start.
-
-Every run stops when solved, when its weights stop being finite, or after ``n_episodes``
-episodes; unsolved runs (diverged ones included) are kept, censored at ``n_episodes``
-(``solved`` False; ``stopped_at`` says when a diverged run stopped).
-
-This module holds the protocol and its runs table only; the tables and the inference are in
-:mod:`helpers.experiments.a2c.analysis`, the figures in :mod:`helpers.plots.core`.
+Every run stops when solved, when its weights stop being finite, or after ``n_episodes``;
+unsolved runs (diverged ones included) are kept, censored at ``n_episodes``.
 """
 from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 
+from helpers.env.frozenlake import N_ACTIONS, N_STATES, tables_from_maps
+from helpers.env.maps import EDGES, generate_map
+from helpers.env.policies import reaches_goal
 from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES
 from helpers.learners.a2c.train import A2CSettings, train_a2c
-from helpers.env.frozenlake import N_ACTIONS, N_STATES, tables_from_maps
-from helpers.env.maps import EDGES, generate_map, target_maps  # noqa: F401  (target_maps: used by notebook 05)
-from helpers.env.policies import reaches_goal
 
 ARMS = ("gan", "standard", "real", "random")
 ARM_LABELS = {"gan": "A2C with WS (GAN policy)", "standard": "A2C (standard)",
               "real": "Control a: WS from a real training policy",
               "random": "Control b: WS from a random policy"}
 
-# Named settings. "dissertation" is section 4.2.3 as written; the other is a stated change.
-# Each named setting is what it changes from a base: the dissertation's values, or the ones
-# notebook 05 takes as parameters (see named_settings).
-DEPARTURES = {
-    "dissertation": {},
-    # momentum 0.9 makes the effective step lr / (1 - 0.9) = 1.0, and the greedy share takes
-    # the argmax; without momentum and sampling from pi the actor explores by its own policy
-    "plain_sgd_sampled": dict(momentum=0.0, greedy="sample"),
-    # the two changes one at a time, for the ablation on hole-free maps
-    "plain_sgd": dict(momentum=0.0),
-    "sampled": dict(greedy="sample"),
-    # the dissertation's settings in double precision: does divergence depend on the precision?
-    "dissertation_float64": dict(dtype="float64"),
-    # the dissertation's settings with each network's gradient clipped to L2 norm 1 before the
-    # momentum step (the usual guard of A2C implementations): a warm-start action the actor
-    # would not take gets a push of up to |A| * sqrt(2) on the logits, and momentum 0.9 adds ten
-    # such pushes up; clipping bounds every step, warm-started or not
-    "dissertation_clipped": dict(clip_norm=1.0),
-}
-SETTINGS = {name: replace(A2CSettings(), **changes) for name, changes in DEPARTURES.items()}
+# The named A2C settings, one row each: (name, what it changes from the base, why). The base is
+# the dissertation's values (A2CSettings()) or a notebook's parameters (named_settings). A row
+# added here is a setting every notebook, parameter rule and table knows.
+NAMED_SETTINGS = (
+    ("dissertation", {}, "section 4.2.3 as written"),
+    ("plain_sgd_sampled", dict(momentum=0.0, greedy="sample"),
+     "the working setting: momentum 0.9 at lr 0.1 makes an effective step of lr / (1 - 0.9) = 1.0 and "
+     "some runs' weights overflow; sampling the greedy share from pi lets the actor explore by its own policy"),
+    ("plain_sgd", dict(momentum=0.0), "the first change of plain_sgd_sampled alone (settings check)"),
+    ("sampled", dict(greedy="sample"), "the second change of plain_sgd_sampled alone (settings check)"),
+    ("dissertation_float64", dict(dtype="float64"), "does divergence depend on the precision?"),
+    ("dissertation_clipped", dict(clip_norm=1.0),
+     "each network's gradient clipped to L2 norm 1 before the momentum step (the usual guard of A2C "
+     "implementations): a warm-start action the actor would not take pushes its logits by up to sqrt(2) abs(A) "
+     "and momentum 0.9 adds ten such pushes up; clipping bounds every step"),
+)
+SETTINGS = {name: replace(A2CSettings(), **changes) for name, changes, _ in NAMED_SETTINGS}
+
+
+def settings_table():
+    """The named settings as a DataFrame indexed by name: what each changes from the base, and why."""
+    return pd.DataFrame([{"setting": name, "changes": ", ".join(f"{k}={v!r}" for k, v in changes.items())
+                          or "none", "why": why} for name, changes, why in NAMED_SETTINGS]).set_index("setting")
 
 
 def named_settings(names, **base):
-    """{name: setting} for the named settings built on ``A2CSettings(**base)`` (notebook 05's
-    parameters): the base values with each setting's departures applied. With the
-    dissertation's values as base, each equals ``SETTINGS[name]``."""
-    unknown = [n for n in names if n not in DEPARTURES]
+    """{name: setting} for the named settings built on ``A2CSettings(**base)`` (a notebook's
+    parameters): the base values with each setting's changes applied. With the dissertation's
+    values as base, each equals ``SETTINGS[name]``."""
+    changes = {name: c for name, c, _ in NAMED_SETTINGS}
+    unknown = [n for n in names if n not in changes]
     if unknown:
-        raise ValueError(f"unknown A2C settings {unknown}; the named settings are {list(DEPARTURES)}")
-    return {name: replace(A2CSettings(**base), **DEPARTURES[name]) for name in names}
-ABLATION = ("dissertation", "plain_sgd", "sampled", "plain_sgd_sampled")
-
+        raise ValueError(f"unknown A2C settings {unknown}; the named settings are {list(changes)}")
+    return {name: replace(A2CSettings(**base), **changes[name]) for name in names}
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -131,61 +121,48 @@ def shared_maps(maps, others):
     return sum(np.asarray(m).tobytes() in others for m in maps)
 
 
-def settings_check(names, n_maps, n_episodes, seed, progress=None, workers=1, base=None, maps=None):
-    """Standard A2C under each named setting on hole-free maps (one run per map): the easiest
-    version of the task, to see whether a setting learns at all. ``maps``: the maps to use
-    (default: ``check_maps(n_maps, seed)``, the choice maps). ``base``: optional A2CSettings
-    fields the named settings are built on (:func:`named_settings`).
-    Returns one row per run: setting, map, episodes, solved, diverged."""
-    maps = check_maps(n_maps, seed) if maps is None else np.asarray(maps)
-    tables, n_maps = tables_from_maps(maps), len(maps)
-    seeds = run_seeds(n_maps, 1, seed)[:, 0]
-    frames = []
-    for name in names:
-        named = SETTINGS[name] if base is None else named_settings([name], **base)[name]
-        settings = replace(named, n_episodes=n_episodes)
-        res = train_a2c(tables, seeds, settings, progress=progress, workers=workers)
-        frames.append(pd.DataFrame({"setting": name, "map": np.arange(n_maps), "episodes": res.episodes,
-                                    "solved": res.solved, "diverged": res.diverged}))
-    return pd.concat(frames, ignore_index=True)
-
-
-# ----------------------------------------------------------------------------- protocol
-def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation",
-                 progress=None, workers=1):
-    """Run every arm on every map at once; returns (per-run DataFrame, greedy policies (runs, 64)).
-
-    warm: {arm: (n_maps, runs_per_arm, 64) int or None}; seeds: (n_maps, runs_per_arm);
-    workers: processes for :func:`helpers.learners.a2c.train.train_a2c` (the results do not depend on it).
-    """
+# ----------------------------------------------------------------------------- runs table
+def arm_runs(result, tables, warm, seeds, goal_edges, map_seeds, setting, arm, max_eval_steps):
+    """The runs table of one arm from its :func:`train_a2c` ``result`` on ``tables`` (run i is map
+    i // reps, rep i % reps, seed ``seeds.ravel()[i]``; ``seeds``: (n_maps, reps)); ``warm``: the
+    arm's (n_maps, reps, 64) warm-start policies or None. One row per run."""
     n_maps, reps = seeds.shape
-    arm_names = list(warm)
-    map_idx = np.tile(np.repeat(np.arange(n_maps), reps), len(arm_names))
-    rep_idx = np.tile(np.arange(reps), n_maps * len(arm_names))
-    arm_idx = np.repeat(np.arange(len(arm_names)), n_maps * reps)
-    warm_all = np.full((len(map_idx), N_STATES), -1, dtype=np.int64)
-    for k, arm in enumerate(arm_names):
-        if warm[arm] is not None:
-            warm_all[arm_idx == k] = np.asarray(warm[arm]).reshape(-1, N_STATES)
-    tables = tables_from_maps(maps[map_idx])
-    result = train_a2c(tables, seeds[map_idx, rep_idx], settings, warm_all, progress=progress, workers=workers)
-    warm_solves = reaches_goal(np.maximum(warm_all, 0), tables, settings.max_eval_steps) & (warm_all[:, 0] >= 0)
-    frame = pd.DataFrame({
-        "setting": setting_name, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],
-        "map_seed": np.asarray(map_seeds)[map_idx], "arm": np.asarray(arm_names)[arm_idx], "rep": rep_idx,
-        "run_seed": seeds[map_idx, rep_idx], "episodes": result.episodes, "stopped_at": result.stopped_at, "solved": result.solved,
+    map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
+    solves = (np.zeros(len(map_idx), bool) if warm is None else
+              reaches_goal(np.asarray(warm).reshape(-1, N_STATES), tables, max_eval_steps))
+    return pd.DataFrame({
+        "setting": setting, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],
+        "map_seed": np.asarray(map_seeds)[map_idx], "arm": arm, "rep": rep_idx, "run_seed": seeds.ravel(),
+        "episodes": result.episodes, "stopped_at": result.stopped_at, "solved": result.solved,
         "env_steps": result.env_steps, "train_wins": result.wins, "diverged": result.diverged,
         "dead_states": result.dead_states, "distinct_actions": distinct_actions(result.policy, tables.terminal),
-        "warm_policy_solves": warm_solves, **warm_start_diagnostics(result.diagnostics),
+        "warm_policy_solves": solves, **warm_start_diagnostics(result.diagnostics),
     })
-    return frame, result.policy
+
+
+def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation",
+                 progress=None, workers=1):
+    """Every arm of ``warm`` on every map (notebook 05's loop over arms, for notebooks 07 and 08);
+    returns (runs table, greedy policies (runs, 64)) in arm, map, rep order.
+
+    warm: {arm: (n_maps, runs_per_arm, 64) int or None}; seeds: (n_maps, runs_per_arm);
+    workers: processes for :func:`train_a2c` (the results do not depend on it)."""
+    tables = tables_from_maps(np.repeat(maps, seeds.shape[1], axis=0))
+    frames, policies = [], []
+    for arm, policy in warm.items():
+        flat = None if policy is None else np.asarray(policy).reshape(-1, N_STATES)
+        result = train_a2c(tables, seeds.ravel(), settings, flat, progress=progress, workers=workers)
+        frames.append(arm_runs(result, tables, policy, seeds, goal_edges, map_seeds, setting_name, arm,
+                               settings.max_eval_steps))
+        policies.append(result.policy)
+    return pd.concat(frames, ignore_index=True), np.concatenate(policies)
 
 
 def warm_start_diagnostics(diagnostics):
-    """Runs-table columns from the kernel's sums over the warm-start episodes (helpers.learners.a2c.train.DIAGNOSTICS):
-    ``push_<source>``, the mean advantage-weighted push on the actor of one replayed entry whose
-    action came from that source (NaN without such entries), and ``actor_grad_norm``, the mean
-    L2 norm of the actor's gradient per update (NaN without updates)."""
+    """Runs-table columns from the kernel's sums over the warm-start episodes (DIAGNOSTICS of
+    helpers.learners.a2c.nets): ``push_<source>``, the mean advantage-weighted push on the actor
+    of one replayed entry whose action came from that source (NaN without such entries), and
+    ``actor_grad_norm``, the mean L2 norm of the actor's gradient per update (NaN without updates)."""
     d = dict(zip(DIAGNOSTICS, np.asarray(diagnostics, float).T))
     with np.errstate(invalid="ignore", divide="ignore"):
         out = {f"push_{src}": np.where(d[f"n_{src}"] > 0, d[f"push_{src}"] / d[f"n_{src}"], np.nan)
@@ -198,3 +175,10 @@ def distinct_actions(policies, terminal):
     """(N,) number of different actions a greedy policy takes over the non-terminal states
     (1 means the actor ignores the state)."""
     return np.array([len(np.unique(p[~t])) for p, t in zip(policies, terminal)])
+
+
+def check_runs(result, setting, which):
+    """The settings check's rows of one setting on one map set (``which``: "choice" or
+    "held-out"), from its :func:`train_a2c` ``result`` (one run per map)."""
+    return pd.DataFrame({"setting": setting, "map": np.arange(len(result.episodes)), "episodes": result.episodes,
+                         "solved": result.solved, "diverged": result.diverged, "maps": which})
