@@ -125,11 +125,11 @@ def shared_maps(maps, others):
 def arm_runs(result, tables, warm, seeds, goal_edges, map_seeds, setting, arm, max_eval_steps):
     """The runs table of one arm from its :func:`train_a2c` ``result`` on ``tables`` (run i is map
     i // reps, rep i % reps, seed ``seeds.ravel()[i]``; ``seeds``: (n_maps, reps)); ``warm``: the
-    arm's (n_maps, reps, 64) warm-start policies or None. One row per run."""
+    arm's (n_maps, reps, 64) warm-start policies (a run's row of -1: none) or None. One row per run."""
     n_maps, reps = seeds.shape
     map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
-    solves = (np.zeros(len(map_idx), bool) if warm is None else
-              reaches_goal(np.asarray(warm).reshape(-1, N_STATES), tables, max_eval_steps))
+    flat = np.full((len(map_idx), N_STATES), -1) if warm is None else np.asarray(warm, np.int64).reshape(-1, N_STATES)
+    solves = reaches_goal(np.maximum(flat, 0), tables, max_eval_steps) & (flat[:, 0] >= 0)  # rows of -1: no warm start
     return pd.DataFrame({
         "setting": setting, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],
         "map_seed": np.asarray(map_seeds)[map_idx], "arm": arm, "rep": rep_idx, "run_seed": seeds.ravel(),
