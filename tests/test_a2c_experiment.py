@@ -105,3 +105,9 @@ def test_the_named_settings_table_is_the_one_list_of_names():
     assert ax.settings_table().loc["dissertation", "changes"] == "none"
     rule = params.RULES["05_a2c_warm_start.ipynb"]["settings_names"]
     assert rule.ok(names) and not rule.ok(["not_a_setting"])
+
+
+def test_the_a2c_parameter_rules_are_rules_of_settings_fields():
+    from dataclasses import fields
+
+    assert set(params._A2C) <= {f.name for f in fields(A2CSettings)}  # a rule, never a second declaration of a value
