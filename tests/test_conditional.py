@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from helpers.generators import conditional as C
+from helpers.generators.gans import save_generator
 from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
 from helpers.env.maps import EDGES, generate_map
@@ -51,7 +52,7 @@ def test_saved_generators_load_with_plain_keras(data, tmp_path):
     maps, policies = data
     for kind, head in (("cgan", "stochastic"), ("vae", "deterministic")):
         gen = fit_small(kind, maps, policies, iterations=2, head=head).generator
-        path = C.save_model(gen, tmp_path / f"{kind}.keras")
+        path = save_generator(gen, tmp_path / f"{kind}.keras")
         loaded = keras.saving.load_model(path, compile=False)
         tasks = cd.task_planes(maps[:3])
         a = C.sample_policies(gen, tasks, 4, seed=5, head=head)
@@ -85,16 +86,3 @@ def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
     probs = np.tile(np.array([0.1, 0.2, 0.3, 0.4]), (20000, 1))
     freq = np.bincount(C.draw_actions(probs, np.random.default_rng(0)), minlength=4) / 20000
     assert np.allclose(freq, [0.1, 0.2, 0.3, 0.4], atol=0.015)
-
-
-def test_the_goals_sentence_splits_met_from_missed_goals_and_names_none():
-    import pandas as pd
-
-    from helpers.experiments.conditional import protocol as cx
-
-    goals = pd.DataFrame({"goal": ["solve", "diverse"], "source": ["cGAN", "cVAE"], "measured": [0.91, 0.2],
-                          "target": [0.9, 0.5], "met": [True, False]})
-    assert cx.goals_sentence(goals) == ("met: solve (cGAN: 0.910 against 0.900). "
-                                        "Not met: diverse (cVAE: 0.200 against 0.500).")
-    assert cx.goals_sentence(goals.assign(met=False)).startswith("met: none. Not met: solve (cGAN")
-    assert cx.goals_sentence(goals.assign(met=True)).endswith("Not met: none.")

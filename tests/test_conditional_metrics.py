@@ -118,5 +118,24 @@ def test_leave_one_out_neighbours_uses_other_maps_only():
     down, left = all_down(), np.full(64, LEFT, dtype=np.int8)
     # map 0: nearest other is map 1 (down: solves); map 1: map 0 (left: fails), then map 2
     # (down: solves a); map 2: map 0 (left) and map 1 (down, into b's hole) both fail
-    nearest, any_k = cm.leave_one_out_neighbours(maps, np.stack([left, down, down]), k=2)
+    near = cm.hamming_neighbours(maps, maps, 2, leave_one_out=True)
+    solved = cm.solve_alone(np.stack([left, down, down])[near], maps)
+    nearest, any_k = solved[:, 0].mean(), solved.any(axis=1).mean()
     assert nearest == pytest.approx(1 / 3) and any_k == pytest.approx(2 / 3)
+
+
+def test_baselines_registry_says_how_each_is_scored():
+    from helpers.experiments.conditional import protocol as cx
+
+    a, b = column_map(), column_map(hole_in_column=True)
+    train = {"maps": np.stack([b, a]), "policy": np.stack([np.full(64, LEFT, dtype=np.int8), all_down()]),
+             "goal_edge": np.array(["bottom", "bottom"])}
+    held, edges = np.stack([a]), np.array(["bottom"])
+    assert {name: base.ranked for name, base in cx.BASELINES.items()} == {
+        "nearest neighbour": True, "real policy, same goal edge": False}
+    nearest = cx.BASELINES["nearest neighbour"].policies(held, edges, train, 2, 0)
+    assert nearest.shape == (1, 2, 64) and (nearest[0, 0] == DOWN).all() and (nearest[0, 1] == LEFT).all()
+    assert cx.BASELINES["real policy, same goal edge"].policies(held, edges, train, 3, 0).shape == (1, 3, 64)
+    # ranked: only the nearest (solving) policy counts toward solve alone; unranked: both do
+    assert cx.score(nearest, held, edges, train["policy"], 50, 0, ranked=True, source="x")["solve alone"] == 1.0
+    assert cx.score(nearest, held, edges, train["policy"], 50, 0, source="x")["solve alone"] == 0.5

@@ -16,13 +16,14 @@ Shared conventions:
 * every training step is one compiled ``tf.function`` (no frozen-discriminator
   pattern); minibatches are drawn with replacement from a seeded numpy generator.
 """
-from dataclasses import asdict, dataclass, replace
+import time
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
-from helpers.generators.gans import load_generator, save_generator, straight_through_one_hot
+from helpers.generators.gans import straight_through_one_hot
 from helpers.tf_setup import keras, seed_everything, tf
 
 N_TASK = 3 * N_STATES
@@ -56,10 +57,6 @@ class CondSettings:
         return self.kind != "vae"
 
 
-def with_settings(settings, **changes):
-    return replace(settings, **changes)
-
-
 def settings_table(*settings):
     """Settings side by side, one column per model."""
     return pd.DataFrame({s.name: {k: str(v) for k, v in asdict(s).items()} for s in settings}).drop(index="name")
@@ -69,18 +66,27 @@ def settings_table(*settings):
 
 def trunk_block(x, units, s, k, prefix):
     """Dense(units) -> LeakyReLU -> BatchNorm -> Dropout (the dissertation's generator block)."""
-    x = keras.layers.Dense(units, name=f"{prefix}fc{k}")(x)
-    x = keras.layers.LeakyReLU(negative_slope=s.leak, name=f"{prefix}lrelu{k}")(x)
+    x = dense_lrelu(x, units, s, k, prefix)
     x = keras.layers.BatchNormalization(momentum=s.bn_momentum, name=f"{prefix}bn{k}")(x)
     return keras.layers.Dropout(s.dropout_rate, name=f"{prefix}dropout{k}")(x)
 
 
-def model_inputs(s, latent=True):
-    """The Keras inputs of a model: [z] and/or [task]."""
-    inputs = [keras.Input((s.latent_dim,), name="z")] if latent else []
-    if s.conditional:
-        inputs.append(keras.Input((N_TASK,), name="task"))
-    return inputs
+def task_input(s):
+    """[the task's Keras input] for a conditional model, [] for an unconditional one."""
+    return [keras.Input((N_TASK,), name="task")] if s.conditional else []
+
+
+def policy_and_task(s):
+    """The inputs [one-hot policy (64, 4)[, task]] of a discriminator or encoder, and both joined flat."""
+    policy = keras.Input((N_STATES, N_ACTIONS), name="policy")
+    inputs = [policy] + task_input(s)
+    return inputs, join([keras.layers.Flatten(name="flatten")(policy)] + inputs[1:], "policy_task")
+
+
+def dense_lrelu(x, units, s, k, prefix):
+    """Dense(units) -> LeakyReLU, the layers named ``{prefix}fc{k}`` and ``{prefix}lrelu{k}``."""
+    x = keras.layers.Dense(units, name=f"{prefix}fc{k}")(x)
+    return keras.layers.LeakyReLU(negative_slope=s.leak, name=f"{prefix}lrelu{k}")(x)
 
 
 def single(inputs):
@@ -101,7 +107,7 @@ def policy_output(x, name="action_probs"):
 
 def build_policy_net(s):
     """(z[, task]) -> action probabilities (batch, 64, 4): the generator / decoder."""
-    inputs = model_inputs(s)
+    inputs = [keras.Input((s.latent_dim,), name="z")] + task_input(s)
     x = join(inputs, "z_task")
     for k, units in enumerate(s.trunk, start=1):
         x = trunk_block(x, units, s, k, "g_")
@@ -119,23 +125,17 @@ def with_head(net, head):
 
 def build_discriminator(s):
     """(one-hot policy (64, 4)[, task]) -> logit of 'real (and matching the task)'."""
-    policy = keras.Input((N_STATES, N_ACTIONS), name="policy")
-    inputs = [policy] + ([keras.Input((N_TASK,), name="task")] if s.conditional else [])
-    x = join([keras.layers.Flatten(name="flatten")(policy)] + inputs[1:], "policy_task")
+    inputs, x = policy_and_task(s)
     for k, units in enumerate(s.disc_units, start=1):
-        x = keras.layers.Dense(units, name=f"d_fc{k}")(x)
-        x = keras.layers.LeakyReLU(negative_slope=s.leak, name=f"d_lrelu{k}")(x)
+        x = dense_lrelu(x, units, s, k, "d_")
     return keras.Model(single(inputs), keras.layers.Dense(1, name="logit")(x), name=f"{s.name}_discriminator")
 
 
 def build_encoder(s):
     """(one-hot policy[, task]) -> (mean, log-variance) of q(z | policy, task)."""
-    policy = keras.Input((N_STATES, N_ACTIONS), name="policy")
-    inputs = [policy] + ([keras.Input((N_TASK,), name="task")] if s.conditional else [])
-    x = join([keras.layers.Flatten(name="flatten")(policy)] + inputs[1:], "policy_task")
+    inputs, x = policy_and_task(s)
     for k, units in enumerate(reversed(s.trunk), start=1):
-        x = keras.layers.Dense(units, name=f"e_fc{k}")(x)
-        x = keras.layers.LeakyReLU(negative_slope=s.leak, name=f"e_lrelu{k}")(x)
+        x = dense_lrelu(x, units, s, k, "e_")
     mean = keras.layers.Dense(s.latent_dim, name="z_mean")(x)
     log_var = keras.layers.Dense(s.latent_dim, name="z_log_var")(x)
     return keras.Model(single(inputs), [mean, log_var], name=f"{s.name}_encoder")
@@ -296,8 +296,6 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     trained through, a VAE decoder and the supervised net with their softmax (the head is
     chosen when sampling: argmax or a draw).
     """
-    import time
-
     nets, step, columns = build(s, seed)
     rng = np.random.default_rng([seed, 7])
     tasks, targets, masks = (np.asarray(a, dtype=np.float32) for a in (tasks, targets, masks))
@@ -347,9 +345,3 @@ def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent
     probs = model_outputs(model, tasks, z)
     actions = probs.argmax(axis=-1) if head == "deterministic" else draw_actions(probs, rng)
     return actions.reshape(-1, n_per_task, N_STATES).astype(np.int8)
-
-
-# ----------------------------------------------------------------------------- save / load
-
-# the atomic .keras save and the plain ``keras.saving.load_model`` load of helpers.generators.gans serve any model
-save_model, load_model = save_generator, load_generator

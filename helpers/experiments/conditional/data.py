@@ -16,6 +16,8 @@ import time
 import numpy as np
 
 from helpers.artifacts import load_npz, save_npz
+from helpers.experiments.collection import collect
+from helpers.learners.qlearning import QSettings
 from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
 from helpers.paths import repo_path
@@ -63,20 +65,14 @@ def optimal_action_mask(maps):
     return np.where(best.any(axis=2, keepdims=True), best, fallback)
 
 
-def random_choice(mask, rng):
-    """(..., 4) bool -> (...) int: one allowed action drawn uniformly at random per row."""
-    keys = np.where(mask, rng.random(mask.shape), -1.0)
-    return keys.argmax(axis=-1)
-
-
 def optimal_policies(maps, seed, n_per_map=1):
-    """(n, 64) (or (n, n_per_map, 64)) int8 shortest-path policies with random tie-breaks."""
+    """(n, 64) (or (n, n_per_map, 64)) int8 shortest-path policies, each state's action drawn
+    uniformly at random among its optimal ones (:func:`optimal_action_mask`)."""
     mask = optimal_action_mask(maps)
-    rng = np.random.default_rng(seed)
-    if n_per_map == 1:
-        return random_choice(mask, rng).astype(np.int8)
-    draws = np.broadcast_to(mask[:, None], (len(mask), n_per_map, *mask.shape[1:]))
-    return random_choice(draws, rng).astype(np.int8)
+    if n_per_map > 1:
+        mask = np.broadcast_to(mask[:, None], (len(mask), n_per_map, *mask.shape[1:]))
+    keys = np.where(mask, np.random.default_rng(seed).random(mask.shape), -1.0)
+    return keys.argmax(axis=-1).astype(np.int8)
 
 
 def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
@@ -84,11 +80,11 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     :func:`helpers.experiments.collection.collect` with ``seed`` (Q-learning for ``q_episodes``
     episodes; 2000 is notebook 01's setting), plus its optimal policies.
 
-    With ``path``, a file made earlier with the same size, seed and episodes is loaded
-    instead of collecting again, and a new collection is saved there. ``reuse`` names a
-    second, read-only place to look (e.g. the committed ``data/`` when a hand run writes to
-    ``build/interactive/``). Returns a dict with maps, goal_edge, seed, q_policy (collect's
-    greedy Q-learning policy), policy (optimal), collect_seconds, loaded.
+    With ``path``, a file made earlier with the same size, seed and episodes is loaded instead of
+    collecting again, and a new collection is saved there; ``reuse`` is a second, read-only place
+    to look (e.g. the committed ``data/`` when a hand run writes to ``build/interactive/``). Returns
+    a dict: maps, goal_edge, seed, q_policy (collect's greedy Q-learning policy), policy (optimal),
+    collect_seconds, loaded.
     """
     if n_tasks % len(EDGES):
         raise ValueError(f"n_tasks={n_tasks} must be a multiple of {len(EDGES)} (one quarter per goal edge)")
@@ -97,9 +93,6 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
             d = load_npz(candidate, keys=("maps", "goal_edge", "seed", "q_policy", "policy", "meta"))
             if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes):
                 return {**d, "collect_seconds": float(d["meta"][2]) / 1000, "loaded": True}
-    from helpers.experiments.collection import collect
-    from helpers.learners.qlearning import QSettings
-
     start = time.perf_counter()
     raw = collect(tasks_per_edge=n_tasks // len(EDGES), seed=seed, settings=QSettings(n_episodes=q_episodes))
     seconds = time.perf_counter() - start

@@ -23,7 +23,7 @@ Intervals are percentile bootstraps over maps.
 import numpy as np
 import pandas as pd
 
-from helpers.experiments.conditional.data import decision_states, one_hot, optimal_policies, task_planes
+from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, edge_states
 from helpers.env.policies import follow, reaches_goal
@@ -144,30 +144,19 @@ def summary_row(frame, n_boot, seed, **labels):
     return row
 
 
-# ----------------------------------------------------------------------------- baselines
-
-def hamming_neighbours(maps, train_maps, k):
+def hamming_neighbours(maps, train_maps, k, leave_one_out=False):
     """(m, k) indices of the k training maps closest to each map by Hamming distance over
-    the hole, S and G planes (ties to the lower index)."""
+    the hole, S and G planes (ties to the lower index); ``leave_one_out``: never the map itself."""
     a, b = task_planes(maps), task_planes(train_maps)
     dist = a.sum(axis=1, keepdims=True) + b.sum(axis=1)[None] - 2 * (a @ b.T)
+    if leave_one_out:
+        np.fill_diagonal(dist, np.inf)
     return np.argsort(dist, axis=1, kind="stable")[:, :k]
 
 
 def nearest_neighbour_policies(maps, train_maps, train_policies, k):
     """(m, k, 64) the policies of each map's k nearest training tasks, nearest first."""
     return np.asarray(train_policies)[hamming_neighbours(maps, train_maps, k)]
-
-
-def leave_one_out_neighbours(maps, policies, k, max_steps=MAX_STEPS):
-    """Nearest-neighbour baseline within one task set: each map gets the policies of its k
-    nearest *other* maps. Returns (nearest solves, any of k solves), each a share of maps."""
-    a = task_planes(maps)
-    dist = a.sum(axis=1)[:, None] + a.sum(axis=1)[None] - 2 * (a @ a.T)
-    np.fill_diagonal(dist, np.inf)
-    near = np.argsort(dist, axis=1, kind="stable")[:, :k]
-    solved = solve_alone(np.asarray(policies)[near], maps, max_steps)
-    return float(solved[:, 0].mean()), float(solved.any(axis=1).mean())
 
 
 def same_edge_policies(goal_edges, train_edges, train_policies, k, seed):
@@ -180,49 +169,6 @@ def same_edge_policies(goal_edges, train_edges, train_policies, k, seed):
     return out
 
 
-def oracle_policies(maps, k, seed):
-    """(m, k, 64) shortest-path optimal policies on the held-out maps themselves (random tie-breaks)."""
-    return optimal_policies(maps, seed, n_per_map=k)
-
-
-def unconditional_policies(generator, m, k, seed):
-    """(m, k, 64) samples of an unconditional z -> one-hot generator (notebook 03's), batched."""
-    from helpers.generators.gans import sample_policies
-
-    return sample_policies(generator, m * k, seed).reshape(m, k, -1).astype(np.int8)
-
-
-# ----------------------------------------------------------------------------- goals
-
-def goal_checks(table, generators, supervised="supervised", largest=None,
-                solve_goal=0.97, any_goal=0.995):
-    """The issue's goals, computed from the metrics table (one row per source and size)."""
-    gen = table[table["source"].isin(generators)]
-    sup = table[table["source"] == supervised].set_index("train tasks")
-    largest = largest or int(table["train tasks"].max())
-    sup.index = sup.index.astype(int)
-    rows = []
-    for n, part in gen.groupby(gen["train tasks"].astype(int)):
-        best = part.loc[part["solve alone"].idxmax()]
-        rows.append(dict(goal=f"best generator >= supervised, {n} tasks", target=sup.loc[n, "solve alone"],
-                         measured=best["solve alone"], source=best["source"],
-                         met=bool(best["solve alone"] >= sup.loc[n, "solve alone"])))
-    top = gen[gen["train tasks"] == largest]
-    best = top.loc[top["solve alone"].idxmax()]
-    rows.append(dict(goal=f"solve alone >= {solve_goal:.0%}, {largest} tasks", target=solve_goal,
-                     measured=best["solve alone"], source=best["source"], met=bool(best["solve alone"] >= solve_goal)))
-    best_any = top.loc[top["any of k"].idxmax()]
-    rows.append(dict(goal=f"any of 10 >= {any_goal:.1%}, {largest} tasks", target=any_goal,
-                     measured=best_any["any of k"], source=best_any["source"],
-                     met=bool(best_any["any of k"] >= any_goal)))
-    rows.append(dict(goal=f"distinct solving routes > 1 for the best generator, {largest} tasks", target=1.0,
-                     measured=best["distinct solving routes"], source=best["source"],
-                     met=bool(best["distinct solving routes"] > 1)))
-    return pd.DataFrame(rows)
-
-
-# ----------------------------------------------------------------------------- what limits a rate
-
 def failure_modes(policies, maps, solved, max_steps=MAX_STEPS):
     """Shares of the failing samples that end in a hole, and that loop or run out of steps."""
     tables = tables_from_maps(maps)
@@ -231,11 +177,3 @@ def failure_modes(policies, maps, solved, max_steps=MAX_STEPS):
             for i, j in zip(*np.nonzero(~solved))]
     n = max(len(ends), 1)
     return {"failing samples": len(ends), "into a hole": sum(ends) / n, "loop or too long": 1 - sum(ends) / n}
-
-
-def concentration(solved):
-    """Share of maps where all k samples fail, observed, against (1 - mean rate)^k were the
-    failures spread evenly over maps: failures concentrated on some maps limit 'any of k'."""
-    k = solved.shape[1]
-    return {"all k fail (observed)": float((~solved.any(axis=1)).mean()),
-            "all k fail (if failures were spread evenly)": float((1 - solved.mean()) ** k)}

@@ -1,11 +1,16 @@
-"""The protocol of notebook 06, as a few calls: training sets, evaluation maps, models,
-samples from every source, the metrics table, the data curve and the goals."""
+"""The reusable steps of notebook 06's protocol: its training sets and evaluation maps, the settings,
+training, saving and sampling of each generator family, the registry of baselines (:data:`BASELINES`),
+one source's scored row, the data curve and the display of the metrics table. The notebook holds the
+loops over them."""
 import time
+from contextlib import contextmanager
+from typing import Callable, NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from helpers.generators import conditional as C
+from helpers.generators.gans import save_generator
 from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
 
@@ -53,9 +58,9 @@ def save_models(fitted, data_dir):
     actor with it). Returns {(family, n): the generator's path}."""
     paths = {}
     for (family, n), f in fitted.items():
-        paths[(family, n)] = C.save_model(f.generator, f"{data_dir}/models/conditional/{family}_{n}.keras")
+        paths[(family, n)] = save_generator(f.generator, f"{data_dir}/models/conditional/{family}_{n}.keras")
         if f.discriminator is not None:
-            C.save_model(f.discriminator, f"{data_dir}/models/conditional/{family}_{n}_discriminator.keras")
+            save_generator(f.discriminator, f"{data_dir}/models/conditional/{family}_{n}_discriminator.keras")
     return paths
 
 
@@ -76,43 +81,35 @@ def model_samples(fitted, family, maps, k, seed):
     return {source_name(family, h): C.sample_policies(fitted.generator, tasks, k, seed, head=h) for h in heads_of(family)}
 
 
-def baseline_samples(maps, edges, data, k, seed):
-    """{source: samples} of the non-generative baselines built on one training set."""
-    return {
-        "nearest neighbour": cm.nearest_neighbour_policies(maps, data["maps"], data["policy"], k),
-        "real policy, same goal edge": cm.same_edge_policies(edges, data["goal_edge"], data["policy"], k, seed),
-    }
+class Baseline(NamedTuple):
+    """A non-generative source built on one training set. ``policies(maps, goal_edges, train, k, seed)``
+    gives (m, k, 64) policies for the held-out maps from the training set ``train`` (a dict of
+    :func:`training_sets`); ``ranked``: its k policies are ranked, nearest first, and only the first
+    counts toward *solve alone* (the baseline it stands for uses one policy), else every sample does."""
+
+    policies: Callable
+    ranked: bool
 
 
-def score(samples, maps, edges, train_policies, n_boot, seed, **labels):
-    """Bootstrap summary rows of several sources (nearest neighbour counted as ranked)."""
-    rows = []
-    for name, pols in samples.items():
-        frame = cm.per_map(pols, maps, edges, train_policies, ranked=name == "nearest neighbour")
-        rows.append(cm.summary_row(frame, n_boot, seed, source=name, **labels))
-    return rows
+BASELINES = {  # name: how its policies are made, how they are scored (a new baseline is one entry)
+    "nearest neighbour": Baseline(lambda maps, edges, train, k, seed: cm.nearest_neighbour_policies(
+        maps, train["maps"], train["policy"], k), ranked=True),
+    "real policy, same goal edge": Baseline(lambda maps, edges, train, k, seed: cm.same_edge_policies(
+        edges, train["goal_edge"], train["policy"], k, seed), ranked=False),
+}
 
 
-def validation_choice(fitted, maps, k, seed):
-    """The family whose best head has the highest solve-alone rate on the validation maps,
-    and that rate per source."""
-    rates = {}
-    for family, f in fitted.items():
-        for name, pols in model_samples(f, family, maps, k, seed).items():
-            rates[(family, name)] = cm.solve_alone(pols, maps).mean()
-    best = max(rates, key=rates.get)[0]
-    return best, pd.Series({name: r for (_, name), r in rates.items()}, name="validation solve alone")
+def score(policies, maps, edges, train_policies, n_boot, seed, ranked=False, **labels):
+    """One bootstrap summary row (labels, then every metric's mean / low / high) of one source's
+    (m, k, 64) ``policies`` on the held-out maps."""
+    return cm.summary_row(cm.per_map(policies, maps, edges, train_policies, ranked=ranked), n_boot, seed, **labels)
 
 
 def data_curve(table, sources, metrics=("solve alone", "any of k", "distinct solving routes")):
-    """Long table of ``metrics`` against training-set size for ``sources``."""
+    """Long table (source, train tasks, metric, mean, low, high) of ``metrics`` against training-set size."""
     part = table[table["source"].isin(sources) & table["train tasks"].notna()]
-    rows = []
-    for _, r in part.iterrows():
-        for m in metrics:
-            rows.append({"source": r["source"], "train tasks": int(r["train tasks"]), "metric": m,
-                         "mean": r[m], "low": r[f"{m} low"], "high": r[f"{m} high"]})
-    return pd.DataFrame(rows)
+    return pd.DataFrame([{"source": r["source"], "train tasks": int(r["train tasks"]), "metric": m, "mean": r[m],
+                          "low": r[f"{m} low"], "high": r[f"{m} high"]} for _, r in part.iterrows() for m in metrics])
 
 
 def display_table(table, metrics=cm.METRICS):
@@ -126,109 +123,18 @@ def display_table(table, metrics=cm.METRICS):
 
 
 class Timer:
-    """Wall-clock seconds per named stage."""
+    """Wall-clock seconds per named stage: ``with timer("train"): ...`` adds to ``timer.seconds["train"]``."""
 
     def __init__(self):
         self.seconds = {}
 
+    @contextmanager
     def __call__(self, name):
-        timer = self
-
-        class Stage:
-            def __enter__(self):
-                self.start = time.perf_counter()
-
-            def __exit__(self, *exc):
-                timer.seconds[name] = timer.seconds.get(name, 0.0) + time.perf_counter() - self.start
-
-        return Stage()
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
 
     def table(self):
         return pd.Series(self.seconds, name="seconds").round(1)
-
-
-def value(table, source, metric, n=None):
-    """(mean, low, high) of one metric of one source (at training size ``n``, if given)."""
-    rows = table[(table["source"] == source) & ((table["train tasks"] == n) if n is not None else True)]
-    if rows.empty:
-        return None
-    r = rows.iloc[0]
-    return r[metric], r[f"{metric} low"], r[f"{metric} high"]
-
-
-def fmt(v, pct=True):
-    if v is None:
-        return "n/a"
-    return f"{v[0]:.1%} [{v[1]:.1%}, {v[2]:.1%}]" if pct else f"{v[0]:.2f} [{v[1]:.2f}, {v[2]:.2f}]"
-
-
-def findings(table, goals, best, largest):
-    """Plain sentences built from the metrics and goals tables."""
-    at = table[table["train tasks"] == largest]
-    gens = [s for s in at["source"] if any(s.startswith(LABELS[f] + ",") for f in GENERATOR_FAMILIES)]
-    top = at[at["source"].isin(gens)].sort_values("solve alone", ascending=False)["source"].iloc[0]
-    lines = [f"With {largest} training tasks the best generator on held-out maps is {top}: single samples solve "
-             f"{fmt(value(table, top, 'solve alone', largest))}, against {fmt(value(table, 'supervised (argmax)', 'solve alone', largest))} "
-             f"for the supervised network, {fmt(value(table, 'nearest neighbour', 'solve alone', largest))} for the nearest neighbour, "
-             f"{fmt(value(table, 'real policy, same goal edge', 'solve alone', largest))} for a real policy of the same goal edge and "
-             f"{fmt(value(table, 'unconditional GAN (notebook 03)', 'solve alone'))} for notebook 03's unconditional GAN."]
-    lines.append(f"At least one of its 10 samples solves {fmt(value(table, top, 'any of k', largest))} of the maps "
-                 f"(supervised softmax sampled 10 times: {fmt(value(table, 'supervised (sampled softmax)', 'any of k', largest))}); "
-                 f"its samples follow {fmt(value(table, top, 'distinct solving routes', largest), pct=False)} distinct solving routes "
-                 f"per map (the supervised argmax at most 1, the oracle "
-                 f"{fmt(value(table, 'oracle (optimal on the held-out map)', 'distinct solving routes'), pct=False)}).")
-    for g in gens:
-        lines.append(f"  {g}: solve alone {fmt(value(table, g, 'solve alone', largest))}, any of 10 "
-                     f"{fmt(value(table, g, 'any of k', largest))}, safe states {fmt(value(table, g, 'safe states', largest))}, "
-                     f"diversity {fmt(value(table, g, 'diversity', largest), pct=False)}, novelty {fmt(value(table, g, 'novelty', largest), pct=False)}.")
-    curve = [s for s in table["source"].unique() if s.startswith(LABELS[best] + ",")]
-    for s in curve + ["supervised (argmax)"]:
-        pts = table[table["source"] == s].sort_values("train tasks")
-        lines.append(f"Data curve, {s}: solve alone " + ", ".join(
-            f"{r['solve alone']:.1%} with {int(r['train tasks'])}" for _, r in pts.iterrows()) + " tasks.")
-    for n in sorted(table["train tasks"].dropna().unique()):
-        part = table[(table["train tasks"] == n) & table["source"].isin(gens + curve)]
-        if part.empty:
-            continue
-        g = part.loc[part["solve alone"].idxmax()]
-        sup = value(table, "supervised (argmax)", "solve alone", n)
-        overlap = g["solve alone low"] <= sup[2] and sup[1] <= g["solve alone high"]
-        lines.append(f"With {int(n)} tasks, {g['source']} against the supervised argmax: {g['solve alone']:.1%} vs "
-                     f"{sup[0]:.1%}; the 95% intervals {'overlap' if overlap else 'do not overlap'}.")
-    met = goals[goals["met"]]["goal"].tolist()
-    missed = goals[~goals["met"]]["goal"].tolist()
-    lines.append(f"Goals met: {'; '.join(met) if met else 'none'}. Not met: {'; '.join(missed) if missed else 'none'}.")
-    return lines
-
-
-def goals_sentence(goals):
-    """The README's finding on notebook 06: which of the issue's goals (06_conditional_goals.csv)
-    were met and which were not, each with its source and measured value against its target."""
-    rows = goals[["goal", "source", "measured", "target", "met"]].itertuples(index=False)
-    described = [(f"{g} ({s}: {m:.3f} against {t:.3f})", ok) for g, s, m, t, ok in rows]
-    met = [text for text, ok in described if ok]
-    missed = [text for text, ok in described if not ok]
-    return f"met: {'; '.join(met) or 'none'}. Not met: {'; '.join(missed) or 'none'}."
-
-
-def results_markdown(results_dir, n_heldout, k_samples):
-    """The README results section of notebook 06, rendered from its saved tables (``n_heldout`` and
-    ``k_samples``: the notebook's parameters of the run that made them)."""
-    from helpers.artifacts import load_csv
-
-    table = load_csv(f"{results_dir}/06_conditional_metrics.csv")
-    goals = load_csv(f"{results_dir}/06_conditional_goals.csv")
-    shown = display_table(table, ("solve alone", "any of k", "safe states", "diversity", "distinct solving routes"))
-    lines = [f"### Notebook 06: task-conditioned policy generators on {n_heldout} held-out maps",
-             "", f"Mean [95% bootstrap interval over maps]; {k_samples} samples per map; solve = reach G from S "
-             f"within {cm.MAX_STEPS} steps. Per-source tables: `results/06_conditional_*.csv`; the models, the "
-             "choice of the best family and the figures: `results/06_conditional_generators.ipynb`.", "",
-             "| source | train tasks | " + " | ".join(shown.columns) + " |",
-             "|---|---|" + "---|" * len(shown.columns)]
-    for (source, n), row in shown.iterrows():
-        lines.append(f"| {source} | {n} | " + " | ".join(row) + " |")
-    lines += ["", "| goal (issue 11) | target | measured | source | met |", "|---|---|---|---|---|"]
-    for _, g in goals.iterrows():
-        lines.append(f"| {g['goal']} | {g['target']:.3f} | {g['measured']:.3f} | {g['source']} | "
-                     f"{'yes' if g['met'] else '**no**'} |")
-    return "\n".join(lines)
