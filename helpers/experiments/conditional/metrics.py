@@ -109,11 +109,11 @@ def distinct_routes(policies, maps, solved, max_steps=MAX_STEPS):
 
 
 def per_map(policies, maps, goal_edges, train_policies=None, ranked=False, max_steps=MAX_STEPS):
-    """One row per held-out map with every metric of the module docstring."""
+    """One row per held-out map with every metric of the module docstring; ``ranked``: only each
+    map's first policy counts toward *solve alone*."""
     solved = solve_alone(policies, maps, max_steps)
-    first = solved[:, :1] if ranked else solved
-    frame = pd.DataFrame({
-        "solve alone": first.mean(axis=1),
+    return pd.DataFrame({
+        "solve alone": (solved[:, :1] if ranked else solved).mean(axis=1),
         "any of k": solved.any(axis=1).astype(float),
         "route validity": route_validity(policies, maps, goal_edges, max_steps).mean(axis=1),
         "safe states": safe_states(policies, maps).mean(axis=1),
@@ -121,7 +121,6 @@ def per_map(policies, maps, goal_edges, train_policies=None, ranked=False, max_s
         "novelty": np.nan if train_policies is None else novelty(policies, maps, train_policies).mean(axis=1),
         "distinct solving routes": distinct_routes(policies, maps, solved, max_steps),
     })
-    return frame
 
 
 def bootstrap(frame, n_boot, seed, level=0.95):
@@ -138,9 +137,8 @@ def summary_row(frame, n_boot, seed, **labels):
     stats = bootstrap(frame, n_boot, seed)
     row = dict(labels)
     for metric in frame.columns:
-        row[metric] = stats.loc[metric, "mean"]
-        row[f"{metric} low"] = stats.loc[metric, "low"]
-        row[f"{metric} high"] = stats.loc[metric, "high"]
+        row.update({metric: stats.loc[metric, "mean"], f"{metric} low": stats.loc[metric, "low"],
+                    f"{metric} high": stats.loc[metric, "high"]})
     return row
 
 

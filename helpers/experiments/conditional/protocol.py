@@ -1,12 +1,10 @@
-"""The reusable steps of notebook 06's protocol: its training sets and evaluation maps, the settings,
-training, saving and sampling of each generator family, the registry of baselines (:data:`BASELINES`),
-one source's scored row, the data curve and the display of the metrics table. The notebook holds the
-loops over them."""
+"""The reusable steps of notebook 06's protocol: the settings, training, saving and sampling of each
+generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the data
+curve and the display of the metrics table. The notebook holds the loops over them."""
 import time
 from contextlib import contextmanager
 from typing import Callable, NamedTuple
 
-import numpy as np
 import pandas as pd
 
 from helpers.generators import conditional as C
@@ -19,22 +17,6 @@ LABELS = {
     "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE", "vae": "VAE (unconditional)",
     "supervised": "supervised",
 }
-
-
-def training_sets(sizes, collect_seed, data_dir, q_episodes=2000, reuse_dir=None):
-    """{n: training set} collected with seed collect_seed + n, or loaded if ``data_dir`` (or, read-only,
-    ``reuse_dir``) holds ``models/conditional_data/tasks_<n>.npz`` made with the same settings."""
-    name = "models/conditional_data/tasks_{}.npz"
-    return {n: cd.collected_set(n, collect_seed + n, path=f"{data_dir}/{name.format(n)}", q_episodes=q_episodes,
-                                reuse=None if reuse_dir is None else f"{reuse_dir}/{name.format(n)}")
-            for n in sizes}
-
-
-def evaluation_maps(n_heldout, n_validation, exclude, seed_base):
-    """(held-out maps, edges), (validation maps, edges): disjoint, and unlike any map in ``exclude``."""
-    held = cd.fresh_maps(n_heldout // 4, exclude, seed_base)
-    val = cd.fresh_maps(n_validation // 4, np.concatenate([exclude, held[0]]), seed_base + 500_000)
-    return held, val
 
 
 def model_settings(common, per_kind):
@@ -82,10 +64,10 @@ def model_samples(fitted, family, maps, k, seed):
 
 
 class Baseline(NamedTuple):
-    """A non-generative source built on one training set. ``policies(maps, goal_edges, train, k, seed)``
-    gives (m, k, 64) policies for the held-out maps from the training set ``train`` (a dict of
-    :func:`training_sets`); ``ranked``: its k policies are ranked, nearest first, and only the first
-    counts toward *solve alone* (the baseline it stands for uses one policy), else every sample does."""
+    """A non-generative source built on one training set: ``policies(maps, goal_edges, train, k, seed)``
+    gives (m, k, 64) policies for the held-out maps from ``train`` (a dict of ``data.collected_set``);
+    ``ranked``: they come nearest first and only the first counts toward *solve alone* (the baseline
+    it stands for uses one policy), else every sample does."""
 
     policies: Callable
     ranked: bool
