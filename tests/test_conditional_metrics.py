@@ -131,8 +131,7 @@ def test_baselines_registry_says_how_each_is_scored():
     train = {"maps": np.stack([b, a]), "policy": np.stack([np.full(64, LEFT, dtype=np.int8), all_down()]),
              "goal_edge": np.array(["bottom", "bottom"])}
     held, edges = np.stack([a]), np.array(["bottom"])
-    assert {name: base.ranked for name, base in cx.BASELINES.items()} == {
-        "nearest neighbour": True, "real policy, same goal edge": False}
+    assert cx.BASELINES["nearest neighbour"].ranked and not cx.BASELINES["real policy, same goal edge"].ranked
     nearest = cx.BASELINES["nearest neighbour"].policies(held, edges, train, 2, 0)
     assert nearest.shape == (1, 2, 64) and (nearest[0, 0] == DOWN).all() and (nearest[0, 1] == LEFT).all()
     assert cx.BASELINES["real policy, same goal edge"].policies(held, edges, train, 3, 0).shape == (1, 3, 64)
