@@ -95,6 +95,7 @@ def single(inputs):
 
 
 def join(inputs, name):
+    """One tensor of ``inputs``: itself if alone, else their Concatenate layer named ``name``."""
     return inputs[0] if len(inputs) == 1 else keras.layers.Concatenate(name=name)(inputs)
 
 

@@ -52,6 +52,7 @@ def heads_of(family):
 
 
 def source_name(family, head):
+    """The metrics table's name of a family's samples through one head ("cVAE, deterministic head")."""
     if family == "supervised":
         return "supervised (argmax)" if head == "deterministic" else "supervised (sampled softmax)"
     return f"{LABELS[family]}, {head} head"
