@@ -25,11 +25,13 @@ def tagged_source(notebook, tag):
     return cells[0].source
 
 
-def recompute(notebook, profile="paper"):
-    """Run ``notebook``'s parameters cell, the profile's injected values, then its findings cell."""
+def recompute(notebook, profile="paper", **folders):
+    """Run ``notebook``'s parameters cell, the profile's injected values (and ``folders``, e.g.
+    ``results_dir=...``, to write elsewhere), then its findings cell."""
     namespace = {}
     exec(compile(tagged_source(notebook, "parameters"), f"{notebook}:parameters", "exec"), namespace)
     namespace.update(parameters(notebook, profile))
+    namespace.update(folders)
     exec(compile(tagged_source(notebook, "findings"), f"{notebook}:findings", "exec"), namespace)
 
 

@@ -1,0 +1,24 @@
+"""Nothing stale that looks fresh: each committed results/NN_findings.md and NN_tables.md is exactly what
+its notebook's findings cell computes now from the committed tables."""
+import shutil
+
+import pytest
+
+from helpers.markdown import findings_paths
+from helpers.paths import ROOT
+from helpers.run import findings
+from helpers.run.stages import NOTEBOOKS
+
+
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
+def test_committed_findings_are_what_the_notebook_computes_from_the_committed_tables(notebook, tmp_path):
+    committed = findings_paths(ROOT / "results", notebook)
+    if not all(p.exists() for p in committed):
+        pytest.skip(f"results/ holds no findings of {notebook} yet (make reproduce writes them)")
+    results = tmp_path / "results"
+    shutil.copytree(ROOT / "results", results, ignore=shutil.ignore_patterns("*.ipynb", "*_findings.md", "*_tables.md"))
+    findings.recompute(notebook, "paper", results_dir=str(results))
+    for old, new in zip(committed, findings_paths(results, notebook)):
+        assert new.read_text() == old.read_text(), (
+            f"results/{old.name} is stale: rerun .venv/bin/python -m helpers.run.findings --only {notebook[:2]}, "
+            f"then .venv/bin/python -m helpers.run.readme, and commit both")
