@@ -7,9 +7,12 @@ from helpers.experiments.reward import protocol as rx
 from helpers.experiments.reward import goals as rg
 from helpers.experiments.reward import tables as rt
 from helpers.artifacts import ArtifactError, load_csv
+from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import OPPOSITE, edge_states, has_path, target_maps
-from helpers.learners.qlearning import QSettings
+from helpers.learners.qlearning import QSettings, q_learning
 from helpers.env.rewards import NEXT_BLOCK, N_FEATURES, reward_table
+from scipy import stats as sps
+from statsmodels.stats.multitest import multipletests
 from reward_stand_in import one_hot_sampler
 
 SMALL = QSettings(n_episodes=40)
@@ -140,6 +143,57 @@ def test_prior_arms_start_from_their_phase1_q(experiment):
     assert not np.array_equal(experiment.q["prior"], experiment.q["edge_prior"])
 
 
+def task_on(holes, goal, start):
+    """Tables of the maps ``holes`` (n, 8, 8) with G at ``goal`` and S at ``start`` (true reward), built here."""
+    flat = np.where(np.asarray(holes).reshape(len(goal), -1) == "H", "H", "F")
+    flat[np.arange(len(goal)), goal] = "G"
+    flat[np.arange(len(goal)), start] = "S"
+    return tables_from_maps(flat.reshape(-1, 8, 8))
+
+
+def replay_in_every_slot(task, q_start, rng, settings, slots=4):
+    """Q-learning of ``task`` (n tasks) from ``q_start`` (n, S, A) in each of ``slots`` blocks of one batch,
+    so that block j gets the draws of the j-th arm of a batch of ``slots`` arms: a list of (q, won, steps)."""
+    batch = TaskTables(*(np.concatenate([getattr(task, k)] * slots)
+                         for k in ("next_state", "reward", "terminal", "goal", "start")))
+    result = q_learning(batch, settings, rng=rng, q_init=np.concatenate([q_start] * slots))
+    return list(zip(*(np.split(np.asarray(x), slots) for x in (result.q, result.won, result.steps))))
+
+
+def test_prior_arm_learns_the_user_task_from_the_q_learned_on_the_sampled_reward(experiment, runs):
+    # the protocol (section 3.5.1): "prior" is Q-learned on the user's task starting from the final Q of a
+    # phase-1 run on the GAN's sampled reward (its goal, its start), which itself started from zeros. Both
+    # runs are recomputed here from the experiment's maps, goals and sampled rewards and its two random
+    # streams; a batch's task i uses column i of each draw whatever the other tasks are, so the runs are
+    # repeated in every slot of a four-arm batch and one slot must reproduce the arm draw for draw.
+    exp, n = experiment, len(experiment.holes)
+    rngs = rx.seeds_for(exp.seed)
+    gan_task = task_on(exp.holes, exp.sampled.goal, exp.sampled.start)
+    gan_task = gan_task.with_reward(reward_table(exp.sampled.reward, gan_task.next_state))
+    zeros = np.zeros_like(exp.q["prior"])
+    phase1 = [q for q, _, _ in replay_in_every_slot(gan_task, zeros, rngs["batch1"], exp.settings)]
+    assert any(np.array_equal(q, exp.q["phase1_gan"]) for q in phase1)  # the phase-1 run, recomputed
+    user_task = task_on(exp.holes, exp.user_goal, exp.user_start)
+    np.testing.assert_array_equal(exp.tables["prior"].reward, user_task.reward)  # phase 2: the true reward
+
+    def reproduces_prior(q_start):
+        return [np.array_equal(q, exp.q["prior"]) and np.array_equal(w, exp.won["prior"])
+                and np.array_equal(s, exp.steps["prior"])
+                for q, w, s in replay_in_every_slot(user_task, q_start, rx.seeds_for(exp.seed)["batch2"],
+                                                    exp.settings)]
+
+    from_gan_q = [reproduces_prior(q) for q in phase1]
+    assert any(any(hits) for hits in from_gan_q), "no phase-2 run from the sampled-reward phase-1 Q is the prior arm"
+    # and no other start does: zeros, scratch's or the true-reward phase-1 run's final Q
+    for other in (zeros, exp.q["scratch"], exp.q["phase1_true"], exp.q["phase1_edge"]):
+        assert not any(reproduces_prior(other)), "the prior arm is reproduced from another start"
+    # the charged cost of the prior adds the GAN-reward phase-1 run's interactions
+    total = runs["interactions_prior"] + runs["interactions_phase1_gan"]
+    expected = np.where(runs["wins_prior"] > 0, total / runs["wins_prior"].clip(lower=1), np.inf)
+    np.testing.assert_allclose(runs["charged_interactions_per_win_prior"], expected)
+    assert n == 12
+
+
 def test_every_repeat_is_kept_and_seeded(experiment, runs):
     assert len(runs) == 12 and list(runs["repeat"]) == list(range(12))
     for arm in rx.ARMS:
@@ -225,6 +279,39 @@ def test_comparisons_cover_every_arm(runs):
     assert set(comps["arm"]) == set(rx.PHASE2_ARMS)
     assert (comps["repeats"] == len(runs)).all()
     assert comps["Holm p"].between(comps["p-value"], 1).all()
+
+
+def hand_made_runs(n=25, seed=3):
+    """A runs table of the user-task arms with known, different shifts from scratch (p-values spread out)."""
+    rng = np.random.default_rng(seed)
+    won = {"scratch": rng.uniform(0.2, 0.6, n)}
+    cost = {"scratch": rng.uniform(20, 60, n)}
+    for arm, shift in (("prior", 0.08), ("edge_prior", 0.02), ("goal_prior", 0.05), ("oracle", 0.15)):
+        won[arm] = won["scratch"] + shift + rng.normal(0, 0.1, n)
+        cost[arm] = cost["scratch"] - 100 * shift + rng.normal(0, 10, n)
+    frame = {f"won_fraction_{a}": v for a, v in won.items()} | {f"interactions_per_win_{a}": v for a, v in cost.items()}
+    frame |= {f"charged_interactions_per_win_{a}": cost[a] + rng.uniform(0, 15, n) for a in won if a != "scratch"}
+    return pd.DataFrame(frame)
+
+
+def test_comparisons_are_holm_adjusted_over_the_stated_family_of_sixteen():
+    # the stated family (notebook 04): each of the four prior arms against scratch on won fraction,
+    # interactions per win and charged interactions per win (against scratch's own interactions per
+    # win), and the GAN prior against controls a (edge_prior) and c (goal_prior) on the first two
+    family = {(m, a, "scratch") for a in ("prior", "edge_prior", "goal_prior", "oracle")
+              for m in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")}
+    family |= {(m, "prior", b) for b in ("edge_prior", "goal_prior") for m in ("won_fraction", "interactions_per_win")}
+    runs = hand_made_runs()
+    comps = rt.comparisons(runs, n_boot=99)
+    rows = list(zip(comps["metric"], comps["arm"], comps["baseline"]))
+    assert len(rows) == 16 and set(rows) == family
+    raw = [sps.wilcoxon(runs[f"{m}_{a}"] - runs[f"{m.replace('charged_', '')}_{b}"]).pvalue for m, a, b in rows]
+    np.testing.assert_allclose(comps["p-value"], raw, rtol=1e-12)
+    holm = multipletests(raw, method="holm")[1]
+    np.testing.assert_allclose(comps["Holm p"], holm, rtol=1e-12)
+    # the hand-made case is one where the correction matters: the smallest p is multiplied by 16
+    assert comps["Holm p"].min() == pytest.approx(min(1.0, 16 * min(raw)))
+    assert (comps["Holm p"] > comps["p-value"] * 1.5).sum() >= 8 and (comps["Holm p"] < 1).sum() >= 4
 
 
 def test_compare_on_a_known_paired_shift():

@@ -1,7 +1,10 @@
 """The reward warm start across generators and seeds (helpers/experiments/reward/seeds.py) and its pooled ratios."""
+import itertools
+
 import numpy as np
 import pandas as pd
 import pytest
+from statsmodels.stats.multitest import multipletests
 
 from helpers.experiments.reward import seeds as rs
 from helpers.experiments.reward import tables as rt
@@ -21,6 +24,47 @@ def grid_runs(effects, n_maps=10, scratch=0.5):
     runs["d_won_fraction"] = runs.won_fraction_prior - runs.won_fraction_scratch
     runs["d_interactions_per_win"] = runs.interactions_per_win_prior - runs.interactions_per_win_scratch
     return runs
+
+
+def test_effect_for_takes_prior_minus_scratch_per_repeat(monkeypatch):
+    # effect_for on a hand-made per-repeat table (the protocol's run replaced): the prior wins more often on
+    # maps 0 and 3, as often on map 1, less often on map 2; its cost per win is lower on map 0, higher on map 2
+    inf = np.inf
+    hand_made = pd.DataFrame({"repeat": [0, 1, 2, 3], "map_seed": [100, 101, 102, 103],
+                              "won_fraction_prior": [0.8, 0.6, 0.5, 0.9], "won_fraction_scratch": [0.5, 0.6, 0.7, 0.3],
+                              "interactions_per_win_prior": [20.0, inf, 40.0, 25.0],
+                              "interactions_per_win_scratch": [30.0, inf, 35.0, 45.0]})
+    monkeypatch.setattr(rs, "generator_sampler", lambda path: None)
+    monkeypatch.setattr(rs, "run_experiment", lambda *args, **kwargs: None)
+    monkeypatch.setattr(rs, "runs_frame", lambda exp: hand_made.copy())
+    runs = rs.effect_for("models/reward_generators/v_seed0.keras", 0, 4)
+    np.testing.assert_allclose(runs["d_won_fraction"], [0.3, 0.0, -0.2, 0.6])
+    np.testing.assert_allclose(runs["d_interactions_per_win"], [-10.0, 0.0, 5.0, -20.0])  # inf - inf: a tie
+    assert runs["generator"].eq("models/reward_generators/v_seed0.keras").all()
+    # pooled over two GAN seeds that played these maps (as notebook 04 stacks them): the prior is ahead
+    seeds = pd.concat([runs.assign(variant="v", gan_seed=k) for k in (0, 1)], ignore_index=True)
+    pooled = rs.pooled_effects(seeds, n_boot=199).iloc[0]
+    assert pooled["won fraction difference"] == pytest.approx(0.7 / 4) and pooled["won fraction difference"] > 0
+    assert pooled["interactions per win, median difference"] == pytest.approx(-5.0)
+    row = rs.effect_row(runs, n_boot=199)
+    assert row["won fraction difference"] == pytest.approx(0.175) and row["prior better"] == 2
+
+
+def test_effect_for_differences_are_those_of_the_episode_logs(monkeypatch):
+    # a real protocol run (stand-in sampler): d_won_fraction is the prior arm's share of won episodes minus
+    # scratch's, recomputed from the experiment's own episode logs
+    from helpers.experiments.reward import protocol as rx
+    from helpers.learners.qlearning import QSettings
+    from reward_stand_in import one_hot_sampler
+
+    kept = []
+    monkeypatch.setattr(rs, "generator_sampler", lambda path: one_hot_sampler)
+    monkeypatch.setattr(rs, "run_experiment", lambda *a, **k: kept.append(rx.run_experiment(*a, **k)) or kept[-1])
+    runs = rs.effect_for("unused.keras", 5, 8, QSettings(n_episodes=60))
+    exp = kept[0]
+    d = exp.won["prior"].mean(axis=1) - exp.won["scratch"].mean(axis=1)
+    assert d.any()  # the arms differ on some map
+    np.testing.assert_allclose(runs["d_won_fraction"], d)
 
 
 def test_two_way_bootstrap_resamples_seeds_and_maps():
@@ -55,6 +99,26 @@ def test_effect_table_and_pooling_on_known_shifts():
     assert pooled["won fraction difference"] == pytest.approx(0.05 / 3)
     assert pooled["seed effects: min"] == pytest.approx(-0.05) and pooled["seed effects: max"] == pytest.approx(0.1)
     assert pooled["CI low"] < 0 < pooled["CI high"]  # three seeds disagree in sign: the interval says so
+
+
+def test_effect_table_is_holm_adjusted_over_every_generator_and_seed():
+    # five (variant, GAN seed) rows, ten maps each, prior - scratch differences that vary by map; the raw p is
+    # the exact sign-flip test (all 2^10 sign patterns), Holm's correction runs over the five rows
+    rng = np.random.default_rng(4)
+    runs = pd.concat([grid_runs([shift]).assign(variant=v, gan_seed=k)
+                      for v, k, shift in (("a", 0, 0.1), ("a", 1, 0.05), ("a", 2, 0.0), ("b", 0, 0.08), ("b", 1, -0.06))],
+                     ignore_index=True)
+    runs["won_fraction_prior"] += rng.normal(0, 0.05, len(runs))
+    table = rs.effect_table(runs, n_boot=99)
+    assert len(table) == 5
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=10)))
+    raw = []
+    for (v, k), part in runs.groupby(["variant", "gan_seed"], sort=False):
+        d = (part["won_fraction_prior"] - part["won_fraction_scratch"]).to_numpy()
+        raw.append(float(np.mean(np.abs(signs @ d) >= abs(d.sum()) * (1 - 1e-12))))
+    np.testing.assert_allclose(table["sign-flip p"], raw, rtol=1e-9)
+    np.testing.assert_allclose(table["Holm p"], multipletests(raw, method="holm")[1], rtol=1e-9)
+    assert table["Holm p"].min() == pytest.approx(5 * min(raw)) and (table["Holm p"] > 1.5 * table["sign-flip p"]).any()
 
 
 def test_manifest_checks_every_generator(tmp_path):

@@ -1,0 +1,68 @@
+"""Notebook 08's map-level views (helpers/experiments/seed_sweeps.py), checked against independent computations."""
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+from statsmodels.stats.multitest import multipletests
+
+from helpers.experiments import seed_sweeps as ss
+
+SETTINGS, SEEDS, N_MAPS = ("dissertation", "plain_sgd_sampled"), (1, 2), 8
+SHIFT = {"gan": -0.12, "random": 0.03}  # mean solved-rate difference from standard; each map adds its own noise
+
+
+def a2c_table(seed=0):
+    """A hand-made A2C sweep table: two settings x two protocol seeds x eight maps x three arms, per-map
+    differences from standard that differ from map to map (so the sign-flip p-values spread out)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for setting in SETTINGS:
+        for k in SEEDS:
+            for m in range(N_MAPS):
+                base = rng.uniform(0.3, 0.7)
+                solved = {"standard": base, **{a: base + s + rng.normal(0, 0.1) for a, s in SHIFT.items()}}
+                for arm, rate in solved.items():
+                    rows.append(dict(setting=setting, seed=k, map=m, map_seed=100 * k + m, arm=arm, runs=10,
+                                     solved=rate, episodes=500.0, diverged=0, env_steps=1))
+    return pd.DataFrame(rows)
+
+
+def exact_sign_flip_p(d):
+    """Two-sided p of the exact sign-flip test of mean(d) = 0: the share of the 2^n sign patterns whose mean
+    is at least as far from 0 as the observed one."""
+    d = np.asarray(d, dtype=float)
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=len(d))))
+    means = np.abs(signs @ d) / len(d)
+    return float(np.mean(means >= abs(d.mean()) * (1 - 1e-12)))
+
+
+def test_a2c_effects_are_holm_adjusted_within_the_per_seed_rows_and_within_the_pooled_rows():
+    table = a2c_table()
+    effects = ss.a2c_effects(table, n_boot=99)
+    wide = table.pivot_table(index=["setting", "seed", "map"], columns="arm", values="solved")
+    per_seed = effects[effects.seed.astype(str) != "all"]
+    pooled = effects[effects.seed.astype(str) == "all"]
+    assert len(per_seed) == len(SETTINGS) * len(SEEDS) * len(SHIFT) and len(pooled) == len(SETTINGS) * len(SHIFT)
+    for rows, family_size in ((per_seed, 8), (pooled, 4)):
+        raw = []
+        for _, r in rows.iterrows():
+            part = wide.loc[r["setting"]] if r["seed"] == "all" else wide.loc[(r["setting"], r["seed"])]
+            d = (part[r["arm"]] - part["standard"]).to_numpy()
+            assert r["solved-rate difference"] == pytest.approx(d.mean())  # arm - standard, per map
+            raw.append(exact_sign_flip_p(d))
+        np.testing.assert_allclose(rows["sign-flip p"], raw, rtol=1e-9)
+        np.testing.assert_allclose(rows["Holm p"], multipletests(raw, method="holm")[1], rtol=1e-9)
+        assert rows["Holm p"].min() == pytest.approx(min(1.0, family_size * min(raw)))
+    # the hand-made case is one where the correction matters
+    assert (effects["Holm p"] > 1.5 * effects["sign-flip p"]).sum() >= 4 and (effects["Holm p"] < 0.05).any()
+
+
+def test_difference_row_on_a_hand_made_pair():
+    x = pd.Series([0.5, 0.7, 0.2, 0.9], index=list("abcd"))
+    y = pd.Series([0.4, 0.9, 0.2, 0.3], index=list("dcba"))  # aligned on the map labels, not by position
+    row = ss.difference_row(x, y, n_boot=99, seed=0)
+    d = np.array([0.5 - 0.3, 0.7 - 0.2, 0.2 - 0.9, 0.9 - 0.4])
+    assert row["solved-rate difference"] == pytest.approx(d.mean())
+    assert (row["maps"], row["arm higher"], row["standard higher"]) == (4, 3, 1)
+    assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(d))
