@@ -141,3 +141,70 @@ def test_warm_start_diagnostics_are_means_per_entry_and_per_update():
     np.testing.assert_allclose(cols["push_warm"], [np.nan, 0.5])
     np.testing.assert_allclose(cols["push_actor"], [0.5, np.nan])
     np.testing.assert_allclose(cols["actor_grad_norm"], [2.0, np.nan])
+
+
+# ----------------------------------------------------------------------------- the unit of resampling is the map
+def all_or_nothing_runs(n_maps=8, reps=10, setting="s"):
+    """Standard solves every run of the odd maps and none of the even ones; gan solves every run
+    of every map. Runs within a (map, arm) are identical, so resampling maps and resampling runs
+    give very different intervals: the gan - standard per-map difference is 1 on the even maps
+    and 0 on the odd ones, and standard's per-map solved rate is 0 or 1, half each."""
+    rows = []
+    for m in range(n_maps):
+        for rep in range(reps):
+            for arm, solved in (("standard", m % 2 == 1), ("gan", True)):
+                rows.append(dict(setting=setting, map=m, arm=arm, rep=rep, solved=solved,
+                                 episodes=100 if solved else 1000, diverged=False, warm_policy_solves=False))
+    return pd.DataFrame(rows)
+
+
+def own_bootstrap_ci(per_unit, n_boot=20000, seed=1):
+    """Percentile 95% CI of the mean of ``per_unit`` (equal-sized units), resampling units: numpy only."""
+    per_unit = np.asarray(per_unit, float)
+    idx = np.random.default_rng(seed).integers(len(per_unit), size=(n_boot, len(per_unit)))
+    return np.percentile(per_unit[idx].mean(axis=1), [2.5, 97.5])
+
+
+def binomial_mean_quantiles(n, level=0.95):
+    """The 2.5% and 97.5% quantiles of Binomial(n, 1/2) / n: the map-bootstrap distribution of the mean
+    of n per-map values, half 0 and half 1."""
+    from scipy.stats import binom
+
+    return binom.ppf([(1 - level) / 2, (1 + level) / 2], n, 0.5) / n
+
+
+def parse_ci(text):
+    low, high = text.split("-")
+    return float(low), float(high)
+
+
+def test_the_per_arm_solved_interval_resamples_maps_not_runs():
+    n_maps, reps = 8, 10
+    runs = all_or_nothing_runs(n_maps, reps)
+    std = runs[runs.arm == "standard"]
+    summary = an.arm_summary(runs, n_boot=4000, seed=0)
+    low, high = parse_ci(summary.loc[an.ARM_LABELS["standard"], "solved 95% CI"])
+    # resampling 8 maps, half solved: the resampled rate is Binomial(8, 1/2) / 8, whose 2.5% and
+    # 97.5% quantiles are 1/8 and 7/8; resampling the 80 runs as if independent would give about 0.39-0.61
+    exact = binomial_mean_quantiles(n_maps)
+    mine = own_bootstrap_ci(std.groupby("map").solved.mean())
+    per_run = own_bootstrap_ci(std.solved)
+    np.testing.assert_allclose([low, high], exact, atol=0.006)  # the table prints 2 decimals
+    np.testing.assert_allclose([low, high], mine, atol=1 / n_maps)
+    assert high - low > 2.5 * (per_run[1] - per_run[0])
+    # the same for the runs that did not diverge (none did here)
+    assert parse_ci(summary.loc[an.ARM_LABELS["standard"], "not diverged 95% CI"]) == (low, high)
+
+
+def test_the_paired_difference_interval_resamples_maps_not_runs():
+    n_maps, reps = 8, 10
+    runs = all_or_nothing_runs(n_maps, reps)
+    row = an.comparisons(runs, n_boot=4000).loc["s: gan vs standard, solved rate"]
+    assert row.maps == n_maps and row.difference == pytest.approx(0.5)
+    per_map = np.array([1.0 if m % 2 == 0 else 0.0 for m in range(n_maps)])  # gan - standard on each map
+    per_run = np.repeat(per_map, reps)  # what pairing rep j of gan with rep j of standard gives
+    ci = [row["95% CI low"], row["95% CI high"]]
+    np.testing.assert_allclose(ci, binomial_mean_quantiles(n_maps), atol=1e-9)
+    np.testing.assert_allclose(ci, own_bootstrap_ci(per_map), atol=1 / n_maps)
+    run_ci = own_bootstrap_ci(per_run)
+    assert ci[1] - ci[0] > 2.5 * (run_ci[1] - run_ci[0])
