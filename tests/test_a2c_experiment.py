@@ -111,3 +111,75 @@ def test_the_a2c_parameter_rules_are_rules_of_settings_fields():
     from dataclasses import fields
 
     assert set(params._A2C) <= {f.name for f in fields(A2CSettings)}  # a rule, never a second declaration of a value
+
+
+# ----------------------------------------------------------------------------- control a: a real policy of the map's edge
+def hand_made_training_set(per_edge=6, seed=0):
+    """Distinct random training policies, ``per_edge`` of each goal edge, shuffled so that the edges
+    interleave; and {policy bytes: its edge}, to read a drawn policy's edge back without the code under test."""
+    rng = np.random.default_rng(seed)
+    edges = np.array([e for e in EDGES for _ in range(per_edge)])
+    policies = rng.integers(4, size=(len(edges), 64))
+    order = rng.permutation(len(edges))
+    policies, edges = policies[order], edges[order]
+    edge_of = {p.tobytes(): e for p, e in zip(policies, edges)}
+    assert len(edge_of) == len(edges)  # the policies are distinct
+    return policies, edges, edge_of
+
+
+def test_every_real_control_policy_has_its_maps_goal_edge_and_the_draw_is_seeded():
+    policies, edges, edge_of = hand_made_training_set(per_edge=6)
+    goal_edges = np.array(["left", "top", "right", "bottom", "bottom", "left", "top", "right"])
+    drawn = ax.real_policies(goal_edges, policies, edges, 4, seed=3)
+    assert drawn.shape == (8, 4, 64)
+    for m, edge in enumerate(goal_edges):
+        assert [edge_of[p.tobytes()] for p in drawn[m]] == [edge] * 4, f"map {m} ({edge})"
+        assert len({p.tobytes() for p in drawn[m]}) == 4  # distinct policies within a map
+    # all the pool: every training policy of the map's edge, each once
+    whole = ax.real_policies(EDGES, policies, edges, 6, seed=3)
+    for m, edge in enumerate(EDGES):
+        assert {p.tobytes() for p in whole[m]} == {p.tobytes() for p, e in zip(policies, edges) if e == edge}
+    # seeded: the same seed draws the same policies, another seed others
+    np.testing.assert_array_equal(ax.real_policies(goal_edges, policies, edges, 4, seed=3), drawn)
+    assert not np.array_equal(ax.real_policies(goal_edges, policies, edges, 4, seed=4), drawn)
+
+
+# ----------------------------------------------------------------------------- a diverged run is not solved
+def test_the_runs_table_shows_a_diverged_run_unsolved_and_censored_at_the_cap():
+    # a huge learning rate makes the weights overflow within a few episodes (tests/test_a2c.py)
+    maps = np.stack([generate_map("bottom", s, n_holes=0) for s in range(4)])
+    settings = A2CSettings(n_episodes=50, lr=1e6)
+    seeds, tables = np.arange(4).reshape(4, 1), tables_from_maps(maps)
+    result = train_a2c(tables, seeds.ravel(), settings)
+    runs = ax.arm_runs(result, tables, None, seeds, ["bottom"] * 4, range(4), "s", "standard", settings.max_eval_steps)
+    gone = runs[runs.diverged]
+    assert len(gone) > 0 and (gone.stopped_at < 50).all()  # they did stop early, by diverging
+    assert not gone.solved.any() and (gone.episodes == 50).all()
+    check = ax.check_runs(result, "s", "choice")  # the settings check's rows, from the same result
+    assert (check.diverged == runs.diverged).all() and not check.solved[check.diverged].any()
+    assert (check.episodes[check.diverged] == 50).all()
+    # the analysis then counts them as unsolved: never in the survival curve, restricted mean at the cap
+    assert an.survival(runs, 50).loc[50, "standard"] == runs.solved.mean() == (runs.solved & ~runs.diverged).mean()
+    per = an.map_outcomes(runs, cap=50).set_index("map")
+    assert (per.loc[gone["map"], "solved"] == 0).all() and (per.loc[gone["map"], "rmst"] == 50).all()
+
+
+def test_a_diverged_run_whose_broken_greedy_walk_reaches_g_is_unsolved_in_the_runs_table():
+    # the learner-level case of tests/test_a2c.py (NaN weights: argmax picks LEFT everywhere, and G is
+    # just left of S), carried through protocol.arm_runs
+    from helpers.learners.a2c import nets as layout
+    from helpers.learners.a2c.nets import learner_keys
+    from helpers.learners.a2c.train import _train_chunk, collect_results
+
+    desc = np.full((8, 8), "F")
+    desc[0, 1], desc[0, 0] = "S", "G"
+    tables = tables_from_maps(desc[None])
+    settings = A2CSettings(n_episodes=30)
+    params = np.full((1, layout.N_PARAMS), np.nan, np.float32)
+    disc = (np.zeros(0), np.zeros(1, np.int64), np.zeros((1, 0)))
+    result = collect_results([_train_chunk((tables, params, learner_keys([0]), np.full((1, 64), -1), settings, disc))],
+                             settings)
+    row = ax.arm_runs(result, tables, None, np.array([[0]]), ["top"], [0], "s", "standard",
+                      settings.max_eval_steps).iloc[0]
+    assert row.diverged and not row.solved
+    assert row.episodes == 30 and row.stopped_at == 1
