@@ -120,6 +120,32 @@ def holm(table):
     return table
 
 
+def comparisons(runs, pairs, n_boot, seed, label="method"):
+    """:func:`compare` for each (a, b) of ``pairs`` (values of ``runs[label]``), one row each indexed
+    by its comparison, Holm-adjusted (:func:`holm`) over exactly these pairs: ``pairs`` is the family."""
+    return holm(pd.DataFrame([compare(runs, a, b, n_boot, seed, label) for a, b in pairs]).set_index("comparison"))
+
+
+def warm_tests(outcome, arms, against, n_boot, seed):
+    """One Holm family: every arm of ``arms`` but ``against`` compared with ``against``
+    (:func:`compare` on column ``arm``) under every setting of ``outcome`` ({setting: runs with the
+    charged outcome, :func:`as_outcome`}); rows named "setting: a vs against", with a column ``setting``."""
+    rows = [{**compare(runs, arm, against, n_boot, seed, label="arm"), "setting": s}
+            for s, runs in outcome.items() for arm in arms if arm != against]
+    return holm(pd.DataFrame(rows).set_axis([f"{r['setting']}: {r['comparison']}" for r in rows]))
+
+
+def regulariser_tests(evaluation, standard, n_boot, seed):
+    """One Holm family: each (setting, discriminator) of ``evaluation`` (its runs at the chosen
+    lambda) against the ``standard`` runs of the same setting, on the maps both ran; rows named
+    "setting: discriminator (lambda L) vs standard", a = regularised, b = standard."""
+    rows = [{**compare(pd.concat([g.assign(arm="regularised"), standard[standard.setting == s].assign(arm="standard")]),
+                       "regularised", "standard", n_boot, seed, label="arm"),
+             "comparison": f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard"}
+            for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)]
+    return holm(pd.DataFrame(rows).set_index("comparison"))
+
+
 def survival(runs, cap, label="method"):
     """Fraction of runs solved after each episode 1..cap, one column per ``label`` value."""
     grid = np.arange(1, cap + 1)

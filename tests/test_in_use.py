@@ -1,0 +1,215 @@
+"""Notebook 07's map-level statistics (helpers/experiments/in_use.py) on hand-made tables with known
+answers: compare (per-map restricted means, the ratio keeping each map's pair, the sign-flip and
+stratified log-rank tests, checked against an exact enumeration and statsmodels), the Holm families
+of the search comparisons, the warm-start tests and the regulariser tests (checked against
+statsmodels' multipletests over the stated family), the charged latent arm and the goal thresholds."""
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+from statsmodels.duration.survfunc import survdiff
+from statsmodels.stats.multitest import multipletests
+
+from helpers.experiments import in_use as gu
+
+CAP = 1000
+
+
+def runs_table(episodes, label="arm", **columns):
+    """{name: (n_maps, runs) episodes} -> one row per run (map, rep, episodes, solved); an episode
+    count at or past CAP is a censored run (episodes CAP, unsolved); NaN: the map was not run."""
+    rows = []
+    for name, table in episodes.items():
+        for m, reps in enumerate(np.atleast_2d(table)):
+            for r, e in enumerate(reps):
+                if not np.isnan(e):
+                    rows.append({label: name, "map": m, "rep": r, "episodes": int(min(e, CAP)), "solved": bool(e < CAP)})
+    return pd.DataFrame(rows).assign(**columns)
+
+
+def exact_sign_flip_p(d):
+    """Two-sided p of the paired sign-flip test of mean(d) = 0, by enumerating every sign vector."""
+    d = np.asarray(d, float)
+    flips = np.array(list(itertools.product([1, -1], repeat=len(d))))
+    means = np.abs((flips * d).mean(axis=1))
+    return float(np.mean(means >= abs(d.mean()) * (1 - 1e-12)))
+
+
+def holm_of(column):
+    return multipletests(np.asarray(column, float), method="holm")[1]
+
+
+# ----------------------------------------------------------------------------- compare
+def test_compare_keeps_each_maps_pair_and_drops_maps_one_arm_did_not_run():
+    # arm b needs exactly 3 times arm a's restricted mean on every map (map 3: one of b's runs censored at the
+    # cap); map 4 only arm a ran: it must be dropped
+    a = [[10, 20], [20, 40], [30, 30], [100, 300], [5, 5]]
+    b = [[45, 45], [90, 90], [60, 120], [200, CAP], [np.nan, np.nan]]
+    runs = runs_table({"a": a, "b": b})
+    row = gu.compare(runs, "a", "b", n_boot=500, seed=0, label="arm")
+    per_a, per_b = np.array([15, 30, 30, 200]), np.array([45, 90, 90, 600])
+    assert row["comparison"] == "a vs b" and (row["a"], row["b"], row["maps"]) == ("a", "b", 4)
+    assert row["restricted mean a"] == pytest.approx(per_a.mean()) and row["restricted mean b"] == pytest.approx(per_b.mean())
+    # every resample that keeps each map's pair has ratio 3; one that broke the pairs would spread
+    assert (row["b / a"], row["b / a low"], row["b / a high"]) == pytest.approx((3.0, 3.0, 3.0))
+    assert row["mean difference a - b"] == pytest.approx((per_a - per_b).mean())
+    assert (row["maps a faster"], row["maps b faster"]) == (1.0, 0.0)
+    assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(per_a - per_b)) == 2 / 16
+    pair = runs[runs["map"] < 4]
+    chisq, p = survdiff(pair.episodes.to_numpy(float), pair.solved.to_numpy(int), (pair.arm == "a").to_numpy(int),
+                        strata=pair["map"].to_numpy())
+    assert row["log-rank p"] == pytest.approx(p) and row["log-rank z (stratified by map)"] ** 2 == pytest.approx(chisq)
+    assert row["log-rank z (stratified by map)"] > 0    # arm a solves first: more events than expected
+
+
+def test_compare_ratio_is_the_ratio_of_restricted_means_not_the_mean_of_ratios():
+    runs = runs_table({"a": [[10, 10], [100, 100]], "b": [[100, 100], [100, 100]]})
+    row = gu.compare(runs, "a", "b", n_boot=2000, seed=0, label="arm")
+    assert row["b / a"] == pytest.approx(200 / 110)       # the mean of the per-map ratios would be 5.5
+    assert (row["b / a low"], row["b / a high"]) == pytest.approx((1.0, 10.0))   # resamples: both maps 1, both 0: 10
+
+
+# ----------------------------------------------------------------------------- the search comparisons
+SEARCH_METHODS = [f"{o} / {s}" for o in ("CMA-ES", "random") for s in ("gan", "cgan", "cvae", "raw")]
+# the notebook's stated family: each generator's CMA-ES against raw CMA-ES and against random search in its own z;
+# random search in each z against random raw policies; raw CMA-ES against raw random search (ten comparisons)
+SEARCH_FAMILY = ([(f"CMA-ES / {g}", "CMA-ES / raw") for g in ("gan", "cgan", "cvae")]
+                 + [(f"CMA-ES / {g}", f"random / {g}") for g in ("gan", "cgan", "cvae")]
+                 + [(f"random / {g}", "random / raw") for g in ("gan", "cgan", "cvae")]
+                 + [("CMA-ES / raw", "random / raw")])
+
+
+def search_runs():
+    rng = np.random.default_rng(7)
+    scale = dict(zip(SEARCH_METHODS, [20, 40, 60, 500, 25, 45, 60, 700]))
+    noise = rng.uniform(0.5, 1.5, (len(SEARCH_METHODS), 8, 2))
+    return runs_table({m: scale[m] * noise[i] for i, m in enumerate(SEARCH_METHODS)}, label="method")
+
+
+def test_search_comparisons_are_holm_adjusted_over_the_ten_comparisons_of_the_family():
+    runs = search_runs()
+    table = gu.comparisons(runs, SEARCH_FAMILY, n_boot=200, seed=0)
+    assert list(table.index) == [f"{a} vs {b}" for a, b in SEARCH_FAMILY]
+    for (a, b), (_, row) in zip(SEARCH_FAMILY, table.iterrows()):   # the unadjusted p: each pair's own test
+        per_map = runs.groupby(["map", "method"]).episodes.mean().unstack()
+        assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(per_map[a] - per_map[b]))
+    for col in ("sign-flip p", "log-rank p"):
+        np.testing.assert_allclose(table[f"{col} (Holm)"], holm_of(table[col]), rtol=1e-12)
+    assert (table["sign-flip p (Holm)"] > table["sign-flip p"] + 1e-9).any()   # the test can see a missing correction
+    assert (table["log-rank p (Holm)"] > table["log-rank p"] + 1e-9).any()
+
+
+# ----------------------------------------------------------------------------- the warm-start tests
+ARMS = ["standard", "cgan", "latent", "supervised"]
+
+
+def warm_outcome():
+    """Two settings whose arms differ (a test that mixed the settings would get other restricted means)."""
+    rng = np.random.default_rng(3)
+    out = {}
+    for s, scale in (("s1", dict(standard=900, cgan=100, latent=300, supervised=200)),
+                     ("s2", dict(standard=400, cgan=350, latent=80, supervised=60))):
+        out[s] = runs_table({arm: scale[arm] * rng.uniform(0.6, 1.4, (6, 2)) for arm in ARMS}, setting=s)
+    return out
+
+
+@pytest.mark.parametrize("against", ["standard", "supervised"])
+def test_warm_tests_are_one_holm_family_over_every_arm_and_setting(against):
+    outcome = warm_outcome()
+    table = gu.warm_tests(outcome, ARMS, against, n_boot=200, seed=0)
+    others = [a for a in ARMS if a != against]
+    assert list(table.index) == [f"{s}: {a} vs {against}" for s in ("s1", "s2") for a in others]
+    assert table.setting.tolist() == [s for s in ("s1", "s2") for _ in others]
+    for name, row in table.iterrows():   # each row compares the two arms within its own setting only
+        runs = outcome[row.setting]
+        assert row["restricted mean a"] == pytest.approx(runs[runs.arm == row.a].groupby("map").episodes.mean().mean())
+        assert row["restricted mean b"] == pytest.approx(runs[runs.arm == against].groupby("map").episodes.mean().mean())
+    for col in ("sign-flip p", "log-rank p"):   # Holm over all six rows, not per setting
+        np.testing.assert_allclose(table[f"{col} (Holm)"], holm_of(table[col]), rtol=1e-12)
+    assert (table["sign-flip p (Holm)"] > table["sign-flip p"] + 1e-9).any()
+
+
+# ----------------------------------------------------------------------------- the regulariser tests
+def test_regulariser_tests_compare_each_setting_and_discriminator_with_standard_of_its_own_setting():
+    rng = np.random.default_rng(5)
+    standard = pd.concat([runs_table({"standard": base * rng.uniform(0.8, 1.2, (6, 2))}, setting=s)
+                          for s, base in (("s1", 900), ("s2", 300))])
+    evaluation = pd.concat([runs_table({"x": base * rng.uniform(0.8, 1.2, (6, 2))}, setting=s, discriminator=d)
+                            .drop(columns="arm").assign(**{"lambda": lam})
+                            for s, d, lam, base in (("s1", "unconditional D", 0.1, 400), ("s1", "conditional D", 0.0, 880),
+                                                    ("s2", "unconditional D", 1.0, 310), ("s2", "conditional D", 0.01, 100))])
+    table = gu.regulariser_tests(evaluation, standard, n_boot=200, seed=0)
+    assert list(table.index) == ["s1: unconditional D (lambda 0.1) vs standard", "s1: conditional D (lambda 0) vs standard",
+                                 "s2: unconditional D (lambda 1) vs standard", "s2: conditional D (lambda 0.01) vs standard"]
+    for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False):
+        row = table.loc[f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard"]
+        own = standard[standard.setting == s]
+        assert row["restricted mean a"] == pytest.approx(g.groupby("map").episodes.mean().mean())
+        assert row["restricted mean b"] == pytest.approx(own.groupby("map").episodes.mean().mean())
+        assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(
+            g.groupby("map").episodes.mean() - own.groupby("map").episodes.mean()))
+    for col in ("sign-flip p", "log-rank p"):
+        np.testing.assert_allclose(table[f"{col} (Holm)"], holm_of(table[col]), rtol=1e-12)
+    assert (table["sign-flip p (Holm)"] > table["sign-flip p"] + 1e-9).any()
+
+
+# ----------------------------------------------------------------------------- the goals
+def test_goal_table_charges_the_latent_search_episodes_censored_at_the_cap():
+    # 4 maps x 2 runs. A2C alone: the latent arm solves every run (rep 0 after 50 episodes, rep 1 after 990);
+    # its search took 20 episodes on every run, so rep 1 passes the cap (1010): censored at 1000, unsolved
+    n_maps, reps = 4, 2
+    a2c = {"standard": np.full((n_maps, reps), CAP), "cgan": np.full((n_maps, reps), 100.0),
+           "cvae": np.full((n_maps, reps), 150.0), "supervised": np.full((n_maps, reps), 120.0),
+           "latent": np.tile([50.0, 990.0], (n_maps, 1))}
+    frame = runs_table(a2c, setting="s1")
+    search_episodes, search_solved = np.full((n_maps, reps), 20), np.zeros((n_maps, reps), bool)
+    runs = gu.charge(frame, search_episodes, search_solved, "latent", CAP)
+    outcome = {"s1": gu.as_outcome(runs)}
+    arms = list(a2c)
+    vs_standard = gu.warm_tests(outcome, arms, "standard", n_boot=100, seed=0)
+    vs_supervised = gu.warm_tests(outcome, arms, "supervised", n_boot=100, seed=0)
+    latent = vs_standard.loc["s1: latent vs standard"]
+    assert latent["restricted mean a"] == pytest.approx((50 + 20 + CAP) / 2)   # 535, not (50 + 990) / 2
+    assert latent["restricted mean b"] == CAP
+    goals = gu.goal_table(runs, vs_standard, vs_supervised, ["s1"], solve_goal=0.5, speed_goal=1.5, p_goal=0.01)
+    rows = goals[goals.arm == goals.arm.iloc[8]]   # the latent arm's four goals (cgan, cvae, latent)
+    assert rows.measured.iloc[0] == "s1 50.0%"     # charged: half its runs pass the cap (uncharged: 100.0%)
+    assert rows.measured.iloc[1] == "s1 0.54 of standard"   # 535 / 1000 (uncharged: 0.52)
+    assert bool(rows.met.iloc[0]) is True          # 50% >= 50%
+    assert rows.measured.iloc[3].startswith("s1 535 vs 120")
+    assert goals.measured.iloc[0] == "s1 100.0%"   # cgan: nothing charged
+
+
+def goal_inputs():
+    """Runs (solved_total per setting and arm) and test tables with values at and beside each threshold:
+    solve >= 0.9, b / a >= 5, Holm p < 0.01 with b / a > 1, beats supervised: b / a > 1 and Holm p < 0.05."""
+    runs = []
+    for arm, rates in (("cgan", (0.9, 0.9)), ("cvae", (0.9, 0.8)), ("latent", (1.0, 1.0))):
+        for s, rate in zip(("s1", "s2"), rates):
+            solved = np.arange(10) < round(rate * 10)
+            runs.append(pd.DataFrame({"setting": s, "arm": arm, "solved_total": solved}))
+    runs = pd.concat(runs, ignore_index=True)
+    std = {"cgan": [(5.0, 0.009), (5.0, 0.009)], "cvae": [(5.0, 0.01), (4.99, 0.001)], "latent": [(0.5, 0.001), (0.5, 0.001)]}
+    sup = {"cgan": [(1.2, 0.049), (1.01, 0.04)], "cvae": [(0.9, 0.001), (0.9, 0.001)], "latent": [(2.0, 0.05), (2.0, 0.01)]}
+
+    def table(values, against):
+        return pd.DataFrame({f"{s}: {arm} vs {against}": {"b / a": r, "sign-flip p (Holm)": p,
+                                                          "restricted mean a": 100.0, "restricted mean b": 100.0 * r}
+                             for arm, v in values.items() for s, (r, p) in zip(("s1", "s2"), v)}).T
+    return runs, table(std, "standard"), table(sup, "supervised")
+
+
+def test_goal_table_thresholds():
+    runs, vs_standard, vs_supervised = goal_inputs()
+    goals = gu.goal_table(runs, vs_standard, vs_supervised, ["s1", "s2"], solve_goal=0.9, speed_goal=5.0, p_goal=0.01)
+    assert len(goals) == 12 and goals.arm.nunique() == 3
+    met = goals.met.astype(bool).to_numpy().reshape(3, 4)   # rows: cgan, cvae, latent; columns: the four goals
+    assert met[0].tolist() == [True, True, True, True]      # exactly at 90% and 5 x; p 0.009 < 0.01; 0.049 < 0.05
+    assert met[1].tolist() == [False, False, False, False]  # 80% in s2; 4.99 x in s2; p = 0.01 is not < 0.01; slower
+    assert met[2].tolist() == [True, False, False, False]   # slower than standard (p small, b / a < 1); p = 0.05
+    assert goals.measured.iloc[0] == "s1 90.0%; s2 90.0%"
+    assert goals.measured.iloc[1] == "s1 0.20 of standard; s2 0.20 of standard"
+    # the goals hold only under every setting: the same tables judged on s1 alone
+    s1 = gu.goal_table(runs, vs_standard, vs_supervised, ["s1"], solve_goal=0.9, speed_goal=5.0, p_goal=0.01)
+    assert s1.met.astype(bool).to_numpy().reshape(3, 4)[1].tolist() == [True, True, False, False]
