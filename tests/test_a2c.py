@@ -331,19 +331,10 @@ def test_a_clip_longer_than_any_gradient_changes_nothing_and_a_short_one_does():
 
 
 def test_a_diverged_learner_whose_broken_greedy_walk_reaches_g_is_not_solved():
-    # weights that are already NaN: the greedy argmax then picks action 0 (LEFT) everywhere, and with
-    # G just left of S that walk "reaches the goal"; the guard must still report a divergence, never
-    # a solve, and the run must be censored at the cap like any unsolved run
-    from helpers.learners.a2c.train import _train_chunk, collect_results
+    # the guard must report a divergence, never a solve, and censor the run at the cap like any unsolved run
+    from diverged_run import nan_weight_run
 
-    desc = np.full((8, 8), "F")
-    desc[0, 1], desc[0, 0] = "S", "G"
-    tables = tables_from_maps(desc[None])
-    settings = A2CSettings(n_episodes=30)
-    params = np.full((1, layout.N_PARAMS), np.nan, np.float32)
-    disc = (np.zeros(0), np.zeros(1, np.int64), np.zeros((1, 0)))
-    out = _train_chunk((tables, params, learner_keys([0]), np.full((1, 64), -1), settings, disc))
+    tables, settings, params, res = nan_weight_run(30)
     assert kernel.greedy_reaches_goal(params[0], 1, tables.next_state[0], tables.terminal[0], tables.goal[0], 40)
-    res = collect_results([out], settings)
     assert res.diverged[0] and not res.solved[0]
     assert res.episodes[0] == 30 and res.stopped_at[0] == 1

@@ -165,20 +165,10 @@ def test_the_runs_table_shows_a_diverged_run_unsolved_and_censored_at_the_cap():
 
 
 def test_a_diverged_run_whose_broken_greedy_walk_reaches_g_is_unsolved_in_the_runs_table():
-    # the learner-level case of tests/test_a2c.py (NaN weights: argmax picks LEFT everywhere, and G is
-    # just left of S), carried through protocol.arm_runs
-    from helpers.learners.a2c import nets as layout
-    from helpers.learners.a2c.nets import learner_keys
-    from helpers.learners.a2c.train import _train_chunk, collect_results
+    # the learner-level case of tests/test_a2c.py, carried through protocol.arm_runs
+    from diverged_run import nan_weight_run
 
-    desc = np.full((8, 8), "F")
-    desc[0, 1], desc[0, 0] = "S", "G"
-    tables = tables_from_maps(desc[None])
-    settings = A2CSettings(n_episodes=30)
-    params = np.full((1, layout.N_PARAMS), np.nan, np.float32)
-    disc = (np.zeros(0), np.zeros(1, np.int64), np.zeros((1, 0)))
-    result = collect_results([_train_chunk((tables, params, learner_keys([0]), np.full((1, 64), -1), settings, disc))],
-                             settings)
+    tables, settings, _, result = nan_weight_run(30)
     row = ax.arm_runs(result, tables, None, np.array([[0]]), ["top"], [0], "s", "standard",
                       settings.max_eval_steps).iloc[0]
     assert row.diverged and not row.solved
