@@ -162,6 +162,21 @@ def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided
     return Test(float(res.statistic), float(res.pvalue))
 
 
+def sign_flip_floor(n, n_resamples=99_999):
+    """The smallest two-sided p :func:`sign_flip_test` can return for ``n`` nonzero paired differences:
+    2 / 2^n when it enumerates every sign pattern (2^n <= n_resamples), else 2 / (n_resamples + 1)."""
+    return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
+
+
+def p_text(p, raw=None, floor=None):
+    """A p-value as a sentence prints it: two significant digits, or "≤ p" when the test's raw p-value
+    ``raw`` (default: ``p`` itself) is at its resampling ``floor`` (:func:`sign_flip_floor`): then ``p``
+    (e.g. Holm's multiple of the floor) is a bound set by the number of resamples, not an estimate."""
+    raw = p if raw is None else raw
+    bound = floor is not None and raw <= floor * (1 + 1e-9)
+    return ("≤ " if bound else "") + f"{p:.2g}"
+
+
 def _mean(x, axis=-1):
     return np.mean(x, axis=axis)
 

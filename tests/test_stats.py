@@ -260,3 +260,16 @@ def test_holm_hand_computed():
         stats.adjust(p, ["a", "e"])
     with pytest.raises(ValueError):
         stats.adjust(p, ["a", "a"])
+
+
+def test_a_p_value_at_the_resampling_floor_prints_as_a_bound():
+    from helpers.stats import p_text, sign_flip_floor
+
+    assert sign_flip_floor(10) == 2 / 1024                       # every sign pattern enumerated
+    assert sign_flip_floor(100) == 2 / 100_000                   # Monte Carlo with 99,999 resamples
+    d = np.full(100, 0.5)                                        # every difference of one sign: p at the floor
+    p = stats.sign_flip_test(d).pvalue
+    assert p == pytest.approx(sign_flip_floor(100))
+    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100)) == "≤ 0.00018"   # Holm's 9 x floor: a bound
+    assert p_text(0.0123, raw=0.004, floor=sign_flip_floor(100)) == "0.012"
+    assert p_text(0.5) == "0.5"
