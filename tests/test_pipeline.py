@@ -307,3 +307,15 @@ def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
     assert pipeline.downstream("01") == list(stages.NOTEBOOKS)
     with pytest.raises(stages.PipelineError, match="--from: no notebook '9'"):
         pipeline.downstream("9")
+
+
+def test_a_notebook_without_exactly_one_tagged_cell_is_a_one_line_error(tmp_path):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")])
+    path = tmp_path / "09_none.ipynb"
+    nbformat.write(nb, str(path))
+    with pytest.raises(stages.PipelineError, match=r"needs exactly one cell tagged 'findings' \(has 0\)"):
+        stages.tagged_source(path, "findings")
+    with pytest.raises(stages.PipelineError, match=r"needs exactly one cell tagged 'parameters' \(has 0\)"):
+        stages.parameters_cell(path)

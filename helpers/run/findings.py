@@ -10,29 +10,18 @@ pipeline would run it, so a changed statement needs no rerun of the experiment.
 """
 import argparse
 
-import nbformat
-
 from helpers.run.pipeline import parameters, select
-from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError
-
-
-def tagged_source(notebook, tag):
-    """The source of ``notebook``'s one cell tagged ``tag``."""
-    nb = nbformat.read(str(NOTEBOOK_DIR / notebook), as_version=4)
-    cells = [c for c in nb.cells if tag in c.metadata.get("tags", [])]
-    if len(cells) != 1:
-        raise PipelineError(f"notebooks/{notebook} needs exactly one cell tagged {tag!r} (has {len(cells)})")
-    return cells[0].source
+from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, tagged_source
 
 
 def recompute(notebook, profile="paper", **folders):
     """Run ``notebook``'s parameters cell, the profile's injected values (and ``folders``, e.g.
     ``results_dir=...``, to write elsewhere), then its findings cell."""
     namespace = {}
-    exec(compile(tagged_source(notebook, "parameters"), f"{notebook}:parameters", "exec"), namespace)
+    exec(compile(tagged_source(NOTEBOOK_DIR / notebook, "parameters"), f"{notebook}:parameters", "exec"), namespace)
     namespace.update(parameters(notebook, profile))
     namespace.update(folders)
-    exec(compile(tagged_source(notebook, "findings"), f"{notebook}:findings", "exec"), namespace)
+    exec(compile(tagged_source(NOTEBOOK_DIR / notebook, "findings"), f"{notebook}:findings", "exec"), namespace)
 
 
 def main(argv=None):

@@ -34,16 +34,21 @@ class PipelineError(RuntimeError):
     """Bad input to the pipeline: a one-line message, printed before anything runs."""
 
 
-def parameters_cell(path):
-    """{name: value} assigned in the notebook's cell tagged ``parameters`` (literals only)."""
+def tagged_source(path, tag):
+    """The source of the one cell tagged ``tag`` in the notebook at ``path``."""
     import nbformat
 
     nb = nbformat.read(str(path), as_version=4)
-    cells = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    cells = [c for c in nb.cells if tag in c.metadata.get("tags", [])]
     if len(cells) != 1:
-        raise PipelineError(f"{relative(path)} needs exactly one cell tagged 'parameters' (has {len(cells)})")
+        raise PipelineError(f"{relative(path)} needs exactly one cell tagged {tag!r} (has {len(cells)})")
+    return cells[0].source
+
+
+def parameters_cell(path):
+    """{name: value} assigned in the notebook's cell tagged ``parameters`` (literals only)."""
     values = {}
-    for node in ast.parse(cells[0].source).body:
+    for node in ast.parse(tagged_source(path, "parameters")).body:
         if isinstance(node, ast.Assign):
             for target in node.targets:
                 values[target.id] = ast.literal_eval(node.value)
