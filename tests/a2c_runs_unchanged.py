@@ -25,6 +25,7 @@ from helpers.env.maps import target_maps  # noqa: E402
 from helpers.learners.a2c.train import train_a2c  # noqa: E402
 from helpers.generators.gans import load_generator  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
+from unchanged import first_difference  # noqa: E402  (tests/, the script's own folder)
 
 SEED, N_MAPS, REPS = 5, 6, 2
 
@@ -62,10 +63,9 @@ def main():
         return
     old = pd.read_csv(args.compare)
     for how, table in (("notebook 05's loop", runs), ("run_protocol", small_runs(through_protocol=True))):
-        new = pd.read_csv(pd.io.common.StringIO(table.to_csv(index=False)))
-        for column in old.columns:
-            if column not in new or not old[column].equals(new[column]):
-                sys.exit(f"runs differ in column {column!r} ({how})")
+        column, new = first_difference(old, table)
+        if column is not None:
+            sys.exit(f"runs differ in column {column!r} ({how})")
         print(f"equal ({how}): {len(old)} runs, all {len(old.columns)} columns of the old table "
               f"(new columns: {[c for c in new.columns if c not in old.columns]})")
 

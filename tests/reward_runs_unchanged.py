@@ -31,6 +31,7 @@ from helpers.experiments.reward import protocol as rx  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
 from helpers.learners.qlearning import QSettings  # noqa: E402
+from unchanged import first_difference  # noqa: E402
 
 SEED, N_REPEATS, SETTINGS = 5, 10, QSettings(n_episodes=60)
 
@@ -109,10 +110,9 @@ def main():
         return
     for name, frame in tables.items():
         old = pd.read_csv(Path(args.compare) / name)
-        new = pd.read_csv(pd.io.common.StringIO(frame.to_csv(index=False)))
-        for column in old.columns:
-            if column not in new or not old[column].equals(new[column]):
-                sys.exit(f"{name}: tables differ in column {column!r}")
+        column, new = first_difference(old, frame)
+        if column is not None:
+            sys.exit(f"{name}: tables differ in column {column!r}")
         print(f"{name}: equal, {len(old)} rows, all {len(old.columns)} columns of the old table "
               f"(new columns: {[c for c in new.columns if c not in old.columns]})")
 
