@@ -168,13 +168,14 @@ def sign_flip_floor(n, n_resamples=99_999):
     return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
 
 
-def p_text(p, raw=None, floor=None):
+def p_text(p, raw=None, floor=None, relation=False):
     """A p-value as a sentence prints it: two significant digits, or "≤ p" when the test's raw p-value
     ``raw`` (default: ``p`` itself) is at its resampling ``floor`` (:func:`sign_flip_floor`): then ``p``
-    (e.g. Holm's multiple of the floor) is a bound set by the number of resamples, not an estimate."""
+    (e.g. Holm's multiple of the floor) is a bound set by the number of resamples, not an estimate.
+    ``relation``: "= p" for a value, so that "Holm p {text}" reads right either way."""
     raw = p if raw is None else raw
     bound = floor is not None and raw <= floor * (1 + 1e-9)
-    return ("≤ " if bound else "") + f"{p:.2g}"
+    return ("≤ " if bound else "= " if relation else "") + f"{p:.2g}"
 
 
 def _mean(x, axis=-1):

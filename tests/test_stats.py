@@ -273,3 +273,5 @@ def test_a_p_value_at_the_resampling_floor_prints_as_a_bound():
     assert p_text(9 * p, raw=p, floor=sign_flip_floor(100)) == "≤ 0.00018"   # Holm's 9 x floor: a bound
     assert p_text(0.0123, raw=0.004, floor=sign_flip_floor(100)) == "0.012"
     assert p_text(0.5) == "0.5"
+    assert p_text(0.5, relation=True) == "= 0.5"                  # "Holm p = 0.5" ...
+    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100), relation=True) == "≤ 0.00018"   # ... "Holm p ≤ 0.00018"
