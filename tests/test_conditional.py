@@ -86,3 +86,71 @@ def test_deterministic_head_is_one_hot_and_stochastic_head_samples(data):
     probs = np.tile(np.array([0.1, 0.2, 0.3, 0.4]), (20000, 1))
     freq = np.bincount(C.draw_actions(probs, np.random.default_rng(0)), minlength=4) / 20000
     assert np.allclose(freq, [0.1, 0.2, 0.3, 0.4], atol=0.015)
+
+
+CONV = dict(conv_channels=8, conv_layers=2, vin_k=3, vin_q=4)
+
+
+def test_conv_trunks_read_the_planes_as_an_image_and_reload_with_plain_keras(data, tmp_path):
+    from helpers.generators.trunks import image_inputs
+    maps, policies = data
+    task = keras.Input((C.N_TASK,))
+    image = keras.Model(task, image_inputs(None, task, 0))(cd.task_planes(maps[:2])).numpy()
+    flat = maps[:2].reshape(2, 8, 8)
+    for c, plane in enumerate(("H", "S", "G")):
+        assert np.array_equal(image[..., c], (flat == plane).astype(np.float32))
+    for kind, arch in (("cvae", "vin"), ("cgan", "fcn"), ("supervised", "vin")):
+        s = C.CondSettings(name=f"t_{kind}_{arch}", kind=kind, arch=arch, iterations=3, **{**SMALL, **CONV})
+        gen = C.fit(s, *arrays(maps, policies), seed=0).generator
+        assert [t.name.split(":")[0] for t in gen.inputs] == (["task"] if kind == "supervised" else ["z", "task"])
+        loaded = keras.saving.load_model(save_generator(gen, tmp_path / f"{kind}_{arch}.keras"), compile=False)
+        tasks = cd.task_planes(maps[:3])
+        assert np.array_equal(C.sample_policies(gen, tasks, 2, seed=1), C.sample_policies(loaded, tasks, 2, seed=1))
+
+
+def test_value_iteration_module_shares_one_kernel_over_its_steps():
+    s = C.CondSettings(name="t_vin", kind="supervised", arch="vin", **{**SMALL, **CONV})
+    net = C.build_policy_net(s, latent=False)
+    steps = [l for l in net.layers if l.name == "vi_step"]
+    assert len(steps) == 1 and steps[0].kernel.shape == (3, 3, 2, CONV["vin_q"])
+    longer = C.build_policy_net(C.CondSettings(name="t_vin2", kind="supervised", arch="vin",
+                                               **{**SMALL, **CONV, "vin_k": 9}), latent=False)
+    assert longer.count_params() == net.count_params()   # more steps, the same weights
+
+
+def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
+    from helpers.experiments.conditional import protocol as cx
+    common = dict(SMALL, **CONV)
+    settings = cx.model_settings(common, {"cvae": dict(learning_rate=1e-3, iterations=7),
+                                          "cgan_det": dict(iterations=5), "cgan_stoch": dict(iterations=5)},
+                                 trunks={"vin": dict(vin_k=2)})
+    for key in ("cvae", "cvae_vin", "cgan_det", "cgan_stoch_vin"):
+        gen, base = settings[key], settings[cx.baseline_of(key)]
+        assert base.kind == "supervised" and base.arch == gen.arch and base.trunk == gen.trunk
+        assert (base.learning_rate, base.beta_1, base.iterations, base.batch_size) == \
+               (gen.learning_rate, gen.beta_1, gen.iterations, gen.batch_size)
+        g_net, b_net = C.build_policy_net(gen), C.build(base, 0)[0][0]
+        assert "z" not in [t.name.split(":")[0] for t in b_net.inputs]
+        g_layers = {l.name for l in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
+        assert g_layers == {l.name for l in b_net.layers}, key
+    assert cx.baseline_of("cgan_stoch") == cx.baseline_of("cgan_det") == "same_build_cgan"
+    assert cx.baseline_of("vae") is None and settings["supervised"].arch == "relu_mlp"
+    assert cx.source_name("same_build_cvae_vin", "deterministic") == "supervised, cVAE build [VIN] (argmax)"
+    with pytest.raises(ValueError, match="relu_mlp"):
+        C.CondSettings(kind="cvae", arch="relu_mlp")
+
+
+def test_the_stated_family_pairs_each_head_with_the_same_head_of_its_baseline_and_the_curve_keeps_order():
+    import pandas as pd
+    from helpers.experiments.conditional import protocol as cx
+    pairs = cx.comparisons(["cgan_det", "cgan_stoch_vin", "cvae", "vae", "same_build_cvae"], 800)
+    assert [(g, b) for _, g, b in pairs] == [
+        ("cGAN, deterministic head", "supervised, cGAN build (argmax)"),
+        ("cGAN (trained through samples) [VIN], stochastic head", "supervised, cGAN build [VIN] (sampled softmax)"),
+        ("cVAE, deterministic head", "supervised, cVAE build (argmax)"),
+        ("cVAE, stochastic head", "supervised, cVAE build (sampled softmax)")]
+    assert all(name.endswith(", 800 tasks") for name, _, _ in pairs) and len({n for n, _, _ in pairs}) == 4
+    table = pd.DataFrame({"source": ["a", "b", "a", "b"], "train tasks": [800, 800, 3200, 3200],
+                          **{m: [0.1, 0.2, 0.3, 0.4] for m in ("solve alone", "solve alone low", "solve alone high")}})
+    curve = cx.data_curve(table, ["b", "a"], metrics=("solve alone",))
+    assert list(curve["source"]) == ["b", "b", "a", "a"] and list(curve["train tasks"]) == [800, 3200, 800, 3200]

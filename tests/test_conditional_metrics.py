@@ -138,3 +138,63 @@ def test_baselines_registry_says_how_each_is_scored():
     # ranked: only the nearest (solving) policy counts toward solve alone; unranked: both do
     assert cx.score(nearest, held, edges, train["policy"], 50, 0, ranked=True, source="x")["solve alone"] == 1.0
     assert cx.score(nearest, held, edges, train["policy"], 50, 0, source="x")["solve alone"] == 0.5
+
+
+def snake():
+    """A hole-free walk that visits the cells row by row (right on even rows, left on odd ones)."""
+    from helpers.env.frozenlake import LEFT as L, RIGHT as R
+    p = np.empty(64, dtype=np.int8)
+    for r in range(8):
+        for c in range(8):
+            end = c == 7 if r % 2 == 0 else c == 0
+            p[r * 8 + c] = DOWN if end else (R if r % 2 == 0 else L)
+    return p
+
+
+def test_walk_outcomes_tell_solves_holes_loops_and_running_out():
+    from helpers.env.frozenlake import UP
+    a, holed = column_map(), column_map(hole_in_column=True)
+    open_map = place([], (0, 0), (7, 0))   # the snake reaches G only after 63 moves
+    up = np.full(64, UP, dtype=np.int8)    # from the top row, up bumps the wall: a revisit
+    bounce = all_down().copy()
+    bounce[2 * 8 + 3] = 0                   # LEFT at (2, 3), then RIGHT at (2, 2): a two-cell loop
+    bounce[2 * 8 + 2] = RIGHT
+    maps = np.stack([a, holed, a, a, open_map])
+    policies = np.stack([all_down(), all_down(), up, bounce, snake()])[:, None]
+    got = cm.walk_outcomes(policies, maps)[:, 0]
+    assert [cm.OUTCOMES[i] for i in got] == ["solves", "hole", "loop", "loop", "out of steps"]
+    assert cm.walk_outcomes(policies[4:], maps[4:], max_steps=63)[0, 0] == 0   # the snake solves given 63 moves
+    assert np.array_equal(got == 0, cm.solve_alone(policies, maps)[:, 0])
+    modes = cm.failure_modes(cm.walk_outcomes(policies, maps))
+    assert modes == {"failing samples": 4, "share hole": 0.25, "share loop": 0.5, "share out of steps": 0.25}
+
+
+def test_compare_and_holm_say_indistinguishable_unless_the_interval_excludes_zero():
+    rng = np.random.default_rng(0)
+    base = (rng.random(400) < 0.8).astype(float)
+    better = np.maximum(base, (rng.random(400) < 0.5))   # solves every map base solves, and more
+    same = base.copy()
+    same[:10] = 1 - same[:10]                            # a few maps swapped either way
+    rows = [{"comparison": "better", **cm.compare(better, base, 500, 0, n_resamples=999)},
+            {"comparison": "same", **cm.compare(same, base, 500, 0, n_resamples=999)},
+            {"comparison": "worse", **cm.compare(base, better, 500, 0, n_resamples=999)}]
+    table = cm.with_holm(rows).set_index("comparison")
+    assert table.loc["better", "low"] > 0 and table.loc["worse", "high"] < 0
+    assert list(table["verdict"]) == ["higher", "indistinguishable", "lower"]
+    assert (table["holm p"] >= table["p"]).all() and table.loc["better", "holm p"] > table.loc["better", "p"]
+    assert table.loc["better", "difference"] == pytest.approx((better - base).mean())
+    with pytest.raises(ValueError, match="same maps"):
+        cm.compare(base, base[:10], 10, 0)
+
+
+def test_overlap_counts_shared_maps_and_fixed_tie_break_is_one_policy():
+    a, b = column_map(), column_map(hole_in_column=True)
+    assert cd.overlap(np.stack([a, b]), np.stack([b]), np.stack([b, a])) == 2
+    assert cd.overlap(np.stack([a]), np.stack([b])) == 0
+    maps = np.stack([place([], (0, 0), (7, 7))])   # right and down are both optimal almost everywhere
+    first = cd.optimal_policies(maps, 0, n_per_map=5, tie_break="first")
+    drawn = cd.optimal_policies(maps, 0, n_per_map=5)
+    assert (first == first[:, :1]).all() and not (drawn == drawn[:, :1]).all()
+    assert cm.solve_alone(first, maps).all() and cm.solve_alone(drawn, maps).all()
+    with pytest.raises(ValueError, match="tie_break"):
+        cd.optimal_policies(maps, 0, tie_break="last")

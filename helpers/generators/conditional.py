@@ -1,5 +1,8 @@
 """Task-conditioned policy generators (notebook 06): a conditional GAN, a conditional
-VAE, an unconditional VAE and the supervised map -> policy network, in Keras 3.
+VAE, an unconditional VAE and supervised map -> policy networks, in Keras 3. A supervised net is
+either the 2 x 1024 ReLU MLP (``arch="relu_mlp"``) or a generator's own policy net without z
+(``build_policy_net(s, latent=False)``: the same-build baseline). The policy net's trunk is the
+dissertation's MLP or a convolutional one (:mod:`helpers.generators.trunks`).
 
 Shared conventions:
 
@@ -24,6 +27,7 @@ import pandas as pd
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.generators.gans import straight_through_one_hot
+from helpers.generators.trunks import ARCHS, conv_policy
 from helpers.tf_setup import keras, seed_everything, tf
 
 N_TASK = 3 * N_STATES
@@ -35,7 +39,9 @@ class CondSettings:
     """Hyper-parameters of one model (see the notebook's parameters cell)."""
 
     name: str = "cgan"
-    kind: str = "cgan"            # "cgan", "cvae", "vae" (unconditional) or "supervised"
+    kind: str = "cgan"            # "cgan", "cvae", "vae" (unconditional) or "supervised" (no z, no adversary)
+    arch: str = "mlp"             # policy net trunk: "mlp" (the dissertation's), "relu_mlp" (supervised only:
+                                  # 2 x 1024 ReLU), "fcn" or "vin" (helpers.generators.trunks)
     head: str = "deterministic"   # GAN only: which head the generator trains through
     latent_dim: int = 16
     trunk: tuple = (256, 512, 1024)
@@ -51,6 +57,16 @@ class CondSettings:
     mismatch_weight: float = 0.5  # cGAN: D also learns (real policy, wrong map) = fake (Reed et al.)
     gumbel_tau: float = 0.5       # cGAN, stochastic head: temperature of the straight-through Gumbel draw
     kl_weight: float = 1.0        # VAE: weight of KL(q(z|x) || N(0, I))
+    conv_channels: int = 64       # fcn: channels per layer; vin: channels of the feature layer
+    conv_layers: int = 8          # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
+    vin_k: int = 20               # vin: value-iteration steps
+    vin_q: int = 8                # vin: Q channels
+
+    def __post_init__(self):
+        if self.arch not in ARCHS:
+            raise ValueError(f"unknown arch {self.arch!r}: use one of {ARCHS}")
+        if self.arch == "relu_mlp" and self.kind != "supervised":
+            raise ValueError(f"arch 'relu_mlp' is the supervised network's; {self.kind} uses 'mlp', 'fcn' or 'vin'")
 
     @property
     def conditional(self):
@@ -106,9 +122,14 @@ def policy_output(x, name="action_probs"):
     return keras.layers.Softmax(axis=-1, name=name)(x)
 
 
-def build_policy_net(s):
-    """(z[, task]) -> action probabilities (batch, 64, 4): the generator / decoder."""
-    inputs = [keras.Input((s.latent_dim,), name="z")] + task_input(s)
+def build_policy_net(s, latent=True):
+    """(z[, task]) -> action probabilities (batch, 64, 4): the generator / decoder, on the trunk
+    ``s.arch``; ``latent=False``: the same net without z (the same-build supervised baseline)."""
+    z = [keras.Input((s.latent_dim,), name="z")] if latent else []
+    inputs = z + task_input(s)
+    if s.arch != "mlp":
+        out = conv_policy(s, z[0] if z else None, inputs[-1] if s.conditional else None)
+        return keras.Model(single(inputs), out, name=f"{s.name}_policy_net")
     x = join(inputs, "z_task")
     for k, units in enumerate(s.trunk, start=1):
         x = trunk_block(x, units, s, k, "g_")
@@ -272,7 +293,7 @@ def build(s, seed):
         nets = (build_encoder(s), build_policy_net(s))
         return nets, *vae_step(s, *nets)
     if s.kind == "supervised":
-        nets = (build_supervised(s),)
+        nets = (build_supervised(s) if s.arch == "relu_mlp" else build_policy_net(s, latent=False),)
         return nets, *supervised_step(s, *nets)
     raise ValueError(f"unknown model kind {s.kind!r}")
 

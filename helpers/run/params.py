@@ -63,6 +63,9 @@ QUARTERS = Rule("a whole number >= 4 and a multiple of 4 (a quarter per goal edg
                 lambda v: _int(v) and v >= 4 and v % 4 == 0)
 LAYER_LIST = Rule("a non-empty list of whole numbers >= 1 (layer widths)",
                   lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(k) and k >= 1 for k in v))
+PAIR_LIST = Rule("a non-empty list of [whole number >= 1, whole number >= 1] pairs (candidate sizes)",
+                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(
+                     isinstance(p, (list, tuple)) and len(p) == 2 and all(_int(k) and k >= 1 for k in p) for p in v))
 OPTIONAL_INDEX = Rule("None or a whole number >= 0", lambda v: v is None or (_int(v) and v >= 0))
 OPTIONAL_COUNT = Rule("None or a whole number >= 1", lambda v: v is None or (_int(v) and v >= 1))
 SCHEDULER = Rule("None or a Dask scheduler address (a non-empty string such as 'tcp://10.0.0.5:8786')",
@@ -118,7 +121,15 @@ RULES = {
         dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
         disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
         mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
-        kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT),
+        kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT,
+        roster_size=QUARTERS, n_resamples=COUNT, tie_breaks=names_from(lambda: {"random", "first"}, "tie-break rules"),
+        label_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "vae", "supervised", "same_build_cgan",
+                                           "same_build_cvae"}, "MLP model names"),
+        conv_trunks=Rule("a list of distinct conv trunks from ['fcn', 'vin'] (may be empty)", lambda v: isinstance(
+            v, (list, tuple)) and len(set(v)) == len(v) and set(v) <= {"fcn", "vin"}),
+        conv_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae"}, "conditional families"),
+        fcn_sizes=PAIR_LIST, vin_sizes=PAIR_LIST, vin_q=COUNT, sizing_iterations=COUNT, conv_iterations=COUNT,
+        conv_learning_rate=POSITIVE),
     "07_generators_in_use.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
         search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
@@ -159,6 +170,8 @@ RELATIONS = [
     ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
      "every name in goal_settings must also be in settings_names"),
     *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
+    ("06_conditional_generators.ipynb", ("roster_size", "train_sizes"), lambda r, t: r in t,
+     "roster_size must be one of train_sizes (its models are a point of the data curve)"),
 ]
 
 

@@ -65,10 +65,19 @@ def optimal_action_mask(maps):
     return np.where(best.any(axis=2, keepdims=True), best, fallback)
 
 
-def optimal_policies(maps, seed, n_per_map=1):
+TIE_BREAKS = ("random", "first")
+
+
+def optimal_policies(maps, seed, n_per_map=1, tie_break="random"):
     """(n, 64) (or (n, n_per_map, 64)) int8 shortest-path policies, each state's action drawn
-    uniformly at random among its optimal ones (:func:`optimal_action_mask`)."""
+    uniformly at random among its optimal ones (:func:`optimal_action_mask`); ``tie_break="first"``:
+    always the optimal action of lowest index (one fixed rule, the same on every map)."""
+    if tie_break not in TIE_BREAKS:
+        raise ValueError(f"unknown tie_break {tie_break!r}: use one of {TIE_BREAKS}")
     mask = optimal_action_mask(maps)
+    if tie_break == "first":
+        first = mask.argmax(axis=-1).astype(np.int8)
+        return first if n_per_map == 1 else np.repeat(first[:, None], n_per_map, axis=1)
     if n_per_map > 1:
         mask = np.broadcast_to(mask[:, None], (len(mask), n_per_map, *mask.shape[1:]))
     keys = np.where(mask, np.random.default_rng(seed).random(mask.shape), -1.0)
@@ -121,6 +130,13 @@ def fresh_maps(n_per_edge, exclude_maps, seed_base):
                 edges.append(edge)
                 got += 1
     return np.stack(maps), np.array(edges)
+
+
+def overlap(maps, *others):
+    """How many of ``maps`` (n, 8, 8) also occur in any of the map arrays ``others`` (counted by
+    content, independently of how the maps were drawn)."""
+    seen = {m.tobytes() for o in others for m in np.asarray(o, dtype="<U1")}
+    return int(sum(m.tobytes() in seen for m in np.asarray(maps, dtype="<U1")))
 
 
 def one_hot(policies):

@@ -18,15 +18,20 @@ Every source gives ``k`` policies per held-out map, an (m, k, 64) integer array.
 * **distinct solving routes**: how many different S -> G state sequences the solving
   policies among the k follow (0 if none solves).
 
-Intervals are percentile bootstraps over maps.
+Intervals are percentile bootstraps over maps. Two sources on the same maps are compared by their
+paired per-map difference (:func:`compare`): its map-bootstrap interval, a sign-flip p-value, Holm over
+the stated family. How a walk from S ends (:func:`walk_outcomes`): it solves, enters a hole, loops
+(comes back to a state it visited, a wall bump included) or runs out of steps.
 """
 import numpy as np
 import pandas as pd
 
+from helpers import stats
 from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, edge_states
-from helpers.env.policies import follow, reaches_goal
+from helpers.env.policies import follow, reaches_goal, walk
+from helpers.jit import njit
 
 MAX_STEPS = 40
 METRICS = ("solve alone", "any of k", "route validity", "safe states", "diversity", "novelty",
@@ -167,11 +172,66 @@ def same_edge_policies(goal_edges, train_edges, train_policies, k, seed):
     return out
 
 
-def failure_modes(policies, maps, solved, max_steps=MAX_STEPS):
-    """Shares of the failing samples that end in a hole, and that loop or run out of steps."""
-    tables = tables_from_maps(maps)
-    holes = tables.terminal & ~tables.goal
-    ends = [holes[i, follow(policies[i, j], tables.start[i], tables.next_state[i], tables.terminal[i], max_steps)[-1]]
-            for i, j in zip(*np.nonzero(~solved))]
-    n = max(len(ends), 1)
-    return {"failing samples": len(ends), "into a hole": sum(ends) / n, "loop or too long": 1 - sum(ends) / n}
+OUTCOMES = ("solves", "hole", "loop", "out of steps")
+
+
+def walk_outcomes(policies, maps, max_steps=MAX_STEPS):
+    """(m, k) int: how the walk of policy j from S on map i ends, an index into :data:`OUTCOMES`."""
+    m, k, _ = policies.shape
+    t = repeated_tables(maps, k)
+    out = _outcomes(np.asarray(policies, np.int64).reshape(m * k, -1), t.start, t.next_state, t.terminal, t.goal,
+                    max_steps)
+    return out.reshape(m, k)
+
+
+@njit(cache=True)
+def _outcomes(policies, start, next_state, terminal, goal, max_steps):
+    out = np.zeros(len(policies), np.int64)
+    for i in range(len(policies)):
+        path = walk(policies[i], start[i], next_state[i], terminal[i], max_steps)
+        last = path[-1]
+        if goal[i, last]:
+            out[i] = 0
+        elif terminal[i, last]:
+            out[i] = 1
+        else:
+            out[i] = 3
+            for s in path[:-1]:
+                if s == last:
+                    out[i] = 2
+    return out
+
+
+def failure_modes(outcomes):
+    """{failing samples, and the share of them per failure outcome} of (m, k) :func:`walk_outcomes`."""
+    failing = outcomes[outcomes > 0]
+    n = max(len(failing), 1)
+    return {"failing samples": int(len(failing)),
+            **{f"share {o}": float((failing == i).sum() / n) for i, o in enumerate(OUTCOMES) if i}}
+
+
+VERDICTS = ("higher", "lower", "indistinguishable")
+
+
+def compare(a, b, n_boot, seed, n_resamples=99_999):
+    """The paired per-map difference a - b (two (m,) arrays on the same maps): {difference, low, high
+    (map bootstrap), p (sign-flip), floor (the smallest p the test can give)}."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"paired per-map values differ in shape {a.shape} and {b.shape}: score both on the same maps")
+    est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
+    test = stats.sign_flip_test(a, b, n_resamples=n_resamples, seed=seed)
+    return {"difference": est.estimate, "low": est.low, "high": est.high, "p": test.pvalue,
+            "floor": stats.sign_flip_floor(int(np.count_nonzero(a - b)), n_resamples)}
+
+
+def with_holm(rows, alpha=0.05):
+    """Comparison rows (dicts with a unique 'comparison' name and 'p') as a table with the Holm p over
+    all of them (the family) and a verdict: 'higher' / 'lower' only when the interval excludes 0 and
+    Holm p < alpha, else 'indistinguishable'."""
+    table = pd.DataFrame(rows)
+    table["holm p"] = stats.adjust(dict(zip(table["comparison"], table["p"])), table["comparison"]).to_numpy()
+    sure = table["holm p"] < alpha
+    table["verdict"] = np.where(sure & (table["low"] > 0), "higher",
+                                np.where(sure & (table["high"] < 0), "lower", "indistinguishable"))
+    return table

@@ -3,6 +3,7 @@ generator family, the registry of baselines (:data:`BASELINES`), one source's sc
 curve and the display of the metrics table. The notebook holds the loops over them."""
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 from typing import Callable, NamedTuple
 
 import pandas as pd
@@ -13,55 +14,110 @@ from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
 
 GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "vae")
+CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae")
+# the same-build supervised baseline of each conditional family: its policy net with the latent and the
+# adversary (or the encoder) removed, trained on cross-entropy only with the same optimiser and budget
+SAME_BUILD = {"cgan_det": "same_build_cgan", "cgan_stoch": "same_build_cgan", "cvae": "same_build_cvae"}
 LABELS = {
     "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE", "vae": "VAE (unconditional)",
-    "supervised": "supervised",
+    "supervised": "supervised 2x1024 ReLU MLP", "same_build_cgan": "supervised, cGAN build",
+    "same_build_cvae": "supervised, cVAE build",
 }
+TRUNKS = {"mlp": "", "fcn": " [FCN]", "vin": " [VIN]"}
 
 
-def model_settings(common, per_kind):
-    """{family: CondSettings}: ``common`` fields for all, ``per_kind[family]`` on top."""
+def model_key(family, arch="mlp"):
+    """A model's name in the tables and its file name stem: the family, with ``_<arch>`` for a conv trunk."""
+    return family if arch == "mlp" else f"{family}_{arch}"
+
+
+def split_key(key):
+    """(family, arch) of a :func:`model_key`."""
+    family, _, arch = key.rpartition("_")
+    return (family, arch) if arch in ("fcn", "vin") else (key, "mlp")
+
+
+def baseline_of(key):
+    """The same-build baseline's key of a conditional generator's key (None for any other model)."""
+    family, arch = split_key(key)
+    return model_key(SAME_BUILD[family], arch) if family in SAME_BUILD else None
+
+
+def model_settings(common, per_kind, trunks=None, conv_families=CONDITIONAL):
+    """{model key: CondSettings}: ``common`` fields for all, ``per_kind[family]`` on top; each same-build
+    baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the
+    ``conv_families`` and their baselines again on each conv trunk, with those fields on top."""
     kinds = {"cgan_det": ("cgan", "deterministic"), "cgan_stoch": ("cgan", "stochastic"),
-             "cvae": ("cvae", "deterministic"), "vae": ("vae", "deterministic"),
-             "supervised": ("supervised", "stochastic")}
-    return {f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})})
-            for f, (k, h) in kinds.items()}
+             "cvae": ("cvae", "deterministic"), "vae": ("vae", "deterministic")}
+    out = {f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})}) for f, (k, h) in kinds.items()}
+    out["supervised"] = C.CondSettings(name="supervised", kind="supervised", head="stochastic", arch="relu_mlp",
+                                       **{**common, **per_kind.get("supervised", {})})
+    for arch, fields in {"mlp": {}, **(trunks or {})}.items():
+        for family in (CONDITIONAL if arch == "mlp" else conv_families):
+            key, base = model_key(family, arch), baseline_of(model_key(family, arch))
+            out[key] = replace(out[family], name=key, arch=arch, **fields)
+            if base not in out:
+                out[base] = replace(out[key], name=base, kind="supervised", head="stochastic")
+    return out
 
 
-def train(settings, data, seed, progress=None):
-    """Fit one model on one training set (optimal policies as targets)."""
-    return C.fit(settings, cd.task_planes(data["maps"]), cd.one_hot(data["policy"]),
+def targets_of(data, tie_break):
+    """The training targets of a collected set: its stored shortest-path policies with random tie-breaks,
+    or the ones of one fixed rule (the lowest-index optimal action)."""
+    return data["policy"] if tie_break == "random" else cd.optimal_policies(data["maps"], 0, tie_break=tie_break)
+
+
+def train(settings, data, seed, progress=None, tie_break="random"):
+    """Fit one model on one training set (shortest-path policies with ``tie_break`` as targets)."""
+    return C.fit(settings, cd.task_planes(data["maps"]), cd.one_hot(targets_of(data, tie_break)),
                  cd.decision_states(data["maps"]), seed, progress)
 
 
 def save_models(fitted, data_dir):
-    """Save every fitted model as ``models/conditional/<family>_<n>.keras`` under ``data_dir``, and each
-    cGAN's discriminator beside it as ``<family>_<n>_discriminator.keras`` (notebook 07 regularises an
-    actor with it). Returns {(family, n): the generator's path}."""
+    """Save every fitted model as ``models/conditional/<key>_<n>.keras`` under ``data_dir``, and each
+    cGAN's discriminator beside it as ``<key>_<n>_discriminator.keras`` (notebook 07 regularises an
+    actor with it). Returns {(key, n): the generator's path}."""
     paths = {}
-    for (family, n), f in fitted.items():
-        paths[(family, n)] = save_generator(f.generator, f"{data_dir}/models/conditional/{family}_{n}.keras")
+    for (key, n), f in fitted.items():
+        paths[(key, n)] = save_generator(f.generator, f"{data_dir}/models/conditional/{key}_{n}.keras")
         if f.discriminator is not None:
-            save_generator(f.discriminator, f"{data_dir}/models/conditional/{family}_{n}_discriminator.keras")
+            save_generator(f.discriminator, f"{data_dir}/models/conditional/{key}_{n}_discriminator.keras")
     return paths
 
 
-def heads_of(family):
-    """The heads a family is judged with: a VAE and the supervised net give both from one model."""
-    return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(family, C.HEADS)
+def heads_of(key):
+    """The heads a model is judged with: a VAE and a supervised net give both from one model."""
+    return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(split_key(key)[0], C.HEADS)
 
 
-def source_name(family, head):
-    """The metrics table's name of a family's samples through one head ("cVAE, deterministic head")."""
-    if family == "supervised":
-        return "supervised (argmax)" if head == "deterministic" else "supervised (sampled softmax)"
-    return f"{LABELS[family]}, {head} head"
+def source_name(key, head):
+    """The metrics table's name of a model's samples through one head ("cVAE [VIN], deterministic head")."""
+    family, arch = split_key(key)
+    label = LABELS[family] + TRUNKS[arch]
+    if family in ("supervised", "same_build_cgan", "same_build_cvae"):
+        return f"{label} ({'argmax' if head == 'deterministic' else 'sampled softmax'})"
+    return f"{label}, {head} head"
 
 
-def model_samples(fitted, family, maps, k, seed):
+def model_samples(fitted, key, maps, k, seed):
     """{source name: (m, k, 64) samples} of one fitted model, one entry per head."""
     tasks = cd.task_planes(maps)
-    return {source_name(family, h): C.sample_policies(fitted.generator, tasks, k, seed, head=h) for h in heads_of(family)}
+    return {source_name(key, h): C.sample_policies(fitted.generator, tasks, k, seed, head=h) for h in heads_of(key)}
+
+
+def comparisons(keys, size):
+    """The stated family of "generator vs baseline" comparisons of the generators ``keys`` at one size:
+    [(name, generator source, baseline source)], each generator head against the same head of its
+    same-build baseline."""
+    out = []
+    for key in keys:
+        base = baseline_of(key)
+        if base is None:
+            continue
+        for h in heads_of(key):
+            gen = source_name(key, h)
+            out.append((f"{gen} - {source_name(base, h)}, {size} tasks", gen, source_name(base, h)))
+    return out
 
 
 class Baseline(NamedTuple):
@@ -89,8 +145,11 @@ def score(policies, maps, edges, train_policies, n_boot, seed, ranked=False, **l
 
 
 def data_curve(table, sources, metrics=("solve alone", "any of k", "distinct solving routes")):
-    """Long table (source, train tasks, metric, mean, low, high) of ``metrics`` against training-set size."""
+    """Long table (source, train tasks, metric, mean, low, high) of ``metrics`` against training-set size,
+    the sources in the order given."""
     part = table[table["source"].isin(sources) & table["train tasks"].notna()]
+    part = part.assign(order=part["source"].map({s: i for i, s in enumerate(sources)})).sort_values(
+        ["order", "train tasks"], kind="stable")
     return pd.DataFrame([{"source": r["source"], "train tasks": int(r["train tasks"]), "metric": m, "mean": r[m],
                           "low": r[f"{m} low"], "high": r[f"{m} high"]} for _, r in part.iterrows() for m in metrics])
 
