@@ -57,9 +57,15 @@ def test_quick_profile_parameters_exist_and_make_the_run_smaller(notebook):
 
 def shrinks(quick, paper):
     """A quick value is a smaller whole number, or a list of whole numbers no longer and with a smaller largest;
-    or it pins a whole number where the paper run leaves None (resolved at run time, e.g. a worker count)."""
+    or it pins a whole number where the paper run leaves None (resolved at run time, e.g. a worker count);
+    or fewer of the paper run's names (e.g. notebook 06's models), or fewer or as many [a, b] pairs with a smaller
+    largest a and a smaller largest b (notebook 06's candidate sizes)."""
     if paper is None:
         return isinstance(quick, int)
+    if isinstance(quick, list) and isinstance(paper, list) and all(isinstance(v, str) for v in quick + paper):
+        return 0 < len(quick) < len(paper) and set(quick) <= set(paper)
+    if isinstance(quick, list) and isinstance(paper, list) and quick and all(isinstance(v, list) for v in quick + paper):
+        return len(quick) <= len(paper) and all(max(q[i] for q in quick) < max(p[i] for p in paper) for i in (0, 1))
     if isinstance(quick, list) and isinstance(paper, list):
         return (0 < len(quick) <= len(paper) and all(isinstance(v, int) for v in quick + paper)
                 and max(quick) < max(paper))

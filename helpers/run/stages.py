@@ -19,7 +19,7 @@ NOTEBOOKS = {
     "05_a2c_warm_start.ipynb": {"quick": dict(n_maps=4, runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
                                               check_maps=4, check_episodes=20, heldout_maps=4)},
     "06_conditional_generators.ipynb": {"quick": dict(train_sizes=[80, 160], roster_size=160, q_episodes=300,
-                                                      n_heldout=100, n_validation=40, n_boot=200, n_resamples=9999,
+                                                      n_heldout=100, n_validation=40, n_boot=200, n_resamples=999,
                                                       gan_iterations=40, vae_iterations=40, supervised_iterations=40,
                                                       label_families=["cvae"], conv_trunks=["vin"],
                                                       conv_families=["cvae"], vin_sizes=[[3, 8]], vin_q=4,
