@@ -123,7 +123,10 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
     common = dict(SMALL, **CONV)
     settings = cx.model_settings(common, {"cvae": dict(learning_rate=1e-3, iterations=7),
                                           "cgan_det": dict(iterations=5), "cgan_stoch": dict(iterations=5)},
-                                 trunks={"vin": dict(vin_k=2)})
+                                 trunks={"vin": dict(vin_k=2), "fcn": {}}, conv_families={"fcn": ["cvae"]})
+    assert {k for k in settings if k.endswith("_fcn")} == {"cvae_fcn", "same_build_cvae_fcn"}
+    assert {k for k in settings if k.endswith("_vin")} == {"cgan_det_vin", "cgan_stoch_vin", "cvae_vin",
+                                                           "same_build_cgan_vin", "same_build_cvae_vin"}
     for key in ("cvae", "cvae_vin", "cgan_det", "cgan_stoch_vin"):
         gen, base = settings[key], settings[cx.baseline_of(key)]
         assert base.kind == "supervised" and base.arch == gen.arch and base.trunk == gen.trunk

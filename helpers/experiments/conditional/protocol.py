@@ -43,17 +43,18 @@ def baseline_of(key):
     return model_key(SAME_BUILD[family], arch) if family in SAME_BUILD else None
 
 
-def model_settings(common, per_kind, trunks=None, conv_families=CONDITIONAL):
+def model_settings(common, per_kind, trunks=None, conv_families=None):
     """{model key: CondSettings}: ``common`` fields for all, ``per_kind[family]`` on top; each same-build
-    baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the
-    ``conv_families`` and their baselines again on each conv trunk, with those fields on top."""
+    baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the families
+    ``conv_families[arch]`` (default: every conditional family) and their baselines again on that conv
+    trunk, with those fields on top."""
     kinds = {"cgan_det": ("cgan", "deterministic"), "cgan_stoch": ("cgan", "stochastic"),
              "cvae": ("cvae", "deterministic"), "vae": ("vae", "deterministic")}
     out = {f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})}) for f, (k, h) in kinds.items()}
     out["supervised"] = C.CondSettings(name="supervised", kind="supervised", head="stochastic", arch="relu_mlp",
                                        **{**common, **per_kind.get("supervised", {})})
     for arch, fields in {"mlp": {}, **(trunks or {})}.items():
-        for family in (CONDITIONAL if arch == "mlp" else conv_families):
+        for family in (CONDITIONAL if arch == "mlp" else (conv_families or {}).get(arch, CONDITIONAL)):
             key, base = model_key(family, arch), baseline_of(model_key(family, arch))
             out[key] = replace(out[family], name=key, arch=arch, **fields)
             if base not in out:
