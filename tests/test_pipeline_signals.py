@@ -183,3 +183,52 @@ def current_umask():
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+DASK_STAGE = '''
+import os, time
+from pathlib import Path
+from helpers.parallel import connect, map_units
+Path(results_dir).mkdir(parents=True, exist_ok=True)
+with connect(n_workers=2) as client:   # GAN_RL_SCHEDULER, when set, names an outside scheduler
+    (Path(results_dir) / "pids.json").write_text(str([os.getpid()]))
+    done = [i for i, _ in map_units(time.sleep, [10 if mode == "sleep" else 0.1] * 4, client)]
+    print(f"{len(done)} units done")
+'''
+
+
+def make_dask_notebook(tmp):
+    params = new_code_cell('results_dir = "results"\nmode = "sleep"  # sleep | ok', metadata={"tags": ["parameters"]})
+    nb = new_notebook(cells=[params, new_code_cell(DASK_STAGE)],
+                      metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    (tmp / "notebooks").mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, str(tmp / "notebooks" / STAGE))
+    (tmp / "driver.py").write_text(DRIVER)
+
+
+def test_interrupting_a_stage_whose_dask_workers_are_busy_prints_only_the_pipeline_s_lines(tmp_path):
+    make_dask_notebook(tmp_path)
+    proc = start(tmp_path, grace=20)  # the pipeline's own grace: time for the cell to close its cluster
+    wait_for_pids(tmp_path, proc)
+    time.sleep(3.0)  # the units are running in the workers
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 128 + signal.SIGINT, (out, err)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[0] == "pipeline: got SIGINT; interrupting the running cell", err
+    assert "interrupted by SIGINT in cell 3" in lines[1], err
+    assert len(lines) == 3 and "Traceback" not in err and "distributed" not in err, err
+
+
+def test_a_stage_on_an_outside_scheduler_ends_without_kernel_noise(tmp_path):
+    from dask.distributed import LocalCluster
+
+    make_dask_notebook(tmp_path)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        proc = subprocess.Popen([sys.executable, str(tmp_path / "driver.py"), str(tmp_path), "--profile", "scratch",
+                                 "-p", "mode", "ok"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env={**os.environ, "GRACE": "5", "GAN_RL_SCHEDULER": cluster.scheduler_address})
+        out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, (out, err)
+    assert "4 units done" in out and f"on scheduler {cluster.scheduler_address}" in out, out
+    assert err.strip() == "" and "KeyboardInterrupt" not in out, (out, err)

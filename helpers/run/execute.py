@@ -257,6 +257,13 @@ def _ipc_kernel_manager():
             os.makedirs(jupyter_runtime_dir(), exist_ok=True)
             self.transport, self.ip = "ipc", os.path.join(jupyter_runtime_dir(), f"gan-rl-{uuid.uuid4().hex[:12]}")
 
+        async def _async_interrupt_kernel(self):
+            # jupyter_client sends SIGINT before every shutdown request. The stage has ended by then (or
+            # the Stopper has already interrupted it), so there is nothing to interrupt, and the signal
+            # only makes ipykernel log "KeyboardInterrupt caught in kernel" or drop a pending task.
+            if not self.shutting_down:
+                await super()._async_interrupt_kernel()
+
     return IPCKernelManager
 
 
