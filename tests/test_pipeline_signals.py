@@ -189,10 +189,18 @@ DASK_STAGE = '''
 import os, time
 from pathlib import Path
 from helpers.parallel import connect, map_units
+
+
+def busy(seconds):   # a unit that computes (as a learner does), not one that waits
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+
+
 Path(results_dir).mkdir(parents=True, exist_ok=True)
 with connect(n_workers=2) as client:   # GAN_RL_SCHEDULER, when set, names an outside scheduler
     (Path(results_dir) / "pids.json").write_text(str([os.getpid()]))
-    done = [i for i, _ in map_units(time.sleep, [10 if mode == "sleep" else 0.1] * 4, client)]
+    done = [i for i, _ in map_units(busy, [10 if mode == "sleep" else 0.1] * 4, client)]
     print(f"{len(done)} units done")
 '''
 
@@ -232,3 +240,16 @@ def test_a_stage_on_an_outside_scheduler_ends_without_kernel_noise(tmp_path):
     assert proc.returncode == 0, (out, err)
     assert "4 units done" in out and f"on scheduler {cluster.scheduler_address}" in out, out
     assert err.strip() == "" and "KeyboardInterrupt" not in out, (out, err)
+
+
+def test_the_kernel_s_stderr_passes_through_but_for_ipykernel_s_exit_race_message():
+    import io
+
+    from helpers.run.execute import kernel_stderr
+
+    race = ("Task was destroyed but it is pending!\n"
+            "task: <Task pending name='Task-7' coro=<Kernel.dispatch_control() running at kernelbase.py:372>>\n")
+    other = "Task was destroyed but it is pending!\ntask: <Task pending name='Task-8' coro=<my_job() running>>\n"
+    sink = io.StringIO()
+    kernel_stderr(io.BytesIO(("warning: a\n" + race + other + "Traceback (most recent call last):\n").encode()), sink)
+    assert sink.getvalue() == "warning: a\n" + other + "Traceback (most recent call last):\n"

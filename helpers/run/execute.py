@@ -9,6 +9,7 @@ and every process it started. The order of stages and their parameters are
 """
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -87,7 +88,8 @@ def end_processes(procs, timeout=3.0):
 
 class Stopper:
     """SIGINT/SIGTERM handling for a run: the first signal interrupts the running cell (SIGINT to
-    the kernel's process group, so the kernel's own workers get it too); if the stage has not
+    the kernel process alone: its Dask workers would print a traceback each, and the cell's own
+    exit closes them); if the stage has not
     ended after ``grace`` seconds, or on a second signal, the kernel and every process it
     started are ended. Processes are remembered when the signal arrives, so workers whose
     kernel dies are still found."""
@@ -127,7 +129,7 @@ class Stopper:
         for p in list(self.known.values()):
             try:
                 if "ipykernel" in " ".join(p.cmdline()):
-                    os.killpg(os.getpgid(p.pid), signal.SIGINT)
+                    os.kill(p.pid, signal.SIGINT)
             except (OSError, Exception):  # noqa: BLE001 - a process may have ended meanwhile
                 pass
         threading.Thread(target=self._watchdog, daemon=True).start()
@@ -242,6 +244,30 @@ def _write_notebook(nb, path):
         nbformat.write(nb, str(tmp))
 
 
+EXIT_RACE = ("Task was destroyed but it is pending!", "task: <Task pending name=")  # and "Kernel.dispatch_control"
+
+
+def kernel_stderr(source, sink):
+    """Copy the kernel's stderr (bytes, line by line) to ``sink``, all but one message: ipykernel's
+    "Task was destroyed but it is pending!" about its control-channel task (two lines), which it
+    prints when it exits during that task's wait (after an interrupted cell) and which says nothing."""
+    held = None
+    for raw in iter(source.readline, b""):
+        line = raw.decode(errors="replace")
+        if held is not None:
+            if not (line.startswith(EXIT_RACE[1]) and "Kernel.dispatch_control" in line):
+                sink.write(held + line)
+            held = None
+        elif line.startswith(EXIT_RACE[0]):
+            held = line
+        else:
+            sink.write(line)
+        sink.flush()
+    if held is not None:
+        sink.write(held)
+        sink.flush()
+
+
 def _ipc_kernel_manager():
     """A kernel manager that talks to the kernel over local IPC sockets (in Jupyter's runtime folder)
     instead of TCP ports: nothing else on the network can reach the kernel, and the kernel no longer
@@ -256,6 +282,12 @@ def _ipc_kernel_manager():
             super().__init__(**kwargs)
             os.makedirs(jupyter_runtime_dir(), exist_ok=True)
             self.transport, self.ip = "ipc", os.path.join(jupyter_runtime_dir(), f"gan-rl-{uuid.uuid4().hex[:12]}")
+
+        async def _async_launch_kernel(self, kernel_cmd, **kw):
+            # the kernel's own stderr passes through a filter (kernel_stderr) instead of straight to ours
+            await super()._async_launch_kernel(kernel_cmd, **{**kw, "stderr": subprocess.PIPE})
+            threading.Thread(target=kernel_stderr, args=(self.provisioner.process.stderr, sys.stderr),
+                             daemon=True).start()
 
         async def _async_interrupt_kernel(self):
             # jupyter_client sends SIGINT before every shutdown request. The stage has ended by then (or
