@@ -15,6 +15,9 @@ Conventions, stated once:
   episode cap; the restricted mean is the area under the survival curve up to that cap.
 * **Intervals** are percentile bootstrap intervals (:func:`scipy.stats.bootstrap`), 95% by
   default, seeded.
+* **Competing risks.** A run ends in one of several ways (solved, diverged), or is censored.
+  :func:`cumulative_incidence` (Aalen-Johansen, by statsmodels) gives the share of runs ended
+  by each cause by each time; without censoring before the last time it is the plain share.
 * **Multiplicity.** :func:`adjust` takes the family of tests explicitly, by name.
 """
 from typing import NamedTuple
@@ -22,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 from scipy import stats
+from statsmodels.duration.survfunc import CumIncidenceRight
 from statsmodels.stats.multitest import multipletests
 
 DESCRIBE_ROWS = ["count", "infinite", "mean", "finite mean", "std", "min", "25%", "50%", "75%", "max"]
@@ -165,6 +169,7 @@ def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided
 def sign_flip_floor(n, n_resamples=99_999):
     """The smallest two-sided p :func:`sign_flip_test` can return for ``n`` nonzero paired differences:
     2 / 2^n when it enumerates every sign pattern (2^n <= n_resamples), else 2 / (n_resamples + 1)."""
+    n = int(n)  # a numpy integer would overflow in 2 ** n
     return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
 
 
@@ -234,6 +239,27 @@ def logrank(time, event, group):
         return NO_EVIDENCE
     res = stats.logrank(_censored(time[group], event[group]), _censored(time[~group], event[~group]))
     return Test(float(res.statistic), float(res.pvalue))
+
+
+def cumulative_incidence(time, cause, causes, grid):
+    """Competing risks: (len(grid) x len(causes)) frame of the cumulative incidence of each cause
+    by each time of ``grid``: the share of runs that ended by that cause at or before it,
+    Aalen-Johansen (:class:`statsmodels.duration.survfunc.CumIncidenceRight`), so runs censored
+    early leave the risk set instead of counting as "not yet". ``cause`` holds, per run, the name
+    of the cause that ended it at ``time``, or None for a run censored then (e.g. at the cap)."""
+    time, cause = np.asarray(time, dtype=float), np.asarray(cause, dtype=object)
+    unknown = set(cause[cause != None]) - set(causes)  # noqa: E711 - elementwise
+    if unknown:
+        raise ValueError(f"cause(s) {sorted(unknown)} not among {list(causes)}")
+    code = np.array([0 if c is None else list(causes).index(c) + 1 for c in cause])
+    out = pd.DataFrame(0.0, index=pd.Index(grid, name="time"), columns=list(causes))
+    if code.any():
+        with np.errstate(divide="ignore", invalid="ignore"):  # its variance formula divides by n - d
+            fit = CumIncidenceRight(time, code)
+        for k, curve in enumerate(fit.cinc):
+            at = np.searchsorted(fit.times, out.index.to_numpy(dtype=float), side="right") - 1
+            out.iloc[:, k] = np.where(at >= 0, curve[np.maximum(at, 0)], 0.0)
+    return out
 
 
 def _censored(time, event):

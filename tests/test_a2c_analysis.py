@@ -57,15 +57,39 @@ def test_survival_counts_only_solved_runs():
     assert (np.diff(surv.to_numpy(), axis=0) >= 0).all()
 
 
-def test_arm_summary_rates_and_the_solved_rate_of_runs_that_did_not_diverge():
+def test_arm_summary_rates_count_every_run():
     runs = toy_runs()
-    runs.loc[(runs.arm == "gan") & (runs["map"] == 1), "diverged"] = True  # gan's 1 solve on map 1 is lost...
+    runs.loc[(runs.arm == "gan") & (runs["map"] == 1), "diverged"] = True  # gan's 1 solve on map 1 is lost
     runs.loc[(runs.arm == "gan") & (runs["map"] == 1), "solved"] = False
     summary = an.arm_summary(runs, n_boot=50)
     gan = summary.loc[an.ARM_LABELS["gan"]]
     assert gan["solved rate"] == 0.5 and gan["diverged"] == 0.5
-    assert gan["solved, not diverged"] == 1.0  # ... and the 3 runs left all solved
-    assert summary.loc[an.ARM_LABELS["standard"], "solved, not diverged"] == 0.5
+    assert parse_ci(gan["diverged 95% CI"]) == (0.0, 1.0)  # two maps: all of map 1's runs diverged, none of map 0's
+    assert "solved, not diverged" not in summary.columns  # it conditioned on an outcome of the arm
+
+
+# ----------------------------------------------------------------------------- competing risks
+def test_incidence_is_the_share_of_all_runs_ended_by_each_cause():
+    runs = pd.DataFrame(dict(setting="s", arm="gan", map=0, rep=range(4),
+                             solved=[True, False, False, False], diverged=[False, True, True, False],
+                             episodes=[30, 1000, 1000, 1000], stopped_at=[30, 10, 50, 1000]))
+    inc = an.incidence(runs, cap=60).set_index("episode")
+    assert inc.loc[9, "diverged"] == 0 and inc.loc[10, "diverged"] == 0.25 and inc.loc[50, "diverged"] == 0.5
+    assert inc.loc[29, "solved"] == 0 and inc.loc[30, "solved"] == 0.25 and inc.loc[60, "solved"] == 0.25
+    # not conditional on surviving the other cause: solved by the cap is 1 of 4 runs, not 1 of the 2 undiverged
+    assert inc.loc[60, ["solved", "diverged"]].sum() == 0.75
+    assert list(inc.columns[:2]) == ["setting", "arm"] and len(inc) == 60
+
+
+def test_cumulative_incidence_leaves_censored_runs_out_of_the_risk_set():
+    from helpers.stats import cumulative_incidence
+
+    # 4 runs: one censored at 2, then one solves at 3 among the 3 still at risk, one diverges at 4
+    inc = cumulative_incidence([1, 2, 3, 4], ["solved", None, "solved", "diverged"], ("solved", "diverged"), [1, 2, 3, 4])
+    np.testing.assert_allclose(inc["solved"], [0.25, 0.25, 0.25 + 0.75 / 2, 0.625])
+    np.testing.assert_allclose(inc["diverged"], [0, 0, 0, 0.375])
+    with pytest.raises(ValueError, match="cause"):
+        cumulative_incidence([1], ["won"], ("solved", "diverged"), [1])
 
 
 # ----------------------------------------------------------------------------- map-level inference
@@ -77,8 +101,8 @@ def test_map_outcomes_known_values():
     # no censoring before the cap: the restricted mean is the plain mean of the episodes
     assert per.loc[(0, "gan"), "rmst"] == pytest.approx((90 + 100 + 300) / 3)
     assert per.loc[(1, "gan"), "rmst"] == pytest.approx((1000 + 400 + 1000) / 3)
-    assert per.loc[(1, "standard"), "diverged"] == 1.0 and np.isnan(per.loc[(1, "standard"), "solved_not_diverged"])
-    assert per.loc[(0, "standard"), "solved_not_diverged"] == 1.0
+    assert per.loc[(1, "standard"), "diverged"] == 1.0 and per.loc[(0, "standard"), "diverged"] == 0.0
+    assert set(per.columns) == set(an.OUTCOMES)
 
 
 def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
@@ -120,11 +144,21 @@ def test_more_runs_on_the_same_maps_add_no_map_level_evidence():
     assert an.run_level_p(many, "gan") < an.run_level_p(few, "gan") < p_few
 
 
-def test_holm_over_the_stated_family():
-    table = an.comparisons(pd.concat([paired_runs(setting="a"), paired_runs(gain=0.25, setting="b")]), n_boot=100)
-    held = an.with_holm(table)
-    np.testing.assert_allclose(held["Holm p"], multipletests(table.p, method="holm")[1])
-    assert len(held) == 2 * 1 * (len(an.OUTCOMES) + 1)
+def test_holm_runs_over_the_declared_primary_endpoints_and_separately_over_the_secondary_tests():
+    runs = pd.concat([paired_runs(setting="a"), paired_runs(gain=0.25, setting="b")])
+    held = an.with_holm(an.comparisons(runs, n_boot=100, primary_settings=["a"]))
+    family = held.family.to_dict()
+    assert family == {**{name: "secondary" for name in held.index},
+                      "a: gan vs standard, solved rate": "primary",
+                      "a: gan vs standard, divergence rate": "none",   # no run diverged in either arm
+                      "b: gan vs standard, divergence rate": "none"}, family
+    for kind in ("primary", "secondary"):
+        part = held[held.family == kind]
+        np.testing.assert_allclose(part["Holm p"], multipletests(part.p, method="holm")[1])
+    assert held.loc[held.family == "none", "Holm p"].isna().all()
+    # one primary test: Holm leaves it as it is; over every row it would be multiplied
+    primary = held.loc["a: gan vs standard, solved rate"]
+    assert primary["Holm p"] == primary.p < multipletests(held.p, method="holm")[1][list(held.index).index(primary.name)]
 
 
 def test_dispersion_ratio_of_all_or_nothing_maps():
@@ -192,8 +226,7 @@ def test_the_per_arm_solved_interval_resamples_maps_not_runs():
     np.testing.assert_allclose([low, high], exact, atol=0.006)  # the table prints 2 decimals
     np.testing.assert_allclose([low, high], mine, atol=1 / n_maps)
     assert high - low > 2.5 * (per_run[1] - per_run[0])
-    # the same for the runs that did not diverge (none did here)
-    assert parse_ci(summary.loc[an.ARM_LABELS["standard"], "not diverged 95% CI"]) == (low, high)
+    assert parse_ci(summary.loc[an.ARM_LABELS["standard"], "diverged 95% CI"]) == (0.0, 0.0)  # none diverged
 
 
 def test_the_paired_difference_interval_resamples_maps_not_runs():

@@ -267,6 +267,7 @@ def test_a_p_value_at_the_resampling_floor_prints_as_a_bound():
 
     assert sign_flip_floor(10) == 2 / 1024                       # every sign pattern enumerated
     assert sign_flip_floor(100) == 2 / 100_000                   # Monte Carlo with 99,999 resamples
+    assert sign_flip_floor(np.int64(100)) == 2 / 100_000         # a count read from a table (2 ** 100 overflows int64)
     d = np.full(100, 0.5)                                        # every difference of one sign: p at the floor
     p = stats.sign_flip_test(d).pvalue
     assert p == pytest.approx(sign_flip_floor(100))

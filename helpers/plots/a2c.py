@@ -1,4 +1,4 @@
-"""Figures of notebook 05: survival by setting, arm differences, an example map."""
+"""Figures of notebook 05: survival and competing risks by setting, arm differences, an example map."""
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -15,6 +15,32 @@ def plot_survival_by_setting(runs, names, n_episodes, warm_start, labels=None):
         draw_survival(ax, survival(runs[runs.setting == name], n_episodes), labels, title=f"setting: {name}")
         ax.axvline(warm_start, color="grey", lw=0.8, ls="--")
     fig.tight_layout()
+    return fig
+
+
+def plot_cumulative_incidence(incidence, names, warm_start, labels=None):
+    """Competing risks, one panel per named setting: per arm (one colour each), the share of runs solved
+    by each episode (solid) and the share diverged (dashed); ``incidence`` from
+    helpers.experiments.a2c.analysis.incidence. An arm's two curves add up to the share of its runs that
+    have ended; the rest are still running."""
+    from matplotlib.lines import Line2D
+
+    fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 4.0), squeeze=False, sharey=True)
+    arms = list(dict.fromkeys(incidence.arm))
+    for ax, name in zip(axes[0], names):
+        sub = incidence[incidence.setting == name]
+        for k, arm in enumerate(arms):
+            g = sub[sub.arm == arm]
+            ax.plot(g.episode, g.solved, color=f"C{k}")
+            ax.plot(g.episode, g.diverged, color=f"C{k}", ls="--")
+        ax.axvline(warm_start, color="grey", lw=0.8, ls=":")
+        ax.set(title=f"setting: {name}", xlabel="episode", ylim=(0, None))
+    axes[0][0].set_ylabel("cumulative incidence (share of all runs)")
+    handles = [Line2D([], [], color=f"C{k}", label=(labels or {}).get(a, a)) for k, a in enumerate(arms)]
+    handles += [Line2D([], [], color="black", label="solved"), Line2D([], [], color="black", ls="--", label="diverged"),
+                Line2D([], [], color="grey", ls=":", label="end of warm start")]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
 
 

@@ -109,8 +109,8 @@ RULES = {
                                        **_Q_LEARNING),
     "05_a2c_warm_start.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT, n_episodes=COUNT,
-        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"), **_A2C,
-        n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
+        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"),
+        primary_settings=names_from(_a2c_settings, "setting names"), **_A2C, n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
     "06_conditional_generators.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
         collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
@@ -153,6 +153,8 @@ RELATIONS = [
     ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
      lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
     *_warm_start_relations("05_a2c_warm_start.ipynb"),
+    ("05_a2c_warm_start.ipynb", ("primary_settings", "settings_names"), lambda p, s: set(p) <= set(s),
+     "every name in primary_settings must also be in settings_names"),
     *_warm_start_relations("07_generators_in_use.ipynb"),
     ("07_generators_in_use.ipynb", ("latent_budget", "n_episodes"), lambda b, n: b < n,
      "latent_budget must be smaller than n_episodes (its episodes are charged to the run)"),

@@ -7,7 +7,9 @@ Each notebook's cell tagged ``findings`` writes ``results/NN_findings.md`` (its 
 and ``results/NN_tables.md`` (its tables); this module only copies the statements between the
 README's ``<!-- findings:start -->`` / ``<!-- findings:end -->`` markers, and puts a link to each
 tables file and the wall time of each stage (``results/pipeline_timings.json``) between
-``<!-- results:start -->`` / ``<!-- results:end -->``. It computes nothing of its own.
+``<!-- results:start -->`` / ``<!-- results:end -->``, with, per stage, whether the executed copy in
+``results/`` ran the notebook's current code (:func:`executed_copy`): a copy made from an earlier
+version of the notebook says so there, instead of looking fresh. It computes nothing of its own.
 """
 import argparse
 import json
@@ -17,7 +19,7 @@ from pathlib import Path
 from helpers.artifacts import atomic_path
 from helpers.markdown import findings_paths
 from helpers.paths import repo_path
-from helpers.run.stages import NOTEBOOKS, PipelineError
+from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 FINDINGS_START, FINDINGS_END = "<!-- findings:start -->", "<!-- findings:end -->"
@@ -46,16 +48,37 @@ def findings_markdown(results_dir="results"):
     return "\n\n".join(parts)
 
 
+def _code_cells(path):
+    cells = json.loads(Path(path).read_text())["cells"]
+    return ["".join(c["source"]) for c in cells
+            if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+
+
+def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
+    """Whether ``results_dir/notebook`` (the executed copy) ran the code cells of ``notebook_dir/notebook``
+    as they are now: "current", "not produced yet", or how many of the notebook's code cells it ran differently."""
+    executed = repo_path(results_dir) / notebook
+    if not executed.exists():
+        return "not produced yet"
+    now, then = _code_cells(repo_path(notebook_dir) / notebook), _code_cells(executed)
+    if now == then:
+        return "current"
+    differ = sum(a != b for a, b in zip(now, then)) + abs(len(now) - len(then))
+    return (f"**from an earlier version of the notebook** ({differ} of its {len(now)} code cells differ); its tables are "
+            "that run's, its statement is recomputed from them by the current findings cell")
+
+
 def results_markdown(results_dir="results"):
-    """Links to each stage's tables and the wall time of each stage of the last paper run."""
+    """Links to each stage's tables, whether its executed copy is current, and the wall time of each stage
+    of the last paper run."""
     results_dir = repo_path(results_dir)
     rows = []
     for notebook in NOTEBOOKS:
         tables = findings_paths(results_dir, notebook)[1]
         shown = f"[{results_dir.name}/{tables.name}]({results_dir.name}/{tables.name})" if tables.exists() \
             else "not produced yet"
-        rows.append(f"| `{notebook}` | {shown} |")
-    parts = ["| notebook | its tables |\n|---|---|\n" + "\n".join(rows)]
+        rows.append(f"| `{notebook}` | {shown} | {executed_copy(notebook, results_dir)} |")
+    parts = ["| notebook | its tables | its executed copy in results/ |\n|---|---|---|\n" + "\n".join(rows)]
     timings_file = results_dir / "pipeline_timings.json"
     if timings_file.exists():
         content = json.loads(timings_file.read_text())

@@ -6,8 +6,11 @@ rep j of every arm shares its seed. So every comparison here is made over maps: 
 per map and arm, the paired per-map difference (arm minus standard), a map-bootstrap interval
 of its mean and a sign-flip test over maps (:mod:`helpers.stats`); episodes-to-solve is compared
 by a log-rank test stratified by map. Unsolved runs, diverged ones included, are censored at
-the episode cap. Holm's correction runs over the family of every test of :func:`comparisons`
-(all settings, arms and outcomes).
+the episode cap for episodes-to-solve; solving and diverging are also competing outcomes of a run
+(:func:`incidence`). The primary endpoints are declared before the run (the notebook's
+``primary_settings``): per such setting and warm-start arm, the paired per-map solved-rate
+difference. Holm's correction runs over them; every other test is secondary, with Holm's correction
+over the secondary family, and a test whose per-map differences are all zero is no test at all.
 """
 import numpy as np
 import pandas as pd
@@ -22,8 +25,9 @@ OUTCOMES = {
     "solved": "solved rate",
     "rmst": "restricted mean episodes-to-solve",
     "diverged": "divergence rate",
-    "solved_not_diverged": "solved rate of the runs that did not diverge",
 }
+PRIMARY_OUTCOME = "solved"   # the outcome of the primary endpoints (per primary setting and warm-start arm)
+ENDS = ("solved", "diverged")  # how a run can end before the cap: the competing risks of incidence()
 SURVIVAL = "episodes-to-solve (survival)"
 
 
@@ -87,19 +91,17 @@ def bootstrap_ci(runs, column, statistic, n_boot, seed, level=0.95):
 
 def arm_summary(runs, n_boot=1000, seed=0):
     """Per arm over all runs: solved rate and median episodes-to-solve with map-bootstrap 95% CIs
-    (censored runs count as the cap, so a median at the cap means 'not solved'), the divergence
-    rate, and the solved rate of the runs that did not diverge (map-bootstrap CI)."""
+    (censored runs count as the cap, so a median at the cap means 'not solved'), and the divergence
+    rate with its map-bootstrap CI."""
     rows = {}
     for arm, g in runs.groupby("arm", sort=False):
         rate_ci = bootstrap_ci(g, "solved", np.mean, n_boot, seed)
         med_ci = bootstrap_ci(g, "episodes", np.median, n_boot, seed)
-        ok = g[~g.diverged]
-        ok_ci = bootstrap_ci(ok, "solved", np.nanmean, n_boot, seed) if ok["map"].nunique() > 1 else (np.nan,) * 2
+        div_ci = bootstrap_ci(g, "diverged", np.mean, n_boot, seed)
         rows[ARM_LABELS.get(arm, arm)] = {
             "runs": len(g), "solved rate": g.solved.mean(), "solved 95% CI": f"{rate_ci[0]:.2f}-{rate_ci[1]:.2f}",
             "median episodes": g.episodes.median(), "median 95% CI": f"{med_ci[0]:.0f}-{med_ci[1]:.0f}",
-            "diverged": g.diverged.mean(), "solved, not diverged": ok.solved.mean() if len(ok) else np.nan,
-            "not diverged 95% CI": f"{ok_ci[0]:.2f}-{ok_ci[1]:.2f}",
+            "diverged": g.diverged.mean(), "diverged 95% CI": f"{div_ci[0]:.2f}-{div_ci[1]:.2f}",
             "warm policy alone solves": g.warm_policy_solves.mean(),
         }
     return pd.DataFrame(rows).T
@@ -114,17 +116,30 @@ def per_map(runs, how, values="episodes"):
 def map_outcomes(runs, cap):
     """One row per (map, arm) with the outcomes of OUTCOMES: solved rate; restricted mean
     episodes-to-solve (area under the Kaplan-Meier curve up to ``cap``, unsolved runs censored
-    there); divergence rate; solved rate of the runs that did not diverge (NaN if all did)."""
+    there); divergence rate."""
     rows = []
     for (m, arm), g in runs.groupby(["map", "arm"], sort=True):
-        kept = g.solved[~g.diverged.to_numpy()]
         rows.append({"map": m, "arm": arm, "solved": g.solved.mean(),
-                     "rmst": stats.restricted_mean(g.episodes, g.solved, cap), "diverged": g.diverged.mean(),
-                     "solved_not_diverged": kept.mean() if len(kept) else np.nan})
+                     "rmst": stats.restricted_mean(g.episodes, g.solved, cap), "diverged": g.diverged.mean()})
     return pd.DataFrame(rows)
 
 
-def comparisons(runs, cap=None, n_boot=2000, seed=0):
+def incidence(runs, cap):
+    """Solving and diverging as competing risks: one row per (setting, arm, episode 1..cap) with the
+    cumulative incidence of each of ENDS (:func:`helpers.stats.cumulative_incidence`): the share of
+    the arm's runs that had solved, or diverged, by that episode. A diverged run ends at its
+    ``stopped_at`` episode; a run that reaches the cap unsolved is censored there, so nothing is
+    censored before the cap and these are exact shares (not conditional on not diverging)."""
+    frames, grid = [], np.arange(1, cap + 1)
+    for (setting, arm), g in runs.groupby(["setting", "arm"], sort=False):
+        cause = np.where(g.solved, "solved", np.where(g.diverged, "diverged", None))
+        time = np.where(g.diverged & ~g.solved, g.stopped_at, g.episodes)
+        curve = stats.cumulative_incidence(time, cause, ENDS, grid)
+        frames.append(curve.rename_axis("episode").reset_index().assign(setting=setting, arm=arm))
+    return pd.concat(frames, ignore_index=True)[["setting", "arm", "episode", *ENDS]]
+
+
+def comparisons(runs, cap=None, n_boot=2000, seed=0, primary_settings=()):
     """Every warm-start arm against standard, one row per test: for each outcome of OUTCOMES
     the mean over maps of the paired per-map difference (arm minus standard) with its
     map-bootstrap 95% CI and a sign-flip test over maps (maps where the outcome is undefined
@@ -132,7 +147,9 @@ def comparisons(runs, cap=None, n_boot=2000, seed=0):
     stratified by map (``difference``: its z, > 0 when the arm solves sooner). ``runs`` may
     hold several settings (column ``setting``); each is compared within itself. ``cap``: the
     episode cap (default: the largest episodes-to-solve, which is the cap whenever a run was
-    censored, and gives the same restricted means when none was)."""
+    censored, and gives the same restricted means when none was). Column ``family``: "primary"
+    for the solved rate in a setting of ``primary_settings``, "none" for a test without evidence
+    (every per-map difference zero, or a log-rank test without a solve), else "secondary"."""
     rows = []
     for setting, sub in runs.groupby("setting", sort=False):
         per = map_outcomes(sub, sub.episodes.max() if cap is None else cap)
@@ -142,13 +159,16 @@ def comparisons(runs, cap=None, n_boot=2000, seed=0):
                 both = x[outcome].notna() & y[outcome].notna()
                 a, b = x.loc[both, outcome], y.loc[both, outcome]
                 est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
-                rows.append({"setting": setting, "arm": arm, "outcome": label, "maps": int(both.sum()),
+                family = ("none" if (a.to_numpy() == b.to_numpy()).all() else
+                          "primary" if setting in primary_settings and outcome == PRIMARY_OUTCOME else "secondary")
+                rows.append({"setting": setting, "arm": arm, "outcome": label, "family": family, "maps": int(both.sum()),
                              "arm mean": a.mean(), "standard mean": b.mean(), "difference": est.estimate,
                              "95% CI low": est.low, "95% CI high": est.high, "test": "sign-flip over maps",
                              "p": stats.sign_flip_test(a, b, seed=seed).pvalue})
             pair = sub[sub.arm.isin([arm, AGAINST])]
             z = stats.stratified_logrank(pair.episodes, pair.solved, pair.arm == arm, pair["map"])
             rows.append({"setting": setting, "arm": arm, "outcome": SURVIVAL, "maps": pair["map"].nunique(),
+                         "family": "secondary" if pair.solved.any() else "none",
                          "arm mean": np.nan, "standard mean": np.nan, "difference": z.statistic,
                          "95% CI low": np.nan, "95% CI high": np.nan, "test": "log-rank stratified by map (z)",
                          "p": z.pvalue})
@@ -163,9 +183,14 @@ def test_name(row):
 
 
 def with_holm(table):
-    """``table`` (from :func:`comparisons`) with a column of Holm-adjusted p over all its rows."""
+    """``table`` (from :func:`comparisons`) with a column of Holm-adjusted p within each family
+    (primary; secondary); NaN for the tests of family "none"."""
     out = table.copy()
-    out["Holm p"] = stats.adjust(out["p"].to_dict(), family=list(out.index))
+    out["Holm p"] = np.nan
+    for family in ("primary", "secondary"):
+        names = list(out.index[out.family == family])
+        if names:
+            out.loc[names, "Holm p"] = stats.adjust(out["p"].to_dict(), family=names).to_numpy()
     return out
 
 

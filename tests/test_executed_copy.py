@@ -1,0 +1,27 @@
+"""The README says, per stage, whether the executed copy in results/ ran the notebook's current code."""
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+from helpers.run.readme import executed_copy
+
+NB = "05_a2c_warm_start.ipynb"
+
+
+def write(folder, cells):
+    folder.mkdir(parents=True, exist_ok=True)
+    nbformat.write(new_notebook(cells=cells), str(folder / NB))
+
+
+def test_a_copy_that_ran_the_current_cells_is_current_and_any_changed_cell_is_counted(tmp_path):
+    params = new_code_cell("seed = 1", metadata={"tags": ["parameters"]})
+    code = [params, new_code_cell("x = 1"), new_code_cell("y = 2")]
+    write(tmp_path / "notebooks", [new_markdown_cell("# 05"), *code])
+    injected = new_code_cell("seed = 2", metadata={"tags": ["injected-parameters"]})  # papermill's, not the notebook's
+    write(tmp_path / "results", [new_markdown_cell("# 05, another text"), params, injected, *code[1:]])
+    assert executed_copy(NB, tmp_path / "results", tmp_path / "notebooks") == "current"  # markdown does not count
+    write(tmp_path / "results", [params, injected, new_code_cell("x = 10"), code[2]])
+    assert executed_copy(NB, tmp_path / "results", tmp_path / "notebooks").startswith(
+        "**from an earlier version of the notebook** (1 of its 3 code cells differ)")
+    write(tmp_path / "results", [params, injected, code[1]])                        # a cell fewer
+    assert "(1 of its 3 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
+    assert executed_copy("06_conditional_generators.ipynb", tmp_path / "results", tmp_path / "notebooks") == "not produced yet"
