@@ -3,13 +3,15 @@
 The recipe is in the docstring of :mod:`helpers.learners.a2c.train` (settings, weights and the
 batched :func:`helpers.learners.a2c.train.train_a2c` live there); the networks' passes, the
 gradient and the SGD step are in :mod:`helpers.learners.a2c.nets`, the discriminator prior in
-:mod:`helpers.learners.a2c.regulariser`. This module holds the greedy solve check, the replay
+:mod:`helpers.learners.a2c.regulariser`, the other warm-start channels (off-policy correction,
+KL prior, distillation) in :mod:`helpers.learners.a2c.channels`. This module holds the greedy solve check, the replay
 draw and :func:`train_run` / :func:`train_runs`.
 """
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.nets import (A, ACTOR_GRAD, B1, CLIP, DIAGNOSTICS, DISC, H1, H2, HC, N_STATES, N_UPDATES,
+from helpers.learners.a2c.channels import behaviour_probability, prior_gradient, vtrace_gradient, vtrace_workspace
+from helpers.learners.a2c.nets import (A, ACTOR_GRAD, B1, BETA, CLIP, DIAGNOSTICS, DISC, H1, H2, HC, N_STATES, N_UPDATES,
                                        V1, W1, a2c_gradient, actor_forward, argmax, choose_action, clip_gradient,
                                        critic_forward, norm, record_pushes, sgd_step, uniform, workspace)
 from helpers.learners.a2c.regulariser import DISC_LEAK, regulariser_gradient
@@ -93,7 +95,7 @@ def replay_batch(keys, out):
 @njit(cache=True)
 def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-              disc_w, disc_sizes, disc_bias, disc_every):
+              disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1):
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
@@ -110,10 +112,15 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
     n_draws = 3 + buffer_size
     counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
     g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
+    buf_mu, buf_link, vwork = np.zeros(buffer_size), np.zeros(buffer_size, np.bool_), vtrace_workspace(buffer_size)
+    g_prior, n_prior, has_warm = np.zeros_like(p), 0, warm[0] >= 0   # the KL prior's gradient (hp[BETA] > 0)
     for episode in range(n_episodes):
         eps = max(eps_start - episode / n_episodes, 0.0)
+        beta = np.float64(hp[BETA]) if has_warm else 0.0   # beta, or beta decaying to 0 over prior_episodes
+        if prior_episodes > 0:
+            beta *= max(1.0 - episode / prior_episodes, 0.0)
         s = start
-        for _ in range(max_train_steps):
+        for step in range(max_train_steps):
             u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
                 key, counter, n_draws, 2)
             warm_action = warm[s] if episode < warm_start else -1
@@ -123,16 +130,28 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
             buf_s[slot], buf_a[slot], buf_r[slot], buf_s2[slot] = s, a, reward[s, a], s2
             buf_source[slot] = source
             buf_cont[slot] = 0.0 if terminal[s2] else 1.0
+            if offpolicy:   # mu of a warm-start step; 0: on-policy
+                buf_mu[slot] = behaviour_probability(a, warm_action, eps) if warm_action >= 0 else 0.0
+                buf_link[slot] = not terminal[s2] and step < max_train_steps - 1
             n_stored += 1
             if n_stored >= buffer_size:
                 for i in range(buffer_size):
                     keys[i] = uniform(key, counter, n_draws, 3 + i)
                 replay_batch(keys, batch)
-                a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
+                if offpolicy:
+                    vtrace_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, buf_link, buf_mu, slot, batch, hp, g,
+                                    work, vwork)
+                else:
+                    a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
                 if hp[DISC] > 0:
                     if n_updates % disc_every == 0:
                         regulariser_gradient(p, disc_w, disc_sizes, disc_bias, DISC_LEAK, hp[DISC], g_disc)
                     g += g_disc
+                if beta > 0:
+                    if n_prior % prior_every == 0:
+                        prior_gradient(p, warm, beta, g_prior)
+                    n_prior += 1
+                    g += g_prior
                 n_updates += 1
                 if episode < warm_start:
                     record_pushes(buf_a, buf_source, batch, work, diagnostics)
@@ -157,7 +176,7 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
 @njit(cache=True)
 def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
                eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-               disc_w, disc_sizes, disc_bias, disc_every):
+               disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1):
     """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes."""
     n = len(params)
     stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
@@ -169,6 +188,6 @@ def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp
         stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
             params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
             n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
-            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every)
+            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every, offpolicy, prior_episodes, prior_every)
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
     return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics

@@ -5,7 +5,7 @@ counter-based random stream, the forward and backward passes of both networks, t
 choice, the A2C gradient over a replayed batch and the SGD step. The loop that uses them is
 :mod:`helpers.learners.a2c.kernel`; settings and the batched entry point are in
 :mod:`helpers.learners.a2c.train`. Kernels get their float constants in the weights' dtype
-(``hp``, indexed by GAMMA ... DISC), so that float32 arithmetic stays float32.
+(``hp``, indexed by GAMMA ... BETA), so that float32 arithmetic stays float32.
 """
 import math
 
@@ -28,7 +28,7 @@ N_PARAMS = int(sum(_SIZES))
 A = N_ACTIONS
 # positions in the typed hyper-parameter vector (kernels get their float constants in the
 # weights' dtype, so that float32 arithmetic stays float32)
-GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP, DISC = range(7)
+GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP, DISC, RHO_BAR, C_BAR, BETA = range(10)
 # Weights, velocities and action probabilities below the smallest normal number times 2**26
 # (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
 # gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
@@ -219,6 +219,16 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
         sum_dv[d] += (error + error) / hp[N_BATCH]            # d critic loss / d V
         sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
         entry_state[i], entry_adv[i] = d, target - value[d]
+    backward_by_state(p, n_distinct, hp, g, work)
+
+
+@njit(cache=True)
+def backward_by_state(p, n_distinct, hp, g, work):
+    """g += both networks' gradients from the per-state sums that the batch loop of
+    :func:`a2c_gradient` (or of helpers.learners.a2c.channels.vtrace_gradient) left in ``work``:
+    d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
+    (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
+     entry_state, entry_adv, entry_pi) = work
     dv[:n_distinct] = sum_dv[:n_distinct]
     for d in range(n_distinct):
         index[states[d]] = -1

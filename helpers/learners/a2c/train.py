@@ -24,6 +24,10 @@ The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops 
   actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
   (with A2CSettings.disc_lambda > 0 the actor's loss also gains -lambda log D(pi), the discriminator
   regulariser of helpers.learners.a2c.regulariser, its gradient recomputed every disc_every updates)
+  The other warm-start channels (issue 21, helpers.learners.a2c.channels, all off by default):
+  ``offpolicy`` replaces y and A of the transitions acted in the warm start by V-trace targets
+  and rho-weighted advantages; ``prior_beta`` > 0 adds beta * mean_s KL(pi_warm || pi) to the
+  actor's loss; ``distil_steps`` > 0 fits the actor to the warm policy before episode 1.
   Each network takes one SGD step with Nesterov momentum (Keras's rule:
   m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
   ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
@@ -54,11 +58,13 @@ Modules: this one holds the settings, the weights' initialisation and layout con
 :func:`train_a2c`; the compiled kernels are in :mod:`helpers.learners.a2c.kernel`.
 """
 import math
+import time
 from contextlib import closing
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from helpers.learners.a2c.channels import distil
 from helpers.learners.a2c.kernel import train_runs
 from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
 
@@ -105,13 +111,45 @@ class A2CSettings:
     disc_every: int = 100
     """updates between two evaluations of the regulariser's gradient (reused in between: one D
     pass costs about 100 updates)"""
+    # The other warm-start channels (issue 21; helpers.learners.a2c.channels), all off by default.
+    # The behaviour channel is ``warm_start`` above (the dissertation's); warm_start=0 turns it off.
+    # Every channel uses train_a2c's warm_policies; a run without one (a row of -1) is standard.
+    offpolicy: bool = False
+    """behaviour with off-policy correction: transitions acted in the warm start carry mu(a|s) =
+    eps/4 + (1 - eps)[a = warm(s)] (the eps-greedy mix the learner really acts with); the actor's
+    loss weighs them by rho = min(rho_bar, pi/mu), the critic fits V-trace targets (needs warm_start > 0)"""
+    rho_bar: float = 1.0
+    """truncation of the importance weight rho in the actor's loss and V-trace's first term"""
+    c_bar: float = 1.0
+    """truncation of V-trace's trace coefficients c (how far a correction reaches back)"""
+    distil_steps: int = 0
+    """initialisation: full-batch gradient-descent steps of the actor on the cross-entropy toward
+    the warm policy over all 64 states, before episode 1 (0: none); costs no environment episode"""
+    distil_lr: float = 0.3
+    """learning rate of those steps"""
+    prior_beta: float = 0.0
+    """weight beta of the prior beta * mean_s KL(pi_warm || pi_theta) added to the actor's loss (0: none)"""
+    prior_episodes: int = 0
+    """beta falls linearly to 0 over this many episodes, beta * max(1 - episode / prior_episodes, 0)
+    for the 0-based episode (0: constant beta)"""
+    prior_every: int = 1
+    """updates between two evaluations of the prior's gradient (reused in between)"""
 
     def __post_init__(self):
-        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every"):
+        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every",
+                     "prior_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
         if not self.disc_lambda >= 0:
             raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
+        for name in ("distil_steps", "prior_episodes", "prior_beta"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"A2CSettings.{name} must be 0 (off) or positive, not {getattr(self, name)!r}")
+        for name in ("rho_bar", "c_bar", "distil_lr"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"A2CSettings.{name} must be positive, not {getattr(self, name)!r}")
+        if self.offpolicy and self.warm_start == 0:
+            raise ValueError("A2CSettings.offpolicy corrects the warm-start episodes: it needs warm_start > 0")
         if self.warm_start < 0:
             raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
         if self.batch_size > self.buffer_size:
@@ -136,7 +174,7 @@ class A2CSettings:
         """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
         tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
         return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm,
-                         self.disc_lambda], self.dtype)
+                         self.disc_lambda, self.rho_bar, self.c_bar, self.prior_beta], self.dtype)
 
 
 # ----------------------------------------------------------------------------- weights
@@ -176,7 +214,9 @@ class A2CResult:
     training episodes that entered G, whether its weights stopped being finite, and when it
     stopped: states whose actor has no live first-layer unit, its actor's greedy policy and its
     critic's values; ``diagnostics`` (runs, len(DIAGNOSTICS)): the sums recorded during the
-    warm-start episodes (see DIAGNOSTICS)."""
+    warm-start episodes (see DIAGNOSTICS). With ``distil_steps`` > 0, per run: the distillation's
+    fit (share of the 64 states where the actor's argmax is the warm policy's action; NaN for a run
+    without warm policy) and its compute time in seconds (each run took ``distil_steps`` updates)."""
 
     episodes: np.ndarray
     stopped_at: np.ndarray
@@ -188,27 +228,43 @@ class A2CResult:
     policy: np.ndarray = field(repr=False)
     values: np.ndarray = field(repr=False)
     diagnostics: np.ndarray = field(repr=False)
+    distil_fit: np.ndarray = field(default=None, repr=False)
+    distil_seconds: np.ndarray = field(default=None, repr=False)
 
 
 def collect_results(outputs, settings):
     """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
-    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics = (
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, fit, seconds = (
         np.concatenate(x) for x in zip(*outputs))
     # a diverged run never solves: it is censored at the cap like any other unsolved run
     episodes = np.where(solved, stopped_at, settings.n_episodes)
-    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics)
+    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics,
+                     fit, seconds)
+
+
+def _distil(params, warm, settings):
+    """(fit, seconds) per run after distilling each run's warm policy into its actor (in place)."""
+    fit, seconds = np.full(len(params), np.nan), np.zeros(len(params))
+    for i in range(len(params) if settings.distil_steps > 0 else 0):
+        if warm[i, 0] >= 0:
+            t0 = time.perf_counter()
+            fit[i] = distil(params[i], warm[i], settings.distil_steps, settings.distil_lr)
+            seconds[i] = time.perf_counter() - t0
+    return fit, seconds
 
 
 def _train_chunk(job):
     """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply)."""
     tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
     with np.errstate(over="ignore", invalid="ignore"):
+        distilled = _distil(params, warm, settings)
         return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
                           tables.goal, tables.start, keys, warm, settings.hyper(), settings.n_episodes,
                           settings.warm_start, float(settings.eps_start), settings.buffer_size,
                           settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
                           settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
-                          settings.disc_every)
+                          settings.disc_every, settings.offpolicy, settings.prior_episodes,
+                          settings.prior_every) + distilled
 
 
 def _chunk_outcomes(jobs, workers, client):
