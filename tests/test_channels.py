@@ -1,0 +1,275 @@
+"""The warm-start channels of the compiled learner (helpers/learners/a2c/channels.py, issue 21):
+each gradient against a plain numpy / tf.GradientTape computation of the same loss on the same
+weights and batch, the kernel's bookkeeping of mu and of the prior's schedule, and the learner
+with every channel off bit-identical to the code before the channels."""
+import hashlib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from helpers.env.frozenlake import tables_from_maps
+from helpers.env.maps import generate_map
+from helpers.experiments.a2c.protocol import SETTINGS
+from helpers.learners.a2c import channels, kernel, nets
+from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
+
+F64 = replace(SETTINGS["plain_sgd"], dtype="float64", flush_subnormals=False)
+
+
+def weights(seed):
+    """Fresh float64 weights with live first-layer units at most states and a non-zero critic."""
+    p = pack(init_nets([seed], "float64"))[0]
+    rng = np.random.default_rng(seed)
+    p[nets.B1:nets.B1 + nets.H1] = rng.uniform(0, 0.5, nets.H1)
+    p[nets.C1:nets.C1 + nets.HC] = rng.uniform(0, 0.5, nets.HC)
+    return p
+
+
+def numpy_nets(p):
+    """(pi (64, 4), V (64,)) of the flat weights p, in numpy."""
+    w = {k: v[0] for k, v in unpack(p[None]).items()}
+    h2 = np.maximum(np.maximum(w["w1"] + w["b1"], 0) @ w["w2"] + w["b2"], 0)
+    logits = h2 @ w["w3"] + w["b3"]
+    pi = np.exp(logits - logits.max(1, keepdims=True))
+    return pi / pi.sum(1, keepdims=True), np.maximum(w["v1"] + w["c1"], 0) @ w["v2"][:, 0] + w["c2"][0]
+
+
+def autodiff(p, loss_of):
+    """{weight: d loss / d weight} by tf.GradientTape; loss_of(logits (64, 4), V (64,)) -> scalar."""
+    from helpers.tf_setup import tf
+
+    w = {k: tf.Variable(v[0]) for k, v in unpack(p[None]).items()}
+    with tf.GradientTape() as tape:
+        x = tf.eye(64, dtype=tf.float64)
+        h2 = tf.nn.relu(tf.nn.relu(x @ w["w1"] + w["b1"]) @ w["w2"] + w["b2"])
+        values = (tf.nn.relu(x @ w["v1"] + w["c1"]) @ w["v2"])[:, 0] + w["c2"][0]
+        loss = loss_of(h2 @ w["w3"] + w["b3"], values)
+    grads = tape.gradient(loss, list(w.values()))
+    return float(loss.numpy()), {k: np.zeros_like(w[k].numpy()) if g is None else g.numpy()
+                                 for k, g in zip(w, grads)}
+
+
+def assert_same_gradient(g, ref):
+    ours = {k: v[0] for k, v in unpack(g[None]).items()}
+    scale = max(np.abs(v).max() for v in ref.values())
+    assert scale > 0
+    for k in ours:
+        np.testing.assert_allclose(ours[k], ref[k], rtol=0, atol=1e-9 * scale, err_msg=k)
+
+
+# ----------------------------------------------------------------------------- prior and distillation
+def test_prior_gradient_is_beta_times_the_mean_kl_to_the_warm_policy():
+    from helpers.tf_setup import tf
+
+    p, warm, beta = weights(3), np.random.default_rng(1).integers(0, 4, 64), 0.7
+    target = tf.constant(np.eye(4)[warm])   # pi_warm: one-hot, so KL(pi_warm || pi) = -sum pi_warm log pi
+    value, ref = autodiff(p, lambda logits, v: beta * tf.reduce_mean(
+        tf.reduce_sum(target * (tf.math.log(tf.maximum(target, 1e-300)) - tf.nn.log_softmax(logits)), axis=1)))
+    g = np.zeros_like(p)
+    assert channels.prior_gradient(p, warm, beta, g) == pytest.approx(value, rel=1e-12)
+    assert_same_gradient(g, ref)
+    assert not g[nets.V1:].any()   # the actor only
+
+
+def test_distillation_is_gradient_descent_on_the_cross_entropy_and_reports_its_fit():
+    from helpers.tf_setup import tf
+
+    p, warm, lr, steps = weights(4), np.random.default_rng(2).integers(0, 4, 64), 0.3, 4
+    expected = p.copy()
+    for _ in range(steps):   # the same steps, each gradient by autodiff
+        _, ref = autodiff(expected, lambda logits, v: tf.reduce_mean(
+            tf.nn.sparse_softmax_cross_entropy_with_logits(labels=warm, logits=logits)))
+        expected -= lr * pack({k: g[None] for k, g in ref.items()})[0]
+    fit = channels.distil(p, warm, steps, lr)
+    np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
+    assert fit == np.mean(numpy_nets(p)[0].argmax(1) == warm)
+
+
+def test_distillation_in_train_a2c_fits_the_warm_policy_costs_no_episode_and_skips_standard_runs():
+    maps = np.stack([generate_map(e, 40 + i) for i, e in enumerate(["bottom", "right", "top"])])
+    warm = np.random.default_rng(3).integers(0, 4, (3, 64))
+    warm[2] = -1
+    s = replace(SETTINGS["dissertation"], n_episodes=1, warm_start=0, distil_steps=300)
+    res = train_a2c(tables_from_maps(maps), [1, 2, 3], s, warm)
+    assert (res.distil_fit[:2] == 1.0).all() and np.isnan(res.distil_fit[2])
+    assert (res.distil_seconds[:2] > 0).all() and res.distil_seconds[2] == 0
+    assert (res.stopped_at == 1).all()
+
+
+# ----------------------------------------------------------------------------- V-trace
+def replay_memory(seed, n=40, n_off=28):
+    """A replay memory as the kernel keeps it: a ring of n slots whose chronological order starts
+    after ``newest``; consecutive steps of one episode chain (s' of t = s of t + 1); the first
+    ``n_off`` steps are off-policy (mu > 0, some far below pi so that rho is truncated)."""
+    rng = np.random.default_rng(seed)
+    newest = int(rng.integers(n))
+    order = [(newest + 1 + k) % n for k in range(n)]
+    s, a, r, s2 = (np.zeros(n, np.int64) for _ in range(4))
+    cont, link, mu = np.ones(n), np.zeros(n, np.bool_), np.zeros(n)
+    state = int(rng.integers(6))
+    for k, t in enumerate(order):
+        s[t], a[t], s2[t] = state, rng.integers(4), rng.integers(6)
+        r[t] = rng.random() < 0.3
+        link[t] = rng.random() < 0.8
+        cont[t] = 1.0 if link[t] or rng.random() < 0.5 else 0.0   # an episode ends at a terminal or a truncation
+        mu[t] = rng.choice([0.02, 0.125, 0.625, 0.9]) if k < n_off else 0.0
+        state = s2[t] if link[t] else int(rng.integers(6))
+    return (s, a, r.astype(float), s2, cont, link, mu), newest, order
+
+
+def vtrace_reference(p, memory, newest, order, gamma, rho_bar, c_bar):
+    """(targets, advantages) per slot, by Espeholt et al.'s sum (eq. 1) walked forward from each step."""
+    s, a, r, s2, cont, link, mu = memory
+    pi, V = numpy_nets(p)
+    position = {t: k for k, t in enumerate(order)}
+    ratio = np.where(mu > 0, pi[s, a] / np.where(mu > 0, mu, 1.0), 1.0)
+
+    def chained(t):   # the next slot if step t's trace goes on there
+        k = position[t]
+        nxt = order[k + 1] if k + 1 < len(order) else None
+        return nxt if nxt is not None and link[t] and mu[nxt] > 0 else None
+
+    target = r + gamma * cont * V[s2]        # on-policy slots: the 1-step TD target
+    for t0 in np.nonzero(mu > 0)[0]:
+        total, coef, t = 0.0, 1.0, t0
+        while t is not None:
+            total += coef * min(rho_bar, ratio[t]) * (r[t] + gamma * cont[t] * V[s2[t]] - V[s[t]])
+            coef *= gamma * min(c_bar, ratio[t])
+            t = chained(t)
+        target[t0] = V[s[t0]] + total
+    adv = target - V[s]
+    for t in np.nonzero(mu > 0)[0]:
+        v_next = target[chained(t)] if chained(t) is not None else V[s2[t]]
+        adv[t] = min(rho_bar, ratio[t]) * (r[t] + gamma * cont[t] * v_next - V[s[t]])
+    return target, adv
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_vtrace_gradient_matches_espeholts_targets_under_autodiff(seed):
+    from helpers.tf_setup import tf
+
+    p = weights(5 + seed)
+    memory, newest, order = replay_memory(seed)
+    s, a = memory[0], memory[1]
+    hp = replace(F64, rho_bar=1.0, c_bar=0.7).hyper()
+    batch = np.sort(np.random.default_rng(seed).choice(40, 30, replace=False))
+    target, adv = vtrace_reference(p, memory, newest, order, 0.975, 1.0, 0.7)
+    ratio = numpy_nets(p)[0][s, a] / np.where(memory[6] > 0, memory[6], 1)
+    assert (ratio[memory[6] > 0] > 1).any() and (ratio[memory[6] > 0] < 0.7).any()   # both truncations bite
+    b = batch
+
+    def loss(logits, values):
+        v_b = tf.gather(values, s[b])
+        critic = tf.reduce_mean(tf.square(v_b - target[b]))
+        log_pi = tf.gather_nd(tf.nn.log_softmax(logits), np.stack([s[b], a[b]], 1))
+        return critic - tf.reduce_mean(adv[b] * log_pi)
+
+    _, ref = autodiff(p, loss)
+    g, work, vwork = np.zeros_like(p), nets.workspace(p, 30), channels.vtrace_workspace(40)
+    channels.vtrace_gradient(p, *memory, newest, batch, hp, g, work, vwork)
+    np.testing.assert_allclose(vwork[1], target, rtol=0, atol=1e-12)
+    assert_same_gradient(g, ref)
+
+
+def test_vtrace_on_on_policy_transitions_is_plain_a2c():
+    p = weights(8)
+    memory, newest, _ = replay_memory(2, n_off=0)
+    s, a, r, s2, cont, link, mu = memory
+    hp, batch = F64.hyper(), np.arange(5, 35)
+    g, g_a2c = np.zeros_like(p), np.zeros_like(p)
+    channels.vtrace_gradient(p, *memory, newest, batch, hp, g, nets.workspace(p, 30), channels.vtrace_workspace(40))
+    nets.a2c_gradient(p, s, a, r, s2, cont, batch, hp, g_a2c, nets.workspace(p, 30))
+    np.testing.assert_allclose(g, g_a2c, rtol=1e-12, atol=1e-15)
+
+
+def test_the_kernel_stores_the_behaviour_probability_it_acted_with():
+    # One episode of 40 steps with plain SGD: the replay fills at the last step, so exactly one
+    # update, at the weights p0. Re-acting those 40 steps here gives the memory the kernel must
+    # have held (mu = eps/4 + (1 - eps)[a = warm(s)] with eps = 0.5); the update is then -lr * g.
+    t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    p0, warm, key = weights(9), np.zeros(64, np.int64), nets.learner_keys([1])[0]
+    st = replace(F64, offpolicy=True, warm_start=1, max_train_steps=40)
+    p = p0.copy()
+    out = kernel.train_run(p, t.next_state[0], t.reward[0], t.terminal[0], t.goal[0], t.start[0], key, warm,
+                           st.hyper(), 1, 1, st.eps_start, 40, 30, 40, 40, False, True, np.zeros(0),
+                           np.zeros(1, np.int64), np.zeros(0), 100, True, 0, 1)
+    assert out[3] == 40
+    s, a, r, s2, cont, link, mu = (np.zeros(40, np.int64), np.zeros(40, np.int64), np.zeros(40), np.zeros(40, np.int64),
+                                   np.ones(40), np.ones(40, np.bool_), np.zeros(40))
+    h1, h2, logits, state = np.empty(nets.H1), np.empty(nets.H2), np.empty(4), t.start[0]
+    u = nets.uniforms(np.array([key] * 40), np.arange(40, dtype=np.uint64), st.n_draws)
+    for i in range(40):
+        act, _ = nets.choose_action(p0, state, u[i, 0], u[i, 1], u[i, 2], 0.5, 0, False, h1, h2, logits)
+        s[i], a[i], s2[i], r[i] = state, act, t.next_state[0][state, act], t.reward[0][state, act]
+        mu[i] = 0.125 + (0.5 if act == 0 else 0.0)
+        state = s2[i]
+    link[39] = False   # the episode's last step (a truncation)
+    assert 0 < (a == 0).sum() < 40
+    batch = np.empty(30, np.int64)
+    kernel.replay_batch(u[39, 3:], batch)
+    g = np.zeros_like(p0)
+    channels.vtrace_gradient(p0, s, a, r, s2, cont, link, mu, 39, batch, st.hyper(), g, nets.workspace(p0, 30),
+                             channels.vtrace_workspace(40))
+    np.testing.assert_allclose(p, p0 - st.lr * g, rtol=0, atol=1e-13)
+
+
+# ----------------------------------------------------------------------------- the prior's schedule
+@pytest.mark.parametrize("episodes, every", [(3, 1), (0, 1), (3, 4)])
+def test_the_prior_follows_its_schedule_through_the_kernel(episodes, every):
+    # A task without reward, terminals or goal and a critic of zeros: the A2C gradient is zero, so
+    # the actor moves by the prior alone. Episodes of 25 steps, replay full at step 40: 11 updates in
+    # episode 1, 25 in each later one, with beta * max(1 - episode / episodes, 0) (constant for 0).
+    t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    zeros = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
+    p0, warm = weights(10), np.random.default_rng(4).integers(0, 4, 64)
+    p0[nets.V1:] = 0.0
+    st = replace(F64, prior_beta=0.8, prior_episodes=episodes, prior_every=every, max_train_steps=25)
+    p = p0.copy()
+    kernel.train_run(p, t.next_state[0], *zeros, t.start[0], nets.learner_keys([1])[0], warm,
+                     st.hyper(), 4, 0, st.eps_start, 40, 30, 25, 40, False, True, np.zeros(0), np.zeros(1, np.int64),
+                     np.zeros(0), 100, False, episodes, every)
+    expected, g, n = p0.copy(), np.zeros_like(p0), 0
+    for episode, updates in ((1, 11), (2, 25), (3, 25)):
+        beta = 0.8 * (max(1 - episode / episodes, 0) if episodes else 1)
+        for _ in range(updates if beta > 0 else 0):
+            if n % every == 0:
+                channels.prior_gradient(expected, warm, beta, g)
+            n += 1
+            expected -= st.lr * g
+    assert not p[nets.V1:].any() and np.abs(p - p0).max() > 1e-3
+    np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- all channels off
+DIGEST_BEFORE_CHANNELS = "9ade44625b8fcf2f7f3cec76d60c7a102703164e0155ddbbb2c98abcde38d918"
+
+
+def test_with_every_channel_off_the_learner_is_bit_identical_to_the_code_before_them():
+    # 16 short runs (half warm-started by behaviour, as the dissertation does) under two settings;
+    # the digest of their outcomes, critic values, diagnostics and greedy policies was computed by
+    # the same lines on main's code before the channels existed (commit b4a8f06).
+    maps = np.stack([generate_map(e, 30 + i) for i, e in enumerate(["bottom", "right", "top", "left"] * 2)])
+    warm = np.random.default_rng(2).integers(0, 4, (8, 64))
+    warm[::2] = -1
+    h = hashlib.sha256()
+    for name in ("dissertation", "plain_sgd_sampled"):
+        r = train_a2c(tables_from_maps(maps), np.arange(8) + 100, replace(SETTINGS[name], n_episodes=120,
+                                                                          warm_start=40), warm)
+        for x in (r.episodes, r.env_steps, r.solved, r.diverged, r.values, r.diagnostics, r.policy):
+            h.update(np.ascontiguousarray(x).tobytes())
+    assert h.hexdigest() == DIGEST_BEFORE_CHANNELS
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(offpolicy=True, warm_start=0), "needs warm_start > 0"), (dict(prior_beta=-1.0), "prior_beta must be 0"),
+    (dict(rho_bar=0.0), "rho_bar must be positive"), (dict(distil_steps=-1), "distil_steps must be 0"),
+    (dict(prior_every=0), "prior_every must be at least 1")])
+def test_bad_channel_settings_are_refused_by_name(change, words):
+    with pytest.raises(ValueError, match=words):
+        A2CSettings(**change)
+
+
+def test_behaviour_probability_is_the_epsilon_greedy_mix_over_the_warm_action():
+    assert channels.behaviour_probability(2, 2, 0.4) == pytest.approx(0.1 + 0.6)
+    assert channels.behaviour_probability(1, 2, 0.4) == pytest.approx(0.1)
