@@ -131,6 +131,15 @@ RULES = {
         experiment_seeds=SEED_LIST, n_repeats=COUNT, q_episodes=COUNT,
         a2c_settings=names_from(_a2c_settings, "setting names"), a2c_seeds=SEED_LIST, n_maps=COUNT,
         runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
+    "09_warm_start_channels.ipynb": dict(
+        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT,
+        settings_names=names_from(_a2c_settings, "setting names"),
+        sources=names_from(lambda: {"gan", "real", "random", "oracle"}, "warm-policy sources"),
+        channels=names_from(lambda: {"behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay"},
+                            "channels"),
+        primary_outcomes=names_from(lambda: {"solved", "rmst"}, "outcomes"), rho_bar=POSITIVE, c_bar=POSITIVE,
+        distil_steps=COUNT, distil_lr=POSITIVE, prior_beta=POSITIVE, prior_episodes=COUNT, prior_every=COUNT,
+        disc_lambda=POSITIVE, n_episodes=COUNT, warm_start=COUNT, **_A2C, n_boot=COUNT, workers=COUNT),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
@@ -159,6 +168,7 @@ RELATIONS = [
     ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
      "every name in goal_settings must also be in settings_names"),
     *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
+    *_warm_start_relations("09_warm_start_channels.ipynb"),
 ]
 
 
