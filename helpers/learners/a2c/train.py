@@ -133,7 +133,8 @@ class A2CSettings:
     """beta falls linearly to 0 over this many episodes, beta * max(1 - episode / prior_episodes, 0)
     for the 0-based episode (0: constant beta)"""
     prior_every: int = 1
-    """updates between two evaluations of the prior's gradient (reused in between)"""
+    """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
+    at beta 1 with momentum 0.9 drove the actor's first-layer units dead in a first look, issue 21)"""
 
     def __post_init__(self):
         for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every",
