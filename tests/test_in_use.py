@@ -154,6 +154,64 @@ def test_regulariser_tests_compare_each_setting_and_discriminator_with_standard_
     assert (table["sign-flip p (Holm)"] > table["sign-flip p"] + 1e-9).any()
 
 
+def test_regulariser_tests_give_the_per_map_paired_solved_rate_difference():
+    # 3 maps x 2 runs: the regularised arm solves (1, 1), (1, 0), (0, 0); standard (0, 0) everywhere but map 2 (1, 1)
+    reg = runs_table({"x": [[10, 20], [30, CAP], [CAP, CAP]]}, setting="s").drop(columns="arm").assign(
+        discriminator="conditional D", **{"lambda": 0.01})
+    standard = runs_table({"standard": [[CAP, CAP], [CAP, CAP], [5, 5]]}, setting="s")
+    row = gu.regulariser_tests(reg, standard, n_boot=500, seed=0).iloc[0]
+    assert (row["solved rate a"], row["solved rate b"]) == pytest.approx((0.5, 1 / 3))
+    assert row["solved difference a - b"] == pytest.approx(np.mean([1.0, 0.5, -1.0]))
+    assert row["solved difference low"] < row["solved difference a - b"] < row["solved difference high"]
+
+
+def test_map_information_tests_pair_the_own_map_d_with_the_wrong_map_d_per_setting_as_one_holm_family():
+    rng = np.random.default_rng(8)
+    evaluation = pd.concat([runs_table({d: base * rng.uniform(0.8, 1.2, (6, 2))}, setting=s).drop(columns="arm").assign(
+        discriminator=d, **{"lambda": 0.01})
+        for s, d, base in (("s1", "conditional D", 300), ("s1", gu.WRONG_MAP, 900), ("s1", "unconditional D", 100),
+                           ("s2", "conditional D", 800), ("s2", gu.WRONG_MAP, 820))])
+    table = gu.map_information_tests(evaluation, n_boot=200, seed=0)
+    assert list(table.index) == [f"s1: conditional D vs {gu.WRONG_MAP}", f"s2: conditional D vs {gu.WRONG_MAP}"]
+    for s in ("s1", "s2"):
+        per = {d: evaluation[(evaluation.setting == s) & (evaluation.discriminator == d)].groupby("map").episodes.mean()
+               for d in ("conditional D", gu.WRONG_MAP)}
+        row = table.loc[f"{s}: conditional D vs {gu.WRONG_MAP}"]
+        assert row["mean difference a - b"] == pytest.approx((per["conditional D"] - per[gu.WRONG_MAP]).mean())
+        assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(per["conditional D"] - per[gu.WRONG_MAP]))
+    for col in ("sign-flip p", "log-rank p"):
+        np.testing.assert_allclose(table[f"{col} (Holm)"], holm_of(table[col]), rtol=1e-12)
+    with pytest.raises(ValueError, match="wrong-map control"):
+        gu.map_information_tests(evaluation[evaluation.discriminator != gu.WRONG_MAP], n_boot=200, seed=0)
+
+
+def test_donor_maps_is_a_derangement_to_the_next_map_and_refuses_a_map_equal_to_its_donor():
+    from helpers.env.maps import generate_map
+
+    maps = np.stack([generate_map("bottom", k) for k in range(5)])
+    donors = gu.donor_maps(maps)
+    assert donors.tolist() == [1, 2, 3, 4, 0] and not (donors == np.arange(5)).any()
+    with pytest.raises(ValueError, match=r"target maps \[1\] are identical to their donor"):
+        gu.donor_maps(np.stack([maps[0], maps[1], maps[1]]))   # map 1's donor is map 2, the same map
+    with pytest.raises(ValueError, match="at least 2 target maps"):
+        gu.donor_maps(maps[:1])
+
+
+def test_chosen_lambdas_takes_the_lowest_restricted_mean_ties_to_the_smaller_lambda_with_map_intervals():
+    # one setting, two discriminators, 3 maps x 2 runs per lambda; for "u" lambdas 0.01 and 0.1 tie
+    base = {("c", 0.0): 900, ("c", 0.003): 400, ("c", 0.01): 500, ("u", 0.0): 900, ("u", 0.01): 600, ("u", 0.1): 600}
+    sweep = pd.concat([runs_table({"x": np.full((3, 2), e) + [[0, 10], [20, 30], [40, 50]]}).drop(columns="arm").assign(
+        setting="s", discriminator=d, **{"lambda": lam}) for (d, lam), e in base.items()])
+    chosen, table, per_map = gu.chosen_lambdas(sweep, CAP, n_boot=300, seed=0)
+    assert chosen.to_dict() == {("s", "c"): 0.003, ("s", "u"): 0.01}
+    row = table.loc[("s", "c", 0.003)]
+    assert (row["runs"], row["maps"], row["solved rate"]) == (6, 3, 1.0)
+    assert row["restricted mean episodes"] == pytest.approx(425)
+    assert row["restricted mean low"] < 425 < row["restricted mean high"] and row["restricted mean high"] <= 445
+    assert per_map[(per_map.discriminator == "c") & (per_map["lambda"] == 0.003)]["restricted mean episodes"].tolist() \
+        == [405, 425, 445]
+
+
 # ----------------------------------------------------------------------------- the goals
 def test_goal_table_charges_the_latent_search_episodes_censored_at_the_cap():
     # 4 maps x 2 runs. A2C alone: the latent arm solves every run (rep 0 after 50 episodes, rep 1 after 990);

@@ -147,3 +147,48 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
     assert not p[layout.V1:].any()
     assert np.abs(expected - p0).max() > 1e-6
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
+
+
+def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_planes(monkeypatch):
+    # notebook 07's wrong-map control: map i's learner must see D(pi | planes of map (i + 1) mod n), not
+    # D(pi | its own map's planes); checked on the logit the compiled D computes from the bias row each
+    # learner is handed, against the Keras D given the donor's planes and given the map's own planes
+    from helpers.env.maps import generate_map
+    from helpers.experiments import in_use as gu
+    from helpers.experiments.a2c.protocol import SETTINGS
+    from helpers.experiments.conditional.data import task_planes
+    from helpers.generators import conditional as C, gans
+    from types import SimpleNamespace
+
+    from helpers.learners.a2c import train as a2c_train
+
+    C.seed_everything(4)
+    cond = C.build_discriminator(C.CondSettings(kind="cgan", disc_units=(32,)))
+    gans.seed_everything(3)
+    uncond = gans.build_policy_discriminator()
+    maps = np.stack([generate_map(edge, seed) for edge, seed in (("bottom", 11), ("right", 12), ("bottom", 13))])
+    donors = gu.donor_maps(maps)
+    assert donors.tolist() == [1, 2, 0]
+    inputs = gu.discriminator_inputs(uncond, cond, maps, donors)
+    assert set(inputs) == {"unconditional D", "conditional D", gu.WRONG_MAP}
+    seen = {}
+
+    def fake_train(tables, seeds, settings, discriminator, workers):   # records what each learner is handed
+        seen["bias"] = discriminator[2]
+        n = len(seeds)
+        return SimpleNamespace(episodes=np.zeros(n, int), solved=np.zeros(n, bool), diverged=np.zeros(n, bool))
+
+    monkeypatch.setattr(a2c_train, "train_a2c", fake_train)
+    gu.regularised_runs(maps, np.arange(6).reshape(3, 2), SETTINGS["plain_sgd"], inputs[gu.WRONG_MAP], 0.01, "s", gu.WRONG_MAP)
+    w, sizes, _ = inputs[gu.WRONG_MAP]
+    pi = np.random.default_rng(0).dirichlet(np.ones(4), 64).astype(np.float32)
+    planes = task_planes(maps)
+    keras_logit = lambda m: float(np.asarray(cond([pi[None], planes[m][None]], training=False)).reshape(-1)[0])  # noqa: E731
+    for run, m in enumerate(np.repeat(np.arange(3), 2)):   # the learner of run `run` trains on map m
+        logit = rg.d_logit_and_input_gradient(w, sizes, seen["bias"][run], pi.reshape(-1).astype(np.float64),
+                                              rg.DISC_LEAK, np.empty(rg.N_POLICY))
+        assert logit == pytest.approx(keras_logit(donors[m]), abs=1e-4)
+        assert abs(logit - keras_logit(m)) > 1e-3   # not its own map's planes
+    own = inputs["conditional D"][2]
+    np.testing.assert_allclose(inputs[gu.WRONG_MAP][2], own[donors])
+

@@ -38,6 +38,7 @@ WARM_LABELS = {"standard": "A2C (standard)", "cgan": "WS from the conditional GA
                "nearest": "WS from the nearest training task", "real": "WS from a real policy of the goal edge",
                "random": "WS from a random policy"}
 GENERATOR_ARMS = ("cgan", "cvae", "latent")
+WRONG_MAP = "wrong-map D"   # the control: the conditional D given another target map's planes (donor_maps)
 
 
 def method_name(optimiser, space):
@@ -135,14 +136,45 @@ def warm_tests(outcome, arms, against, n_boot, seed):
     return holm(pd.DataFrame(rows).set_axis([f"{r['setting']}: {r['comparison']}" for r in rows]))
 
 
+def solved_difference(runs, a, b, n_boot, seed, label="arm"):
+    """Per-map solved rates of ``a`` and ``b`` (values of ``runs[label]``, paired on the maps both
+    ran): their means and the mean difference a - b with its map-bootstrap interval."""
+    per_map = runs.assign(solved=runs.solved.astype(float)).pivot_table(
+        index="map", columns=label, values="solved", aggfunc="mean")[[a, b]].dropna()
+    d = stats.paired_difference(per_map[a], per_map[b], n_boot=n_boot, seed=seed)
+    return {"solved rate a": per_map[a].mean(), "solved rate b": per_map[b].mean(),
+            "solved difference a - b": d.estimate, "solved difference low": d.low, "solved difference high": d.high}
+
+
+def _regularised_row(a_runs, b_runs, name, n_boot, seed):
+    pair = pd.concat([a_runs.assign(arm="a"), b_runs.assign(arm="b")])
+    return {**compare(pair, "a", "b", n_boot, seed, label="arm"), **solved_difference(pair, "a", "b", n_boot, seed),
+            "comparison": name}
+
+
 def regulariser_tests(evaluation, standard, n_boot, seed):
     """One Holm family: each (setting, discriminator) of ``evaluation`` (its runs at the chosen
     lambda) against the ``standard`` runs of the same setting, on the maps both ran; rows named
-    "setting: discriminator (lambda L) vs standard", a = regularised, b = standard."""
-    rows = [{**compare(pd.concat([g.assign(arm="regularised"), standard[standard.setting == s].assign(arm="standard")]),
-                       "regularised", "standard", n_boot, seed, label="arm"),
-             "comparison": f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard"}
+    "setting: discriminator (lambda L) vs standard", a = regularised, b = standard (with the
+    per-map solved-rate difference, :func:`solved_difference`)."""
+    rows = [_regularised_row(g, standard[standard.setting == s], f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard",
+                             n_boot, seed)
             for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)]
+    return holm(pd.DataFrame(rows).set_index("comparison"))
+
+
+def map_information_tests(evaluation, n_boot, seed, own="conditional D", other=None):
+    """One Holm family: under each setting, the conditional D given the run's own map (``own``)
+    against the same D given another map's planes (``other``, default :data:`WRONG_MAP`), same
+    lambda, maps and run seeds; rows named "setting: own vs other", a = own, b = other."""
+    other = other or WRONG_MAP
+    rows = []
+    for s, g in evaluation.groupby("setting", sort=False):
+        a, b = g[g.discriminator == own], g[g.discriminator == other]
+        if len(a) and len(b):
+            rows.append(_regularised_row(a, b, f"{s}: {own} vs {other}", n_boot, seed))
+    if not rows:
+        raise ValueError(f"no setting has runs of both {own!r} and {other!r}: run the wrong-map control beside the conditional D")
     return holm(pd.DataFrame(rows).set_index("comparison"))
 
 
@@ -262,15 +294,42 @@ def regulariser_ready(input_dir, size):
     return not reasons, reasons
 
 
-def load_discriminators(input_dir, size, maps):
-    """{name: learner inputs} of both discriminators (the conditional one given each of ``maps``)."""
+def donor_maps(maps):
+    """The wrong-map control's rule: target map i's discriminator is given the task planes of map
+    (i + 1) mod n (a fixed derangement, no map keeps its own); a one-line error when there are fewer
+    than 2 maps or a map is identical to its donor (the control would see its own map)."""
+    maps = np.asarray(maps)
+    if len(maps) < 2:
+        raise ValueError(f"the wrong-map control needs at least 2 target maps, got {len(maps)}: raise n_maps")
+    donors = (np.arange(len(maps)) + 1) % len(maps)
+    same = np.flatnonzero((maps.reshape(len(maps), -1) == maps[donors].reshape(len(maps), -1)).all(axis=1))
+    if len(same):
+        raise ValueError(f"target maps {same.tolist()} are identical to their donor map (i + 1) mod n: "
+                         f"the wrong-map control would see its own map; change seed or n_maps")
+    return donors
+
+
+def discriminator_inputs(unconditional, conditional, maps, donors=None):
+    """{name: learner inputs}: the unconditional D, the conditional D given each of ``maps``, and with
+    ``donors`` (:func:`donor_maps`) the wrong-map control (:data:`WRONG_MAP`): the same conditional D,
+    map i's learner given the planes of map ``donors[i]``."""
     from helpers.experiments.conditional.data import task_planes
-    from helpers.generators.gans import load_generator
     from helpers.learners.a2c.regulariser import learner_inputs
 
+    tasks = task_planes(maps)
+    out = {"unconditional D": learner_inputs(unconditional), "conditional D": learner_inputs(conditional, tasks)}
+    if donors is not None:
+        out[WRONG_MAP] = learner_inputs(conditional, tasks[np.asarray(donors)])
+    return out
+
+
+def load_discriminators(input_dir, size, maps, donors=None):
+    """:func:`discriminator_inputs` of both saved discriminators (a missing file: an error naming its notebook)."""
+    from helpers.generators.gans import load_generator
+
     files = {k: f"{input_dir}/{p.format(size=size)}" for k, (p, _) in DISCRIMINATOR_FILES.items()}
-    return {"unconditional D": learner_inputs(load_generator(require(files["unconditional D"]))),
-            "conditional D": learner_inputs(load_generator(require(files["conditional D"])), task_planes(maps))}
+    return discriminator_inputs(load_generator(require(files["unconditional D"])),
+                                load_generator(require(files["conditional D"])), maps, donors)
 
 
 def regularised_runs(maps, seeds, settings, discriminator, lam, setting_name, disc_name, workers=1):
@@ -290,13 +349,24 @@ def regularised_runs(maps, seeds, settings, discriminator, lam, setting_name, di
                          "rep": rep_idx, "episodes": res.episodes, "solved": res.solved, "diverged": res.diverged})
 
 
-def chosen_lambdas(sweep, cap):
-    """(chosen, table): per (setting, discriminator), the lambda with the lowest restricted mean on
-    the sweep maps (ties to the smaller lambda), and the sweep's table."""
-    table = sweep.groupby(["setting", "discriminator", "lambda"]).apply(
-        lambda g: pd.Series({"runs": len(g), "solved rate": g.solved.mean(),
-                             "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap)}),
-        include_groups=False)
+def chosen_lambdas(sweep, cap, n_boot, seed):
+    """(chosen, table, per_map): per (setting, discriminator), the lambda with the lowest restricted
+    mean on the sweep maps (ties to the smaller lambda); the sweep's table per (setting,
+    discriminator, lambda) with map-bootstrap 95% intervals of the solved rate and the restricted
+    mean; and its per-map table (runs, solved rate, restricted mean of each map)."""
+    keys = ["setting", "discriminator", "lambda"]
+    per_map = sweep.groupby(keys + ["map"]).agg(runs=("solved", "size"), **{
+        "solved rate": ("solved", "mean"), "restricted mean episodes": ("episodes", "mean")}).reset_index()
+    rows = {}
+    for key, g in sweep.groupby(keys):
+        clusters = g["map"].to_numpy()
+        rate = stats.bootstrap(g.solved.to_numpy(float), np.mean, clusters=clusters, n_boot=n_boot, seed=seed)
+        rm = stats.bootstrap(g.episodes.to_numpy(float), np.mean, clusters=clusters, n_boot=n_boot, seed=seed)
+        rows[key] = {"runs": len(g), "maps": g["map"].nunique(), "solved rate": g.solved.mean(),
+                     "solved low": rate.low, "solved high": rate.high,
+                     "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap),
+                     "restricted mean low": rm.low, "restricted mean high": rm.high}
+    table = pd.DataFrame(rows).T.rename_axis(keys).astype(float)
     best = table.reset_index().sort_values(["restricted mean episodes", "lambda"]).groupby(
         ["setting", "discriminator"]).first()["lambda"]
-    return best, table
+    return best, table, per_map

@@ -53,3 +53,48 @@ def draw_search_path(ax, means, found=None, prior=None, title=None):
     if title:
         ax.set_title(title)
     return ax
+
+
+def lambda_sweep_panels(table, chosen, labels=None):
+    """The regulariser's lambda sweep on the choice maps: solved rate (top) and restricted mean
+    episodes (bottom) against lambda on a log axis, one column per setting and one line per
+    discriminator, with the table's map-bootstrap intervals as error bars; lambda = 0 (standard
+    A2C, off the log axis) is drawn apart as a grey line with its interval as a band, and each
+    discriminator's chosen lambda (``chosen``: {(setting, discriminator): lambda}) as a star.
+    ``table``: one row per (setting, discriminator, lambda) with columns solved rate / low / high
+    and restricted mean episodes / low / high."""
+    table = table.reset_index()
+    settings = list(dict.fromkeys(table.setting))
+    fig, axes = plt.subplots(2, len(settings), figsize=(6.2 * len(settings), 7.2), squeeze=False, sharex=True)
+    rows = (("solved rate", "solved low", "solved high", "runs solved (fraction)"),
+            ("restricted mean episodes", "restricted mean low", "restricted mean high", "restricted mean episodes"))
+    for col, s in enumerate(settings):
+        sub = table[table.setting == s]
+        zero = sub[sub["lambda"] == 0].iloc[0]
+        for row, (y, lo, hi, name) in enumerate(rows):
+            ax = axes[row, col]
+            ax.axhspan(zero[lo], zero[hi], color="lightgrey", alpha=0.5)
+            ax.axhline(zero[y], color="grey", ls="--", lw=1, label="lambda = 0 (standard A2C), 95% CI band")
+            for k, (d, g) in enumerate(sub[sub["lambda"] > 0].groupby("discriminator", sort=False)):
+                g = g.sort_values("lambda")
+                colour = f"C{k}"
+                ax.errorbar(g["lambda"], g[y], yerr=[g[y] - g[lo], g[hi] - g[y]], fmt="-o", ms=4, capsize=3,
+                            color=colour, label=(labels or {}).get(d, d))
+                lam = chosen.get((s, d))
+                if lam is not None and lam > 0:
+                    pick = g[g["lambda"] == lam].iloc[0]
+                    ax.scatter([lam], [pick[y]], marker="*", s=220, color=colour, edgecolor="black", zorder=4,
+                               label=f"chosen for {(labels or {}).get(d, d)}: lambda {lam:g}")
+                elif lam == 0:
+                    ax.annotate(f"{(labels or {}).get(d, d)}: chosen lambda 0", xy=(0.02, 0.92 - 0.07 * k),
+                                xycoords="axes fraction", fontsize=8, color=colour)
+            ax.set_xscale("log")
+            ax.set_ylabel(name)
+            if row == 0:
+                ax.set_title(f"setting: {s} (choice maps)")
+            else:
+                ax.set_xlabel("lambda (log axis; lambda = 0 drawn as the grey line)")
+            if row == 0:
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
