@@ -36,7 +36,8 @@ OUTPUTS = {
         "regulariser_sweep", "regulariser_runs", "regulariser_tests", "timings")),
     "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
                         ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv")),
-    "09_warm_start_channels.ipynb": (("results_dir", "09_channel_runs.csv"), ("results_dir", "09_primary_tests.csv")),
+    "09_warm_start_channels.ipynb": tuple(("results_dir", f"09_{name}.csv") for name in (
+        "sources", "weight_sweep", "channel_runs", "tests", "uptake", "kept", "generation", "timings")),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
@@ -52,7 +53,8 @@ INPUTS = {
     "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
                                    "models/conditional/*.keras", "models/conditional_data/tasks_*.npz"),
     "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
-    "09_warm_start_channels.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras"),
+    "09_warm_start_channels.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
+                                     "models/conditional/*.keras", "models/conditional_data/tasks_*.npz"),
 }
 
 

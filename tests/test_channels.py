@@ -273,3 +273,45 @@ def test_bad_channel_settings_are_refused_by_name(change, words):
 def test_behaviour_probability_is_the_epsilon_greedy_mix_over_the_warm_action():
     assert channels.behaviour_probability(2, 2, 0.4) == pytest.approx(0.1 + 0.6)
     assert channels.behaviour_probability(1, 2, 0.4) == pytest.approx(0.1)
+
+
+# ----------------------------------------------------------------------------- uptake: the recorded KL
+def test_warm_kl_is_the_mean_cross_entropy_to_the_warm_actions():
+    p, warm = weights(12), np.random.default_rng(5).integers(0, 4, 64)
+    pi, _ = numpy_nets(p)
+    assert channels.warm_kl(p, warm) == pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-12)
+    # the prior's loss at beta 1 is the same quantity
+    assert channels.warm_kl(p, warm) == pytest.approx(channels.prior_gradient(p, warm, 1.0, np.zeros_like(p)), rel=1e-12)
+    shifted = (warm + 1) % 4   # a planted bug (the KL toward other actions) would not match
+    assert channels.warm_kl(p, shifted) != pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-6)
+
+
+def test_recording_the_kl_changes_no_run_and_records_before_every_kth_episode():
+    maps = np.stack([generate_map(e, 40 + i) for i, e in enumerate(["bottom", "right", "top", "left"])])
+    warm = np.random.default_rng(3).integers(0, 4, (4, 64))
+    warm[3] = -1   # a standard run: nothing recorded
+    st = replace(SETTINGS["dissertation"], n_episodes=30, warm_start=0, prior_beta=0.5)
+    off, on = (train_a2c(tables_from_maps(maps), np.arange(4) + 7, replace(st, kl_every=k), warm) for k in (0, 7))
+    for name in ("episodes", "stopped_at", "solved", "env_steps", "diverged", "policy", "diagnostics"):
+        np.testing.assert_array_equal(getattr(off, name), getattr(on, name), err_msg=name)
+    assert off.kl.shape == (4, 0) and on.kl.shape == (4, 5)   # before episodes 0, 7, 14, 21, 28
+    assert np.isnan(on.kl[3]).all()
+    for i in range(3):   # recorded while the run was going, NaN once it stopped
+        went = np.arange(5) * 7 < on.stopped_at[i]
+        assert np.isfinite(on.kl[i, went]).all() and np.isnan(on.kl[i, ~went]).all()
+    p0 = pack(init_nets([7], st.dtype))[0]   # before episode 0: the fresh actor's KL
+    assert on.kl[0, 0] == pytest.approx(channels.warm_kl(p0, warm[0]), rel=1e-6)
+
+
+def test_weights_are_chosen_by_the_lowest_restricted_mean_ties_to_the_smaller_weight():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import chosen_weights
+
+    rows = []
+    for beta, episodes in ((0.1, [10, 10]), (0.3, [4, 6]), (1.0, [5, 5]), (3.0, [20, 20])):  # 0.3 and 1.0 tie at 5
+        rows += [dict(setting="s", channel="prior", beta=beta, decay_episodes=0, **{"lambda": 0.0}, map=m,
+                      episodes=e, solved=True, diverged=False) for m, e in enumerate(episodes)]
+    chosen, table = chosen_weights(pd.DataFrame(rows), cap=30)
+    assert chosen.beta.tolist() == [0.3] and table.chosen.sum() == 1
+    assert table.loc[table.beta == 0.3, "restricted mean episodes"].item() == pytest.approx(5)

@@ -132,14 +132,25 @@ RULES = {
         a2c_settings=names_from(_a2c_settings, "setting names"), a2c_seeds=SEED_LIST, n_maps=COUNT,
         runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
     "09_warm_start_channels.ipynb": dict(
-        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT,
-        settings_names=names_from(_a2c_settings, "setting names"),
-        sources=names_from(lambda: {"gan", "real", "random", "oracle"}, "warm-policy sources"),
+        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT, runs_per_arm=COUNT,
+        secondary_runs=COUNT, settings_names=names_from(_a2c_settings, "setting names"),
+        sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
+                           "warm-policy sources"),
+        primary_sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
+                                   "warm-policy sources"),
         channels=names_from(lambda: {"behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay"},
                             "channels"),
+        primary_channels=names_from(lambda: {"behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay"},
+                                    "channels"),
         primary_outcomes=names_from(lambda: {"solved", "rmst"}, "outcomes"), rho_bar=POSITIVE, c_bar=POSITIVE,
-        distil_steps=COUNT, distil_lr=POSITIVE, prior_beta=POSITIVE, prior_episodes=COUNT, prior_every=COUNT,
-        disc_lambda=POSITIVE, n_episodes=COUNT, warm_start=COUNT, **_A2C, n_boot=COUNT, workers=COUNT),
+        distil_steps=COUNT, distil_lr=POSITIVE, prior_every=COUNT, n_sweep_maps=COUNT, sweep_runs=COUNT,
+        betas=Rule("a non-empty list of numbers > 0 (prior weights)",
+                   lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
+        decay_lengths=Rule("a non-empty list of whole numbers >= 1 (episodes)",
+                           lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(x) and x >= 1 for x in v)),
+        lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
+                     lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
+        disc_every=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
@@ -171,6 +182,14 @@ RELATIONS = [
      "every name in goal_settings must also be in settings_names"),
     *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
     *_warm_start_relations("09_warm_start_channels.ipynb"),
+    ("09_warm_start_channels.ipynb", ("secondary_runs", "runs_per_arm"), lambda s, r: s <= r,
+     "secondary_runs must not exceed runs_per_arm (the secondary cells run the first reps of the same seeds)"),
+    ("09_warm_start_channels.ipynb", ("primary_sources", "sources"), lambda p, s: set(p) <= set(s),
+     "every name in primary_sources must also be in sources"),
+    ("09_warm_start_channels.ipynb", ("primary_channels", "channels"), lambda p, c: set(p) <= set(c),
+     "every name in primary_channels must also be in channels"),
+    ("09_warm_start_channels.ipynb", ("primary_channels", "primary_sources"), lambda c, s: len(c) > 0 and len(s) > 0,
+     "primary_channels and primary_sources must each name at least one (the primary endpoints)"),
 ]
 
 

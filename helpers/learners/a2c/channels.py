@@ -26,6 +26,8 @@ the distillation are cross-entropies toward the warm policy's actions.
   added to the actor's loss; its gradient in the logits is beta / 64 * (pi_theta - onehot(warm)).
 * **Initialisation** (:func:`distil`): that loss with beta = 1, minimised by ``steps`` full-batch
   gradient-descent steps of rate ``lr`` on the actor's weights, before episode 1.
+* **Uptake** (:func:`warm_kl`): mean_s KL(pi_warm || pi_theta), the prior's loss at beta = 1, recorded
+  by the kernel every ``kl_every`` episodes when asked (it changes nothing in the run).
 """
 import numpy as np
 
@@ -126,6 +128,24 @@ def prior_gradient(p, warm, beta, g):
             grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
         actor_backward(p, s, grad_logits, h1, h2, back, g)
     return value
+
+
+@njit(cache=True)
+def warm_kl(p, warm):
+    """mean over the 64 states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp)."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    value = 0.0
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        top = logits[0]
+        for k in range(1, A):
+            top = max(top, logits[k])
+        total = 0.0
+        for k in range(A):
+            total += np.exp(np.float64(logits[k] - top))
+        value += np.log(total) - (logits[warm[s]] - top)
+    return value / N_STATES
 
 
 @njit(cache=True)

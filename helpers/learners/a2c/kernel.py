@@ -10,7 +10,8 @@ draw and :func:`train_run` / :func:`train_runs`.
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.channels import behaviour_probability, prior_gradient, vtrace_gradient, vtrace_workspace
+from helpers.learners.a2c.channels import (behaviour_probability, prior_gradient, vtrace_gradient, vtrace_workspace,
+                                          warm_kl)
 from helpers.learners.a2c.nets import (A, ACTOR_GRAD, B1, BETA, CLIP, DIAGNOSTICS, DISC, H1, H2, HC, N_STATES, N_UPDATES,
                                        V1, W1, a2c_gradient, actor_forward, argmax, choose_action, clip_gradient,
                                        critic_forward, norm, record_pushes, sgd_step, uniform, workspace)
@@ -95,11 +96,14 @@ def replay_batch(keys, out):
 @njit(cache=True)
 def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-              disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1):
+              disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1,
+              kl_every=0, kl=None):
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
-    diagnostics (see DIAGNOSTICS)); see the module docstring for the recipe.
+    diagnostics (see DIAGNOSTICS)); see the module docstring for the recipe. With ``kl`` (an array)
+    and ``kl_every`` > 0 (and a warm policy), kl[e // kl_every] <- channels.warm_kl before every
+    episode e with e % kl_every == 0 (it reads the weights only; entries after the run stops are left).
     """
     dt = p.dtype
     m, g = np.zeros_like(p), np.empty_like(p)
@@ -119,6 +123,9 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
         beta = np.float64(hp[BETA]) if has_warm else 0.0   # beta, or beta decaying to 0 over prior_episodes
         if prior_episodes > 0:
             beta *= max(1.0 - episode / prior_episodes, 0.0)
+        if kl is not None:
+            if kl_every > 0 and has_warm and episode % kl_every == 0:
+                kl[episode // kl_every] = warm_kl(p, warm)
         s = start
         for step in range(max_train_steps):
             u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
@@ -176,18 +183,22 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
 @njit(cache=True)
 def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
                eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-               disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1):
-    """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes."""
+               disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1,
+               kl_every=0):
+    """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes, the last
+    one (n, records) of :func:`train_run`'s ``kl`` (NaN where not recorded; 0 records when kl_every = 0)."""
     n = len(params)
     stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
                                          np.zeros(n, np.int64))
     solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
     diagnostics = np.zeros((n, len(DIAGNOSTICS)))
+    kl = np.full((n, (n_episodes + kl_every - 1) // kl_every if kl_every > 0 else 0), np.nan)
     for i in range(n):
         stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
             params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
             n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
-            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every, offpolicy, prior_episodes, prior_every)
+            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every, offpolicy, prior_episodes, prior_every,
+            kl_every, kl[i])
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
-    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics
+    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl

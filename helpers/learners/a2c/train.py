@@ -135,6 +135,9 @@ class A2CSettings:
     prior_every: int = 1
     """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
     at beta 1 with momentum 0.9 drove the actor's first-layer units dead in a first look, issue 21)"""
+    kl_every: int = 0
+    """uptake: record mean_s KL(pi_warm || pi_theta) before every kl_every-th episode (0: never;
+    A2CResult.kl, NaN after a run stops or without a warm policy; recording changes nothing else)"""
 
     def __post_init__(self):
         for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every",
@@ -143,7 +146,7 @@ class A2CSettings:
                 raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
         if not self.disc_lambda >= 0:
             raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
-        for name in ("distil_steps", "prior_episodes", "prior_beta"):
+        for name in ("distil_steps", "prior_episodes", "prior_beta", "kl_every"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"A2CSettings.{name} must be 0 (off) or positive, not {getattr(self, name)!r}")
         for name in ("rho_bar", "c_bar", "distil_lr"):
@@ -217,7 +220,9 @@ class A2CResult:
     critic's values; ``diagnostics`` (runs, len(DIAGNOSTICS)): the sums recorded during the
     warm-start episodes (see DIAGNOSTICS). With ``distil_steps`` > 0, per run: the distillation's
     fit (share of the 64 states where the actor's argmax is the warm policy's action; NaN for a run
-    without warm policy) and its compute time in seconds (each run took ``distil_steps`` updates)."""
+    without warm policy) and its compute time in seconds (each run took ``distil_steps`` updates).
+    ``kl`` (runs, records): with ``kl_every`` > 0, mean_s KL(pi_warm || pi_theta) before episodes
+    0, kl_every, 2 kl_every, ... (NaN once the run has stopped)."""
 
     episodes: np.ndarray
     stopped_at: np.ndarray
@@ -231,16 +236,17 @@ class A2CResult:
     diagnostics: np.ndarray = field(repr=False)
     distil_fit: np.ndarray = field(default=None, repr=False)
     distil_seconds: np.ndarray = field(default=None, repr=False)
+    kl: np.ndarray = field(default=None, repr=False)
 
 
 def collect_results(outputs, settings):
     """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
-    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, fit, seconds = (
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, fit, seconds = (
         np.concatenate(x) for x in zip(*outputs))
     # a diverged run never solves: it is censored at the cap like any other unsolved run
     episodes = np.where(solved, stopped_at, settings.n_episodes)
     return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics,
-                     fit, seconds)
+                     fit, seconds, kl)
 
 
 def _distil(params, warm, settings):
@@ -265,7 +271,7 @@ def _train_chunk(job):
                           settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
                           settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
                           settings.disc_every, settings.offpolicy, settings.prior_episodes,
-                          settings.prior_every) + distilled
+                          settings.prior_every, settings.kl_every) + distilled
 
 
 def _chunk_outcomes(jobs, workers, client):

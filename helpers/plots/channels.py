@@ -1,0 +1,51 @@
+"""Figures of notebook 09: the weights chosen on the sweep maps, and the uptake of the warm policy."""
+import matplotlib.pyplot as plt
+
+
+def plot_weight_choice(table, cap):
+    """One panel per setting: the restricted mean episodes-to-solve on the sweep maps against beta
+    (one line per prior schedule) and against lambda (the discriminator prior, on a twin axis of the
+    same panel row); the chosen weights circled. ``table`` from
+    helpers.experiments.a2c.channels.chosen_weights."""
+    names = list(dict.fromkeys(table.setting))
+    fig, axes = plt.subplots(2, len(names), figsize=(4.8 * len(names), 6.4), squeeze=False)
+    for col, name in enumerate(names):
+        sub = table[table.setting == name]
+        ax = axes[0][col]
+        priors = sub[sub.channel != "discriminator prior"]
+        for (channel, decay), g in priors.groupby(["channel", "decay_episodes"], sort=False):
+            label = "prior (constant beta)" if channel == "prior" else f"prior_decay over {decay:g} episodes"
+            line, = ax.plot(g.beta, g["restricted mean episodes"], marker="o", label=label)
+            pick = g[g.chosen]
+            ax.scatter(pick.beta, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor=line.get_color())
+        ax.set(xscale="log", xlabel="beta", ylabel="restricted mean episodes (sweep maps)", title=f"setting: {name}",
+               ylim=(0, cap * 1.05))
+        ax.legend(fontsize=7)
+        ax = axes[1][col]
+        g = sub[sub.channel == "discriminator prior"]
+        ax.plot(g["lambda"], g["restricted mean episodes"], marker="o", color="C3", label="discriminator prior")
+        pick = g[g.chosen]
+        ax.scatter(pick["lambda"], pick["restricted mean episodes"], s=160, facecolor="none", edgecolor="C3")
+        ax.set(xscale="log", xlabel="lambda", ylabel="restricted mean episodes (sweep maps)", ylim=(0, cap * 1.05))
+        ax.legend(fontsize=7)
+    fig.suptitle("weights chosen on maps disjoint from the target maps (circled: lowest restricted mean, "
+                 "ties to the smaller weight)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_uptake(curves, source):
+    """One panel per setting: for the arms of ``source``, the mean over runs of KL(pi_warm || pi_theta)
+    before each recorded episode (a stopped run keeps the value it ended with; ``curves`` from
+    helpers.experiments.a2c.channels.uptake_curves), one line per channel, log scale."""
+    names = list(dict.fromkeys(curves.setting))
+    fig, axes = plt.subplots(1, len(names), figsize=(4.8 * len(names), 3.8), squeeze=False, sharey=True)
+    for ax, name in zip(axes[0], names):
+        sub = curves[(curves.setting == name) & (curves.source == source)]
+        for channel, g in sub.groupby("channel", sort=False):
+            ax.plot(g.episode, g["mean KL"], label=channel)
+        ax.set(yscale="log", xlabel="episode", title=f"setting: {name}, source: {source}")
+    axes[0][0].set_ylabel("mean KL(warm || actor) over the 64 states")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
