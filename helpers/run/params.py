@@ -133,7 +133,7 @@ RULES = {
         runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
     "09_warm_start_channels.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT, runs_per_arm=COUNT,
-        secondary_runs=COUNT, settings_names=names_from(_a2c_settings, "setting names"),
+        secondary_maps=COUNT, secondary_runs=COUNT, settings_names=names_from(_a2c_settings, "setting names"),
         sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
                            "warm-policy sources"),
         primary_sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
@@ -184,6 +184,8 @@ RELATIONS = [
     *_warm_start_relations("09_warm_start_channels.ipynb"),
     ("09_warm_start_channels.ipynb", ("secondary_runs", "runs_per_arm"), lambda s, r: s <= r,
      "secondary_runs must not exceed runs_per_arm (the secondary cells run the first reps of the same seeds)"),
+    ("09_warm_start_channels.ipynb", ("secondary_maps", "n_maps"), lambda s, n: s <= n,
+     "secondary_maps must not exceed n_maps (the secondary cells run the first target maps)"),
     ("09_warm_start_channels.ipynb", ("primary_sources", "sources"), lambda p, s: set(p) <= set(s),
      "every name in primary_sources must also be in sources"),
     ("09_warm_start_channels.ipynb", ("primary_channels", "channels"), lambda p, c: set(p) <= set(c),

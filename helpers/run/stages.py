@@ -27,9 +27,9 @@ NOTEBOOKS = {
     "08_sweeps.ipynb": {"quick": dict(n_workers=2, experiment_seeds=[1, 2], n_repeats=4, q_episodes=200,
                                       a2c_seeds=[1, 2], n_maps=2, runs_per_arm=1, a2c_episodes=20, warm_start=5,
                                       n_boot=200)},
-    "09_warm_start_channels.ipynb": {"quick": dict(conditional_size=160, n_maps=2, runs_per_arm=1, secondary_runs=1,
+    "09_warm_start_channels.ipynb": {"quick": dict(conditional_size=160, n_maps=2, runs_per_arm=1, secondary_maps=2,
                                                    n_episodes=30, warm_start=10, distil_steps=50, n_sweep_maps=2,
-                                                   sweep_runs=1, betas=[0.3, 1.0], decay_lengths=[10], lambdas=[0.01],
+                                                   sweep_runs=1, decay_lengths=[10],
                                                    kl_every=5, n_boot=200, workers=1)},
 }
 

@@ -99,9 +99,9 @@ def channel_tests(runs, cap, outcomes, primary, n_boot, seed):
     """Per setting, every arm with a source (column ``source`` not "-") and the references against
     standard A2C: for each outcome key of ``outcomes`` (analysis.OUTCOMES), the mean over maps of the
     paired per-map difference (arm minus standard) on the maps both ran, its map-bootstrap 95% CI and a
-    sign-flip test over maps. ``primary``: set of (setting, arm, outcome key) in the primary family;
-    the other tests are secondary, those with every per-map difference zero in none; Holm within each
-    family (analysis.with_holm)."""
+    sign-flip test over maps. ``primary``: set of (setting, arm, outcome key) in the primary family (a
+    declared endpoint stays there whatever its data); the other tests are secondary, or in none when every
+    per-map difference is zero; Holm within each family (analysis.with_holm)."""
     rows = []
     for setting, sub in runs.groupby("setting", sort=False):
         per = an.map_outcomes(sub, cap)
@@ -113,8 +113,8 @@ def channel_tests(runs, cap, outcomes, primary, n_boot, seed):
             for key in outcomes:
                 a, b = mine.loc[maps, key], against.loc[maps, key]
                 est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
-                family = ("none" if (a.to_numpy() == b.to_numpy()).all() else
-                          "primary" if (setting, arm, key) in primary else "secondary")
+                family = ("primary" if (setting, arm, key) in primary else
+                          "none" if (a.to_numpy() == b.to_numpy()).all() else "secondary")
                 rows.append({"setting": setting, "arm": arm, "channel": a0.channel, "source": a0.source,
                              "outcome": an.OUTCOMES[key], "family": family, "maps": len(maps),
                              "runs per map": int(sub[sub.arm == arm].groupby("map").size().min()),
@@ -167,12 +167,15 @@ def solves_alone(policies, maps, max_steps):
 def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
     """Per setting, arm ``a`` against arm ``b`` on the maps ``maps`` (e.g. where the supervised argmax policy
     fails), with the runs both arms ran (the reps they share): the paired per-map difference (a minus b) of
-    each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm over exactly these rows."""
+    each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm over exactly these rows
+    (no row for a setting with fewer than two such maps)."""
     rows = []
     for setting, sub in runs[runs["map"].isin(maps) & runs.arm.isin([a, b])].groupby("setting", sort=False):
         reps = sub.groupby("arm").rep.max().min()
         per = an.map_outcomes(sub[sub.rep <= reps], cap)
         x, y = per[per.arm == a].set_index("map"), per[per.arm == b].set_index("map")
+        if len(x) < 2:   # no interval, no test on fewer than two maps
+            continue
         for key in outcomes:
             est = stats.paired_difference(x[key], y[key], n_boot=n_boot, seed=seed)
             same = bool((x[key].to_numpy() == y[key].to_numpy()).all())
