@@ -315,3 +315,19 @@ def test_weights_are_chosen_by_the_lowest_restricted_mean_ties_to_the_smaller_we
     chosen, table = chosen_weights(pd.DataFrame(rows), cap=30)
     assert chosen.beta.tolist() == [0.3] and table.chosen.sum() == 1
     assert table.loc[table.beta == 0.3, "restricted mean episodes"].item() == pytest.approx(5)
+
+
+def test_generation_tests_pair_only_the_maps_and_reps_both_arms_ran():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import generation_tests
+
+    rows = [dict(setting="s", arm="a", map=m, rep=r, episodes=5 + m, solved=True, diverged=False)
+            for m in range(6) for r in range(3)]                      # arm a: 6 maps x 3 reps
+    rows += [dict(setting="s", arm="b", map=m, rep=0, episodes=30, solved=m % 2 == 0, diverged=False)
+             for m in range(4)]                                       # arm b: the first 4 maps x 1 rep
+    table = generation_tests(pd.DataFrame(rows), [1, 2, 3, 5], "a", "b", ["solved"], 30, 200, 0)
+    r = table.iloc[0]
+    assert (r.maps, r["runs per map"]) == (3, 1)                      # maps 1, 2, 3; rep 0
+    assert r["a mean"] == 1.0 and r["b mean"] == pytest.approx(1 / 3) and r.difference == pytest.approx(2 / 3)
+    assert generation_tests(pd.DataFrame(rows), [5], "a", "b", ["solved"], 30, 200, 0).empty   # no shared map

@@ -165,8 +165,8 @@ def solves_alone(policies, maps, max_steps):
 
 
 def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
-    """Per setting, arm ``a`` against arm ``b`` on the maps ``maps`` (e.g. where the supervised argmax policy
-    fails), with the runs both arms ran (the reps they share): the paired per-map difference (a minus b) of
+    """Per setting, arm ``a`` against arm ``b`` on those of the maps ``maps`` (e.g. where the supervised argmax
+    policy fails) that both arms ran, with the runs both arms ran (the reps they share): the paired per-map difference (a minus b) of
     each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm over exactly these rows
     (no row for a setting with fewer than two such maps)."""
     rows = []
@@ -174,6 +174,8 @@ def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
         reps = sub.groupby("arm").rep.max().min()
         per = an.map_outcomes(sub[sub.rep <= reps], cap)
         x, y = per[per.arm == a].set_index("map"), per[per.arm == b].set_index("map")
+        both = x.index.intersection(y.index)   # the maps both arms ran
+        x, y = x.loc[both], y.loc[both]
         if len(x) < 2:   # no interval, no test on fewer than two maps
             continue
         for key in outcomes:
