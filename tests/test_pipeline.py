@@ -302,11 +302,12 @@ def test_a_finished_stage_records_what_it_read_and_wrote():
 
 def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
     assert pipeline.downstream("05") == ["05_a2c_warm_start.ipynb"]
-    assert pipeline.downstream("06") == ["06_conditional_generators.ipynb", "07_generators_in_use.ipynb"]
+    assert pipeline.downstream("06") == ["06_conditional_generators.ipynb", "07_generators_in_use.ipynb",
+                                         "09_warm_start_channels.ipynb"]  # 07 and 09 read 06's generators
     assert pipeline.downstream("02") == ["02_reward_gan.ipynb", "04_reward_warm_start.ipynb", "08_sweeps.ipynb"]
     assert pipeline.downstream("01") == list(stages.NOTEBOOKS)
-    with pytest.raises(stages.PipelineError, match="--from: no notebook '9'"):
-        pipeline.downstream("9")
+    with pytest.raises(stages.PipelineError, match="--from: no notebook '99'"):
+        pipeline.downstream("99")
 
 
 def test_a_notebook_without_exactly_one_tagged_cell_is_a_one_line_error(tmp_path):
