@@ -107,6 +107,18 @@ def vtrace_gradient(p, s, a, r, s2, cont, link, mu, newest, batch, hp, g, work, 
 
 
 @njit(cache=True)
+def neg_log_pi(logits, k):
+    """-log softmax(logits)[k], by log-sum-exp in float64."""
+    top = logits[0]
+    for j in range(1, A):
+        top = max(top, logits[j])
+    total = 0.0
+    for j in range(A):
+        total += np.exp(np.float64(logits[j] - top))
+    return np.log(total) - (logits[k] - top)
+
+
+@njit(cache=True)
 def prior_gradient(p, warm, beta, g):
     """g <- d/dp of beta * mean_s KL(onehot(warm[s]) || pi_p(.|s)) (actor entries only); returns it."""
     dt = p.dtype
@@ -117,13 +129,7 @@ def prior_gradient(p, warm, beta, g):
     for s in range(N_STATES):
         actor_forward(p, s, h1, h2, logits)
         softmax(logits, pi, 0.0)
-        top = logits[0]
-        for k in range(1, A):
-            top = max(top, logits[k])
-        total = 0.0
-        for k in range(A):
-            total += np.exp(np.float64(logits[k] - top))
-        value += scale * (np.log(total) - (logits[warm[s]] - top))   # -log pi(warm(s)|s)
+        value += scale * neg_log_pi(logits, warm[s])
         for k in range(A):
             grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
         actor_backward(p, s, grad_logits, h1, h2, back, g)
@@ -138,13 +144,7 @@ def warm_kl(p, warm):
     value = 0.0
     for s in range(N_STATES):
         actor_forward(p, s, h1, h2, logits)
-        top = logits[0]
-        for k in range(1, A):
-            top = max(top, logits[k])
-        total = 0.0
-        for k in range(A):
-            total += np.exp(np.float64(logits[k] - top))
-        value += np.log(total) - (logits[warm[s]] - top)
+        value += neg_log_pi(logits, warm[s])
     return value / N_STATES
 
 
