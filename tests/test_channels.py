@@ -264,7 +264,8 @@ def test_with_every_channel_off_the_learner_is_bit_identical_to_the_code_before_
 @pytest.mark.parametrize("change, words", [
     (dict(offpolicy=True, warm_start=0), "needs warm_start > 0"), (dict(prior_beta=-1.0), "prior_beta must be 0"),
     (dict(rho_bar=0.0), "rho_bar must be positive"), (dict(distil_steps=-1), "distil_steps must be 0"),
-    (dict(prior_every=0), "prior_every must be at least 1")])
+    (dict(prior_every=0), "prior_every must be at least 1"),
+    (dict(resample_patience=-2), "resample_patience must be 0")])
 def test_bad_channel_settings_are_refused_by_name(change, words):
     with pytest.raises(ValueError, match=words):
         A2CSettings(**change)
@@ -331,3 +332,80 @@ def test_generation_tests_pair_only_the_maps_and_reps_both_arms_ran():
     assert (r.maps, r["runs per map"]) == (3, 1)                      # maps 1, 2, 3; rep 0
     assert r["a mean"] == 1.0 and r["b mean"] == pytest.approx(1 / 3) and r.difference == pytest.approx(2 / 3)
     assert generation_tests(pd.DataFrame(rows), [5], "a", "b", ["solved"], 30, 200, 0).empty   # no shared map
+
+
+# ----------------------------------------------------------------------------- resampling the warm policy
+def test_goal_distances_are_the_shortest_path_lengths_of_the_conditional_targets():
+    from helpers.experiments.conditional.data import UNREACHABLE, goal_distances
+
+    maps = np.stack([generate_map(e, 60 + i) for i, e in enumerate(["bottom", "right", "top", "left"] * 3)])
+    tables, expected = tables_from_maps(maps), goal_distances(maps)
+    for i in range(len(maps)):
+        got = kernel.goal_distances(tables.next_state[i], tables.terminal[i], tables.goal[i])
+        np.testing.assert_array_equal(np.where(expected[i] == UNREACHABLE, nets.N_STATES, expected[i]), got)
+
+
+def test_the_greedy_walk_reports_the_closest_it_came_to_the_goal():
+    t = tables_from_maps(np.stack([generate_map(e, 70 + i) for i, e in enumerate(["bottom", "left"] * 4)]))
+    for i in range(len(t.start)):
+        p = weights(20 + i)
+        dist = kernel.goal_distances(t.next_state[i], t.terminal[i], t.goal[i])
+        policy, s, seen, closest = kernel.greedy_policy(p), t.start[i], set(), None
+        closest = dist[s]
+        for _ in range(40):   # the walk of greedy_reaches_goal, written out
+            seen.add(s)
+            s = t.next_state[i][s, policy[s]]
+            closest = min(closest, dist[s])
+            if t.terminal[i][s] or s in seen:
+                break
+        assert kernel.greedy_closest(p, t.start[i], t.next_state[i], t.terminal[i], dist, 40) == closest
+
+
+@pytest.mark.parametrize("patience, decay, every", [(2, 0, 1), (3, 4, 1), (2, 3, 4)])
+def test_without_progress_the_prior_moves_to_the_next_sample_and_its_decay_restarts(patience, decay, every):
+    # A task without reward, terminals or goal and a critic of zeros: the actor moves by the prior
+    # alone, and no greedy walk ever comes closer to G than the first one (every distance is 64).
+    # So the warm policy moves after episodes patience, 2 patience + 1, ... (0-based): a pool of 3
+    # distinct policies, cycled. Episodes of 25 steps, the replay full at step 40: no update in
+    # episode 0, 11 in episode 1 and 25 in each later one.
+    t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    zeros = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
+    pool, p0 = np.random.default_rng(6).integers(0, 4, (3, 64)), weights(11)
+    p0[nets.V1:] = 0.0
+    n_episodes = 3 * patience + 4
+    st = replace(F64, prior_beta=0.8, prior_episodes=decay, prior_every=every, max_train_steps=25,
+                 resample_patience=patience)
+    p = p0.copy()
+    out = kernel.train_run(p, t.next_state[0], *zeros, t.start[0], nets.learner_keys([1])[0], pool[0], st.hyper(),
+                           n_episodes, 0, st.eps_start, 40, 30, 25, 40, False, True, np.zeros(0),
+                           np.zeros(1, np.int64), np.zeros(0), 100, False, decay, every, 0, None, pool, patience)
+    expected, g, n, row, moved_at, stale = p0.copy(), np.zeros_like(p0), 0, 0, 0, -1
+    for episode in range(n_episodes):
+        beta = 0.8 * (max(1 - (episode - moved_at) / decay, 0) if decay else 1)
+        for _ in range((0, 11, 25)[min(episode, 2)] if beta > 0 else 0):
+            if n % every == 0:
+                channels.prior_gradient(expected, pool[row % 3], beta, g)
+            n += 1
+            expected -= st.lr * g
+        stale += 1   # the first walk after a move sets the best; each later one is no closer
+        if stale == patience:
+            row, moved_at, stale, n = row + 1, episode + 1, -1, 0
+    assert out[6] == row == 3   # moved three times
+    np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
+
+
+def test_the_pool_is_used_only_with_a_patience_and_its_first_row_alone_is_the_plain_run():
+    maps = np.stack([generate_map(e, 80 + i) for i, e in enumerate(["bottom", "right", "top", "left"])])
+    pool = np.random.default_rng(8).integers(0, 4, (4, 3, 64))
+    st = replace(SETTINGS["plain_sgd_sampled"], n_episodes=60, warm_start=0, prior_beta=0.3)
+    plain = train_a2c(tables_from_maps(maps), np.arange(4) + 3, st, pool[:, 0])
+    pooled = train_a2c(tables_from_maps(maps), np.arange(4) + 3, st, pool)             # patience 0: never moves
+    moving = train_a2c(tables_from_maps(maps), np.arange(4) + 3, replace(st, resample_patience=2), pool)
+    for name in ("episodes", "env_steps", "policy", "values", "kl_end"):
+        np.testing.assert_array_equal(getattr(plain, name), getattr(pooled, name), err_msg=name)
+    assert not pooled.moves.any() and moving.moves.sum() > 0
+    for i in range(4):   # kl_end: the KL toward the pool row in use when the run stopped
+        p = pack(init_nets([3 + i], st.dtype))[0]
+        assert np.isfinite(moving.kl_end[i]) and moving.kl_end[i] != pytest.approx(channels.warm_kl(p, pool[i, 0]))
+    with pytest.raises(ValueError, match=r"warm_policies has shape \(4, 64, 3\)"):
+        train_a2c(tables_from_maps(maps), np.arange(4), st, pool.transpose(0, 2, 1))

@@ -36,6 +36,44 @@ def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):
 
 
 @njit(cache=True)
+def goal_distances(next_state, terminal, goal):
+    """(64,) fewest moves from each state to G (0 at G; N_STATES at holes and at states cut off from G)."""
+    dist = np.full(N_STATES, N_STATES, np.int64)
+    for s in range(N_STATES):
+        if goal[s]:
+            dist[s] = 0
+    for _ in range(N_STATES):
+        changed = False
+        for s in range(N_STATES):
+            if not terminal[s]:
+                for a in range(A):
+                    d = dist[next_state[s, a]] + 1
+                    if d < dist[s]:
+                        dist[s], changed = d, True
+        if not changed:
+            break
+    return dist
+
+
+@njit(cache=True)
+def greedy_closest(p, start, next_state, terminal, dist, max_steps):
+    """The smallest goal distance ``dist`` of the states that the greedy walk of
+    :func:`greedy_reaches_goal` visits (0: it reaches G)."""
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    seen = np.zeros(N_STATES, np.bool_)
+    s, closest = start, dist[start]
+    for _ in range(max_steps):
+        seen[s] = True
+        actor_forward(p, s, h1, h2, logits)
+        s = next_state[s, argmax(logits)]
+        closest = min(closest, dist[s])
+        if terminal[s] or seen[s]:
+            break
+    return closest
+
+
+@njit(cache=True)
 def greedy_policy(p):
     """(64,) argmax actions of the actor at every state."""
     dt = p.dtype
@@ -97,13 +135,21 @@ def replay_batch(keys, out):
 def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
               disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1,
-              kl_every=0, kl=None):
+              kl_every=0, kl=None, pool=None, patience=0):
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
-    diagnostics (see DIAGNOSTICS)); see the module docstring for the recipe. With ``kl`` (an array)
-    and ``kl_every`` > 0 (and a warm policy), kl[e // kl_every] <- channels.warm_kl before every
-    episode e with e % kl_every == 0 (it reads the weights only; entries after the run stops are left).
+    diagnostics (see DIAGNOSTICS), moves of the warm policy); see the module docstring for the recipe.
+    With ``kl`` (an array) and ``kl_every`` > 0 (and a warm policy), kl[e // kl_every] <- channels.warm_kl
+    before every episode e with e % kl_every == 0 (it reads the weights only; entries after the run stops
+    are left).
+
+    Resampling (``pool``, (k, 64) warm policies with pool[0] = ``warm``, and ``patience`` > 0): after
+    every episode the greedy walk's progress is the smallest goal distance it reaches
+    (:func:`greedy_closest`); when ``patience`` episodes in a row bring no walk closer to G than the
+    best since the warm policy last moved, the warm policy moves to the pool's next row (cyclically):
+    behaviour, prior and KL record follow it, the prior's gradient is recomputed at the next update
+    and its decay (``prior_episodes``) starts again from that episode. Every episode counts.
     """
     dt = p.dtype
     m, g = np.zeros_like(p), np.empty_like(p)
@@ -118,11 +164,14 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
     g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
     buf_mu, buf_link, vwork = np.zeros(buffer_size), np.zeros(buffer_size, np.bool_), vtrace_workspace(buffer_size)
     g_prior, n_prior, has_warm = np.zeros_like(p), 0, warm[0] >= 0   # the KL prior's gradient (hp[BETA] > 0)
+    moves, moved_at, best, stale = 0, 0, N_STATES + 1, 0   # resampling: the pool row in use is moves % k
+    resample = pool is not None and patience > 0 and has_warm
+    dist = goal_distances(next_state, terminal, goal) if resample else np.zeros(0, np.int64)
     for episode in range(n_episodes):
         eps = max(eps_start - episode / n_episodes, 0.0)
         beta = np.float64(hp[BETA]) if has_warm else 0.0   # beta, or beta decaying to 0 over prior_episodes
         if prior_episodes > 0:
-            beta *= max(1.0 - episode / prior_episodes, 0.0)
+            beta *= max(1.0 - (episode - moved_at) / prior_episodes, 0.0)
         if kl is not None:
             if kl_every > 0 and has_warm and episode % kl_every == 0:
                 kl[episode // kl_every] = warm_kl(p, warm)
@@ -176,17 +225,28 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
         solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
         diverged = not _all_finite(p)
         if solved or diverged:
-            return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics
-    return n_episodes, False, False, env_steps, wins, diagnostics
+            return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics, moves
+        if pool is not None:   # (pruned by numba when there is no pool)
+            if resample:
+                closest = greedy_closest(p, start, next_state, terminal, dist, max_eval_steps)
+                best, stale = (closest, 0) if closest < best else (best, stale + 1)
+                if stale >= patience:   # no progress for `patience` episodes: the pool's next sample
+                    moves += 1
+                    warm = pool[moves % len(pool)]
+                    moved_at, best, stale, n_prior = episode + 1, N_STATES + 1, 0, 0
+    return n_episodes, False, False, env_steps, wins, diagnostics, moves
 
 
 @njit(cache=True)
 def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
                eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-               disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1,
-               kl_every=0):
-    """:func:`train_run` for every row (run) of the inputs; returns the per-run outcomes, the last
-    one (n, records) of :func:`train_run`'s ``kl`` (NaN where not recorded; 0 records when kl_every = 0)."""
+               disc_w, disc_sizes, disc_bias, disc_every, offpolicy, prior_episodes, prior_every, kl_every, pools,
+               patience):
+    """:func:`train_run` for every row (run) of the inputs (``pools``: (n, k, 64), run i's pool of warm
+    policies, pools[i, 0] = warm[i]); returns the per-run outcomes, then (n, records) of
+    :func:`train_run`'s ``kl`` (NaN where not recorded; 0 records when kl_every = 0), the moves of
+    each run's warm policy, and channels.warm_kl toward the warm policy in use when the run stopped
+    (NaN without a warm policy)."""
     n = len(params)
     stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
                                          np.zeros(n, np.int64))
@@ -194,11 +254,14 @@ def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp
     policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
     diagnostics = np.zeros((n, len(DIAGNOSTICS)))
     kl = np.full((n, (n_episodes + kl_every - 1) // kl_every if kl_every > 0 else 0), np.nan)
+    moves, kl_end = np.zeros(n, np.int64), np.full(n, np.nan)
     for i in range(n):
-        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i] = train_run(
+        stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i], moves[i] = train_run(
             params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
             n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
             sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every, offpolicy, prior_episodes, prior_every,
-            kl_every, kl[i])
+            kl_every, kl[i], pools[i], patience)
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
-    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl
+        if warm[i, 0] >= 0:
+            kl_end[i] = warm_kl(params[i], pools[i, moves[i] % pools.shape[1]])
+    return stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, moves, kl_end

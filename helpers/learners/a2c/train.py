@@ -135,6 +135,11 @@ class A2CSettings:
     prior_every: int = 1
     """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
     at beta 1 with momentum 0.9 drove the actor's first-layer units dead in a first look, issue 21)"""
+    resample_patience: int = 0
+    """resampling (issue 21): with a pool of k warm policies per run (train_a2c's warm_policies of shape
+    (N, k, 64), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
+    walk no closer to G than its best since the warm policy last moved, the warm policy (behaviour,
+    prior, KL record) moves to the pool's next one and the prior's decay restarts (0: never move)"""
     kl_every: int = 0
     """uptake: record mean_s KL(pi_warm || pi_theta) before every kl_every-th episode (0: never;
     A2CResult.kl, NaN after a run stops or without a warm policy; recording changes nothing else)"""
@@ -146,7 +151,7 @@ class A2CSettings:
                 raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
         if not self.disc_lambda >= 0:
             raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
-        for name in ("distil_steps", "prior_episodes", "prior_beta", "kl_every"):
+        for name in ("distil_steps", "prior_episodes", "prior_beta", "kl_every", "resample_patience"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"A2CSettings.{name} must be 0 (off) or positive, not {getattr(self, name)!r}")
         for name in ("rho_bar", "c_bar", "distil_lr"):
@@ -222,7 +227,9 @@ class A2CResult:
     fit (share of the 64 states where the actor's argmax is the warm policy's action; NaN for a run
     without warm policy) and its compute time in seconds (each run took ``distil_steps`` updates).
     ``kl`` (runs, records): with ``kl_every`` > 0, mean_s KL(pi_warm || pi_theta) before episodes
-    0, kl_every, 2 kl_every, ... (NaN once the run has stopped)."""
+    0, kl_every, 2 kl_every, ... (NaN once the run has stopped). ``kl_end``: that KL when the run stopped,
+    toward the warm policy then in use (NaN without one); ``moves``: how often the run's warm policy moved
+    to the next of its pool (``resample_patience``)."""
 
     episodes: np.ndarray
     stopped_at: np.ndarray
@@ -237,41 +244,45 @@ class A2CResult:
     distil_fit: np.ndarray = field(default=None, repr=False)
     distil_seconds: np.ndarray = field(default=None, repr=False)
     kl: np.ndarray = field(default=None, repr=False)
+    moves: np.ndarray = field(default=None, repr=False)
+    kl_end: np.ndarray = field(default=None, repr=False)
 
 
 def collect_results(outputs, settings):
     """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
-    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, fit, seconds = (
+    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, moves, kl_end, fit, seconds = (
         np.concatenate(x) for x in zip(*outputs))
     # a diverged run never solves: it is censored at the cap like any other unsolved run
     episodes = np.where(solved, stopped_at, settings.n_episodes)
     return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics,
-                     fit, seconds, kl)
+                     fit, seconds, kl, moves, kl_end)
 
 
 def _distil(params, warm, settings):
-    """(fit, seconds) per run after distilling each run's warm policy into its actor (in place)."""
+    """(fit, seconds) per run after distilling each run's (first) warm policy into its actor (in place)."""
     fit, seconds = np.full(len(params), np.nan), np.zeros(len(params))
     for i in range(len(params) if settings.distil_steps > 0 else 0):
-        if warm[i, 0] >= 0:
+        if warm[i, 0, 0] >= 0:
             t0 = time.perf_counter()
-            fit[i] = distil(params[i], warm[i], settings.distil_steps, settings.distil_lr)
+            fit[i] = distil(params[i], warm[i, 0], settings.distil_steps, settings.distil_lr)
             seconds[i] = time.perf_counter() - t0
     return fit, seconds
 
 
 def _train_chunk(job):
-    """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply)."""
+    """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply); ``warm`` is
+    (runs, k, 64), each run's pool of warm policies."""
     tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
     with np.errstate(over="ignore", invalid="ignore"):
         distilled = _distil(params, warm, settings)
         return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
-                          tables.goal, tables.start, keys, warm, settings.hyper(), settings.n_episodes,
+                          tables.goal, tables.start, keys, np.ascontiguousarray(warm[:, 0]), settings.hyper(),
+                          settings.n_episodes,
                           settings.warm_start, float(settings.eps_start), settings.buffer_size,
                           settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
                           settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
                           settings.disc_every, settings.offpolicy, settings.prior_episodes,
-                          settings.prior_every, settings.kl_every) + distilled
+                          settings.prior_every, settings.kl_every, warm, settings.resample_patience) + distilled
 
 
 def _chunk_outcomes(jobs, workers, client):
@@ -305,8 +316,9 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
               chunk_size=16, client=None, discriminator=None):
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
-    warm_policies: optional (N, 64) int actions followed during warm start; rows of -1 (or
-    None for all) mean a standard run. progress: optional tqdm-like bar, advanced by
+    warm_policies: optional (N, 64) int actions followed during warm start (and the target of the
+    other channels); rows of -1 (or None for all) mean a standard run. (N, k, 64): a pool of k
+    warm policies per run, the first used first, the others reached by ``resample_patience``. progress: optional tqdm-like bar, advanced by
     ``n_episodes`` for each finished run (the episodes it played and those it skipped by
     stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``,
     each chunk one unit of :func:`helpers.parallel.map_units`: on ``client`` (a Dask Client, e.g.
@@ -321,10 +333,13 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
         raise ValueError(f"{len(seeds)} seeds for {n} tasks")
-    warm = (np.full((n, N_STATES), -1, dtype=np.int64) if warm_policies is None
+    warm = (np.full((n, 1, N_STATES), -1, dtype=np.int64) if warm_policies is None
             else np.asarray(warm_policies, np.int64))
-    if warm.shape != (n, N_STATES):
-        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES})")
+    if warm.ndim == 2:
+        warm = warm[:, None, :]
+    if warm.ndim != 3 or warm.shape[0] != n or warm.shape[2] != N_STATES:
+        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES}) or ({n}, k, {N_STATES})")
+    warm = np.ascontiguousarray(warm)
     params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
     disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
     chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
