@@ -311,7 +311,7 @@ def test_weights_are_chosen_by_the_lowest_restricted_mean_ties_to_the_smaller_we
 
     rows = []
     for beta, episodes in ((0.1, [10, 10]), (0.3, [4, 6]), (1.0, [5, 5]), (3.0, [20, 20])):  # 0.3 and 1.0 tie at 5
-        rows += [dict(setting="s", channel="prior", beta=beta, decay_episodes=0, **{"lambda": 0.0}, map=m,
+        rows += [dict(setting="s", channel="prior", beta=beta, decay_episodes=0, **{"lambda": 0.0}, patience=0, map=m,
                       episodes=e, solved=True, diverged=False) for m, e in enumerate(episodes)]
     chosen, table = chosen_weights(pd.DataFrame(rows), cap=30)
     assert chosen.beta.tolist() == [0.3] and table.chosen.sum() == 1
@@ -404,8 +404,17 @@ def test_the_pool_is_used_only_with_a_patience_and_its_first_row_alone_is_the_pl
     for name in ("episodes", "env_steps", "policy", "values", "kl_end"):
         np.testing.assert_array_equal(getattr(plain, name), getattr(pooled, name), err_msg=name)
     assert not pooled.moves.any() and moving.moves.sum() > 0
-    for i in range(4):   # kl_end: the KL toward the pool row in use when the run stopped
-        p = pack(init_nets([3 + i], st.dtype))[0]
-        assert np.isfinite(moving.kl_end[i]) and moving.kl_end[i] != pytest.approx(channels.warm_kl(p, pool[i, 0]))
+    # kl_end: the KL of the final weights toward the pool row in use when the run stopped (the chunk's
+    # kernel updates the weights it is given in place, so they can be read afterwards)
+    from helpers.learners.a2c.train import _discriminator_inputs, _train_chunk
+
+    st2 = replace(st, resample_patience=2)
+    params = pack(init_nets(np.arange(4) + 3, st.dtype))
+    out = _train_chunk((tables_from_maps(maps), params, nets.learner_keys(np.arange(4) + 3), pool, st2,
+                        _discriminator_inputs(None, st2, 4)))
+    moves, kl_end = out[10], out[11]
+    np.testing.assert_array_equal(moves, moving.moves)
+    for i in range(4):
+        assert kl_end[i] == pytest.approx(channels.warm_kl(params[i], pool[i, moves[i] % 3]), rel=1e-12)
     with pytest.raises(ValueError, match=r"warm_policies has shape \(4, 64, 3\)"):
         train_a2c(tables_from_maps(maps), np.arange(4), st, pool.transpose(0, 2, 1))

@@ -4,7 +4,7 @@ import matplotlib.pyplot as plt
 
 def plot_weight_choice(table, cap):
     """One panel per setting: the restricted mean episodes-to-solve on the sweep maps against beta
-    (one line per prior schedule) and against lambda (the discriminator prior, on a twin axis of the
+    (one line per prior schedule or resampling patience) and against lambda (the discriminator prior, on a twin axis of the
     same panel row); the chosen weights circled. ``table`` from
     helpers.experiments.a2c.channels.chosen_weights."""
     names = list(dict.fromkeys(table.setting))
@@ -13,8 +13,9 @@ def plot_weight_choice(table, cap):
         sub = table[table.setting == name]
         ax = axes[0][col]
         priors = sub[sub.channel != "discriminator prior"]
-        for (channel, decay), g in priors.groupby(["channel", "decay_episodes"], sort=False):
-            label = "prior (constant beta)" if channel == "prior" else f"prior_decay over {decay:g} episodes"
+        for (channel, decay, patience), g in priors.groupby(["channel", "decay_episodes", "patience"], sort=False):
+            label = {"prior": "prior (constant beta)", "prior_decay": f"prior_decay over {decay:g} episodes",
+                     "prior_resample": f"prior_resample, patience {patience:g}"}[channel]
             line, = ax.plot(g.beta, g["restricted mean episodes"], marker="o", label=label)
             pick = g[g.chosen]
             ax.scatter(pick.beta, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor=line.get_color())

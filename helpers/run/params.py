@@ -10,6 +10,7 @@ allowed::
 import ast
 import difflib
 import numbers
+from functools import partial
 
 
 class ParameterError(ValueError):
@@ -88,6 +89,13 @@ def _a2c_settings():
     return {name for name, _, _ in NAMED_SETTINGS}
 
 
+def _channel_names(which):
+    """The names of notebook 09's warm-policy sources or channels (helpers.experiments.a2c.channels)."""
+    from helpers.experiments.a2c import channels
+
+    return set(getattr(channels, which))
+
+
 _Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLOSED, max_steps=COUNT,
                    eps_start=UNIT_CLOSED)
 _GAN = dict(seed=SEED, iterations=COUNT, n_samples=COUNT, learning_rate=POSITIVE, beta_1=UNIT_HALF_OPEN,
@@ -146,14 +154,13 @@ RULES = {
     "09_warm_start_channels.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT, runs_per_arm=COUNT,
         secondary_maps=COUNT, secondary_runs=COUNT, settings_names=names_from(_a2c_settings, "setting names"),
-        sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
-                           "warm-policy sources"),
-        primary_sources=names_from(lambda: {"cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle"},
-                                   "warm-policy sources"),
-        channels=names_from(lambda: {"behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay"},
-                            "channels"),
-        primary_channels=names_from(lambda: {"behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay"},
-                                    "channels"),
+        sources=names_from(partial(_channel_names, "SOURCES"), "warm-policy sources"),
+        primary_sources=names_from(partial(_channel_names, "SOURCES"), "warm-policy sources"),
+        channels=names_from(partial(_channel_names, "CHANNELS"), "channels"),
+        primary_channels=names_from(partial(_channel_names, "CHANNELS"), "channels"),
+        pool_size=Rule("a whole number >= 2 (generator samples per run)", lambda v: _int(v) and v >= 2),
+        patiences=Rule("a non-empty list of whole numbers >= 1 (episodes)",
+                       lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(x) and x >= 1 for x in v)),
         primary_outcomes=names_from(lambda: {"solved", "rmst"}, "outcomes"), rho_bar=POSITIVE, c_bar=POSITIVE,
         distil_steps=COUNT, distil_lr=POSITIVE, prior_every=COUNT, n_sweep_maps=COUNT, sweep_runs=COUNT,
         betas=Rule("a non-empty list of numbers > 0 (prior weights)",

@@ -7,7 +7,9 @@
   of the same goal edge and notebook 03's unconditional GAN (both as notebook 05 draws them), a
   random policy, and the oracle (a BFS-optimal policy of the target map: the ceiling).
 * **Channels** (:data:`CHANNELS`, :func:`channel_changes`): each channel's changes to a named
-  A2C setting, given its weights.
+  A2C setting, given its weights. ``prior_resample`` is the prior toward a pool of generator
+  samples (:func:`sample_pools`, one z each), moving to the next sample when the learner's greedy
+  walk stops coming closer to G (``A2CSettings.resample_patience``).
 * **Weights chosen blind to the target maps** (:func:`chosen_weights`): on maps disjoint from the
   target maps, the weight with the lowest restricted mean episodes-to-solve (ties to the smaller
   weight), per setting and channel.
@@ -24,7 +26,8 @@ from helpers import stats
 from helpers.experiments.a2c import analysis as an
 
 SOURCES = ("cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle")
-CHANNELS = ("behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay")
+CHANNELS = ("behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay", "prior_resample")
+RESAMPLED_SOURCES = ("cvae", "cgan")   # the sources with a latent to draw again (prior_resample)
 REFERENCES = ("standard", "discriminator prior")
 
 
@@ -60,36 +63,53 @@ def warm_sources(models, generator, maps, goal_edges, train, reference, runs_per
 
 def channel_changes(channel, weights):
     """The changes of ``channel`` to a named A2C setting; ``weights``: rho_bar, c_bar, distil_steps,
-    distil_lr, beta (prior), decay_beta and decay_episodes (prior_decay), prior_every."""
+    distil_lr, beta (prior), decay_beta and decay_episodes (prior_decay), resample_beta and patience
+    (prior_resample), prior_every."""
     w = weights
     return {"behaviour": dict(),
             "behaviour_vtrace": dict(offpolicy=True, rho_bar=w["rho_bar"], c_bar=w["c_bar"]),
             "initialisation": dict(warm_start=0, distil_steps=w["distil_steps"], distil_lr=w["distil_lr"]),
             "prior": dict(warm_start=0, prior_beta=w["beta"], prior_every=w["prior_every"]),
             "prior_decay": dict(warm_start=0, prior_beta=w["decay_beta"], prior_episodes=w["decay_episodes"],
-                                prior_every=w["prior_every"])}[channel]
+                                prior_every=w["prior_every"]),
+            "prior_resample": dict(warm_start=0, prior_beta=w["resample_beta"], resample_patience=w["patience"],
+                                   prior_every=w["prior_every"])}[channel]
 
 
-def sweep_grid(betas, decay_episodes, lambdas):
-    """The weights tried on the sweep maps: rows (channel, beta, decay_episodes, lambda, changes)."""
-    rows = [("prior", b, 0, 0.0, dict(warm_start=0, prior_beta=b)) for b in betas]
-    rows += [("prior_decay", b, e, 0.0, dict(warm_start=0, prior_beta=b, prior_episodes=e))
+def sample_pools(model, maps, first, pool_size, seed):
+    """(n_maps, runs, pool_size, 64) int64: per run, its warm policy ``first`` (n_maps, runs, 64) and
+    pool_size - 1 further samples of the conditional generator ``model`` on the run's map (own z each,
+    argmax head), the pool that prior_resample moves through."""
+    from helpers.experiments.conditional.data import task_planes
+    from helpers.generators import conditional as C
+
+    n, runs, _ = first.shape
+    more = C.sample_policies(model, task_planes(maps), runs * (pool_size - 1), seed).astype(np.int64)
+    return np.concatenate([first[:, :, None], more.reshape(n, runs, pool_size - 1, -1)], axis=2)
+
+
+def sweep_grid(betas, decay_episodes, lambdas, patiences=()):
+    """The weights tried on the sweep maps: rows (channel, beta, decay_episodes, lambda, patience, changes)."""
+    rows = [("prior", b, 0, 0.0, 0, dict(warm_start=0, prior_beta=b)) for b in betas]
+    rows += [("prior_decay", b, e, 0.0, 0, dict(warm_start=0, prior_beta=b, prior_episodes=e))
              for e in decay_episodes for b in betas]
-    rows += [("discriminator prior", 0.0, 0, lam, dict(warm_start=0, disc_lambda=lam)) for lam in lambdas]
-    return pd.DataFrame(rows, columns=["channel", "beta", "decay_episodes", "lambda", "changes"])
+    rows += [("prior_resample", b, 0, 0.0, k, dict(warm_start=0, prior_beta=b, resample_patience=k))
+             for k in patiences for b in betas]
+    rows += [("discriminator prior", 0.0, 0, lam, 0, dict(warm_start=0, disc_lambda=lam)) for lam in lambdas]
+    return pd.DataFrame(rows, columns=["channel", "beta", "decay_episodes", "lambda", "patience", "changes"])
 
 
 def chosen_weights(sweep, cap):
     """(chosen, table): per (setting, channel) of the sweep runs (columns setting, channel, beta,
-    decay_episodes, lambda, episodes, solved), the weights with the lowest restricted mean
-    episodes-to-solve (ties to the smaller weight: lambda, then beta, then decay_episodes)."""
-    keys = ["setting", "channel", "beta", "decay_episodes", "lambda"]
+    decay_episodes, lambda, patience, episodes, solved), the weights with the lowest restricted mean
+    episodes-to-solve (ties to the smaller weight: lambda, then beta, then decay_episodes, then patience)."""
+    keys = ["setting", "channel", "beta", "decay_episodes", "lambda", "patience"]
     table = sweep.groupby(keys, sort=False).apply(
         lambda g: pd.Series({"runs": len(g), "maps": g["map"].nunique(), "solved rate": g.solved.mean(),
                              "diverged": g.diverged.mean(),
                              "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap)}),
         include_groups=False).reset_index()
-    order = table.sort_values(["restricted mean episodes", "lambda", "beta", "decay_episodes"], kind="stable")
+    order = table.sort_values(["restricted mean episodes", "lambda", "beta", "decay_episodes", "patience"], kind="stable")
     chosen = order.groupby(["setting", "channel"], sort=False).first().reset_index()
     table["chosen"] = table.set_index(keys).index.isin(chosen.set_index(keys).index)
     return chosen, table
@@ -147,11 +167,13 @@ def uptake_curves(kl, runs, every):
 
 def kept(runs):
     """Per setting and arm, over the runs whose warm policy solves the map alone: how many there are,
-    the share the learner solves within the cap (its greedy policy solves when the run stops), and the
-    share that diverged."""
+    the share the learner solves within the cap (its greedy policy solves when the run stops), the
+    share that diverged, and the median over those runs of the KL toward the warm policy when the run
+    stopped (column ``kl_end``: the uptake of every run, however early it stops)."""
     sub = runs[runs.warm_policy_solves.astype(bool) & runs.source.ne("-")]
     return sub.groupby(["setting", "channel", "source", "arm"], sort=False).agg(
-        runs=("solved", "size"), learner_solves=("solved", "mean"), diverged=("diverged", "mean")).reset_index()
+        runs=("solved", "size"), learner_solves=("solved", "mean"), diverged=("diverged", "mean"),
+        median_kl_at_stop=("kl_end", "median")).reset_index()
 
 
 def solves_alone(policies, maps, max_steps):
@@ -188,5 +210,16 @@ def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
     table = pd.DataFrame(rows, columns=["setting", "a", "b", "outcome", "maps", "runs per map", "a mean", "b mean",
                                         "difference", "95% CI low", "95% CI high", "p"])
     table.index = [f"{r.setting}: {a} vs {b}, {r.outcome}" for r in table.itertuples()]
+    table["Holm p"] = stats.adjust(table["p"].to_dict(), family=list(table.index)) if len(table) else []
+    return table
+
+
+def tests_on_map_sets(runs, map_sets, a, b, outcomes, cap, n_boot, seed):
+    """:func:`generation_tests` of arm ``a`` against arm ``b`` on each named set of maps (``map_sets``:
+    {label: map indices}), as one table (column ``maps of``: the label), Holm over all its rows."""
+    parts = [generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed).assign(**{"maps of": label})
+             for label, maps in map_sets.items()]
+    table = pd.concat(parts)
+    table.index = [f"{i} ({label})" for i, label in zip(table.index, table["maps of"])]
     table["Holm p"] = stats.adjust(table["p"].to_dict(), family=list(table.index)) if len(table) else []
     return table
