@@ -26,6 +26,7 @@ OUTPUTS = {
                                    ("results_dir", "04_reward_effects.csv")),
     "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"), ("results_dir", "05_settings_check.csv")),
     "06_conditional_generators.ipynb": (("data_dir", "models/conditional/*.keras"),
+                                        ("data_dir", "models/conditional/in_use_*.csv"),
                                         ("data_dir", "models/conditional_data/tasks_*.npz"),
                                         ("results_dir", "06_conditional_metrics.csv"),
                                         ("results_dir", "06_conditional_goals.csv"),
@@ -54,10 +55,10 @@ INPUTS = {
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                   "models/conditional/*.keras", "models/conditional_data/tasks_*.npz"),
+                                   "models/conditional/*.keras", "models/conditional/in_use_*.csv", "models/conditional_data/tasks_*.npz"),
     "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
     "09_warm_start_channels.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                     "models/conditional/*.keras", "models/conditional_data/tasks_*.npz"),
+                                     "models/conditional/*.keras", "models/conditional/in_use_*.csv", "models/conditional_data/tasks_*.npz"),
 }
 
 

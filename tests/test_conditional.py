@@ -157,3 +157,30 @@ def test_the_stated_family_pairs_each_head_with_the_same_head_of_its_baseline_an
                           **{m: [0.1, 0.2, 0.3, 0.4] for m in ("solve alone", "solve alone low", "solve alone high")}})
     curve = cx.data_curve(table, ["b", "a"], metrics=("solve alone",))
     assert list(curve["source"]) == ["b", "b", "a", "a"] and list(curve["train tasks"]) == [800, 3200, 800, 3200]
+
+
+def test_the_generators_in_use_are_each_familys_best_trunk_on_the_validation_maps():
+    import pandas as pd
+
+    from helpers.experiments.conditional import protocol as cx
+
+    rows = [("cvae", "cVAE, deterministic head", 0.90, True), ("cvae", "cVAE, stochastic head", 0.99, True),
+            ("cvae_fcn", "cVAE [FCN], deterministic head", 0.95, True),
+            ("cvae_vin", "cVAE [VIN], deterministic head", 0.97, False),      # not the targets it was trained on
+            ("cgan_det", "cGAN, deterministic head", 0.80, True), ("cgan_det_vin", "cGAN [VIN], deterministic head", 0.85, True),
+            ("same_build_cvae_fcn", "supervised, cVAE build [FCN] (argmax)", 0.99, True)]
+    labels = pd.DataFrame(rows, columns=["model", "source", "validation solve alone", "trained on"])
+    keys = cx.in_use_keys(labels)
+    assert keys == {"cvae": "cvae_fcn", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_fcn"}
+
+
+def test_the_generators_in_use_round_trip_and_a_missing_choice_is_one_line(tmp_path):
+    from helpers.experiments import in_use
+    from helpers.experiments.conditional import protocol as cx
+
+    keys = {"cvae": "cvae_fcn", "cgan": "cgan_det", "supervised": "same_build_cvae_fcn"}
+    cx.save_in_use(keys, 160, str(tmp_path))
+    assert in_use.in_use_keys(str(tmp_path), 160) == keys
+    with pytest.raises(Exception, match=r"missing artifact .*in_use_800\.csv") as err:
+        in_use.load_models(str(tmp_path), 800)
+    assert "\n" not in str(err.value)

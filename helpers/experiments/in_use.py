@@ -22,11 +22,15 @@ from helpers.artifacts import require
 from helpers.env.frozenlake import N_STATES
 from helpers.paths import repo_path
 
+# the cgan, cvae and supervised files are notebook 06's choice, read from models/conditional/in_use_<size>.csv
+# (helpers.experiments.conditional.protocol.in_use_keys: the best trunk of each family on 06's validation maps,
+# and the same-build baseline of the chosen cVAE as the supervised net)
 MODEL_FILES = {"gan": ("models/policy_generator.keras", "notebooks/03_policy_gan.ipynb"),
-               "cgan": ("models/conditional/cgan_det_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
-               "cvae": ("models/conditional/cvae_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
-               "supervised": ("models/conditional/supervised_{size}.keras",
+               "cgan": ("models/conditional/{cgan}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+               "cvae": ("models/conditional/{cvae}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+               "supervised": ("models/conditional/{supervised}_{size}.keras",
                               "notebooks/06_conditional_generators.ipynb")}
+IN_USE_FILE = "models/conditional/in_use_{size}.csv"
 DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
                        "conditional D": ("models/conditional/cgan_det_{size}_discriminator.keras",
                                          "notebooks/06_conditional_generators.ipynb")}
@@ -50,13 +54,22 @@ def load_models(input_dir, size):
     training size); a missing file is an error naming the notebook that makes it."""
     from helpers.generators.gans import load_generator
 
+    keys = in_use_keys(input_dir, size)
     out = {}
     for name, (file, producer) in MODEL_FILES.items():
-        path = f"{input_dir}/{file.format(size=size)}"
+        path = f"{input_dir}/{file.format(size=size, **keys)}"
         if not repo_path(path).exists():
             raise FileNotFoundError(f"missing artifact {path}: it is made by {producer} (run it with data_dir = {input_dir!r})")
         out[name] = load_generator(require(path))
     return out
+
+
+def in_use_keys(input_dir, size):
+    """{role: model key} of notebook 06's in_use_<size>.csv under ``input_dir`` (cgan, cvae, supervised)."""
+    from helpers.artifacts import load_csv
+
+    table = load_csv(f"{input_dir}/{IN_USE_FILE.format(size=size)}")
+    return dict(zip(table["role"], table["model"]))
 
 
 def search_spaces(models, maps):

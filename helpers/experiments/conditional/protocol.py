@@ -86,6 +86,32 @@ def save_models(fitted, data_dir):
     return paths
 
 
+IN_USE_ROLES = {"cvae": "cvae", "cgan": "cgan_det"}   # notebooks 07 and 09's generators: their family here
+
+
+def in_use_keys(labels):
+    """{role: model key} of the models notebooks 07 and 09 use: for each role of :data:`IN_USE_ROLES`,
+    the trunk of its family whose deterministic (argmax) head solves the most validation maps alone
+    (rows of ``labels`` with the targets the model was trained on; ties to the first row), and as
+    "supervised" the same-build baseline of the chosen cVAE."""
+    rows = labels[labels["trained on"] & labels["source"].str.endswith("deterministic head")]
+    keys = {}
+    for role, family in IN_USE_ROLES.items():
+        part = rows[[split_key(m)[0] == family for m in rows["model"]]]
+        keys[role] = part.loc[part["validation solve alone"].idxmax(), "model"]
+    keys["supervised"] = baseline_of(keys["cvae"])
+    return keys
+
+
+def save_in_use(keys, size, data_dir):
+    """Write ``models/conditional/in_use_<size>.csv`` (columns role, model) under ``data_dir``: the
+    {role: model key} of :func:`in_use_keys`, read by helpers.experiments.in_use.load_models."""
+    from helpers.artifacts import save_csv
+
+    return save_csv(f"{data_dir}/models/conditional/in_use_{size}.csv",
+                    pd.DataFrame({"role": list(keys), "model": list(keys.values())}))
+
+
 def heads_of(key):
     """The heads a model is judged with: a VAE and a supervised net give both from one model."""
     return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(split_key(key)[0], C.HEADS)
