@@ -18,5 +18,5 @@ def nan_weight_run(n_episodes=30):
     settings = A2CSettings(n_episodes=n_episodes)
     params = np.full((1, layout.N_PARAMS), np.nan, np.float32)
     disc = (np.zeros(0), np.zeros(1, np.int64), np.zeros((1, 0)))
-    out = _train_chunk((tables, params, learner_keys([0]), np.full((1, 64), -1), settings, disc))
+    out = _train_chunk((tables, params, learner_keys([0]), np.full((1, 1, 64), -1), settings, disc))  # (runs, pool, 64)
     return tables, settings, params, collect_results([out], settings)
