@@ -27,7 +27,9 @@ The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops 
   The other warm-start channels (issue 21, helpers.learners.a2c.channels, all off by default):
   ``offpolicy`` replaces y and A of the transitions acted in the warm start by V-trace targets
   and rho-weighted advantages; ``prior_beta`` > 0 adds beta * mean_s KL(pi_warm || pi) to the
-  actor's loss; ``distil_steps`` > 0 fits the actor to the warm policy before episode 1.
+  actor's loss; ``distil_steps`` > 0 fits the actor to the warm policy before episode 1;
+  ``resample_patience`` > 0, with a pool of warm policies per run, moves the warm policy to the
+  pool's next one when that many episodes bring the greedy walk no closer to G.
   Each network takes one SGD step with Nesterov momentum (Keras's rule:
   m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
   ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
