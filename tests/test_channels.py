@@ -359,6 +359,8 @@ def test_the_greedy_walk_reports_the_closest_it_came_to_the_goal():
             if t.terminal[i][s] or s in seen:
                 break
         assert kernel.greedy_closest(p, t.start[i], t.next_state[i], t.terminal[i], dist, 40) == closest
+        # distance 0 along the walk is the solve check the kernel uses when it resamples
+        assert (closest == 0) == kernel.greedy_reaches_goal(p, t.start[i], t.next_state[i], t.terminal[i], t.goal[i], 40)
 
 
 @pytest.mark.parametrize("patience, decay, every", [(2, 0, 1), (3, 4, 1), (2, 3, 4)])

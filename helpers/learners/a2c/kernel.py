@@ -164,7 +164,7 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
     g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
     buf_mu, buf_link, vwork = np.zeros(buffer_size), np.zeros(buffer_size, np.bool_), vtrace_workspace(buffer_size)
     g_prior, n_prior, has_warm = np.zeros_like(p), 0, warm[0] >= 0   # the KL prior's gradient (hp[BETA] > 0)
-    moves, moved_at, best, stale = 0, 0, N_STATES + 1, 0   # resampling: the pool row in use is moves % k
+    moves, moved_at, best, stale, closest = 0, 0, N_STATES + 1, 0, N_STATES   # resampling: pool row moves % k
     resample = pool is not None and patience > 0 and has_warm
     dist = goal_distances(next_state, terminal, goal) if resample else np.zeros(0, np.int64)
     for episode in range(n_episodes):
@@ -222,13 +222,16 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
             if terminal[s2]:
                 wins += goal[s2]
                 break
-        solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
+        if resample:   # one walk gives the solve check (distance 0: it entered G) and the progress
+            closest = greedy_closest(p, start, next_state, terminal, dist, max_eval_steps)
+            solved = closest == 0
+        else:
+            solved = greedy_reaches_goal(p, start, next_state, terminal, goal, max_eval_steps)
         diverged = not _all_finite(p)
         if solved or diverged:
             return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics, moves
         if pool is not None:   # (pruned by numba when there is no pool)
             if resample:
-                closest = greedy_closest(p, start, next_state, terminal, dist, max_eval_steps)
                 best, stale = (closest, 0) if closest < best else (best, stale + 1)
                 if stale >= patience:   # no progress for `patience` episodes: the pool's next sample
                     moves += 1
