@@ -1,5 +1,7 @@
 """The conditional policy generators of notebook 06: conditioning is real, saved models
 load with plain Keras, sampling follows the head."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -125,9 +127,11 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
                                           "cgan_det": dict(iterations=5), "cgan_stoch": dict(iterations=5)},
                                  trunks={"vin": dict(vin_k=2), "fcn": {}}, conv_families={"fcn": ["cvae"]})
     assert {k for k in settings if k.endswith("_fcn")} == {"cvae_fcn", "same_build_cvae_fcn"}
-    assert {k for k in settings if k.endswith("_vin")} == {"cgan_det_vin", "cgan_stoch_vin", "cvae_vin",
+    assert {k for k in settings if k.endswith("_vin")} == {"cgan_det_vin", "cgan_stoch_vin", "cvae_vin", "cvae_prior_vin",
                                                            "same_build_cgan_vin", "same_build_cvae_vin"}
-    for key in ("cvae", "cvae_vin", "cgan_det", "cgan_stoch_vin"):
+    assert settings["cvae_prior"] == replace(settings["cvae"], name="cvae_prior", prior="learned")
+    assert cx.baseline_of("cvae_prior_vin") == "same_build_cvae_vin" and settings["cvae_vin"].prior == "standard"
+    for key in ("cvae", "cvae_vin", "cvae_prior", "cvae_prior_vin", "cgan_det", "cgan_stoch_vin"):
         gen, base = settings[key], settings[cx.baseline_of(key)]
         assert base.kind == "supervised" and base.arch == gen.arch and base.trunk == gen.trunk
         assert (base.learning_rate, base.beta_1, base.iterations, base.batch_size) == \
@@ -172,6 +176,10 @@ def test_the_generators_in_use_are_each_familys_best_trunk_on_the_validation_map
     labels = pd.DataFrame(rows, columns=["model", "source", "validation solve alone", "trained on"])
     keys = cx.in_use_keys(labels)
     assert keys == {"cvae": "cvae_fcn", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_fcn"}
+    prior = pd.DataFrame([("cvae_prior_vin", "cVAE, learned prior [VIN], deterministic head", 0.96, True)],
+                         columns=labels.columns)                      # the learned-prior cVAE competes for the cVAE's role
+    keys = cx.in_use_keys(pd.concat([labels, prior], ignore_index=True))
+    assert keys == {"cvae": "cvae_prior_vin", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_vin"}
 
 
 def test_the_generators_in_use_round_trip_and_a_missing_choice_is_one_line(tmp_path):
@@ -184,3 +192,54 @@ def test_the_generators_in_use_round_trip_and_a_missing_choice_is_one_line(tmp_p
     with pytest.raises(Exception, match=r"missing artifact .*in_use_800\.csv") as err:
         in_use.load_models(str(tmp_path), 800)
     assert "\n" not in str(err.value)
+
+
+def test_models_trained_in_worker_processes_are_the_in_process_models_bit_for_bit(data, tmp_path):
+    from helpers.experiments.conditional import protocol as cx
+
+    maps, policies = data
+    train_set = {"maps": maps, "policy": policies}
+    small = lambda kind, arch="mlp", **k: C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch,  # noqa: E731
+                                                         iterations=3, **{**SMALL, **k})
+    jobs = {("cgan", 8): (small("cgan"), train_set, "random"),
+            ("cvae_fcn", 8): (small("cvae", "fcn", conv_layers=2, conv_channels=4), train_set, "first"),
+            ("same_build_cvae_vin", 8): (small("supervised", "vin", vin_k=2, conv_channels=4, vin_q=2), train_set, "first"),
+            ("cvae_vin", 8): (small("cvae", "vin", vin_k=3, conv_channels=4, vin_q=2), train_set, "random"),
+            ("supervised", 8): (small("supervised"), train_set, "random")}
+    here, there = cx.train_many(jobs, seed=3, workers=1), cx.train_many(jobs, seed=3, workers=2)
+    assert list(there) == list(jobs)                                  # in the order of the jobs, not of finishing
+    cx.save_models(here, tmp_path / "here")
+    cx.save_models(there, tmp_path / "there")
+    files = sorted(p.name for p in (tmp_path / "here" / "models" / "conditional").glob("*.keras"))
+    assert files == ["cgan_8.keras", "cgan_8_discriminator.keras", "cvae_fcn_8.keras", "cvae_vin_8.keras",
+                     "same_build_cvae_vin_8.keras", "supervised_8.keras"]
+    for name in files:     # the same archives: the same weights and names (unnamed VIN ops too), bit for bit
+        assert (tmp_path / "here" / "models" / "conditional" / name).read_bytes() == \
+            (tmp_path / "there" / "models" / "conditional" / name).read_bytes(), name
+    tasks = cd.task_planes(maps[:5])
+    for key in jobs:                                                  # and the reloaded models sample the same
+        assert here[key].history.equals(there[key].history) and here[key].settings == there[key].settings
+        assert np.array_equal(C.sample_policies(here[key].generator, tasks, 3, seed=1),
+                              C.sample_policies(there[key].generator, tasks, 3, seed=1)), key
+
+
+def test_a_learned_prior_is_trained_through_kl_q_p_and_sampled_through():
+    maps, policies = np.stack([generate_map(e, 300 + s) for e in EDGES for s in range(8)]), None
+    policies = cd.optimal_policies(maps, seed=0)
+    s = C.CondSettings(name="t_prior", kind="cvae", prior="learned", iterations=1, **SMALL)
+    (enc, dec, prior), step, columns = C.build(s, seed=4)
+    tasks, real, mask = (np.asarray(a, np.float32) for a in arrays(maps, policies))
+    rng = np.random.default_rng(0)
+    batch = C.step_inputs(s, rng, tasks, real, mask)
+    mq, lq = (x.numpy().astype(np.float64) for x in enc([batch[1], batch[0]], training=True))
+    mp, lp = (x.numpy().astype(np.float64) for x in prior(batch[0], training=True))
+    kl = np.mean(0.5 * np.sum(lp - lq + (np.exp(lq) + (mq - mp) ** 2) / np.exp(lp) - 1.0, axis=1))  # KL(q || p)
+    out = dict(zip(columns, step(*batch).numpy()))
+    assert out["kl"] == pytest.approx(kl, rel=1e-4)                   # before the update, dropout-free encoder and prior
+    sampler = C.with_prior(dec, prior)
+    eps = rng.standard_normal((3, s.latent_dim)).astype(np.float32)
+    m, lv = (x.numpy() for x in prior(tasks[:3], training=False))
+    np.testing.assert_allclose(sampler([eps, tasks[:3]], training=False).numpy(),   # z = mean + sd * eps of p(z | task)
+                               dec([m + np.exp(0.5 * lv) * eps, tasks[:3]], training=False).numpy(), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="learned"):
+        C.CondSettings(kind="cgan", prior="learned")

@@ -32,6 +32,7 @@ from helpers.tf_setup import keras, seed_everything, tf
 
 N_TASK = 3 * N_STATES
 HEADS = ("deterministic", "stochastic")
+PRIORS = ("standard", "learned")
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,8 @@ class CondSettings:
     recon_weight: float = 1.0     # cGAN: weight of the masked cross-entropy to the real policy (Isola et al.)
     mismatch_weight: float = 0.5  # cGAN: D also learns (real policy, wrong map) = fake (Reed et al.)
     gumbel_tau: float = 0.5       # cGAN, stochastic head: temperature of the straight-through Gumbel draw
-    kl_weight: float = 1.0        # VAE: weight of KL(q(z|x) || N(0, I))
+    kl_weight: float = 1.0        # VAE: weight of KL(q(z|x) || prior)
+    prior: str = "standard"       # cVAE: "standard" N(0, I), or "learned" p(z | task) (Sohn et al. 2015)
     conv_channels: int = 64       # fcn: channels per layer; vin: channels of the feature layer
     conv_layers: int = 8          # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
     vin_k: int = 20               # vin: value-iteration steps
@@ -67,6 +69,8 @@ class CondSettings:
             raise ValueError(f"unknown arch {self.arch!r}: use one of {ARCHS}")
         if self.arch == "relu_mlp" and self.kind != "supervised":
             raise ValueError(f"arch 'relu_mlp' is the supervised network's; {self.kind} uses 'mlp', 'fcn' or 'vin'")
+        if self.prior not in PRIORS or (self.prior == "learned" and self.kind != "cvae"):
+            raise ValueError(f"prior {self.prior!r} with kind {self.kind!r}: use one of {PRIORS}; 'learned' is a cVAE's")
 
     @property
     def conditional(self):
@@ -163,6 +167,29 @@ def build_encoder(s):
     return keras.Model(single(inputs), [mean, log_var], name=f"{s.name}_encoder")
 
 
+def build_prior(s):
+    """task -> (mean, log-variance) of the learned conditional prior p(z | task) of a cVAE (Sohn et al.
+    2015): the encoder's layers on the task alone."""
+    task = keras.Input((N_TASK,), name="task")
+    x = task
+    for k, units in enumerate(reversed(s.trunk), start=1):
+        x = dense_lrelu(x, units, s, k, "p_")
+    mean = keras.layers.Dense(s.latent_dim, name="prior_mean")(x)
+    log_var = keras.layers.Dense(s.latent_dim, name="prior_log_var")(x)
+    return keras.Model(task, [mean, log_var], name=f"{s.name}_prior")
+
+
+def with_prior(decoder, prior):
+    """The sampler of a cVAE with a learned prior: (noise, task) -> decoder(mean + sd * noise, task), the
+    mean and sd those of p(z | task), so that sampling feeds N(0, I) noise as for every other generator."""
+    noise = keras.Input((prior.outputs[0].shape[-1],), name="z")
+    task = keras.Input((N_TASK,), name="task")
+    mean, log_var = prior(task)
+    z = keras.layers.Add(name="z_from_prior")([mean, keras.layers.Multiply(name="z_scaled")(
+        [keras.ops.exp(0.5 * log_var), noise])])
+    return keras.Model([noise, task], decoder([z, task]), name=f"{decoder.name}_sampler")
+
+
 def build_supervised(s, hidden=(1024, 1024)):
     """task -> action probabilities: two ReLU hidden layers, no latent, no adversary."""
     task = keras.Input((N_TASK,), name="task")
@@ -232,9 +259,10 @@ def gan_step(s, g, d):
     return step, ("d_loss", "g_adv_loss", "recon_ce")
 
 
-def vae_step(s, enc, dec):
-    """Compiled VAE iteration: masked cross-entropy reconstruction + kl_weight x KL, one Adam update."""
-    variables = enc.trainable_variables + dec.trainable_variables
+def vae_step(s, enc, dec, prior=None):
+    """Compiled VAE iteration: masked cross-entropy reconstruction + kl_weight x KL(q(z | policy[, task]) ||
+    the prior), one Adam update; the prior is N(0, I), or ``prior`` (p(z | task), trained with the rest)."""
+    variables = enc.trainable_variables + dec.trainable_variables + ([] if prior is None else prior.trainable_variables)
     opt = adam(s)
     opt.build(variables)
 
@@ -246,7 +274,12 @@ def vae_step(s, enc, dec):
             z = mean + tf.exp(0.5 * log_var) * eps
             probs = dec(([z] + cond) if cond else z, training=True)
             rec = masked_cross_entropy(real, probs, mask)
-            kl = tf.reduce_mean(0.5 * tf.reduce_sum(tf.exp(log_var) + mean ** 2 - 1.0 - log_var, axis=1))
+            if prior is None:
+                kl = tf.reduce_mean(0.5 * tf.reduce_sum(tf.exp(log_var) + mean ** 2 - 1.0 - log_var, axis=1))
+            else:   # KL between two diagonal Gaussians, q against p(z | task)
+                p_mean, p_log_var = prior(task, training=True)
+                kl = tf.reduce_mean(0.5 * tf.reduce_sum(
+                    p_log_var - log_var + (tf.exp(log_var) + (mean - p_mean) ** 2) / tf.exp(p_log_var) - 1.0, axis=1))
             loss = rec + s.kl_weight * kl / N_STATES  # both per decision state
         opt.apply_gradients(zip(tape.gradient(loss, variables), variables))
         return tf.stack([loss, rec, kl])
@@ -273,24 +306,30 @@ def supervised_step(s, net):
 
 @dataclass
 class Fitted:
-    """A trained model: the generator to sample from (head applied), its settings, its curves, and
-    (a cGAN only) the discriminator it trained against, D(policy, task)."""
+    """A trained model: the generator to sample from (head applied), its settings, its curves,
+    (a cGAN only) the discriminator it trained against, D(policy, task), and, for a model trained in
+    another process, the .keras archives it was saved to there ({"generator": bytes[, "discriminator": bytes]}:
+    the bytes to write, since a reloaded model's config numbers its shared objects differently)."""
 
     generator: keras.Model
     settings: CondSettings
     history: pd.DataFrame
     seconds: float
     discriminator: keras.Model = None
+    archives: dict = None
 
 
 def build(s, seed):
-    """The seeded networks of ``s`` and its compiled step: (networks, step, history columns)."""
+    """The seeded networks of ``s`` and its compiled step: (networks, step, history columns). Keras's
+    name counters restart first, so the names of unnamed ops (a VIN's channel max) and with them the saved
+    archive depend only on ``s``, not on the models the process built before."""
+    keras.backend.clear_session(free_memory=False)
     seed_everything(seed)
     if s.kind == "cgan":
         nets = (build_policy_net(s), build_discriminator(s))
         return nets, *gan_step(s, *nets)
     if s.kind in ("cvae", "vae"):
-        nets = (build_encoder(s), build_policy_net(s))
+        nets = (build_encoder(s), build_policy_net(s)) + ((build_prior(s),) if s.prior == "learned" else ())
         return nets, *vae_step(s, *nets)
     if s.kind == "supervised":
         nets = (build_supervised(s) if s.arch == "relu_mlp" else build_policy_net(s, latent=False),)
@@ -315,8 +354,8 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     """Train a model of ``s`` on tasks (n, 192), one-hot targets (n, 64, 4), masks (n, 64).
 
     Returns a :class:`Fitted` whose generator is the policy net: a cGAN's with the head it
-    trained through, a VAE decoder and the supervised net with their softmax (the head is
-    chosen when sampling: argmax or a draw).
+    trained through, a VAE decoder (behind its learned prior, :func:`with_prior`, if it has one) and
+    the supervised net with their softmax (the head is chosen when sampling: argmax or a draw).
     """
     nets, step, columns = build(s, seed)
     rng = np.random.default_rng([seed, 7])
@@ -329,7 +368,7 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     seconds = time.perf_counter() - start
     history = pd.DataFrame(rows, columns=columns)
     history.insert(0, "iteration", np.arange(1, s.iterations + 1))
-    net = nets[0] if s.kind in ("cgan", "supervised") else nets[1]
+    net = nets[0] if s.kind in ("cgan", "supervised") else nets[1] if s.prior == "standard" else with_prior(*nets[1:])
     head = s.head if s.kind == "cgan" else "stochastic"   # a VAE's and the supervised net's heads act at sampling
     return Fitted(with_head(net, head), s, history, seconds, nets[1] if s.kind == "cgan" else None)
 

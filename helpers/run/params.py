@@ -135,10 +135,10 @@ RULES = {
                                            "same_build_cvae"}, "MLP model names"),
         conv_trunks=Rule("a list of distinct conv trunks from ['fcn', 'vin'] (may be empty)", lambda v: isinstance(
             v, (list, tuple)) and len(set(v)) == len(v) and set(v) <= {"fcn", "vin"}),
-        fcn_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae"}, "conditional families"),
-        vin_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae"}, "conditional families"),
+        fcn_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "cvae_prior"}, "conditional families"),
+        vin_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "cvae_prior"}, "conditional families"),
         fcn_sizes=PAIR_LIST, vin_sizes=PAIR_LIST, vin_q=COUNT, sizing_iterations=COUNT, conv_iterations=COUNT,
-        conv_learning_rate=POSITIVE),
+        conv_learning_rate=POSITIVE, workers=COUNT),
     "07_generators_in_use.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
         search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,

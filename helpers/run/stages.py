@@ -22,7 +22,7 @@ NOTEBOOKS = {
                                                       n_heldout=100, n_validation=40, n_boot=200, n_resamples=999,
                                                       gan_iterations=40, vae_iterations=40, supervised_iterations=40,
                                                       label_families=["cvae"], conv_trunks=["vin"],
-                                                      vin_families=["cvae"], vin_sizes=[[3, 8]], vin_q=4,
+                                                      vin_families=["cvae", "cvae_prior"], vin_sizes=[[3, 8]], vin_q=4,
                                                       sizing_iterations=20, conv_iterations=40)},
     "07_generators_in_use.ipynb": {"quick": dict(conditional_size=160, n_maps=4, search_seeds=2, budget=100,
                                                  runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,

@@ -1,25 +1,29 @@
 """The reusable steps of notebook 06's protocol: the settings, training, saving and sampling of each
 generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the data
 curve and the display of the metrics table. The notebook holds the loops over them."""
+import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import replace
+from pathlib import Path
 from typing import Callable, NamedTuple
 
 import pandas as pd
 
 from helpers.generators import conditional as C
-from helpers.generators.gans import save_generator
+from helpers.generators.gans import load_generator, save_generator
 from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
 
-GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "vae")
-CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae")
+GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior", "vae")
+CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior")
 # the same-build supervised baseline of each conditional family: its policy net with the latent and the
 # adversary (or the encoder) removed, trained on cross-entropy only with the same optimiser and budget
-SAME_BUILD = {"cgan_det": "same_build_cgan", "cgan_stoch": "same_build_cgan", "cvae": "same_build_cvae"}
+SAME_BUILD = {"cgan_det": "same_build_cgan", "cgan_stoch": "same_build_cgan", "cvae": "same_build_cvae",
+              "cvae_prior": "same_build_cvae"}   # the learned prior is not part of the policy net
 LABELS = {
-    "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE", "vae": "VAE (unconditional)",
+    "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE",
+    "cvae_prior": "cVAE, learned prior", "vae": "VAE (unconditional)",
     "supervised": "supervised 2x1024 ReLU MLP", "same_build_cgan": "supervised, cGAN build",
     "same_build_cvae": "supervised, cVAE build",
 }
@@ -44,13 +48,15 @@ def baseline_of(key):
 
 
 def model_settings(common, per_kind, trunks=None, conv_families=None):
-    """{model key: CondSettings}: ``common`` fields for all, ``per_kind[family]`` on top; each same-build
+    """{model key: CondSettings}: ``common`` fields for all, ``per_kind[family]`` on top (``cvae_prior`` is the
+    cVAE's settings with the learned prior, so it shares the cVAE's budget and baseline); each same-build
     baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the families
     ``conv_families[arch]`` (default: every conditional family) and their baselines again on that conv
     trunk, with those fields on top."""
     kinds = {"cgan_det": ("cgan", "deterministic"), "cgan_stoch": ("cgan", "stochastic"),
              "cvae": ("cvae", "deterministic"), "vae": ("vae", "deterministic")}
     out = {f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})}) for f, (k, h) in kinds.items()}
+    out["cvae_prior"] = replace(out["cvae"], name="cvae_prior", prior="learned")  # p(z | task), else the cVAE's settings
     out["supervised"] = C.CondSettings(name="supervised", kind="supervised", head="stochastic", arch="relu_mlp",
                                        **{**common, **per_kind.get("supervised", {})})
     for arch, fields in {"mlp": {}, **(trunks or {})}.items():
@@ -74,30 +80,92 @@ def train(settings, data, seed, progress=None, tie_break="random"):
                  cd.decision_states(data["maps"]), seed, progress)
 
 
+def train_many(jobs, seed, workers=1, progress=None):
+    """{name: Fitted} for ``jobs`` {name: (settings, training set, tie_break)}, each as :func:`train`.
+
+    ``workers`` > 1 trains that many models at once, each job in the main thread of its own spawned process
+    (a model travels back as its reproducible .keras archive). A model's weights depend only on its
+    settings, data and seed, not on what else its process trained, so the models are the same bit for bit
+    whatever ``workers`` is (tests/test_conditional.py); only the progress bars need ``workers`` = 1.
+    Not Dask: Keras draws the seeds of its initialisers from Python's global ``random``, which a Dask
+    worker's event-loop thread also draws from while the task thread builds the model, so a Dask worker
+    gives weights that vary from run to run (measured: 3 different initial weights in 4 runs)."""
+    if workers <= 1:
+        return {name: train(s, data, seed, progress, rule) for name, (s, data, rule) in jobs.items()}
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    names = list(jobs)
+    units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
+    with ProcessPoolExecutor(min(workers, len(units)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        results = list(pool.map(_train_unit, units))
+    return {name: C.Fitted(_from_archive(archives["generator"]), jobs[name][0], history, seconds,
+                           _from_archive(archives["discriminator"]) if "discriminator" in archives else None, archives)
+            for name, (archives, history, seconds) in zip(names, results)}
+
+
+def _train_unit(unit):
+    """One job of :func:`train_many` in a worker: ({"generator": archive[, "discriminator": archive]},
+    history, seconds)."""
+    settings, data, seed, rule = unit
+    f = train(settings, data, seed, None, rule)
+    archives = {"generator": _archive(f.generator)}
+    if f.discriminator is not None:
+        archives["discriminator"] = _archive(f.discriminator)
+    return archives, f.history, f.seconds
+
+
+def _archive(model):
+    """The bytes of ``model`` saved as a reproducible .keras archive."""
+    with tempfile.TemporaryDirectory() as folder:
+        return Path(save_generator(model, Path(folder) / "model.keras")).read_bytes()
+
+
+def _from_archive(blob):
+    """The model whose .keras archive is ``blob``."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "model.keras"
+        path.write_bytes(blob)
+        return load_generator(path)
+
+
 def save_models(fitted, data_dir):
     """Save every fitted model as ``models/conditional/<key>_<n>.keras`` under ``data_dir``, and each
     cGAN's discriminator beside it as ``<key>_<n>_discriminator.keras`` (notebook 07 regularises an
     actor with it). Returns {(key, n): the generator's path}."""
     paths = {}
     for (key, n), f in fitted.items():
-        paths[(key, n)] = save_generator(f.generator, f"{data_dir}/models/conditional/{key}_{n}.keras")
+        stem = f"{data_dir}/models/conditional/{key}_{n}"
+        paths[(key, n)] = _write(f, "generator", f"{stem}.keras")
         if f.discriminator is not None:
-            save_generator(f.discriminator, f"{data_dir}/models/conditional/{key}_{n}_discriminator.keras")
+            _write(f, "discriminator", f"{stem}_discriminator.keras")
     return paths
 
 
-IN_USE_ROLES = {"cvae": "cvae", "cgan": "cgan_det"}   # notebooks 07 and 09's generators: their family here
+def _write(fitted, which, path):
+    """Save ``fitted``'s generator or discriminator at ``path``: the archive made where it was trained,
+    if it came from another process (:func:`train_many`), else the model itself."""
+    if fitted.archives is None:
+        return save_generator(getattr(fitted, which), path)
+    from helpers.artifacts import atomic_path
+
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(fitted.archives[which])
+    return path
+
+
+IN_USE_ROLES = {"cvae": ("cvae", "cvae_prior"), "cgan": ("cgan_det",)}   # notebooks 07 and 09's generators: their families here
 
 
 def in_use_keys(labels):
     """{role: model key} of the models notebooks 07 and 09 use: for each role of :data:`IN_USE_ROLES`,
-    the trunk of its family whose deterministic (argmax) head solves the most validation maps alone
+    the trunk of its families whose deterministic (argmax) head solves the most validation maps alone
     (rows of ``labels`` with the targets the model was trained on; ties to the first row), and as
     "supervised" the same-build baseline of the chosen cVAE."""
     rows = labels[labels["trained on"] & labels["source"].str.endswith("deterministic head")]
     keys = {}
-    for role, family in IN_USE_ROLES.items():
-        part = rows[[split_key(m)[0] == family for m in rows["model"]]]
+    for role, families in IN_USE_ROLES.items():
+        part = rows[[split_key(m)[0] in families for m in rows["model"]]]
         keys[role] = part.loc[part["validation solve alone"].idxmax(), "model"]
     keys["supervised"] = baseline_of(keys["cvae"])
     return keys
