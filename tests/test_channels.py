@@ -318,6 +318,16 @@ def test_weights_are_chosen_by_the_lowest_restricted_mean_ties_to_the_smaller_we
     assert table.loc[table.beta == 0.3, "restricted mean episodes"].item() == pytest.approx(5)
 
 
+def test_resampling_is_swept_at_the_plain_priors_beta_over_the_patiences_only():
+    from helpers.experiments.a2c.channels import resample_grid, sweep_grid
+
+    grid = resample_grid(0.3, [10, 30])
+    assert grid.channel.tolist() == ["prior_resample"] * 2 and grid.patience.tolist() == [10, 30]
+    assert [c["prior_beta"] for c in grid.changes] == [0.3, 0.3] and (grid.beta == 0.3).all()
+    assert [c["resample_patience"] for c in grid.changes] == [10, 30]
+    assert "prior_resample" not in set(sweep_grid([0.1, 1.0], [100], [0.01]).channel)   # not crossed with the betas
+
+
 def test_generation_tests_pair_only_the_maps_and_reps_both_arms_ran():
     import pandas as pd
 

@@ -3,19 +3,18 @@ import matplotlib.pyplot as plt
 
 
 def plot_weight_choice(table, cap):
-    """One panel per setting: the restricted mean episodes-to-solve on the sweep maps against beta
-    (one line per prior schedule or resampling patience) and against lambda (the discriminator prior, on a twin axis of the
-    same panel row); the chosen weights circled. ``table`` from
+    """One column per setting: the restricted mean episodes-to-solve on the sweep maps against beta (one
+    line per prior schedule), against lambda (the discriminator prior) and against the patience (prior_resample,
+    at the plain prior's chosen beta); the chosen weights circled. ``table`` from
     helpers.experiments.a2c.channels.chosen_weights."""
     names = list(dict.fromkeys(table.setting))
-    fig, axes = plt.subplots(2, len(names), figsize=(4.8 * len(names), 6.4), squeeze=False)
+    fig, axes = plt.subplots(3, len(names), figsize=(4.8 * len(names), 9.6), squeeze=False)
     for col, name in enumerate(names):
         sub = table[table.setting == name]
         ax = axes[0][col]
-        priors = sub[sub.channel != "discriminator prior"]
-        for (channel, decay, patience), g in priors.groupby(["channel", "decay_episodes", "patience"], sort=False):
-            label = {"prior": "prior (constant beta)", "prior_decay": f"prior_decay over {decay:g} episodes",
-                     "prior_resample": f"prior_resample, patience {patience:g}"}[channel]
+        priors = sub[sub.channel.isin(["prior", "prior_decay"])]
+        for (channel, decay), g in priors.groupby(["channel", "decay_episodes"], sort=False):
+            label = "prior (constant beta)" if channel == "prior" else f"prior_decay over {decay:g} episodes"
             line, = ax.plot(g.beta, g["restricted mean episodes"], marker="o", label=label)
             pick = g[g.chosen]
             ax.scatter(pick.beta, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor=line.get_color())
@@ -28,6 +27,15 @@ def plot_weight_choice(table, cap):
         pick = g[g.chosen]
         ax.scatter(pick["lambda"], pick["restricted mean episodes"], s=160, facecolor="none", edgecolor="C3")
         ax.set(xscale="log", xlabel="lambda", ylabel="restricted mean episodes (sweep maps)", ylim=(0, cap * 1.05))
+        ax.legend(fontsize=7)
+        ax = axes[2][col]
+        g = sub[sub.channel == "prior_resample"]
+        beta = ", ".join(f"{b:g}" for b in g.beta.unique())
+        ax.plot(g.patience, g["restricted mean episodes"], marker="o", color="C4", label=f"prior_resample (beta {beta})")
+        pick = g[g.chosen]
+        ax.scatter(pick.patience, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor="C4")
+        ax.set(xscale="log", xlabel="patience (episodes without progress)", ylabel="restricted mean episodes (sweep maps)",
+               ylim=(0, cap * 1.05))
         ax.legend(fontsize=7)
     fig.suptitle("weights chosen on maps disjoint from the target maps (circled: lowest restricted mean, "
                  "ties to the smaller weight)", fontsize=9)

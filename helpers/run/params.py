@@ -169,7 +169,8 @@ RULES = {
                            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(x) and x >= 1 for x in v)),
         lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
                      lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
-        disc_every=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
+        disc_every=COUNT, confirm_candidates=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
+        n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
@@ -211,6 +212,8 @@ RELATIONS = [
      "every name in primary_channels must also be in channels"),
     ("09_warm_start_channels.ipynb", ("primary_channels", "primary_sources"), lambda c, s: len(c) > 0 and len(s) > 0,
      "primary_channels and primary_sources must each name at least one (the primary endpoints)"),
+    ("09_warm_start_channels.ipynb", ("confirm_maps", "confirm_candidates"), lambda m, c: m <= c,
+     "confirm_maps must not exceed confirm_candidates (they are chosen among the candidates)"),
     ("06_conditional_generators.ipynb", ("roster_size", "train_sizes"), lambda r, t: r in t,
      "roster_size must be one of train_sizes (its models are a point of the data curve)"),
 ]

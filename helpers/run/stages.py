@@ -33,7 +33,8 @@ NOTEBOOKS = {
     "09_warm_start_channels.ipynb": {"quick": dict(conditional_size=160, n_maps=2, runs_per_arm=1, secondary_maps=2,
                                                    n_episodes=30, warm_start=10, distil_steps=50, n_sweep_maps=2,
                                                    sweep_runs=1, decay_lengths=[10], patiences=[3], pool_size=3,
-                                                   kl_every=5, n_boot=200, workers=1)},
+                                                   kl_every=5, confirm_candidates=40, confirm_maps=3, confirm_runs=2,
+                                                   n_boot=200, workers=1)},
 }
 
 

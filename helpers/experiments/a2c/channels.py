@@ -12,7 +12,8 @@
   walk stops coming closer to G (``A2CSettings.resample_patience``).
 * **Weights chosen blind to the target maps** (:func:`chosen_weights`): on maps disjoint from the
   target maps, the weight with the lowest restricted mean episodes-to-solve (ties to the smaller
-  weight), per setting and channel.
+  weight), per setting and channel; prior_resample keeps the plain prior's chosen beta and only its
+  patience is swept (:func:`resample_grid`).
 * **Tests** (:func:`channel_tests`): per setting, every channel x source against standard A2C over
   maps (paired per-map difference, map-bootstrap CI, sign-flip test), with a ``family`` column
   (primary / secondary / none) and Holm within each family (``analysis.with_holm``).
@@ -88,14 +89,20 @@ def sample_pools(model, maps, first, pool_size, seed):
     return np.concatenate([first[:, :, None], more.reshape(n, runs, pool_size - 1, -1)], axis=2)
 
 
-def sweep_grid(betas, decay_episodes, lambdas, patiences=()):
+def sweep_grid(betas, decay_episodes, lambdas):
     """The weights tried on the sweep maps: rows (channel, beta, decay_episodes, lambda, patience, changes)."""
     rows = [("prior", b, 0, 0.0, 0, dict(warm_start=0, prior_beta=b)) for b in betas]
     rows += [("prior_decay", b, e, 0.0, 0, dict(warm_start=0, prior_beta=b, prior_episodes=e))
              for e in decay_episodes for b in betas]
-    rows += [("prior_resample", b, 0, 0.0, k, dict(warm_start=0, prior_beta=b, resample_patience=k))
-             for k in patiences for b in betas]
     rows += [("discriminator prior", 0.0, 0, lam, 0, dict(warm_start=0, disc_lambda=lam)) for lam in lambdas]
+    return pd.DataFrame(rows, columns=["channel", "beta", "decay_episodes", "lambda", "patience", "changes"])
+
+
+def resample_grid(beta, patiences):
+    """The prior_resample rows of the sweep, at the plain prior's chosen ``beta`` (so that resampling and the
+    plain prior differ only after a move): one row per patience, the columns of :func:`sweep_grid`."""
+    rows = [("prior_resample", beta, 0, 0.0, k, dict(warm_start=0, prior_beta=beta, resample_patience=k))
+            for k in patiences]
     return pd.DataFrame(rows, columns=["channel", "beta", "decay_episodes", "lambda", "patience", "changes"])
 
 
