@@ -41,7 +41,8 @@ OUTPUTS = {
     "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
                         ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv")),
     "09_warm_start_channels.ipynb": tuple(("results_dir", f"09_{name}.csv") for name in (
-        "sources", "weight_sweep", "channel_runs", "tests", "uptake", "kept", "generation", "resampling", "timings")),
+        "sources", "weight_sweep", "channel_runs", "tests", "uptake", "kept", "generation", "confirmation_runs",
+        "confirmation", "resampling", "timings")),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
