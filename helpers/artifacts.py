@@ -37,7 +37,7 @@ OUTPUTS = {
     "07_generators_in_use.ipynb": tuple(("results_dir", f"07_{name}.csv") for name in (
         "search_runs", "search_summary", "search_comparisons", "warm_runs", "warm_summary", "warm_tests", "goals",
         "regulariser_sweep", "regulariser_sweep_maps", "regulariser_runs", "regulariser_tests",
-        "regulariser_map_tests", "timings")),
+        "regulariser_map_tests", "regulariser_confirmation_runs", "regulariser_confirmation", "timings")),
     "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
                         ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv")),
     "09_warm_start_channels.ipynb": tuple(("results_dir", f"09_{name}.csv") for name in (

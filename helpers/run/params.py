@@ -143,7 +143,7 @@ RULES = {
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
         search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
         several=POSITIVE, runs_per_arm=COUNT, latent_budget=COUNT, lambdas=LAMBDA_LIST, n_sweep_maps=COUNT,
-        sweep_runs=COUNT, disc_every=COUNT,
+        sweep_runs=COUNT, disc_every=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
         settings_names=names_from(_a2c_settings, "setting names"), goal_settings=names_from(_a2c_settings, "setting names"),
         n_episodes=COUNT, warm_start=NON_NEGATIVE_INT, **_A2C, n_boot=COUNT, workers=COUNT),
     "08_sweeps.ipynb": dict(
