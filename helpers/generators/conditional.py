@@ -187,7 +187,8 @@ def with_prior(decoder, prior):
     mean, log_var = prior(task)
     z = keras.layers.Add(name="z_from_prior")([mean, keras.layers.Multiply(name="z_scaled")(
         [keras.ops.exp(0.5 * log_var), noise])])
-    return keras.Model([noise, task], decoder([z, task]), name=f"{decoder.name}_sampler")
+    probs = keras.layers.Identity(name="action_probs")(decoder([z, task]))   # every generator names its softmax so
+    return keras.Model([noise, task], probs, name=f"{decoder.name}_sampler")   # (helpers.learners.latent_search)
 
 
 def build_supervised(s, hidden=(1024, 1024)):
