@@ -227,7 +227,8 @@ def save_csv(path, frame):
     return repo_path(path)
 
 
-def load_csv(path):
+def load_csv(path, allow_empty=False):
+    """A saved table; one without rows is corrupt unless ``allow_empty`` (a table of tests that had too few maps)."""
     import pandas as pd
 
     path = require(path)
@@ -235,6 +236,6 @@ def load_csv(path):
         frame = pd.read_csv(path)
     except (OSError, ValueError) as err:
         raise _corrupt(path, _first_line(err)) from err
-    if frame.empty:
+    if frame.empty and not allow_empty:
         raise _corrupt(path, "no rows")
     return frame

@@ -139,3 +139,14 @@ def test_patterned_outputs_name_their_notebook_and_are_fingerprinted(tmp_path):
     names = sorted(p.rsplit("/", 1)[-1] for p in prints)
     assert names == ["06_conditional_goals.csv", "cvae_800.keras", "supervised_800.keras"]
     assert len(set(prints.values())) == 2     # the two models hold the same bytes, the table others
+
+
+def test_a_table_without_rows_is_corrupt_unless_its_reader_allows_it(tmp_path):
+    import pandas as pd
+
+    from helpers.artifacts import ArtifactError, load_csv, save_csv
+
+    path = save_csv(tmp_path / "results" / "09_generation.csv", pd.DataFrame(columns=["test", "p"]))
+    with pytest.raises(ArtifactError, match="no rows"):
+        load_csv(path)
+    assert load_csv(path, allow_empty=True).columns.tolist() == ["test", "p"]

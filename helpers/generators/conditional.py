@@ -27,6 +27,7 @@ import pandas as pd
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.generators.gans import straight_through_one_hot
+from helpers.generators.losses import bce_logits, gumbel_one_hot, masked_cross_entropy
 from helpers.generators.trunks import ARCHS, conv_policy
 from helpers.tf_setup import keras, seed_everything, tf
 
@@ -198,27 +199,6 @@ def build_supervised(s, hidden=(1024, 1024)):
     for k, units in enumerate(hidden, start=1):
         x = keras.layers.Dense(units, activation="relu", name=f"fc{k}")(x)
     return keras.Model(task, policy_output(x), name=f"{s.name}_net")
-
-
-# ----------------------------------------------------------------------------- losses
-
-def masked_cross_entropy(target, probs, mask):
-    """Mean over the batch of the mean over decision states of -log p(target action)."""
-    ll = tf.reduce_sum(target * tf.math.log(probs + 1e-7), axis=-1)
-    return -tf.reduce_mean(tf.reduce_sum(ll * mask, axis=1) / tf.maximum(tf.reduce_sum(mask, axis=1), 1.0))
-
-
-def gumbel_one_hot(probs, gumbel, tau):
-    """A straight-through draw from ``probs``: exact one-hot of argmax(log p + g) forwards,
-    the gradient of softmax((log p + g) / tau) backwards."""
-    scores = tf.math.log(probs + 1e-7) + gumbel
-    soft = tf.nn.softmax(scores / tau, axis=-1)
-    hard = tf.one_hot(tf.argmax(scores, axis=-1), N_ACTIONS)
-    return hard + soft - tf.stop_gradient(soft)
-
-
-def bce_logits(label, logits):
-    return tf.reduce_mean(tf.nn.sigmoid_cross_entropy_with_logits(tf.fill(tf.shape(logits), label), logits))
 
 
 # ----------------------------------------------------------------------------- train steps
