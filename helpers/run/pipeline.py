@@ -179,7 +179,7 @@ def run(profile, only=None, overrides=None, notebook_dir=None, registry=None, di
             seconds = run_stage(notebook, profile, injected, kernel, stopper, notebook_dir, dirs, heartbeat)
             timings[notebook] = round(seconds, 1)
             print(f"[{profile}] {notebook} done in {timings[notebook]} s", flush=True)
-        write_timings(profile, timings, dirs)
+            write_timings(profile, {notebook: timings[notebook]}, dirs)   # kept if a later stage fails
         if stopper.signum:
             raise StageFailed(f"stopped by {signal.Signals(stopper.signum).name} after the last stage",
                               exit_code=stopper.exit_code)
