@@ -89,6 +89,13 @@ def _a2c_settings():
     return {name for name, _, _ in NAMED_SETTINGS}
 
 
+def _conditional_families():
+    """The conditional generator families (helpers.experiments.conditional.protocol.CONDITIONAL)."""
+    from helpers.experiments.conditional.protocol import CONDITIONAL
+
+    return set(CONDITIONAL)
+
+
 def _channel_names(which):
     """The names of notebook 09's warm-policy sources or channels (helpers.experiments.a2c.channels)."""
     from helpers.experiments.a2c import channels
@@ -135,8 +142,8 @@ RULES = {
                                            "same_build_cvae"}, "MLP model names"),
         conv_trunks=Rule("a list of distinct conv trunks from ['fcn', 'vin'] (may be empty)", lambda v: isinstance(
             v, (list, tuple)) and len(set(v)) == len(v) and set(v) <= {"fcn", "vin"}),
-        fcn_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "cvae_prior"}, "conditional families"),
-        vin_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "cvae_prior"}, "conditional families"),
+        fcn_families=names_from(_conditional_families, "conditional families"),
+        vin_families=names_from(_conditional_families, "conditional families"),
         fcn_sizes=PAIR_LIST, vin_sizes=PAIR_LIST, vin_q=COUNT, sizing_iterations=COUNT, conv_iterations=COUNT,
         conv_learning_rate=POSITIVE, workers=COUNT),
     "07_generators_in_use.ipynb": dict(
@@ -170,7 +177,7 @@ RULES = {
         lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
                      lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
         disc_every=COUNT, confirm_candidates=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
-        n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
+        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
@@ -214,6 +221,8 @@ RELATIONS = [
      "primary_channels and primary_sources must each name at least one (the primary endpoints)"),
     ("09_warm_start_channels.ipynb", ("confirm_maps", "confirm_candidates"), lambda m, c: m <= c,
      "confirm_maps must not exceed confirm_candidates (they are chosen among the candidates)"),
+    ("09_warm_start_channels.ipynb", ("confirm2_maps", "confirm2_candidates"), lambda m, c: m <= c,
+     "confirm2_maps must not exceed confirm2_candidates (they are chosen among the candidates)"),
     ("06_conditional_generators.ipynb", ("roster_size", "train_sizes"), lambda r, t: r in t,
      "roster_size must be one of train_sizes (its models are a point of the data curve)"),
 ]

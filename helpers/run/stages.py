@@ -35,6 +35,7 @@ NOTEBOOKS = {
                                                    n_episodes=30, warm_start=10, distil_steps=50, n_sweep_maps=2,
                                                    sweep_runs=1, decay_lengths=[10], patiences=[3], pool_size=3,
                                                    kl_every=5, confirm_candidates=40, confirm_maps=3, confirm_runs=2,
+                                                   confirm2_candidates=40, confirm2_maps=3,
                                                    n_boot=200, workers=1)},
 }
 
