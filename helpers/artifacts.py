@@ -2,6 +2,7 @@
 the notebook that makes a missing or corrupt artifact and the command that rebuilds it."""
 import fnmatch
 import os
+import re
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -48,7 +49,12 @@ OUTPUTS = {
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
 
 # what each notebook reads from its ``input_dir`` (checked before it does any work; a glob pattern
-# where the names depend on the notebook's parameters: at least one file must match)
+# where the names depend on the notebook's parameters: at least one file must match). A ``{name}`` in a
+# pattern is that parameter's value (any value where it is not known): 07 and 09 read only the models of
+# notebook 06 trained on ``conditional_size`` tasks, so a retrained data curve does not make them stale.
+_CONDITIONAL_IN_USE = ("models/conditional/*_{conditional_size}.keras",                # generators and baselines
+                       "models/conditional/*_{conditional_size}_discriminator.keras",  # the cGANs' discriminators
+                       "models/conditional/in_use_{conditional_size}.csv", "models/conditional_data/tasks_{conditional_size}.npz")
 INPUTS = {
     "02_reward_gan.ipynb": ("tasks.npz",),
     "03_policy_gan.ipynb": ("tasks.npz",),
@@ -56,10 +62,10 @@ INPUTS = {
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                   "models/conditional/*.keras", "models/conditional/in_use_*.csv", "models/conditional_data/tasks_*.npz"),
+                                   *_CONDITIONAL_IN_USE),
     "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
     "09_warm_start_channels.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                     "models/conditional/*.keras", "models/conditional/in_use_*.csv", "models/conditional_data/tasks_*.npz"),
+                                     *_CONDITIONAL_IN_USE),
 }
 
 
@@ -83,10 +89,17 @@ def digest(path):
     return h.hexdigest()
 
 
+def input_names(notebook, values=None):
+    """The names and patterns of what ``notebook`` reads (:data:`INPUTS`), each ``{parameter}`` replaced by its
+    value in ``values``, or by ``*`` where ``values`` does not give it."""
+    fill = lambda m: str((values or {}).get(m.group(1), "*"))  # noqa: E731
+    return [re.sub(r"\{(\w+)\}", fill, name) for name in INPUTS.get(notebook, ())]
+
+
 def fingerprints(notebook, values, which):
     """{repository-relative path: sha256} of the ``which`` ("inputs" or "outputs") of ``notebook``
-    under its folder parameters ``values``, for the files that exist."""
-    files = [("input_dir", name) for name in INPUTS.get(notebook, ())] if which == "inputs" else OUTPUTS.get(notebook, ())
+    under its parameters ``values`` (the folders, and those the input names hold), for the files that exist."""
+    files = [("input_dir", name) for name in input_names(notebook, values)] if which == "inputs" else OUTPUTS.get(notebook, ())
     paths = [p for key, name in files if key in values for p in _matches(values[key], name)]
     return {relative(p): digest(p) for p in paths if repo_path(p).exists()}
 
@@ -162,10 +175,11 @@ def file_mode():
     return 0o666 & ~mask
 
 
-def check_inputs(notebook, input_dir, skip=()):
+def check_inputs(notebook, input_dir, skip=(), values=None):
     """Require every input of ``notebook`` under ``input_dir`` (those made by a notebook in
-    ``skip`` are left out): a one-line ArtifactError for the first missing or corrupt one."""
-    for name in INPUTS.get(notebook, ()):
+    ``skip`` are left out; ``values``: its parameters, see :func:`input_names`): a one-line
+    ArtifactError for the first missing or corrupt one."""
+    for name in input_names(notebook, values):
         if producer_of(name) in skip:
             continue
         if "*" in name and not _matches(input_dir, name):

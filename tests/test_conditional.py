@@ -243,3 +243,13 @@ def test_a_learned_prior_is_trained_through_kl_q_p_and_sampled_through():
                                dec([m + np.exp(0.5 * lv) * eps, tasks[:3]], training=False).numpy(), rtol=1e-5, atol=1e-6)
     with pytest.raises(ValueError, match="learned"):
         C.CondSettings(kind="cgan", prior="learned")
+
+
+def test_the_data_curve_budget_keeps_the_passes_and_never_cuts_the_iterations():
+    from helpers.experiments.conditional import protocol as cx
+
+    s = C.CondSettings(name="m", kind="supervised", head="stochastic", batch_size=256, iterations=800)
+    # 800 iterations of 256 are 16 passes over 12800 tasks: the roster keeps its budget, 51200 tasks get 16 passes too
+    assert [cx.with_passes(s, n, 16).iterations for n in (800, 12800, 51200)] == [800, 800, 3200]
+    assert cx.with_passes(s, 1000, 300).iterations == 1172   # ceil(300 * 1000 / 256), not its floor 1171
+    assert cx.with_passes(s, 51200, 16).batch_size == 256 and s.iterations == 800   # nothing else changes

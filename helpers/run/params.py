@@ -145,7 +145,7 @@ RULES = {
         fcn_families=names_from(_conditional_families, "conditional families"),
         vin_families=names_from(_conditional_families, "conditional families"),
         fcn_sizes=PAIR_LIST, vin_sizes=PAIR_LIST, vin_q=COUNT, sizing_iterations=COUNT, conv_iterations=COUNT,
-        conv_learning_rate=POSITIVE, workers=COUNT),
+        conv_learning_rate=POSITIVE, curve_passes=COUNT, workers=COUNT),
     "07_generators_in_use.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
         search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
@@ -271,7 +271,7 @@ def validate(notebook, namespace):
     if "input_dir" in namespace:
         from helpers.artifacts import check_inputs
 
-        check_inputs(notebook, namespace["input_dir"])
+        check_inputs(notebook, namespace["input_dir"], values=namespace)
 
 
 def injected_names(namespace):

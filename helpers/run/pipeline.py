@@ -137,7 +137,7 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
             if nb in params.RULES:
                 params.check(nb, values)
             if "input_dir" in values:  # inputs made by an earlier stage of this run are not there yet
-                check_inputs(nb, values["input_dir"], skip=stages[:k])
+                check_inputs(nb, values["input_dir"], skip=stages[:k], values=values)
         except (params.ParameterError, ArtifactError) as err:
             raise PipelineError(f"{err}" if isinstance(err, params.ParameterError) else f"{nb}: {err}") from None
         out.append((nb, injected))

@@ -68,6 +68,13 @@ def model_settings(common, per_kind, trunks=None, conv_families=None):
     return out
 
 
+def with_passes(settings, n_tasks, passes):
+    """``settings`` with at least ``passes`` passes over ``n_tasks`` training tasks: its iterations, or
+    ceil(passes * n_tasks / batch_size) where that is more (the data curve: a fixed number of iterations
+    gives a larger training set fewer passes over it)."""
+    return replace(settings, iterations=max(settings.iterations, -(-passes * n_tasks // settings.batch_size)))
+
+
 def targets_of(data, tie_break):
     """The training targets of a collected set: its stored shortest-path policies with random tie-breaks,
     or the ones of one fixed rule (the lowest-index optimal action)."""
