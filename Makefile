@@ -36,7 +36,7 @@ notebook-tests: venv
 	$(MAKE) nbval
 
 unit-tests: venv
-	$(BIN)/python -m pytest tests
+	$(BIN)/python -m pytest tests --durations=15
 
 # the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?
 quick-pipeline: venv clean-quick
