@@ -150,3 +150,19 @@ def test_a_table_without_rows_is_corrupt_unless_its_reader_allows_it(tmp_path):
     with pytest.raises(ArtifactError, match="no rows"):
         load_csv(path)
     assert load_csv(path, allow_empty=True).columns.tolist() == ["test", "p"]
+
+
+def test_inputs_named_by_a_parameter_are_only_those_of_its_value(tmp_path):
+    # 07 and 09 read notebook 06's models of conditional_size tasks: a model of another size is not an input
+    assert "models/conditional/*_*.keras" in artifacts.input_names("09_warm_start_channels.ipynb")
+    for name in ("cvae_prior_fcn_12800.keras", "cgan_det_12800_discriminator.keras", "cvae_prior_fcn_51200.keras"):
+        save_npz(tmp_path / "models" / "conditional" / name, x=np.arange(3))  # any bytes will do
+    for name in ("tasks_12800.npz", "tasks_51200.npz"):
+        save_npz(tmp_path / "models" / "conditional_data" / name, x=np.arange(3))
+    prints = artifacts.fingerprints("09_warm_start_channels.ipynb",
+                                    dict(input_dir=str(tmp_path), conditional_size=12800), "inputs")
+    names = sorted(p.rsplit("/", 1)[-1] for p in prints)
+    assert names == ["cgan_det_12800_discriminator.keras", "cvae_prior_fcn_12800.keras", "tasks_12800.npz"]
+    with pytest.raises(ArtifactError, match=r"missing artifacts .*/models/conditional/\*_3200\.keras: it is made by notebooks/06"):
+        artifacts.check_inputs("09_warm_start_channels.ipynb", tmp_path, skip=["01_data_collection.ipynb",
+                               "03_policy_gan.ipynb"], values=dict(conditional_size=3200))
