@@ -34,7 +34,7 @@ OUTPUTS = {
                                         ("results_dir", "06_conditional_data_curve.csv"),
                                         ("results_dir", "06_conditional_timings.csv"),
                                         *(("results_dir", f"06_conditional_{name}.csv") for name in (
-                                            "comparisons", "failures", "labels", "sizing", "overlap"))),
+                                            "comparisons", "failures", "labels", "sizing", "overlap", "confirmation"))),
     "07_generators_in_use.ipynb": tuple(("results_dir", f"07_{name}.csv") for name in (
         "search_runs", "search_summary", "search_comparisons", "warm_runs", "warm_summary", "warm_tests", "goals",
         "regulariser_sweep", "regulariser_sweep_maps", "regulariser_runs", "regulariser_tests",

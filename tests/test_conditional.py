@@ -62,15 +62,21 @@ def test_saved_generators_load_with_plain_keras(data, tmp_path):
         assert np.array_equal(a, b)
 
 
-def test_a_cgan_keeps_and_saves_the_discriminator_it_trained(data, tmp_path):
+def test_a_cgan_keeps_and_saves_the_discriminator_it_trained_and_no_older_model_stays(data, tmp_path):
     from helpers.experiments.conditional import protocol as cx
     maps, policies = data
     fitted = {("cgan_det", 8): fit_small("cgan", maps, policies, iterations=3),
               ("cvae", 8): fit_small("cvae", maps, policies, iterations=2)}
     assert fitted[("cvae", 8)].discriminator is None
+    folder = tmp_path / "models" / "conditional"
+    folder.mkdir(parents=True)
+    for stale in ("cvae_51200.keras", "same_build_cvae_51200.keras", "cgan_det_4_discriminator.keras"):
+        (folder / stale).write_bytes(b"a model an earlier run trained")
+    (folder / "in_use_8.csv").write_text("role,model\n")
     paths = cx.save_models(fitted, tmp_path)
-    saved = sorted(p.name for p in (tmp_path / "models" / "conditional").glob("*.keras"))
-    assert saved == ["cgan_det_8.keras", "cgan_det_8_discriminator.keras", "cvae_8.keras"]
+    saved = sorted(p.name for p in folder.glob("*.keras"))
+    assert saved == ["cgan_det_8.keras", "cgan_det_8_discriminator.keras", "cvae_8.keras"]   # the earlier ones are gone
+    assert (folder / "in_use_8.csv").exists()                                                  # only models are pruned
     assert str(paths[("cvae", 8)]).endswith("cvae_8.keras")
     d = fitted[("cgan_det", 8)].discriminator
     loaded = keras.saving.load_model(tmp_path / "models" / "conditional" / "cgan_det_8_discriminator.keras", compile=False)

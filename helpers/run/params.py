@@ -132,7 +132,7 @@ RULES = {
     "06_conditional_generators.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
         collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
-        heldout_seed_base=SEED, k_samples=COUNT, n_boot=COUNT, latent_dim=COUNT, trunk=LAYER_LIST,
+        heldout_seed_base=SEED, n_confirm=QUARTERS, confirm_seed_base=SEED, k_samples=COUNT, n_boot=COUNT, latent_dim=COUNT, trunk=LAYER_LIST,
         dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
         disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
         mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,

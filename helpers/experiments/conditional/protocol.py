@@ -139,13 +139,21 @@ def _from_archive(blob):
 def save_models(fitted, data_dir):
     """Save every fitted model as ``models/conditional/<key>_<n>.keras`` under ``data_dir``, and each
     cGAN's discriminator beside it as ``<key>_<n>_discriminator.keras`` (notebook 07 regularises an
-    actor with it). Returns {(key, n): the generator's path}."""
-    paths = {}
+    actor with it), then delete every other ``.keras`` file of that folder: a model an earlier run
+    trained (another data curve, another roster) must not sit beside this run's as if it were one of
+    them. Returns {(key, n): the generator's path}."""
+    paths, written = {}, set()
     for (key, n), f in fitted.items():
         stem = f"{data_dir}/models/conditional/{key}_{n}"
         paths[(key, n)] = _write(f, "generator", f"{stem}.keras")
+        written.add(Path(paths[(key, n)]).name)
         if f.discriminator is not None:
-            _write(f, "discriminator", f"{stem}_discriminator.keras")
+            written.add(Path(_write(f, "discriminator", f"{stem}_discriminator.keras")).name)
+    from helpers.artifacts import repo_path
+
+    for old in repo_path(Path(data_dir, "models", "conditional")).glob("*.keras"):
+        if old.name not in written:
+            old.unlink()
     return paths
 
 
