@@ -206,14 +206,14 @@ def test_models_trained_in_worker_processes_are_the_in_process_models_bit_for_bi
     maps, policies = data
     train_set = {"maps": maps, "policy": policies}
     small = lambda kind, arch="mlp", **k: C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch,  # noqa: E731
-                                                         iterations=3, **{**SMALL, **k})
+                                                         **{"iterations": 3, **SMALL, **k})
     jobs = {("cgan", 8): (small("cgan"), train_set, "random"),
             ("cvae_fcn", 8): (small("cvae", "fcn", conv_layers=2, conv_channels=4), train_set, "first"),
             ("same_build_cvae_vin", 8): (small("supervised", "vin", vin_k=2, conv_channels=4, vin_q=2), train_set, "first"),
             ("cvae_vin", 8): (small("cvae", "vin", vin_k=3, conv_channels=4, vin_q=2), train_set, "random"),
-            ("supervised", 8): (small("supervised"), train_set, "random")}
+            ("supervised", 8): (small("supervised", iterations=5), train_set, "random")}   # the longest: sent first
     here, there = cx.train_many(jobs, seed=3, workers=1), cx.train_many(jobs, seed=3, workers=2)
-    assert list(there) == list(jobs)                                  # in the order of the jobs, not of finishing
+    assert list(there) == list(jobs)                                  # in the order of the jobs, not of sending or finishing
     cx.save_models(here, tmp_path / "here")
     cx.save_models(there, tmp_path / "there")
     files = sorted(p.name for p in (tmp_path / "here" / "models" / "conditional").glob("*.keras"))

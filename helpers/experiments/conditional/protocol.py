@@ -96,19 +96,21 @@ def train_many(jobs, seed, workers=1, progress=None):
     whatever ``workers`` is (tests/test_conditional.py); only the progress bars need ``workers`` = 1.
     Not Dask: Keras draws the seeds of its initialisers from Python's global ``random``, which a Dask
     worker's event-loop thread also draws from while the task thread builds the model, so a Dask worker
-    gives weights that vary from run to run (measured: 3 different initial weights in 4 runs)."""
+    gives weights that vary from run to run (measured: 3 different initial weights in 4 runs).
+    The jobs go to the workers most iterations first (longest first: the last job to start is a short
+    one, so no worker idles long at the end); the result keeps the order of ``jobs``."""
     if workers <= 1:
         return {name: train(s, data, seed, progress, rule) for name, (s, data, rule) in jobs.items()}
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    names = list(jobs)
+    names = sorted(jobs, key=lambda name: -jobs[name][0].iterations)   # stable: ties in the order of jobs
     units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
     with ProcessPoolExecutor(min(workers, len(units)), mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = list(pool.map(_train_unit, units))
+        results = dict(zip(names, pool.map(_train_unit, units)))
     return {name: C.Fitted(_from_archive(archives["generator"]), jobs[name][0], history, seconds,
                            _from_archive(archives["discriminator"]) if "discriminator" in archives else None, archives)
-            for name, (archives, history, seconds) in zip(names, results)}
+            for name, (archives, history, seconds) in ((name, results[name]) for name in jobs)}
 
 
 def _train_unit(unit):
