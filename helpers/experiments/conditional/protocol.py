@@ -14,6 +14,7 @@ from helpers.generators import conditional as C
 from helpers.generators.gans import load_generator, save_generator
 from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
+from helpers.paths import repo_path
 
 GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior", "vae")
 CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior")
@@ -151,8 +152,6 @@ def save_models(fitted, data_dir):
         written.add(Path(paths[(key, n)]).name)
         if f.discriminator is not None:
             written.add(Path(_write(f, "discriminator", f"{stem}_discriminator.keras")).name)
-    from helpers.artifacts import repo_path
-
     for old in repo_path(Path(data_dir, "models", "conditional")).glob("*.keras"):
         if old.name not in written:
             old.unlink()
