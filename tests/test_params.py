@@ -1,5 +1,8 @@
 """Parameter checks: one-line errors that name the parameter, its value and what is allowed,
 raised by the notebooks themselves before any work (in a real kernel) and by the pipeline."""
+import subprocess
+import sys
+
 import papermill
 import pytest
 
@@ -39,6 +42,16 @@ def test_unknown_setting_names_list_the_allowed_ones():
     message = str(err.value)
     assert "settings_names = ['dissertation', 'plain_sgd_smapled'] is not allowed" in message
     assert "'plain_sgd_sampled'" in message and "\n" not in message
+
+
+def test_checking_values_that_name_no_choices_does_not_import_tensorflow():
+    # the pipeline checks every injected value before it runs a stage; a rule whose choices live in a
+    # module that imports TensorFlow (a names list) pays that import (about 8 s) only when it is used
+    code = ("import sys; from helpers.run import params; "
+            "params.check('04_reward_warm_start.ipynb', {'n_episodes': 5}); "
+            "print('tensorflow' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False"
 
 
 def test_relations_between_parameters_are_checked():

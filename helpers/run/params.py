@@ -21,10 +21,17 @@ class ParameterError(ValueError):
 
 
 class Rule:
-    """What a parameter may be: ``allowed`` says it in words, ``test(value)`` checks it."""
+    """What a parameter may be: ``allowed`` says it in words, ``test(value)`` checks it.
+
+    ``allowed`` may be a function that returns the words, so that a rule whose choices live in a
+    module that imports TensorFlow costs that import only when its message is shown."""
 
     def __init__(self, allowed, test):
-        self.allowed, self.test = allowed, test
+        self._allowed, self.test = allowed, test
+
+    @property
+    def allowed(self):
+        return self._allowed() if callable(self._allowed) else self._allowed
 
     def ok(self, value):
         try:
@@ -79,7 +86,7 @@ def names_from(choices_of, what):
         choices = choices_of()
         return (isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
                 and all(isinstance(x, str) and x in choices for x in v))
-    return Rule(f"a non-empty list of distinct {what} from {sorted(choices_of())}", test)
+    return Rule(lambda: f"a non-empty list of distinct {what} from {sorted(choices_of())}", test)
 
 
 def _a2c_settings():
