@@ -40,7 +40,8 @@ OUTPUTS = {
         "regulariser_sweep", "regulariser_sweep_maps", "regulariser_runs", "regulariser_tests",
         "regulariser_map_tests", "regulariser_confirmation_runs", "regulariser_confirmation", "timings")),
     "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
-                        ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv")),
+                        ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv"),
+                        ("results_dir", "08_a2c_incidence.csv")),
     "09_warm_start_channels.ipynb": tuple(("results_dir", f"09_{name}.csv") for name in (
         "sources", "weight_sweep", "channel_runs", "tests", "uptake", "kept", "generation", "confirmation_runs",
         "confirmation", "resampling", "timings")),

@@ -66,3 +66,22 @@ def test_difference_row_on_a_hand_made_pair():
     assert row["solved-rate difference"] == pytest.approx(d.mean())
     assert (row["maps"], row["arm higher"], row["standard higher"]) == (4, 3, 1)
     assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(d))
+
+
+def test_the_per_map_table_counts_each_units_runs_per_map_and_arm_in_the_order_they_came():
+    rng = np.random.default_rng(3)
+    rows = [dict(setting=s, seed=k, map=m, map_seed=10 * k + m, arm=arm, rep=r, solved=bool(rng.random() < 0.4),
+                 episodes=int(rng.integers(1, 50)), diverged=bool(rng.random() < 0.3), stopped_at=int(rng.integers(1, 50)),
+                 env_steps=int(rng.integers(10, 99)))
+            for s in SETTINGS for k in SEEDS for arm in ("gan", "standard") for m in range(3) for r in range(4)]
+    runs = pd.DataFrame(rows)
+    table = ss.a2c_per_map(runs)
+    assert len(table) == len(SETTINGS) * len(SEEDS) * 3 * 2 and (table["runs"] == 4).all()
+    assert list(table[["setting", "seed", "arm", "map"]].itertuples(index=False, name=None)) == list(
+        dict.fromkeys(zip(runs.setting, runs.seed, runs.arm, runs.map)))   # arm-major within a unit, as run
+    for r in table.sample(6, random_state=0).itertuples():
+        mine = [x for x in rows if (x["setting"], x["seed"], x["map"], x["arm"]) == (r.setting, r.seed, r.map, r.arm)]
+        assert r.solved == pytest.approx(np.mean([x["solved"] for x in mine]))
+        assert r.episodes == pytest.approx(np.mean([x["episodes"] for x in mine]))
+        assert r.diverged == sum(x["diverged"] for x in mine) and r.env_steps == sum(x["env_steps"] for x in mine)
+        assert r.map_seed == mine[0]["map_seed"]

@@ -6,7 +6,10 @@ Two sweeps (:func:`helpers.run.sweeps.run_sweep`), one unit per grid point:
   with one reward generator of notebook 02 (variant x GAN training seed) at one experiment seed;
   one row per repeat, i.e. per target map. The effect is prior - scratch in won fraction.
 * **a2c** (:func:`a2c_unit`): notebook 05's protocol (four arms) under one named setting at one
-  protocol seed; one row per map and arm (runs, solved rate, mean episodes, diverged runs).
+  protocol seed; one row per run (whether and when it solved or diverged), which :func:`a2c_per_map`
+  turns into one row per map and arm (runs, solved rate, mean episodes, diverged runs) and
+  :func:`helpers.experiments.a2c.analysis.incidence` into the cumulative incidence of solving and
+  diverging by episode.
 
 A map is the independent unit (runs on one map share it), so every interval resamples maps:
 per unit, a bootstrap over its maps (:mod:`helpers.stats`); pooled over seeds, the reward effect
@@ -26,6 +29,7 @@ from helpers import stats
 REWARD_COLUMNS = ("repeat", "map_seed", "won_fraction_scratch", "won_fraction_prior", "d_won_fraction",
                   "interactions_per_win_scratch", "interactions_per_win_prior", "d_interactions_per_win")
 REWARD_KEYS = ("variant", "gan_seed", "experiment_seed")
+A2C_RUN_COLUMNS = ("map", "map_seed", "arm", "rep", "solved", "episodes", "diverged", "stopped_at", "env_steps")
 
 
 # ----------------------------------------------------------------------------- the units (run on workers)
@@ -55,7 +59,8 @@ def protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed):
 
 def a2c_unit(setting, seed, input_dir, n_maps, runs_per_arm, base):
     """Notebook 05's protocol under the named ``setting`` (built on the A2CSettings fields ``base``)
-    at protocol seed ``seed``: one row per map and arm."""
+    at protocol seed ``seed``: one row per run (map, arm, rep) with the columns of A2C_RUN_COLUMNS
+    (``stopped_at``: the episode a diverged run stopped at)."""
     from helpers.experiments.a2c import protocol as ax
     from helpers.artifacts import load_npz, require
     from helpers.generators.gans import load_generator
@@ -65,7 +70,15 @@ def a2c_unit(setting, seed, input_dir, n_maps, runs_per_arm, base):
     maps, goal_edges, map_seeds, seeds, warm = protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed)
     runs, _ = ax.run_protocol(maps, goal_edges, map_seeds, warm, seeds, ax.named_settings([setting], **base)[setting],
                               setting)
-    return runs.groupby(["map", "map_seed", "arm"], sort=False).agg(
+    return runs[list(A2C_RUN_COLUMNS)]
+
+
+def a2c_per_map(runs):
+    """The A2C sweep's runs (one row per unit and run: setting, seed and A2C_RUN_COLUMNS) as one row
+    per setting, protocol seed, map and arm, in the order they come: runs, solved rate, mean
+    episodes, diverged runs and environment steps."""
+    keys = ["setting", "seed", "map", "map_seed", "arm"]
+    return runs.groupby(keys, sort=False).agg(
         runs=("solved", "size"), solved=("solved", "mean"), episodes=("episodes", "mean"),
         diverged=("diverged", "sum"), env_steps=("env_steps", "sum")).reset_index()
 
