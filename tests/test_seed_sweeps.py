@@ -78,7 +78,7 @@ def test_the_per_map_table_counts_each_units_runs_per_map_and_arm_in_the_order_t
     table = ss.a2c_per_map(runs)
     assert len(table) == len(SETTINGS) * len(SEEDS) * 3 * 2 and (table["runs"] == 4).all()
     assert list(table[["setting", "seed", "arm", "map"]].itertuples(index=False, name=None)) == list(
-        dict.fromkeys(zip(runs.setting, runs.seed, runs.arm, runs.map)))   # arm-major within a unit, as run
+        dict.fromkeys(zip(runs["setting"], runs["seed"], runs["arm"], runs["map"])))   # arm-major within a unit, as run
     for r in table.sample(6, random_state=0).itertuples():
         mine = [x for x in rows if (x["setting"], x["seed"], x["map"], x["arm"]) == (r.setting, r.seed, r.map, r.arm)]
         assert r.solved == pytest.approx(np.mean([x["solved"] for x in mine]))
