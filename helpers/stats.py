@@ -167,8 +167,10 @@ def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided
 
 
 def sign_flip_floor(n, n_resamples=99_999):
-    """The smallest two-sided p :func:`sign_flip_test` can return for ``n`` nonzero paired differences:
-    2 / 2^n when it enumerates every sign pattern (2^n <= n_resamples), else 2 / (n_resamples + 1)."""
+    """The smallest two-sided p :func:`sign_flip_test` can return for ``n`` paired differences: 2 / 2^n
+    when it enumerates every sign pattern (2^n <= n_resamples), else 2 / (n_resamples + 1). ``n`` counts
+    the ties (zero differences) too: the test flips them as well, so it resamples whenever 2^n exceeds
+    ``n_resamples``, however few differences are nonzero."""
     n = int(n)  # a numpy integer would overflow in 2 ** n
     return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
 

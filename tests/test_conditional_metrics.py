@@ -1,5 +1,6 @@
 """Held-out metrics and data of notebook 06 on hand-made maps with known answers."""
 import numpy as np
+import pandas as pd
 import pytest
 
 from helpers.experiments.conditional import data as cd
@@ -60,10 +61,19 @@ def test_distinct_routes_tell_routes_from_off_route_changes():
     detour = a.copy()
     detour[8 * 2 + 3] = LEFT             # at (2, 3) step left, then down column 2 ...
     detour[8 * 7 + 2] = RIGHT            # ... and right into G at (7, 3)
-    pols = np.stack([a, off_route, detour])[None]
+    stuck = np.full(64, LEFT, dtype=np.int8)   # bumps the left wall from S: its walk is a route, but no solving one
+    pols = np.stack([a, off_route, detour, stuck])[None]
     solved = cm.solve_alone(pols, maps)
-    assert solved.all()
+    assert solved[0].tolist() == [True, True, True, False]
     assert cm.distinct_routes(pols, maps, solved)[0] == 2
+
+
+def test_samples_are_scored_on_their_own_map():
+    # rows of the (m * k) walk are map-major: sample j of map i is walked on map i, for every j
+    maps = np.stack([column_map(), column_map(hole_in_column=True), column_map()])
+    pols = np.broadcast_to(all_down(), (3, 2, 64))
+    assert cm.solve_alone(pols, maps).tolist() == [[True, True], [False, False], [True, True]]
+    assert cm.walk_outcomes(pols, maps).tolist() == [[0, 0], [1, 1], [0, 0]]
 
 
 def test_per_map_ranked_source_uses_first_policy_only():
@@ -92,6 +102,14 @@ def test_task_planes_and_nearest_neighbour():
     assert planes.shape == (192,) and planes[:64].sum() == 7 and planes[64 + 3] == 1 and planes[128 + 59] == 1
     train = np.stack([b, a, b])
     assert cm.hamming_neighbours(np.stack([a]), train, 2).tolist() == [[1, 0]]
+
+
+def test_bootstrap_interval_is_a_95_percent_one():
+    # a 0/1 column with mean 0.5 over 400 maps: the 95% interval is about 0.5 +- 1.96 * 0.025
+    frame = pd.DataFrame({"solve alone": np.tile([0.0, 1.0], 200)})
+    got = cm.bootstrap(frame, n_boot=4000, seed=0).loc["solve alone"]
+    assert got["mean"] == 0.5
+    assert got["high"] - got["low"] == pytest.approx(2 * 1.96 * 0.025, abs=0.006)
 
 
 def test_bootstrap_interval_of_constant_column_is_a_point():
@@ -185,6 +203,28 @@ def test_compare_and_holm_say_indistinguishable_unless_the_interval_excludes_zer
     assert table.loc["better", "difference"] == pytest.approx((better - base).mean())
     with pytest.raises(ValueError, match="same maps"):
         cm.compare(base, base[:10], 10, 0)
+
+
+def test_holm_turns_a_lone_raw_success_indistinguishable_in_a_larger_family():
+    # an interval above 0 with raw p 0.02: "higher" alone, not among five tests (Holm p 0.1)
+    hit = {"comparison": "hit", "p": 0.02, "low": 0.01, "high": 0.05}
+    nulls = [{"comparison": f"null {i}", "p": 0.5, "low": -0.1, "high": 0.1} for i in range(4)]
+    assert cm.with_holm([hit])["verdict"].tolist() == ["higher"]
+    table = cm.with_holm([hit] + nulls).set_index("comparison")
+    assert table.loc["hit", "holm p"] == pytest.approx(0.1)
+    assert set(table["verdict"]) == {"indistinguishable"}
+
+
+def test_compare_floor_is_the_smallest_p_its_test_can_return():
+    # the sign-flip test flips every paired value, ties included: 5 maps are enumerated (2^5 patterns),
+    # 400 maps are resampled even when only 3 of them differ (a p below 2 / 2^3 is then possible)
+    five = cm.compare(np.ones(5), np.zeros(5), 200, 0, n_resamples=999)
+    assert five["p"] == pytest.approx(2 / 32) and five["floor"] == pytest.approx(2 / 32)
+    base = np.zeros(400)
+    moved = base.copy()
+    moved[:3] = 1.0
+    got = cm.compare(moved, base, 200, 0, n_resamples=999)
+    assert got["floor"] == pytest.approx(2 / 1000) and got["p"] >= got["floor"]
 
 
 def test_overlap_counts_shared_maps_and_fixed_tie_break_is_one_policy():

@@ -222,7 +222,7 @@ def compare(a, b, n_boot, seed, n_resamples=99_999):
     est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
     test = stats.sign_flip_test(a, b, n_resamples=n_resamples, seed=seed)
     return {"difference": est.estimate, "low": est.low, "high": est.high, "p": test.pvalue,
-            "floor": stats.sign_flip_floor(int(np.count_nonzero(a - b)), n_resamples)}
+            "floor": stats.sign_flip_floor(len(a), n_resamples)}
 
 
 def with_holm(rows, alpha=0.05):
