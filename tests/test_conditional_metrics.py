@@ -61,7 +61,7 @@ def test_distinct_routes_tell_routes_from_off_route_changes():
     detour = a.copy()
     detour[8 * 2 + 3] = LEFT             # at (2, 3) step left, then down column 2 ...
     detour[8 * 7 + 2] = RIGHT            # ... and right into G at (7, 3)
-    stuck = np.full(64, LEFT, dtype=np.int8)   # bumps the left wall from S: its walk is a route, but no solving one
+    stuck = np.full(64, LEFT, dtype=np.int8)   # walks left to the wall and stays: a walk, but no solving route
     pols = np.stack([a, off_route, detour, stuck])[None]
     solved = cm.solve_alone(pols, maps)
     assert solved[0].tolist() == [True, True, True, False]
@@ -113,8 +113,6 @@ def test_bootstrap_interval_is_a_95_percent_one():
 
 
 def test_bootstrap_interval_of_constant_column_is_a_point():
-    import pandas as pd
-
     frame = pd.DataFrame({"x": np.ones(50), "y": np.arange(50.0)})
     stats = cm.bootstrap(frame, n_boot=200, seed=0)
     assert stats.loc["x"].tolist() == [1.0, 1.0, 1.0]
