@@ -11,7 +11,8 @@ checked by ``lint-imports``):
 ``learners``     tabular Q-learning, latent search, the compiled actor-critic
 ``env``          maps, the FrozenLake and its batched twin, the policy walk, reward features
 
-and the leaves, which import nothing above them: ``markdown`` (tables and findings files), then
+and the leaves, which import nothing above them: ``markdown`` (tables, findings files, a claim from a
+comparison record) and ``comparison`` (the one comparison record: paired difference, test, Holm, verdict), then
 ``artifacts`` (atomic I/O, which notebook makes which file), ``stats`` (map-level statistics),
 ``jit`` (numba), ``tf_setup`` (quiet, deterministic TensorFlow), ``parallel`` (Dask),
 ``dissertation`` (its printed tables), ``progress`` (progress bars) and ``paths``.

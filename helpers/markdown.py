@@ -1,12 +1,16 @@
 """Tables as GitHub markdown, and a notebook's closing statement written beside its tables.
 
-A leaf: it knows no experiment. Each notebook's last cell (tagged ``findings``) computes its
+A leaf: it knows no experiment. :func:`claim` renders one sentence from one comparison record
+(``helpers.comparison``), so a findings cell selects rows and writes no number by hand. Each notebook's last cell (tagged ``findings``) computes its
 statement from its own saved tables and calls :func:`write_findings`; the README only
 assembles those files (``helpers.run.readme``).
 """
 from pathlib import Path
 
+import pandas as pd
+
 from helpers.artifacts import atomic_path
+from helpers.stats import p_text
 
 COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
 
@@ -52,3 +56,30 @@ def write_findings(results_dir, notebook, statement, tables=()):
         tmp.write_text("\n\n".join(parts) + "\n")
     print(body, end="")
     return findings, table_file
+
+
+PHRASES = {"higher": "{arm} higher", "lower": "{arm} lower", "identical": "identical on every map",
+           "untested": "not tested"}
+
+
+def number(value, scale=1.0, digits=".3g", sign=False):
+    """``value * scale`` printed with ``digits`` (a format spec), "+" first when ``sign``."""
+    return format(value * scale, ("+" if sign else "") + digits)
+
+
+def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
+    """One sentence from one comparison record (a row of ``helpers.comparison.holm``), in a fixed order:
+    what is compared, the two means, the difference with its interval, the maps, the test's (Holm) p, the
+    verdict. ``scale`` and ``unit`` print rates as points (``scale=100, unit=" points"``, means in %)."""
+    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
+    diff = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
+    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
+    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
+    interval = "" if pd.isna(row["low"]) else f" [{diff(row['low'])}, {diff(row['high'])}]"
+    p, which = (row["p"], "p") if pd.isna(row["Holm p"]) else (row["Holm p"], "Holm p")
+    floor = None if pd.isna(row["p floor"]) else row["p floor"]
+    phrase = (f"no difference beyond ±{number(max(abs(row['low']), abs(row['high'])), scale, digits)}{unit} "
+              f"detectable on {row['maps']} maps") if row["verdict"] == "undetected" else \
+        PHRASES[row["verdict"]].format(arm=row["arm"])
+    return (f"{head}{means}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps ({row['endpoint']}, "
+            f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")

@@ -281,7 +281,7 @@ def test_readme_is_self_contained():
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_committed_results_were_made_from_the_committed_artifacts(notebook):
-    from helpers.artifacts import digest
+    from helpers.run.reshape import followed, ledger
 
     if not (ROOT / "results" / notebook).exists():
         pytest.skip(f"results/{notebook} not produced at paper scale yet (make reproduce); the README says so")
@@ -289,8 +289,9 @@ def test_committed_results_were_made_from_the_committed_artifacts(notebook):
     if meta is None:
         pytest.skip(f"results/{notebook} predates the recorded artifact fingerprints; `make reproduce` records them")
     assert meta["status"] == "completed" and meta["outputs"], f"results/{notebook} records no outputs"
+    reshaped = ledger()
     for path, recorded in {**meta["inputs"], **meta["outputs"]}.items():
-        assert (ROOT / path).exists() and digest(ROOT / path) == recorded, (
+        assert (ROOT / path).exists() and followed(recorded, path, reshaped), (
             f"{path} changed after results/{notebook} was made: rerun it with "
             f".venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook} (and the stages after it)")
 

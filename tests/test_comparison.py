@@ -1,0 +1,118 @@
+"""The one comparison record: known answers for the difference, its test, Holm and the verdict."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from helpers import comparison as cmp
+from helpers.markdown import claim
+
+
+def per_map(values):
+    """A per-map table from {arm: per-map values}."""
+    return pd.DataFrame([{"map": m, "arm": arm, "solved": v} for arm, vs in values.items() for m, v in enumerate(vs)])
+
+
+def test_difference_test_and_floor_are_the_hand_computed_ones():
+    r = cmp.compare(per_map({"a": [1, 2, 3, 4], "b": [0, 0, 0, 0]}), "a", "b", "solved", family="f", n_boot=999)
+    assert (r["estimate"], r["arm mean"], r["baseline mean"], r["maps"]) == (2.5, 2.5, 0.0, 4)
+    # 16 sign patterns, only all-plus and all-minus reach |mean| 2.5: exact p 2/16, the floor for 4 maps
+    assert r["p"] == pytest.approx(0.125) and r["p floor"] == 0.125
+    assert list(r) == cmp.RECORD
+
+
+def test_swapping_arm_and_baseline_flips_the_sign_and_the_interval():
+    maps = per_map({"a": [0.1, 0.5, 0.9, 0.4, 0.7], "b": [0.0, 0.6, 0.2, 0.1, 0.3]})
+    ab, ba = (cmp.compare(maps, x, y, "solved", family="f", n_boot=999) for x, y in (("a", "b"), ("b", "a")))
+    assert ab["estimate"] == pytest.approx(0.28) and ba["estimate"] == pytest.approx(-0.28)
+    assert ab["low"] == pytest.approx(-ba["high"]) and ab["high"] == pytest.approx(-ba["low"]) and ab["p"] == ba["p"]
+
+
+def test_maps_missing_the_outcome_in_either_arm_are_left_out():
+    r = cmp.compare(per_map({"a": [1.0, np.nan, 3.0, 0.0], "b": [0.0, 1.0, np.nan, 1.0]}), "a", "b", "solved",
+                    family="f", n_boot=99)
+    assert r["maps"] == 2 and r["estimate"] == 0.0
+
+
+def test_holm_adjusts_within_each_family_over_all_its_rows():
+    rows = [dict(r, p=p) for r, p in zip([{"setting": s, **base} for s in "xyz" for base in [{}]], (0.01, 0.04, 0.03))]
+    frame = cmp.table([{**r, **{k: v for k, v in template.items() if k not in r}} for r in rows])
+    out = cmp.holm(frame)
+    assert out["Holm p"].tolist() == pytest.approx([0.03, 0.06, 0.06])
+    # a family split in two (Holm per row group, not over the whole family) gives other numbers
+    split = cmp.holm(frame.assign(family=["f", "f", "g"]))
+    assert split["Holm p"].tolist() == pytest.approx([0.02, 0.04, 0.03])
+
+
+template = {"family": "f", "endpoint": "primary", "outcome": "solved", "arm": "a", "baseline": "b", "maps": 10,
+            "runs per map": 1, "arm mean": 0.5, "baseline mean": 0.4, "estimate": 0.1, "low": 0.05, "high": 0.15,
+            "test": "sign-flip over maps", "p": 0.01, "p floor": 2e-5, "Holm p": np.nan, "verdict": ""}
+
+
+def test_a_family_that_holds_one_test_twice_is_refused_and_rows_outside_families_keep_their_p():
+    with pytest.raises(ValueError, match="twice"):
+        cmp.holm(cmp.table([template, template]))
+    out = cmp.holm(cmp.table([{**template, "family": ""}, {**template, "arm": "c"}]))
+    assert np.isnan(out["Holm p"].iloc[0]) and out["Holm p"].iloc[1] == 0.01
+    assert out.verdict.tolist() == ["higher", "higher"]   # the unadjusted p decides outside a family
+
+
+@pytest.mark.parametrize("low, high, p, margin, word", [
+    (0.1, 0.3, 0.01, 0.0, "higher"), (-0.3, -0.1, 0.01, 0.0, "lower"), (0.1, 0.3, 0.06, 0.0, "undetected"),
+    (-0.1, 0.3, 0.01, 0.0, "undetected"), (0.0, 0.0, 1.0, 0.0, "identical"), (0.1, 0.3, np.nan, 0.0, "untested"),
+    (0.005, 0.03, 0.001, 0.01, "undetected"), (0.011, 0.03, 0.001, 0.01, "higher"), (0.1, 0.3, 0.05, 0.0, "undetected")])
+def test_verdict_known_answers(low, high, p, margin, word):
+    assert cmp.verdict(low, high, p, margin=margin) == word
+
+
+def test_level_verdict_known_answers():
+    assert [cmp.level_verdict(lo, hi, 0.999) for lo, hi in ((0.9991, 0.9998), (0.9984, 0.9998), (0.9, 0.998))] == \
+        ["met", "undecided", "not met"]
+    assert cmp.level_verdict(0.999, 0.9998, 0.999) == "met"
+
+
+def test_bad_endpoint_and_test_are_one_line_errors():
+    maps = per_map({"a": [1, 2], "b": [0, 0]})
+    with pytest.raises(ValueError, match="endpoint 'main'"):
+        cmp.compare(maps, "a", "b", "solved", family="f", endpoint="main")
+    with pytest.raises(ValueError, match="test 't'"):
+        cmp.compare(maps, "a", "b", "solved", family="f", test="t")
+    with pytest.raises(KeyError, match="no per-map rows of \\['c'\\]"):
+        cmp.compare(maps, "c", "b", "solved", family="f")
+
+
+def test_claim_renders_every_field_in_order():
+    row = cmp.holm(cmp.table([{**template, "p": 2e-5, "estimate": 0.034, "low": 0.011, "high": 0.056}])).iloc[0]
+    assert claim(row, scale=100, unit=" points") == (
+        "solved, a against b (50% against 40%): +3.4 points [+1.1, +5.6] on 10 maps (primary, sign-flip over "
+        "maps, Holm p ≤ 2e-05): a higher.")
+    wide = cmp.holm(cmp.table([{**template, "p": 0.4, "estimate": -0.004, "low": -0.012, "high": 0.004}])).iloc[0]
+    assert claim(wide, what="FCN", scale=100, unit=" points").endswith(
+        "-0.4 points [-1.2, +0.4] on 10 maps (primary, sign-flip over maps, Holm p = 0.4): "
+        "no difference beyond ±1.2 points detectable on 10 maps.")
+
+
+def test_a_reshaped_table_keeps_its_numbers_and_its_chain_back_to_the_run(tmp_path):
+    import nbformat
+    from nbformat.v4 import new_notebook
+
+    from helpers.artifacts import digest
+    from helpers.run import reshape as rs
+
+    results = tmp_path / "results"
+    results.mkdir()
+    csv = results / "05_tests.csv"
+    pd.DataFrame({"difference": [0.1, -0.2], "95% CI low": [0.05, -0.3], "x": ["a", "b"]}).to_csv(csv, index=False)
+    ran = digest(csv)
+    nb = new_notebook(metadata={"pipeline": {"outputs": {str(csv): ran}}})
+    nbformat.write(nb, str(results / "05_a2c_warm_start.ipynb"))
+    out = rs.reshape("05_a2c_warm_start.ipynb", csv, {"difference": "estimate"}, "one schema", results=results)
+    rs.reshape("05_a2c_warm_start.ipynb", csv, {"95% CI low": "low"}, "one schema", results=results,
+               transform=lambda f: f.assign(verdict=["higher", "lower"]))
+    entry = rs.ledger(results)[str(csv)]
+    assert entry["recorded"] == ran and entry["renamed"] == {"difference": "estimate", "95% CI low": "low"}
+    assert list(pd.read_csv(csv).columns) == ["estimate", "low", "x", "verdict"] and out.estimate.tolist() == [0.1, -0.2]
+    assert rs.followed(ran, str(csv), rs.ledger(results)) and not rs.followed("0" * 64, str(csv), rs.ledger(results))
+    csv.write_text(csv.read_text().replace("0.1", "0.2"))   # changed after the reshape: the chain is broken
+    assert not rs.followed(ran, str(csv), rs.ledger(results))
+    with pytest.raises(ValueError, match="restore it from git"):
+        rs.reshape("05_a2c_warm_start.ipynb", csv, {}, "again", results=results)
