@@ -102,6 +102,18 @@ def test_a_unit_key_changes_with_the_function_the_fixed_arguments_the_parameters
     assert len({key, *others}) == 6
 
 
+def test_a_fixed_array_is_keyed_by_its_content():
+    """Notebook 08 passes tasks.npz's map seeds as a fixed argument of its reward units, and that file is not
+    among the sweep's inputs: a re-collected file of the same size must still make new units."""
+    seeds = np.arange(1, 301, dtype=np.int64)
+    key = partial(sweeps.unit_key, noisy_unit, {"x": 1, "seed": 2}, version="test")
+    assert key({"avoid_seeds": seeds}) == key({"avoid_seeds": seeds.copy()})
+    recollected = seeds.copy()
+    recollected[-1] += 1000
+    variants = [recollected, seeds[::-1], seeds.astype(np.int32), seeds.reshape(3, 100)]
+    assert len({key({"avoid_seeds": seeds})} | {key({"avoid_seeds": a}) for a in variants}) == 5
+
+
 # ----------------------------------------------------------------------------- on the cluster
 
 def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
