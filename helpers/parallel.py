@@ -22,6 +22,9 @@ DASHBOARD_ADDRESS = ":8787"    # Dask's usual port; another free one if it is ta
 class SchedulerError(RuntimeError):
     """The Dask scheduler named by a parameter or by GAN_RL_SCHEDULER cannot be reached."""
 
+    def _render_traceback_(self):  # IPython (JupyterLab, papermill) shows this one line, not a traceback
+        return [f"{type(self).__name__}: {self}"]
+
 
 def machine_workers():
     """Cores this process may use: the embedded cluster's default number of workers."""

@@ -237,6 +237,25 @@ def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are
         parallel.connect(scheduler="nonsense://x", timeout=1, announce=False)
 
 
+def test_a_bad_scheduler_address_in_a_notebook_is_one_line(tmp_path):
+    """Notebook 08 connects in a cell: papermill and JupyterLab show the SchedulerError's line, not Dask's source."""
+    import nbformat
+    import papermill
+
+    from helpers.run.execute import ensure_kernel
+
+    path = tmp_path / "connect.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+        "from helpers.parallel import connect\nconnect(scheduler='nonsense://x', timeout=1, announce=False)")]), str(path))
+    with pytest.raises(papermill.PapermillExecutionError) as err:
+        papermill.execute_notebook(str(path), str(tmp_path / "out.ipynb"), kernel_name=ensure_kernel(), cwd=str(ROOT),
+                                   progress_bar=False, log_output=False)
+    assert err.value.ename == "SchedulerError" and "'nonsense://x' (named by the scheduler parameter)" in err.value.evalue
+    failed = nbformat.read(str(tmp_path / "out.ipynb"), as_version=4)
+    errors = [o for c in failed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    assert len(errors) == 1 and len(errors[0]["traceback"]) == 1, errors[0]["traceback"]
+
+
 # ----------------------------------------------------------------------------- notebook 08's views
 
 def a2c_table(shift):
