@@ -19,7 +19,7 @@ from pathlib import Path
 from helpers.artifacts import atomic_path
 from helpers.markdown import findings_paths
 from helpers.paths import repo_path
-from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError
+from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 FINDINGS_START, FINDINGS_END = "<!-- findings:start -->", "<!-- findings:end -->"
@@ -48,23 +48,16 @@ def findings_markdown(results_dir="results"):
     return "\n\n".join(parts)
 
 
-def _code_cells(path):
-    cells = json.loads(Path(path).read_text())["cells"]
-    return ["".join(c["source"]) for c in cells
-            if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
-
-
 def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
     """Whether ``results_dir/notebook`` (the executed copy) ran the code cells of ``notebook_dir/notebook``
     as they are now: "current", "not produced yet", or how many of the notebook's code cells it ran differently."""
     executed = repo_path(results_dir) / notebook
     if not executed.exists():
         return "not produced yet"
-    now, then = _code_cells(repo_path(notebook_dir) / notebook), _code_cells(executed)
-    if now == then:
+    differ, total = changed_code_cells(executed, repo_path(notebook_dir) / notebook)
+    if not differ:
         return "current"
-    differ = sum(a != b for a, b in zip(now, then)) + abs(len(now) - len(then))
-    return (f"**from an earlier version of the notebook** ({differ} of its {len(now)} code cells differ); its tables are "
+    return (f"**from an earlier version of the notebook** ({differ} of its {total} code cells differ); its tables are "
             "that run's, its statement is recomputed from them by the current findings cell")
 
 

@@ -4,8 +4,9 @@ Every other value comes from the notebook's own cell tagged ``parameters``
 (:func:`parameters_cell` reads it without running anything).
 """
 import ast
+import json
 
-from helpers.paths import ROOT, relative
+from helpers.paths import ROOT, relative, repo_path
 
 NOTEBOOK_DIR = ROOT / "notebooks"
 
@@ -64,3 +65,17 @@ def parameters_cell(path):
             for target in node.targets:
                 values[target.id] = ast.literal_eval(node.value)
     return values
+
+
+def code_cells(path):
+    """The sources of the code cells of the notebook at ``path``, papermill's injected parameters left out."""
+    cells = json.loads(repo_path(path).read_text())["cells"]
+    return ["".join(c["source"]) for c in cells
+            if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+
+
+def changed_code_cells(executed, source):
+    """(how many code cells of the notebook ``source`` the executed copy ``executed`` ran differently, how many
+    code cells ``source`` has): 0 changed means the copy ran the notebook's code as it is now."""
+    now, then = code_cells(source), code_cells(executed)
+    return sum(a != b for a, b in zip(now, then)) + abs(len(now) - len(then)), len(now)
