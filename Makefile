@@ -53,7 +53,8 @@ nbval: venv
 
 # on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it).
 # STAGE=05 reruns only that stage and the stages that read what it writes (helpers.artifacts.INPUTS), on
-# the quick outputs already in build/quick/, and replaces only their references.
+# the quick outputs already in build/quick/ (refused if an earlier stage's outputs there are not those of its
+# current notebook: rerun from that stage), and replaces only their references.
 refresh-references: venv
 ifdef STAGE
 	stages="$$($(BIN)/python -m helpers.run.pipeline --from $(STAGE) --names)" && \

@@ -1,8 +1,11 @@
 import ast
 import json
 import os
+import shutil
 import subprocess
 import sys
+import zipfile
+from functools import partial
 
 import nbformat
 import pandas as pd
@@ -12,6 +15,7 @@ from jupyter_client.kernelspec import KernelSpecManager
 from helpers.run import params
 from helpers.run import execute, pipeline, stages
 from helpers import markdown
+from helpers.artifacts import fingerprints
 from helpers.run import readme as report
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
 
@@ -253,6 +257,90 @@ def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
     with pytest.raises(stages.PipelineError, match="05_a2c_warm_start.ipynb: missing artifact .*tasks.npz: it is made"):
         pipeline.plan("scratch", ["05"], dirs=dirs)
     assert len(pipeline.plan("scratch", ["01", "03", "05"], dirs=dirs)) == 3  # made earlier in the same run
+
+
+# a finished quick run of the stages notebook 07 reads (01, 03, 06), as stand-ins: no notebook runs
+UPSTREAM_OF_07 = ("01_data_collection.ipynb", "03_policy_gan.ipynb", "06_conditional_generators.ipynb")
+INPUTS_OF_07 = ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
+                "models/conditional/cgan_160.keras", "models/conditional/cgan_160_discriminator.keras",
+                "models/conditional/in_use_160.csv", "models/conditional_data/tasks_160.npz")
+
+
+def stand_in_artifact(path, content="weights"):
+    """A file that passes the pipeline's input check: a zip holding config.json for .keras/.npz, else text."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix in (".keras", ".npz"):
+        with zipfile.ZipFile(path, "w") as archive:
+            archive.writestr("config.json", content)
+    else:
+        path.write_text(content)
+
+
+def record_run(stage, notebook_dir, dirs):
+    """The executed notebook a finished run of ``stage`` leaves in ``dirs["notebook_dir"]``: its cells, the
+    parameters papermill injected and the fingerprints of what it wrote (as execute.run_stage records them)."""
+    values = pipeline.resolved_parameters(stage, "quick", notebook_dir=notebook_dir, dirs=dirs)
+    nb = nbformat.read(str(notebook_dir / stage), as_version=4)
+    nb.metadata["papermill"] = {"parameters": pipeline.parameters(stage, "quick", notebook_dir=notebook_dir, dirs=dirs)}
+    nb.metadata["pipeline"] = dict(status="completed", inputs={}, outputs=fingerprints(stage, values, "outputs"))
+    nbformat.write(nb, str(ROOT / dirs["notebook_dir"] / stage))
+
+
+@pytest.fixture
+def quick_run(tmp_path):
+    """(notebook folder, quick folders, plan under quick) after a finished quick run of 01, 03 and 06 in tmp_path."""
+    source = tmp_path / "notebooks"
+    shutil.copytree(ROOT / "notebooks", source)
+    dirs = {**PROFILE_DIRS["quick"], **{k: str(tmp_path / k) for k in ("data_dir", "results_dir", "notebook_dir")}}
+    dirs["input_dir"] = dirs["data_dir"]
+    (tmp_path / "notebook_dir").mkdir()
+    for name in INPUTS_OF_07:
+        stand_in_artifact(tmp_path / "data_dir" / name)
+    for stage in UPSTREAM_OF_07:
+        record_run(stage, source, dirs)
+    plan = partial(pipeline.plan, "quick", notebook_dir=source, dirs=dirs)
+    assert [nb for nb, _ in plan(["07"])] == ["07_generators_in_use.ipynb"]  # each input as its stage's run wrote it
+    return source, dirs, plan
+
+
+def test_a_partial_quick_run_refuses_artifacts_of_an_upstream_notebook_that_changed(quick_run, capsys):
+    source, dirs, plan = quick_run
+    nb = nbformat.read(str(source / UPSTREAM_OF_07[2]), as_version=4)
+    nb.cells[-1].source += "\nprint()"   # its last cell
+    nbformat.write(nb, str(source / UPSTREAM_OF_07[2]))
+    stale = (r"07_generators_in_use.ipynb: stale artifact \S+/cgan_160.keras: made by an earlier version of "
+             r"\S+/06_conditional_generators.ipynb \(1 of its \d+ code cells differ\); rerun that stage first: "
+             r".venv/bin/python -m helpers.run.pipeline --profile quick --from 06 \(or make refresh-references STAGE=06\)$")
+    with pytest.raises(stages.PipelineError, match=stale):
+        plan(["07"])
+    assert len(plan(pipeline.downstream("06"))) == 3   # --from 06: 06 runs first, then 07 and 09 read what it wrote
+    with pytest.raises(SystemExit):
+        pipeline.main(["--profile", "quick", "--only", "07"], notebook_dir=source, dirs=dirs)
+    err = capsys.readouterr().err
+    assert err.startswith("pipeline: error: 07_generators_in_use.ipynb: stale artifact") and err.count("\n") == 1, err
+
+
+def test_a_partial_quick_run_refuses_an_artifact_its_stage_s_last_run_did_not_write(quick_run, tmp_path):
+    source, dirs, plan = quick_run
+    stand_in_artifact(tmp_path / "data_dir" / "models" / "policy_generator.keras", "other weights")
+    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/policy_generator.keras: not the file "
+                                                   r"\S+/03_policy_gan.ipynb records writing"):
+        plan(["07"])
+    record_run(UPSTREAM_OF_07[1], source, dirs)   # 03 ran again and wrote it
+    plan(["07"])
+    (tmp_path / "notebook_dir" / UPSTREAM_OF_07[1]).unlink()
+    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/policy_generator.keras: no executed "
+                                                   r"\S+/03_policy_gan.ipynb records making it"):
+        plan(["07"])
+
+
+def test_a_partial_quick_run_refuses_artifacts_made_with_other_quick_parameters(quick_run):
+    _, _, plan = quick_run
+    changed = {**stages.NOTEBOOKS, UPSTREAM_OF_07[2]: {"quick": {**stages.NOTEBOOKS[UPSTREAM_OF_07[2]]["quick"],
+                                                                  "n_boot": 300}}}
+    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/cgan_160.keras: made by \S+/06_conditional_"
+                                                   r"generators.ipynb with other parameters than --profile quick"):
+        plan(["07"], registry=changed)
 
 
 def test_every_module_is_on_the_map():

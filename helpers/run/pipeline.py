@@ -10,7 +10,10 @@ One source for every parameter: each notebook's parameters cell holds the disser
 values. The paper profile injects only where outputs go (``data_dir``, ``results_dir``); the
 quick profile injects only what makes a run small (and its own folders); ``-p NAME VALUE``
 changes a parameter (not allowed under paper, whose outputs are the committed ones).
-Every value is checked (``helpers.run.params``) before anything runs.
+Every value is checked (``helpers.run.params``) before anything runs, and so is every input a stage
+reads from an earlier stage (``helpers.artifacts.INPUTS``): it must be there and whole, and under quick,
+when that earlier stage is not part of this run, its executed notebook must record writing that very
+file with the stage's current code cells and parameters (:func:`check_upstream`; ``--from`` reruns it).
 
 Nothing that failed looks finished: a stage's executed notebook is written under
 ``build/running/`` and renamed into place only when every cell ran. A failed or interrupted
@@ -32,14 +35,18 @@ import os
 import signal
 import sys
 
-from helpers.artifacts import INPUTS, ArtifactError, atomic_path, check_inputs, producer_of
-from helpers.paths import PROFILE_DIRS, repo_path
+from helpers.artifacts import INPUTS, ArtifactError, atomic_path, check_inputs, fingerprints, producer_of
+from helpers.paths import PROFILE_DIRS, relative, repo_path
 from helpers.run.execute import (GRACE_SECONDS, HEARTBEAT_SECONDS, KERNEL_NAME, StageFailed, Stopper, ensure_kernel,
                                  run_stage)
-from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, parameters_cell
+from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells, parameters_cell
 
 OUTPUT_PARAMETERS = ("data_dir", "results_dir")            # all the paper profile may inject
 LOCATION_PARAMETERS = ("input_dir",) + OUTPUT_PARAMETERS    # what the other profiles inject as folders
+# profiles whose partial runs refuse an upstream artifact that its stage's last run there does not vouch for
+# (check_upstream): not paper, whose committed data/ is older than some notebooks by design (the README says
+# which), nor scratch, whose stages each run with the -p values of the user's choosing
+CHECKED_UPSTREAM = ("quick",)
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -100,6 +107,39 @@ def downstream(start, registry=None):
     return [nb for nb in select(None, registry) if nb in chosen]
 
 
+def check_upstream(notebook, values, profile, skip=(), notebook_dir=None, registry=None, dirs=None):
+    """A one-line ArtifactError if an input of ``notebook`` (parameters ``values``) made by a stage not in
+    ``skip`` is not what that stage's executed notebook in ``dirs["notebook_dir"]`` records writing: that run
+    must have had the stage's current code cells and the parameters ``profile`` gives it now, and the sha256 it
+    recorded of the file must be the file's."""
+    for path, sha in fingerprints(notebook, values, "inputs").items():
+        producer = producer_of(path)
+        why = None if producer in skip else _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs)
+        if why:
+            number = producer.split("_", 1)[0]
+            raise ArtifactError(f"stale artifact {path}: {why}; rerun that stage first: .venv/bin/python -m "
+                                f"helpers.run.pipeline --profile {profile} --from {number} "
+                                f"(or make refresh-references STAGE={number})")
+
+
+def _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs):
+    """Why the last run of ``producer`` under ``profile`` does not vouch for ``path`` (sha256 ``sha``), or None."""
+    source = (NOTEBOOK_DIR if notebook_dir is None else notebook_dir) / producer
+    executed = repo_path((PROFILE_DIRS[profile] if dirs is None else dirs)["notebook_dir"]) / producer
+    if not executed.exists():
+        return f"no executed {relative(executed)} records making it"
+    changed, total = changed_code_cells(executed, source)
+    if changed:
+        return f"made by an earlier version of {relative(source)} ({changed} of its {total} code cells differ)"
+    metadata = json.loads(executed.read_text())["metadata"]
+    if metadata.get("papermill", {}).get("parameters") != parameters(producer, profile, None, notebook_dir,
+                                                                     registry, dirs):
+        return f"made by {relative(source)} with other parameters than --profile {profile} gives it now"
+    if metadata.get("pipeline", {}).get("outputs", {}).get(path) != sha:
+        return f"not the file {relative(executed)} records writing"
+    return None
+
+
 def parse_value(text):
     """A -p value: a Python literal (3, 0.5, True, None, [1, 2], "x") or else the plain string."""
     try:
@@ -138,6 +178,8 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
                 params.check(nb, values)
             if "input_dir" in values:  # inputs made by an earlier stage of this run are not there yet
                 check_inputs(nb, values["input_dir"], skip=stages[:k], values=values)
+                if profile in CHECKED_UPSTREAM:
+                    check_upstream(nb, values, profile, stages[:k], notebook_dir, registry, dirs)
         except (params.ParameterError, ArtifactError) as err:
             raise PipelineError(f"{err}" if isinstance(err, params.ParameterError) else f"{nb}: {err}") from None
         out.append((nb, injected))
