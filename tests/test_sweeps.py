@@ -102,6 +102,18 @@ def test_a_unit_key_changes_with_the_function_the_fixed_arguments_the_parameters
     assert len({key, *others}) == 6
 
 
+def test_a_fixed_array_is_keyed_by_its_content():
+    """Notebook 08 passes tasks.npz's map seeds as a fixed argument of its reward units, and that file is not
+    among the sweep's inputs: a re-collected file of the same size must still make new units."""
+    seeds = np.arange(1, 301, dtype=np.int64)
+    key = partial(sweeps.unit_key, noisy_unit, {"x": 1, "seed": 2}, version="test")
+    assert key({"avoid_seeds": seeds}) == key({"avoid_seeds": seeds.copy()})
+    recollected = seeds.copy()
+    recollected[-1] += 1000
+    variants = [recollected, seeds[::-1], seeds.astype(np.int32), seeds.reshape(3, 100)]
+    assert len({key({"avoid_seeds": seeds})} | {key({"avoid_seeds": a}) for a in variants}) == 5
+
+
 # ----------------------------------------------------------------------------- on the cluster
 
 def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
@@ -223,6 +235,25 @@ def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are
         assert len(outside.scheduler_info()["workers"]) >= 1
     with pytest.raises(parallel.SchedulerError, match=r"'nonsense://x' \(named by the scheduler parameter\)"):
         parallel.connect(scheduler="nonsense://x", timeout=1, announce=False)
+
+
+def test_a_bad_scheduler_address_in_a_notebook_is_one_line(tmp_path):
+    """Notebook 08 connects in a cell: papermill and JupyterLab show the SchedulerError's line, not Dask's source."""
+    import nbformat
+    import papermill
+
+    from helpers.run.execute import ensure_kernel
+
+    path = tmp_path / "connect.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+        "from helpers.parallel import connect\nconnect(scheduler='nonsense://x', timeout=1, announce=False)")]), str(path))
+    with pytest.raises(papermill.PapermillExecutionError) as err:
+        papermill.execute_notebook(str(path), str(tmp_path / "out.ipynb"), kernel_name=ensure_kernel(), cwd=str(ROOT),
+                                   progress_bar=False, log_output=False)
+    assert err.value.ename == "SchedulerError" and "'nonsense://x' (named by the scheduler parameter)" in err.value.evalue
+    failed = nbformat.read(str(tmp_path / "out.ipynb"), as_version=4)
+    errors = [o for c in failed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    assert len(errors) == 1 and len(errors[0]["traceback"]) == 1, errors[0]["traceback"]
 
 
 # ----------------------------------------------------------------------------- notebook 08's views
