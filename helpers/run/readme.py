@@ -12,6 +12,7 @@ tables file and the wall time of each stage (``results/pipeline_timings.json``) 
 version of the notebook says so there, instead of looking fresh. It computes nothing of its own.
 """
 import argparse
+import ast
 import json
 import sys
 from pathlib import Path
@@ -49,9 +50,18 @@ def findings_markdown(results_dir="results"):
 
 
 def _code_cells(path):
+    """The code of each code cell of ``path`` but papermill's injected one, as its syntax tree: a comment or a
+    line break does not change what a cell runs (a cell that is not plain Python is compared as text)."""
     cells = json.loads(Path(path).read_text())["cells"]
-    return ["".join(c["source"]) for c in cells
+    return [_code("".join(c["source"])) for c in cells
             if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+
+
+def _code(source):
+    try:
+        return ast.dump(ast.parse(source))
+    except SyntaxError:
+        return source
 
 
 def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
