@@ -1,4 +1,4 @@
-"""The warm-start channels of the compiled learner (helpers/learners/a2c/channels.py, issue 21):
+"""The warm-start channels of the compiled learner (helpers/learners/a2c/channels.py):
 each gradient against a plain numpy / tf.GradientTape computation of the same loss on the same
 weights and batch, the kernel's bookkeeping of mu and of the prior's schedule, and the learner
 with every channel off bit-identical to the code before the channels."""

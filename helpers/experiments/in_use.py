@@ -257,7 +257,7 @@ def as_outcome(runs):
 
 
 def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, speed_goal, p_goal, beat_p=0.05):
-    """Issue 12's four goals for each generator arm, computed from the warm-start runs and the two
+    """Notebook 07's four warm-start goals (docs/decisions.md) per generator arm, from the warm-start runs and the two
     test tables (``met`` only when a goal holds under every setting of ``settings_names``)."""
     rows = []
     for arm in GENERATOR_ARMS:

@@ -1,4 +1,4 @@
-"""Notebook 09: the warm-start channels of issue 21 on notebook 05's protocol.
+"""Notebook 09: the warm-start channels on notebook 05's protocol.
 
 * **Sources** (:func:`warm_sources`): per target map and run, a warm policy (64 actions) from the
   cVAE and the cGAN of notebook 06 (one sample per run), the supervised network (its argmax) and

@@ -1,4 +1,4 @@
-"""The ways a warm-start policy enters the compiled A2C learner besides acting (issue 21), as
+"""The ways a warm-start policy enters the compiled A2C learner besides acting (the warm-start channels), as
 plain compiled loops. Settings and the recipe are in :mod:`helpers.learners.a2c.train`; the loop
 that calls these is :func:`helpers.learners.a2c.kernel.train_run`.
 

@@ -24,7 +24,7 @@ The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops 
   actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
   (with A2CSettings.disc_lambda > 0 the actor's loss also gains -lambda log D(pi), the discriminator
   regulariser of helpers.learners.a2c.regulariser, its gradient recomputed every disc_every updates)
-  The other warm-start channels (issue 21, helpers.learners.a2c.channels, all off by default):
+  The other warm-start channels (helpers.learners.a2c.channels, all off by default):
   ``offpolicy`` replaces y and A of the transitions acted in the warm start by V-trace targets
   and rho-weighted advantages; ``prior_beta`` > 0 adds beta * mean_s KL(pi_warm || pi) to the
   actor's loss; ``distil_steps`` > 0 fits the actor to the warm policy before episode 1;
@@ -113,7 +113,7 @@ class A2CSettings:
     disc_every: int = 100
     """updates between two evaluations of the regulariser's gradient (reused in between: one D
     pass costs about 100 updates)"""
-    # The other warm-start channels (issue 21; helpers.learners.a2c.channels), all off by default.
+    # The other warm-start channels (helpers.learners.a2c.channels), all off by default.
     # The behaviour channel is ``warm_start`` above (the dissertation's); warm_start=0 turns it off.
     # Every channel uses train_a2c's warm_policies; a run without one (a row of -1) is standard.
     offpolicy: bool = False
@@ -136,9 +136,9 @@ class A2CSettings:
     for the 0-based episode (0: constant beta)"""
     prior_every: int = 1
     """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
-    at beta 1 with momentum 0.9 drove the actor's first-layer units dead in a first look, issue 21)"""
+    at beta 1 with momentum 0.9 drove the actor's first-layer units dead: docs/decisions.md, 2026-12-17)"""
     resample_patience: int = 0
-    """resampling (issue 21): with a pool of k warm policies per run (train_a2c's warm_policies of shape
+    """resampling: with a pool of k warm policies per run (train_a2c's warm_policies of shape
     (N, k, 64), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
     walk no closer to G than its best since the warm policy last moved, the warm policy (behaviour,
     prior, KL record) moves to the pool's next one and the prior's decay restarts (0: never move)"""
