@@ -14,5 +14,6 @@ checked by ``lint-imports``):
 and the leaves, which import nothing above them: ``markdown`` (tables and findings files), then
 ``artifacts`` (atomic I/O, which notebook makes which file), ``stats`` (map-level statistics),
 ``jit`` (numba), ``tf_setup`` (quiet, deterministic TensorFlow), ``parallel`` (Dask),
-``dissertation`` (its printed tables), ``progress`` (progress bars) and ``paths``.
+``dissertation`` (its printed tables), ``progress`` (progress bars), ``seeds`` (the named seed streams)
+and ``paths``.
 """

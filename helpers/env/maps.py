@@ -8,6 +8,8 @@ from collections import deque
 
 import numpy as np
 
+from helpers.seeds import stream
+
 EDGES = ("top", "bottom", "left", "right")
 OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
 SIZE = 8
@@ -131,7 +133,7 @@ def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES):
     and a distinct :func:`generate_map` seed that is not one of ``avoid_seeds`` (e.g. the
     training maps' seeds). Everything follows from ``seed``.
     """
-    rng = np.random.default_rng([seed, 5])
+    rng = np.random.default_rng(stream(seed, "target maps"))
     edges = rng.choice(EDGES, size=n_maps)
     avoid, seeds = set(int(s) for s in avoid_seeds), []
     while len(seeds) < n_maps:

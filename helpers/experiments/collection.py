@@ -8,6 +8,7 @@ from helpers.env.maps import EDGES, generate_map, non_terminal
 from helpers.env.policies import reaches_goal
 from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.env.rewards import fit_task_rewards, observed_transitions, predict
+from helpers.seeds import stream
 
 TASK_KEYS = ("maps", "goal_edge", "seed", "q", "policy", "reward", "wins", "steps", "episode_won", "solved",
              "visited", "candidate_goal_edge", "candidate_solved", "candidate_steps")
@@ -26,7 +27,7 @@ def make_maps(goal_edges, seeds):
 def learn(tables, settings, seed, progress=None):
     """Q-learning on every task, then its greedy policy and whether that policy reaches G."""
     result = q_learning(tables, settings, rng=np.random.default_rng(seed), progress=progress)
-    policy = greedy_policy(result.q, np.random.default_rng([seed, 1]))
+    policy = greedy_policy(result.q, np.random.default_rng(stream(seed, "greedy tie-breaks")))
     return result, policy, reaches_goal(policy, tables)
 
 

@@ -21,6 +21,7 @@ from helpers import stats
 from helpers.artifacts import require
 from helpers.env.frozenlake import N_STATES
 from helpers.paths import repo_path
+from helpers.seeds import stream
 
 # the cgan, cvae and supervised files are notebook 06's choice, read from models/conditional/in_use_<size>.csv
 # (helpers.experiments.conditional.protocol.in_use_keys: the best trunk of each family on 06's validation maps,
@@ -216,9 +217,9 @@ def warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed
     one = lambda p: np.repeat(np.asarray(p, np.int64)[:, :1], runs_per_arm, axis=1)  # noqa: E731
     return {
         "standard": None,
-        "cgan": C.sample_policies(models["cgan"], tasks, runs_per_arm, seed + 1).astype(np.int64),
-        "cvae": C.sample_policies(models["cvae"], tasks, runs_per_arm, seed + 2).astype(np.int64),
-        "supervised": one(C.sample_policies(models["supervised"], tasks, 1, seed + 3)),
+        "cgan": C.sample_policies(models["cgan"], tasks, runs_per_arm, stream(seed, "cGAN warm policies")).astype(np.int64),
+        "cvae": C.sample_policies(models["cvae"], tasks, runs_per_arm, stream(seed, "cVAE warm policies")).astype(np.int64),
+        "supervised": one(C.sample_policies(models["supervised"], tasks, 1, stream(seed, "supervised warm policy"))),
         "nearest": one(nearest_neighbour_policies(maps, train["maps"], train["policy"], 1)),
         "real": ax.real_policies(goal_edges, reference["policy"], reference["goal_edge"], runs_per_arm, seed),
         "random": ax.random_policies(n, runs_per_arm, seed),

@@ -29,6 +29,7 @@ from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.generators.gans import straight_through_one_hot
 from helpers.generators.losses import bce_logits, gumbel_one_hot, masked_cross_entropy
 from helpers.generators.trunks import ARCHS, conv_policy
+from helpers.seeds import stream
 from helpers.tf_setup import keras, seed_everything, tf
 
 N_TASK = 3 * N_STATES
@@ -339,7 +340,7 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     the supervised net with their softmax (the head is chosen when sampling: argmax or a draw).
     """
     nets, step, columns = build(s, seed)
-    rng = np.random.default_rng([seed, 7])
+    rng = np.random.default_rng(stream(seed, "conditional minibatches"))
     tasks, targets, masks = (np.asarray(a, dtype=np.float32) for a in (tasks, targets, masks))
     rows = np.zeros((s.iterations, len(columns)))
     start = time.perf_counter()

@@ -40,6 +40,7 @@ import pandas as pd
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.jit import njit
 from helpers.env.policies import walk
+from helpers.seeds import stream
 
 MAX_DISTANCE = 14  # largest Manhattan distance on an 8 x 8 grid
 
@@ -242,8 +243,8 @@ def cma_search(space, tables, map_ids, seeds, settings=SearchSettings(), progres
 def _cma_search(cma, space, maps, map_ids, seeds, settings, progress):
     pairs = [(int(m), int(s)) for m in map_ids for s in seeds]
     n = len(pairs)
-    rngs = [np.random.default_rng([s, m, 11]) for m, s in pairs]      # CMA-ES's normal draws
-    episode_rngs = [np.random.default_rng([s, m, 12]) for m, s in pairs]  # the sampled episodes' uniforms
+    rngs = [np.random.default_rng(stream((s, m), "CMA-ES draws")) for m, s in pairs]
+    episode_rngs = [np.random.default_rng(stream((s, m), "sampled episodes")) for m, s in pairs]
     restarts = np.zeros(n, np.int64)
 
     def new_es(i):
@@ -284,7 +285,7 @@ def _cma_search(cma, space, maps, map_ids, seeds, settings, progress):
                 means[i].append(np.array(es[i].mean))
                 if es[i].stop():
                     restarts[i] += 1
-                    rngs[i] = np.random.default_rng([pairs[i][1], pairs[i][0], 11, int(restarts[i])])
+                    rngs[i] = np.random.default_rng([*stream(pairs[i][::-1], "CMA-ES draws"), int(restarts[i])])
                     es[i] = new_es(i)
         if progress is not None:
             progress.update(int((used[active] - before).sum()))
@@ -299,7 +300,7 @@ def random_search(space, tables, map_ids, seeds, settings=SearchSettings(), scal
     maps = Maps(tables)
     pairs = [(int(m), int(s)) for m in map_ids for s in seeds]
     n = len(pairs)
-    rngs = [np.random.default_rng([s, m, 13]) for m, s in pairs]
+    rngs = [np.random.default_rng(stream((s, m), "random search")) for m, s in pairs]
     used, solved, done = np.zeros(n, np.int64), np.zeros(n, bool), np.zeros(n, bool)
     best_policy, best_x = np.zeros((n, N_STATES), np.int64), np.zeros((n, space.dim))
     while not done.all():

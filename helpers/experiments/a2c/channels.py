@@ -25,6 +25,7 @@ import pandas as pd
 
 from helpers import stats
 from helpers.experiments.a2c import analysis as an
+from helpers.seeds import stream
 
 SOURCES = ("cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle")
 CHANNELS = ("behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay", "prior_resample")
@@ -58,7 +59,7 @@ def warm_sources(models, generator, maps, goal_edges, train, reference, runs_per
     out = {k: v for k, v in warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed).items()
            if v is not None}
     out["gan"] = ax.gan_policies(generator, len(maps), runs_per_arm, seed)
-    out["oracle"] = np.repeat(optimal_policies(maps, [seed, 11]).astype(np.int64)[:, None], runs_per_arm, axis=1)
+    out["oracle"] = np.repeat(optimal_policies(maps, stream(seed, "oracle policies")).astype(np.int64)[:, None], runs_per_arm, axis=1)
     return {s: np.asarray(out[s], np.int64) for s in sources}
 
 

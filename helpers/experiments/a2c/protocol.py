@@ -24,6 +24,7 @@ from helpers.env.maps import EDGES, generate_map
 from helpers.env.policies import reaches_goal
 from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES
 from helpers.learners.a2c.train import A2CSettings, train_a2c
+from helpers.seeds import stream
 
 ARMS = ("gan", "standard", "real", "random")
 ARM_LABELS = {"gan": "A2C with WS (GAN policy)", "standard": "A2C (standard)",
@@ -69,13 +70,13 @@ def named_settings(names, **base):
 # ----------------------------------------------------------------------------- inputs
 def run_seeds(n_maps, runs_per_arm, seed):
     """(n_maps, runs_per_arm) distinct run seeds, shared by all arms (common random numbers)."""
-    state = np.random.SeedSequence([seed, 6]).generate_state(n_maps * runs_per_arm, np.uint32)
+    state = np.random.SeedSequence(stream(seed, "run seeds")).generate_state(n_maps * runs_per_arm, np.uint32)
     return state.reshape(n_maps, runs_per_arm).astype(np.int64) * 1000 + np.arange(runs_per_arm)
 
 
 def real_policies(goal_edges, train_policy, train_edge, runs_per_arm, seed):
     """(n_maps, runs_per_arm, 64): distinct training policies of each map's goal edge."""
-    rng = np.random.default_rng([seed, 7])
+    rng = np.random.default_rng(stream(seed, "real policies"))
     out = []
     for edge in goal_edges:
         pool = np.nonzero(np.asarray(train_edge) == edge)[0]
@@ -85,7 +86,7 @@ def real_policies(goal_edges, train_policy, train_edge, runs_per_arm, seed):
 
 def random_policies(n_maps, runs_per_arm, seed):
     """(n_maps, runs_per_arm, 64) uniformly random actions."""
-    return np.random.default_rng([seed, 8]).integers(N_ACTIONS, size=(n_maps, runs_per_arm, N_STATES))
+    return np.random.default_rng(stream(seed, "random policies")).integers(N_ACTIONS, size=(n_maps, runs_per_arm, N_STATES))
 
 
 def gan_policies(generator, n_maps, runs_per_arm, seed):
@@ -95,9 +96,6 @@ def gan_policies(generator, n_maps, runs_per_arm, seed):
     return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, N_STATES)
 
 
-CHECK_STREAMS = {"choice": 9, "held-out": 10}  # seed streams of the settings check's two map sets
-
-
 def check_maps(n_maps, seed, which="choice", avoid=()):
     """(n_maps, 8, 8) seeded hole-free maps (random goal edges) for the settings check.
 
@@ -105,7 +103,7 @@ def check_maps(n_maps, seed, which="choice", avoid=()):
     ``which="held-out"``: fresh maps from another seed stream; a draw equal to any map of
     ``avoid`` (e.g. the choice maps and the protocol's maps) is redrawn, so the set is disjoint
     from them (there are only 256 distinct hole-free maps, so ``avoid`` must leave some)."""
-    rng = np.random.default_rng([seed, CHECK_STREAMS[which]])
+    rng = np.random.default_rng(stream(seed, f"{which} check maps"))
     avoid = {np.asarray(m).tobytes() for m in avoid}
     maps = []
     while len(maps) < n_maps:  # batches of n_maps candidates: without avoid, the first batch

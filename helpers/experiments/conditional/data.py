@@ -21,6 +21,7 @@ from helpers.learners.qlearning import QSettings
 from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
 from helpers.paths import repo_path
+from helpers.seeds import stream
 
 PLANES = ("H", "S", "G")
 UNREACHABLE = 10**6  # distance of states from which G cannot be reached
@@ -107,7 +108,7 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     seconds = time.perf_counter() - start
     out = dict(maps=raw["maps"], goal_edge=raw["goal_edge"], seed=raw["seed"],
                q_policy=raw["policy"].astype(np.int8),
-               policy=optimal_policies(raw["maps"], seed=[seed, 1]),
+               policy=optimal_policies(raw["maps"], seed=stream(seed, "optimal-policy tie-breaks")),
                meta=np.array([n_tasks, seed, int(seconds * 1000), q_episodes], dtype=np.int64))
     if path is not None:
         save_npz(path, **out)

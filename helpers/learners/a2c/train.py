@@ -69,6 +69,7 @@ import numpy as np
 from helpers.learners.a2c.channels import distil
 from helpers.learners.a2c.kernel import train_runs
 from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
+from helpers.seeds import stream
 
 
 @dataclass(frozen=True)
@@ -200,7 +201,7 @@ def init_nets(seeds, dtype="float32"):
     (kernels (in, out)), LeCun-uniform kernels and zero biases."""
     per_run = []
     for seed in seeds:
-        rng = np.random.default_rng([int(seed), 1])
+        rng = np.random.default_rng(stream(int(seed), "A2C initial weights"))
         per_run.append({k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape))
                         .astype(dtype) for k, shape in SHAPES.items()})
     return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}

@@ -1,0 +1,66 @@
+"""Named seed streams: each random stream that is derived from an experiment's seed, declared once.
+
+:data:`STREAMS` maps a name to how its stream is made from the seed: ``("key", k)`` gives the entropy
+list ``[seed, k]`` (or ``[*seed, k]`` when ``seed`` is a sequence, e.g. (optimiser seed, map)), to pass to
+``np.random.default_rng`` or ``SeedSequence``; ``("add", k)`` gives the integer ``seed + k``. The values
+are exactly those the code wrote as literal offsets before this table (``tests/test_seeds.py``), so no
+result changed. A name says what the stream draws; its number says nothing and must never change.
+
+Where each is used:
+
+* ``[seed, 1]`` "A2C initial weights": :func:`helpers.learners.a2c.train.init_nets`, one learner per run seed;
+* ``[seed, 1]`` "greedy tie-breaks": :func:`helpers.experiments.collection.learn`, ties of the learned Q;
+* ``[seed, 1]`` "optimal-policy tie-breaks": :func:`helpers.experiments.conditional.data.collected_set`,
+  the shortest-path targets of a training set;
+* ``[seed, 5]`` "target maps": :func:`helpers.env.maps.target_maps` (goal edges and map seeds);
+* ``[seed, 6]`` "run seeds": :func:`helpers.experiments.a2c.protocol.run_seeds`;
+* ``[seed, 7]`` "real policies": :func:`helpers.experiments.a2c.protocol.real_policies`;
+* ``[seed, 7]`` "conditional minibatches": :func:`helpers.generators.conditional.train`;
+* ``[seed, 8]`` "random policies": :func:`helpers.experiments.a2c.protocol.random_policies`;
+* ``[seed, 9]`` "choice check maps", ``[seed, 10]`` "held-out check maps":
+  :func:`helpers.experiments.a2c.protocol.check_maps`, the settings check's two map sets;
+* ``[seed, 11]`` "oracle policies": :func:`helpers.experiments.a2c.channels.warm_sources`;
+* ``[seed, map, 11]`` "CMA-ES draws" (``[seed, map, 11, restart]`` after a restart), ``[seed, map, 12]``
+  "sampled episodes" and ``[seed, map, 13]`` "random search": :mod:`helpers.learners.latent_search`;
+* ``seed + 1`` "cGAN warm policies", ``seed + 2`` "cVAE warm policies", ``seed + 3`` "supervised warm
+  policy": :func:`helpers.experiments.in_use.warm_policies`.
+
+Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
+batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``
+per call of the sampler (:mod:`helpers.experiments.reward.goals`), the map seeds ``seed_base + j * 10**5
++ k`` and ``seed_base + j * 10**6 + k`` (edge j, k-th map; :func:`helpers.experiments.gan_eval.held_out_maps`,
+:func:`helpers.experiments.conditional.data.fresh_maps`), and the spawned streams of
+:func:`helpers.experiments.reward.protocol.seeds_for` and :func:`helpers.experiments.collection.task_seeds`,
+which are named or indexed where they are made.
+"""
+
+STREAMS = {
+    "A2C initial weights": ("key", 1),
+    "greedy tie-breaks": ("key", 1),
+    "optimal-policy tie-breaks": ("key", 1),
+    "target maps": ("key", 5),
+    "run seeds": ("key", 6),
+    "real policies": ("key", 7),
+    "conditional minibatches": ("key", 7),
+    "random policies": ("key", 8),
+    "choice check maps": ("key", 9),
+    "held-out check maps": ("key", 10),
+    "oracle policies": ("key", 11),
+    "CMA-ES draws": ("key", 11),
+    "sampled episodes": ("key", 12),
+    "random search": ("key", 13),
+    "cGAN warm policies": ("add", 1),
+    "cVAE warm policies": ("add", 2),
+    "supervised warm policy": ("add", 3),
+}
+
+
+def stream(seed, name):
+    """The seed of stream ``name`` of :data:`STREAMS` derived from ``seed`` (an integer, or for a keyed
+    stream a sequence of integers): ``[seed, k]`` / ``[*seed, k]`` or ``seed + k``."""
+    if name not in STREAMS:
+        raise KeyError(f"no seed stream named {name!r}: add it to helpers.seeds.STREAMS (the names are {list(STREAMS)})")
+    form, k = STREAMS[name]
+    if form == "add":
+        return seed + k
+    return [*seed, k] if isinstance(seed, (list, tuple)) else [seed, k]
