@@ -23,7 +23,8 @@ Where each is used:
 * ``[seed, map, 11]`` "CMA-ES draws" (``[seed, map, 11, restart]`` after a restart), ``[seed, map, 12]``
   "sampled episodes" and ``[seed, map, 13]`` "random search": :mod:`helpers.learners.latent_search`;
 * ``seed + 1`` "cGAN warm policies", ``seed + 2`` "cVAE warm policies", ``seed + 3`` "supervised warm
-  policy": :func:`helpers.experiments.in_use.warm_policies`.
+  policy": :func:`helpers.experiments.in_use.warm_policies`;
+* ``seed + 1`` "GAN samples" (a GAN seed's): :func:`helpers.experiments.reward.seeds.train_seed_generators`.
 
 Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
 batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``
@@ -52,6 +53,7 @@ STREAMS = {
     "cGAN warm policies": ("add", 1),
     "cVAE warm policies": ("add", 2),
     "supervised warm policy": ("add", 3),
+    "GAN samples": ("add", 1),
 }
 
 

@@ -27,6 +27,7 @@ LITERAL = {
     "cGAN warm policies": lambda seed: seed + 1,
     "cVAE warm policies": lambda seed: seed + 2,
     "supervised warm policy": lambda seed: seed + 3,
+    "GAN samples": lambda seed: seed + 1,
 }
 SEEDS = (0, 7, 2018, np.int64(2019), 2 ** 32 - 1)
 PAIRS = ((2018, 0), (7, 99))   # (optimiser seed, map) of the latent search

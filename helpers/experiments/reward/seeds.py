@@ -14,6 +14,7 @@ from helpers.paths import relative, repo_path
 from helpers.learners.qlearning import QSettings
 from helpers.experiments.reward.goals import generator_sampler
 from helpers.experiments.reward.protocol import run_experiment, runs_frame
+from helpers.seeds import stream
 
 MANIFEST = "models/reward_generators.csv"
 GENERATOR_DIR = "models/reward_generators"
@@ -68,7 +69,7 @@ def train_seed_generators(settings, data, gan_seeds, data_dir, trained=None, n_s
             path = generator_file(s.name, k)
             save_generator(generator, f"{data_dir}/{path}")
             saved[(s.name, k)] = path
-            metrics = reward_summary(sample_rewards(generator, n_samples, seed=k + 1))
+            metrics = reward_summary(sample_rewards(generator, n_samples, seed=stream(k, "GAN samples")))
             rows.append({"variant": s.name, "gan_seed": int(k), **metrics.to_dict()})
     return pd.DataFrame(rows), write_manifest(data_dir, saved)
 
