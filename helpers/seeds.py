@@ -6,7 +6,8 @@ list ``[seed, k]`` (or ``[*seed, k]`` when ``seed`` is a sequence, e.g. (optimis
 are exactly those the code wrote as literal offsets before this table (``tests/test_seeds.py``), so no
 result changed. A name says what the stream draws; its number says nothing and must never change.
 
-Where each is used:
+Where each is used (a stream derived from another, e.g. the cVAE's warm policies of a confirmation,
+``stream(stream(seed, "first confirmation"), "cVAE warm policies")``, adds up):
 
 * ``[seed, 1]`` "A2C initial weights": :func:`helpers.learners.a2c.train.init_nets`, one learner per run seed;
 * ``[seed, 1]`` "greedy tie-breaks": :func:`helpers.experiments.collection.learn`, ties of the learned Q;
@@ -24,11 +25,22 @@ Where each is used:
   "sampled episodes" and ``[seed, map, 13]`` "random search": :mod:`helpers.learners.latent_search`;
 * ``seed + 1`` "cGAN warm policies", ``seed + 2`` "cVAE warm policies", ``seed + 3`` "supervised warm
   policy": :func:`helpers.experiments.in_use.warm_policies`;
-* ``seed + 1`` "GAN samples" (a GAN seed's): :func:`helpers.experiments.reward.seeds.train_seed_generators`.
+* ``seed + 1`` "GAN samples" (a GAN seed's): :func:`helpers.experiments.reward.seeds.train_seed_generators`,
+  and notebooks 02 and 03 (their samples, the reload check, 03's snapshot z), beside ``seed + 2``
+  "resampling baseline" and ``seed + 3`` "independent baseline";
+* notebook 06: ``seed + 11`` "validation samples", ``+ 12`` "validation bootstrap" (the trunk sizing and the
+  validation choice), ``+ 21`` "held-out samples" (also the reload check), ``+ 22`` "baseline policies",
+  ``+ 23`` "held-out bootstrap", ``+ 24`` "unconditional GAN samples", ``+ 25`` "oracle samples", ``+ 31``
+  "training-set samples" (novelty), ``+ 41`` "paired comparisons", ``+ 51`` "confirmation samples", ``+ 52``
+  "confirmation bootstrap"; and ``heldout_seed_base + 500_000`` "validation maps";
+* notebooks 07 and 09: ``seed + 1`` "weight sweep" (its maps, run seeds and warm policies, the same in both);
+  notebook 07: ``seed + 3`` "regulariser confirmation"; notebook 09: ``seed + 2`` "first confirmation",
+  ``seed + 4`` "second confirmation", ``seed + 30`` "resampling pools", ``seed + 31`` "sweep resampling pools".
 
 Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
 batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``
-per call of the sampler (:mod:`helpers.experiments.reward.goals`), the map seeds ``seed_base + j * 10**5
+per call of the sampler (:mod:`helpers.experiments.reward.goals`), notebook 06's ``collect_seed + n``
+per training-set size n, the map seeds ``seed_base + j * 10**5
 + k`` and ``seed_base + j * 10**6 + k`` (edge j, k-th map; :func:`helpers.experiments.gan_eval.held_out_maps`,
 :func:`helpers.experiments.conditional.data.fresh_maps`), and the spawned streams of
 :func:`helpers.experiments.reward.protocol.seeds_for` and :func:`helpers.experiments.collection.task_seeds`,
@@ -54,6 +66,26 @@ STREAMS = {
     "cVAE warm policies": ("add", 2),
     "supervised warm policy": ("add", 3),
     "GAN samples": ("add", 1),
+    "resampling baseline": ("add", 2),
+    "independent baseline": ("add", 3),
+    "validation samples": ("add", 11),
+    "validation bootstrap": ("add", 12),
+    "held-out samples": ("add", 21),
+    "baseline policies": ("add", 22),
+    "held-out bootstrap": ("add", 23),
+    "unconditional GAN samples": ("add", 24),
+    "oracle samples": ("add", 25),
+    "training-set samples": ("add", 31),
+    "paired comparisons": ("add", 41),
+    "confirmation samples": ("add", 51),
+    "confirmation bootstrap": ("add", 52),
+    "validation maps": ("add", 500_000),
+    "weight sweep": ("add", 1),
+    "regulariser confirmation": ("add", 3),
+    "first confirmation": ("add", 2),
+    "second confirmation": ("add", 4),
+    "resampling pools": ("add", 30),
+    "sweep resampling pools": ("add", 31),
 }
 
 

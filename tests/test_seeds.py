@@ -1,5 +1,6 @@
 """The named seed streams (helpers/seeds.py) give exactly the literal offsets they replaced, so every
 result stays bit-identical, and no literal offset is left outside the table."""
+import json
 import re
 
 import numpy as np
@@ -28,6 +29,26 @@ LITERAL = {
     "cVAE warm policies": lambda seed: seed + 2,
     "supervised warm policy": lambda seed: seed + 3,
     "GAN samples": lambda seed: seed + 1,
+    "resampling baseline": lambda seed: seed + 2,
+    "independent baseline": lambda seed: seed + 3,
+    "validation samples": lambda seed: seed + 11,
+    "validation bootstrap": lambda seed: seed + 12,
+    "held-out samples": lambda seed: seed + 21,
+    "baseline policies": lambda seed: seed + 22,
+    "held-out bootstrap": lambda seed: seed + 23,
+    "unconditional GAN samples": lambda seed: seed + 24,
+    "oracle samples": lambda seed: seed + 25,
+    "training-set samples": lambda seed: seed + 31,
+    "paired comparisons": lambda seed: seed + 41,
+    "confirmation samples": lambda seed: seed + 51,
+    "confirmation bootstrap": lambda seed: seed + 52,
+    "validation maps": lambda seed: seed + 500_000,
+    "weight sweep": lambda seed: seed + 1,
+    "regulariser confirmation": lambda seed: seed + 3,
+    "first confirmation": lambda seed: seed + 2,
+    "second confirmation": lambda seed: seed + 4,
+    "resampling pools": lambda seed: seed + 30,
+    "sweep resampling pools": lambda seed: seed + 31,
 }
 SEEDS = (0, 7, 2018, np.int64(2019), 2 ** 32 - 1)
 PAIRS = ((2018, 0), (7, 99))   # (optimiser seed, map) of the latent search
@@ -64,8 +85,27 @@ def test_an_unknown_stream_names_the_table():
         stream(1, "no such stream")
 
 
+def code():
+    """(where, code) of every module of helpers/ but the table, and of every notebook's code cells, comments
+    left out (they may say how a stream is made)."""
+    for path in sorted((ROOT / "helpers").rglob("*.py")):
+        if path.name != "seeds.py":
+            yield str(path.relative_to(ROOT)), path.read_text()
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        for i, cell in enumerate(json.loads(path.read_text())["cells"]):
+            if cell["cell_type"] == "code":
+                lines = "".join(cell["source"]).splitlines()
+                yield f"{path.relative_to(ROOT)} cell {i}", "\n".join(line.split("#")[0] for line in lines)
+
+
 def test_no_literal_offset_outside_the_table():
-    found = [f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
-             for path in sorted((ROOT / "helpers").rglob("*.py")) if path.name != "seeds.py"
-             for i, line in enumerate(path.read_text().splitlines(), 1) if LITERAL_OFFSET.search(line)]
+    found = [f"{where}: {line.strip()}" for where, text in code() for line in text.splitlines()
+             if LITERAL_OFFSET.search(line)]
     assert not found, "name these streams in helpers/seeds.py:\n" + "\n".join(found)
+
+
+def test_every_stream_is_used():
+    text = "\n".join(t for _, t in code())
+    built = ("choice check maps", "held-out check maps")   # protocol.check_maps names them f"{which} check maps"
+    unused = [name for name in STREAMS if f'"{name}"' not in text and f"'{name}'" not in text and name not in built]
+    assert not unused, f"streams no code uses: {unused}"
