@@ -15,5 +15,6 @@ and the leaves, which import nothing above them: ``markdown`` (tables, findings 
 comparison record) and ``comparison`` (the one comparison record: paired difference, test, Holm, verdict), then
 ``artifacts`` (atomic I/O, which notebook makes which file), ``stats`` (map-level statistics),
 ``jit`` (numba), ``tf_setup`` (quiet, deterministic TensorFlow), ``parallel`` (Dask),
-``dissertation`` (its printed tables), ``progress`` (progress bars) and ``paths``.
+``dissertation`` (its printed tables), ``progress`` (progress bars), ``seeds`` (the named seed streams)
+and ``paths``.
 """

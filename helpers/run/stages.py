@@ -68,10 +68,19 @@ def parameters_cell(path):
 
 
 def code_cells(path):
-    """The sources of the code cells of the notebook at ``path``, papermill's injected parameters left out."""
+    """The code cells of the notebook at ``path``, papermill's injected parameters left out, each as its syntax
+    tree: a comment or a line break does not change what a cell runs (a cell that is not plain Python is
+    compared as text)."""
     cells = json.loads(repo_path(path).read_text())["cells"]
-    return ["".join(c["source"]) for c in cells
+    return [_code("".join(c["source"])) for c in cells
             if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+
+
+def _code(source):
+    try:
+        return ast.dump(ast.parse(source))
+    except SyntaxError:
+        return source
 
 
 def changed_code_cells(executed, source):
