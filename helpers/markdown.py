@@ -10,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from helpers.artifacts import atomic_path
+from helpers.comparison import RECORD, level_verdict
 from helpers.stats import p_text
 
 COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
@@ -83,3 +84,38 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
         PHRASES[row["verdict"]].format(arm=row["arm"])
     return (f"{head}{means}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps ({row['endpoint']}, "
             f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")
+
+
+def estimate_claim(row, what=None, scale=1.0, digits=".3g", unit="", sign=True, target=None):
+    """One sentence from a record that has an interval and no test (``test="none"``, a ratio): what is
+    compared, the two means, the estimate with its interval, the maps; with ``target``, its level verdict
+    (:func:`helpers.comparison.level_verdict`: the interval at or above ``target`` is "met")."""
+    value = lambda v: number(v, scale, digits, sign)  # noqa: E731
+    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
+    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
+    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
+    level = "" if target is None else \
+        f"; target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
+    return (f"{head}{means}: {value(row['estimate'])}{unit} [{value(row['low'])}, {value(row['high'])}] on "
+            f"{row['maps']} maps ({row['endpoint']}, interval only{level}).")
+
+
+def subject(row):
+    """What a record compares, as the head of a sentence: its outcome, its group keys (the columns before
+    the record's, e.g. setting) and its arm against its baseline."""
+    keys = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                     for k, v in row.items() if k not in RECORD and pd.notna(v))
+    head = f"{row['outcome']}{f' ({keys})' if keys else ''}, {row['arm']} against {row['baseline']}"
+    return head[:1].upper() + head[1:]
+
+
+RECORD_SHOWN = ["arm", "baseline", "arm mean", "baseline mean", "estimate", "low", "high", "p", "Holm p", "verdict"]
+
+
+def record_markdown(table, outcomes=None, digits=".4g"):
+    """Comparison records as a markdown table, one row per record of ``outcomes`` (default: every one):
+    its outcome, group keys, arm and baseline, the means, the estimate with its interval, p, Holm p and
+    verdict; a field the record has not (a log-rank test's interval, an interval's p) is left empty."""
+    rows = table if outcomes is None else table[table.outcome.isin(outcomes)]
+    shown = rows.set_index("outcome")[[c for c in rows.columns if c not in RECORD] + RECORD_SHOWN]
+    return frame_markdown(shown.astype(object).where(shown.notna(), ""), digits)

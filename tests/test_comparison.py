@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from helpers import comparison as cmp
-from helpers.markdown import claim
+from helpers.markdown import claim, estimate_claim, record_markdown, subject
 
 
 def per_map(values):
@@ -89,6 +89,38 @@ def test_claim_renders_every_field_in_order():
     assert claim(wide, what="FCN", scale=100, unit=" points").endswith(
         "-0.4 points [-1.2, +0.4] on 10 maps (primary, sign-flip over maps, Holm p = 0.4): "
         "no difference beyond ±1.2 points detectable on 10 maps.")
+
+
+def test_an_interval_only_record_has_no_p_is_untested_and_is_refused_in_a_family():
+    r = cmp.compare(per_map({"a": [1, 2, 3, 4], "b": [0, 0, 0, 0]}), "a", "b", "solved", family="", test="none", n_boot=999)
+    assert r["estimate"] == 2.5 and 1 <= r["low"] < 2.5 < r["high"] and np.isnan(r["p"]) and np.isnan(r["p floor"])
+    out = cmp.holm(cmp.table([r]))
+    assert np.isnan(out["Holm p"].iloc[0]) and out.verdict.iloc[0] == "untested"
+    with pytest.raises(ValueError, match="NaN"):
+        cmp.holm(cmp.table([{**r, "family": "f"}]))
+
+
+def test_estimate_claim_renders_the_interval_and_the_level_against_a_target():
+    ratio = {**template, "endpoint": "secondary", "estimate": 2.08, "low": 1.85, "high": 2.4, "arm mean": 413.0,
+             "baseline mean": 861.0, "p": np.nan}
+    assert estimate_claim(ratio, sign=False, target=3) == (
+        "solved, a against b (413 against 861): 2.08 [1.85, 2.4] on 10 maps (secondary, interval only; "
+        "target 3 or more: not met).")
+    assert estimate_claim({**ratio, "low": 3.0}, sign=False, target=3).endswith("target 3 or more: met).")
+    rate = {**template, "estimate": 0.31, "low": 0.25, "high": 0.37, "arm mean": 0.398, "baseline mean": 0.088}
+    assert estimate_claim(rate, what="solved", scale=100, unit=" points") == (
+        "solved (39.8% against 8.8%): +31 points [+25, +37] on 10 maps (primary, interval only).")
+
+
+def test_subject_names_the_group_keys_and_record_markdown_leaves_what_a_record_has_not_empty():
+    rows = cmp.table([{**template, "setting": "s", "lambda": 0.001},
+                      {**template, "setting": "s", "lambda": 0.001, "outcome": "hazard", "low": np.nan, "high": np.nan}])
+    assert subject(rows.iloc[0]) == "Solved (setting s, lambda 0.001), a against b"
+    assert subject(pd.Series(template)) == "Solved, a against b"
+    table = record_markdown(rows, ["hazard"]).splitlines()
+    assert table[0] == ("| | setting | lambda | arm | baseline | arm mean | baseline mean | estimate | low | high | p | Holm p "
+                        "| verdict |") and len(table) == 3
+    assert table[2] == "| hazard | s | 0.001 | a | b | 0.5 | 0.4 | 0.1 |  |  | 0.01 |  |  |"
 
 
 def test_a_reshaped_table_keeps_its_numbers_and_its_chain_back_to_the_run(tmp_path):
