@@ -124,12 +124,3 @@ def test_search_episodes_are_charged_to_the_latent_arm_and_censored_at_the_cap()
     assert out.episodes_total.tolist() == [34, 1000, 30]       # 995 + 10 passes the cap: censored
     assert out.solved_total.tolist() == [True, False, True]
 
-
-def test_holm_adjusts_over_exactly_the_rows_of_the_table():
-    from helpers.experiments.in_use import holm
-
-    table = pd.DataFrame({"sign-flip p": [0.01, 0.04, 0.03], "log-rank p": [0.5, 0.2, 0.01]}, index=["x", "y", "z"])
-    out = holm(table)
-    np.testing.assert_allclose(out["sign-flip p (Holm)"], [0.03, 0.06, 0.06])   # 3 x 0.01, then max(2 x 0.03, 0.04)
-    np.testing.assert_allclose(out["log-rank p (Holm)"], [0.5, 0.4, 0.03])
-    np.testing.assert_allclose(holm(table.iloc[:1])["sign-flip p (Holm)"], [0.01])   # a family of one: unadjusted

@@ -6,18 +6,19 @@ Conventions, stated once:
 * **Maps** are the A2C protocol's target maps (:func:`helpers.env.maps.target_maps`, the same seed
   as notebook 05). A map is the independent unit: searches (optimiser seeds) and runs on a map share it.
 * **Outcome**: episodes to the first solving policy, censored at the cap (the search budget, or
-  the A2C protocol's ``n_episodes``). Every censored run sits at the same cap, so the
-  Kaplan-Meier restricted mean (:func:`helpers.stats.restricted_mean`) equals the mean of the
-  censored episodes, and a map's restricted mean is the mean over its runs.
-* **Map-level tests** (:func:`compare`): per-map restricted means, paired across arms; sign-flip
-  permutation test of the mean difference, a map-bootstrap interval of the ratio of restricted
-  means, and the log-rank test over runs stratified by map. :func:`holm` corrects over the rows
-  of a table (the notebook names each family).
+  the A2C protocol's ``n_episodes``). An A2C run is solved at the first episode whose greedy walk
+  reaches G, and stops there. Every censored run sits at the same cap, so the Kaplan-Meier
+  restricted mean (:func:`helpers.stats.restricted_mean`) equals the mean of the censored
+  episodes, and a map's restricted mean is the mean over its runs.
+* **Comparisons** are records of :mod:`helpers.comparison` (:func:`records`): per pair of arms, the
+  map-level test of the per-map restricted means (sign-flip over maps), the log-rank test over runs
+  stratified by map, and interval-only descriptions (the ratio of restricted means, the shares of
+  maps each arm is faster on, the solved-rate difference). Holm corrects within each named family.
 """
 import numpy as np
 import pandas as pd
 
-from helpers import stats
+from helpers import comparison as cmp, stats
 from helpers.artifacts import require
 from helpers.env.frozenlake import N_STATES
 from helpers.paths import repo_path
@@ -37,7 +38,8 @@ DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", 
 GENERATORS = ("gan", "cgan", "cvae")
 SPACE_LABELS = {"gan": "unconditional GAN z (notebook 03)", "cgan": "conditional GAN z (notebook 06)",
                 "cvae": "conditional VAE z (notebook 06)", "raw": "raw policy (64 x 4 logits)"}
-WARM_LABELS = {"standard": "A2C (standard)", "cgan": "WS from the conditional GAN", "cvae": "WS from the conditional VAE",
+STANDARD = "standard"       # the arm without a warm start (and without the regulariser)
+WARM_LABELS = {STANDARD: "A2C (standard)", "cgan": "WS from the conditional GAN", "cvae": "WS from the conditional VAE",
                "latent": "WS from latent search (cVAE z), search charged", "supervised": "WS from the supervised net",
                "nearest": "WS from the nearest training task", "real": "WS from a real policy of the goal edge",
                "random": "WS from a random policy"}
@@ -82,6 +84,29 @@ def search_spaces(models, maps):
 
 
 # ----------------------------------------------------------------------------- map-level statistics
+RESTRICTED_MEAN, SOLVED = "restricted mean episodes", "solved rate"   # the per-map outcomes (per_map)
+HAZARD = "solving hazard"          # the log-rank record's outcome: its z > 0 when the arm solves sooner
+RATIO = "restricted mean ratio, baseline / arm"
+FEWER = "share of maps with fewer episodes"   # arm mean: the arm's share of the maps, baseline mean: the baseline's
+LOGRANK = "log-rank stratified by map (z)"
+INTERVAL = cmp.TESTS["none"][1]
+DETECTED = ("higher", "lower")     # the verdicts of a test that detects a difference
+TABLES = {  # the saved tables 07_tables.md shows, primary first -> (title, the outcomes shown of a table of records)
+    "regulariser_confirmation": ("Primary: the regulariser's confirmation on fresh maps, against standard A2C",
+                                 (RESTRICTED_MEAN, SOLVED, RATIO, HAZARD)),
+    "regulariser_tests": ("The regulariser on the target maps (lambda chosen on disjoint maps), against standard A2C",
+                          (RESTRICTED_MEAN, SOLVED, RATIO)),
+    "regulariser_map_tests": ("Map information: the conditional D given its own map, against given another map's planes",
+                              (RESTRICTED_MEAN, SOLVED)),
+    "regulariser_sweep": ("The lambda sweep on the choice maps (map-bootstrap 95% intervals)", ()),
+    "search_summary": ("Search for a solving policy (episodes to the first solving policy, censored at the budget)", ()),
+    "search_comparisons": ("Search comparisons", (RESTRICTED_MEAN, RATIO)),
+    "warm_summary": ("Warm starts in the A2C protocol (search episodes charged)", ()),
+    "warm_tests": ("Warm-start tests, against standard A2C and against the supervised warm start", (RESTRICTED_MEAN,)),
+    "goals": ("The declared goals of the generator warm starts", ())}
+RECORD_TABLES = [name for name, (_, shown) in TABLES.items() if shown]
+
+
 def summary(runs, cap, n_boot, seed, group="method"):
     """Per value of ``group``: runs, maps, solved rate and restricted mean episodes (map-bootstrap
     95% intervals), median episodes. ``runs`` has columns map, episodes, solved."""
@@ -94,6 +119,13 @@ def summary(runs, cap, n_boot, seed, group="method"):
                       "solved 95% CI": f"{rate.low:.2f}-{rate.high:.2f}", "restricted mean episodes": rmst,
                       "restricted mean 95% CI": f"{rm.low:.0f}-{rm.high:.0f}", "median episodes": g.episodes.median()}
     return pd.DataFrame(rows).T
+
+
+def per_map(runs, by="arm"):
+    """One row per (map, value of ``by``) of ``runs`` (columns map, episodes, solved): its runs, its
+    restricted mean episodes (the mean of its runs' censored episodes) and its solved rate."""
+    return runs.groupby(["map", by], sort=False).agg(runs=("episodes", "size"), **{
+        RESTRICTED_MEAN: ("episodes", "mean"), SOLVED: ("solved", "mean")}).reset_index()
 
 
 def ratio_of_means(slow, fast, n_boot, seed):
@@ -109,93 +141,112 @@ def ratio_of_means(slow, fast, n_boot, seed):
     return stats.bootstrap(values, ratio, clusters=clusters, n_boot=n_boot, seed=seed)
 
 
-def compare(runs, a, b, n_boot, seed, label="method"):
-    """One row (a dict): ``a`` against ``b`` (values of ``runs[label]``) on the maps both ran."""
-    per_map = runs.pivot_table(index="map", columns=label, values="episodes", aggfunc="mean")[[a, b]].dropna()
-    diff = stats.paired_difference(per_map[a], per_map[b], n_boot=n_boot, seed=seed)
-    ratio = ratio_of_means(per_map[b], per_map[a], n_boot, seed)
-    pair = runs[runs[label].isin([a, b]) & runs["map"].isin(per_map.index)]
-    lr = stats.stratified_logrank(pair.episodes, pair.solved, pair[label] == a, pair["map"])
-    return {"comparison": f"{a} vs {b}", "a": a, "b": b, "maps": len(per_map),
-            "restricted mean a": per_map[a].mean(), "restricted mean b": per_map[b].mean(),
-            "b / a": ratio.estimate, "b / a low": ratio.low, "b / a high": ratio.high,
-            "mean difference a - b": diff.estimate, "difference low": diff.low, "difference high": diff.high,
-            "maps a faster": float((per_map[a] < per_map[b]).mean()), "maps b faster": float((per_map[a] > per_map[b]).mean()),
-            "sign-flip p": stats.sign_flip_test(per_map[a], per_map[b], seed=seed).pvalue,
-            "log-rank z (stratified by map)": lr.statistic, "log-rank p": lr.pvalue}
+def records(runs, arm, baseline, *, family, endpoint, n_boot, seed, by="arm", solved=False, **keys):
+    """The records (:data:`helpers.comparison.RECORD`, ``keys`` first) of ``arm`` against ``baseline``
+    (values of ``runs[by]``) on the maps both ran: the mean per-map difference of restricted means with
+    the sign-flip test over maps (``family``, ``endpoint``); the log-rank test over runs stratified by map
+    (family "<family> (log-rank)", estimate its z); described, not tested: the ratio of restricted means
+    baseline / arm (the bootstrap keeps each map's pair), the shares of maps where each needs fewer
+    episodes (estimate: the arm's minus the baseline's), with ``solved`` the per-map solved-rate
+    difference. Beside a primary test, the others are secondary."""
+    per = per_map(runs, by)
+    options = dict(by=by, n_boot=n_boot, seed=seed, **keys)
+    test = cmp.compare(per, arm, baseline, RESTRICTED_MEAN, family=family, endpoint=endpoint, **options)
+    side = "secondary" if endpoint == "primary" else endpoint
+    wide = per.pivot(index="map", columns=by, values=RESTRICTED_MEAN)[[arm, baseline]].dropna()
+    pair = runs[runs[by].isin([arm, baseline]) & runs["map"].isin(wide.index)]
+    lr = stats.stratified_logrank(pair.episodes, pair.solved, pair[by] == arm, pair["map"])
+    ratio = ratio_of_means(wide[baseline], wide[arm], n_boot, seed)
+    d = wide[arm] - wide[baseline]
+    fewer = float((d < 0).mean()), float((d > 0).mean())
+
+    def described(outcome, estimate, low=np.nan, high=np.nan, **fields):
+        return {**test, "family": "", "endpoint": side, "outcome": outcome, "estimate": estimate, "low": low,
+                "high": high, "test": INTERVAL, "p": np.nan, "p floor": np.nan, **fields}
+
+    out = [test, described(HAZARD, lr.statistic, family=f"{family} (log-rank)", test=LOGRANK, p=lr.pvalue),
+           described(RATIO, *ratio), described(FEWER, fewer[0] - fewer[1], **{"arm mean": fewer[0], "baseline mean": fewer[1]})]
+    if solved:
+        out.append(cmp.compare(per, arm, baseline, SOLVED, family="", endpoint=side, test="none", **options))
+    return out
 
 
-def holm(table):
-    """``table`` (one row per test, unique index) with Holm-adjusted columns of its sign-flip and
-    log-rank p values, over exactly its rows: the table is the family."""
-    table = table.copy()
-    for col in ("sign-flip p", "log-rank p"):
-        table[f"{col} (Holm)"] = stats.adjust(table[col].to_dict(), list(table.index)).to_numpy()
-    return table
+def verdicts(table):
+    """``table`` with each record's verdict from its interval and (Holm) p (:func:`helpers.comparison.verdict`);
+    a log-rank record has no interval, so the sign of its z gives the direction."""
+    def word(r):
+        low, high = (r.estimate, r.estimate) if r.test == LOGRANK else (r.low, r.high)
+        return cmp.verdict(low, high, r.p if pd.isna(r["Holm p"]) else r["Holm p"])
+    return table.assign(verdict=[word(r) for _, r in table.iterrows()])
 
 
-def comparisons(runs, pairs, n_boot, seed, label="method"):
-    """:func:`compare` for each (a, b) of ``pairs`` (values of ``runs[label]``), one row each indexed
-    by its comparison, Holm-adjusted (:func:`holm`) over exactly these pairs: ``pairs`` is the family."""
-    return holm(pd.DataFrame([compare(runs, a, b, n_boot, seed, label) for a, b in pairs]).set_index("comparison"))
+def judged(recs):
+    """Records as one table, Holm-adjusted within each family, with every record's verdict."""
+    return verdicts(cmp.holm(cmp.table(recs)))
 
 
-def warm_tests(outcome, arms, against, n_boot, seed):
-    """One Holm family: every arm of ``arms`` but ``against`` compared with ``against``
-    (:func:`compare` on column ``arm``) under every setting of ``outcome`` ({setting: runs with the
-    charged outcome, :func:`as_outcome`}); rows named "setting: a vs against", with a column ``setting``."""
-    rows = [{**compare(runs, arm, against, n_boot, seed, label="arm"), "setting": s}
-            for s, runs in outcome.items() for arm in arms if arm != against]
-    return holm(pd.DataFrame(rows).set_axis([f"{r['setting']}: {r['comparison']}" for r in rows]))
+def record(table, outcome, **keys):
+    """The one record of ``table`` of ``outcome`` with these values of its columns (arm, setting, ...)."""
+    rows = table[(table.outcome == outcome) & np.logical_and.reduce([table[k] == v for k, v in keys.items()])]
+    if len(rows) != 1:
+        raise KeyError(f"{len(rows)} records of {outcome!r} with {keys}: the table holds one per test")
+    return rows.iloc[0]
 
 
-def solved_difference(runs, a, b, n_boot, seed, label="arm"):
-    """Per-map solved rates of ``a`` and ``b`` (values of ``runs[label]``, paired on the maps both
-    ran): their means and the mean difference a - b with its map-bootstrap interval."""
-    per_map = runs.assign(solved=runs.solved.astype(float)).pivot_table(
-        index="map", columns=label, values="solved", aggfunc="mean")[[a, b]].dropna()
-    d = stats.paired_difference(per_map[a], per_map[b], n_boot=n_boot, seed=seed)
-    return {"solved rate a": per_map[a].mean(), "solved rate b": per_map[b].mean(),
-            "solved difference a - b": d.estimate, "solved difference low": d.low, "solved difference high": d.high}
+def rows(table, outcome, among=None):
+    """The records of ``table`` of ``outcome`` (with a verdict ``among`` these, if given), in its order."""
+    keep = (table.outcome == outcome) & (table.verdict.isin(among) if among is not None else True)
+    return [r for _, r in table[keep].iterrows()]
 
 
-def _regularised_row(a_runs, b_runs, name, n_boot, seed):
-    pair = pd.concat([a_runs.assign(arm="a"), b_runs.assign(arm="b")])
-    return {**compare(pair, "a", "b", n_boot, seed, label="arm"), **solved_difference(pair, "a", "b", n_boot, seed),
-            "comparison": name}
+def tables_markdown(saved):
+    """(title, markdown table) of each table of :data:`TABLES` that exists (``saved(name)``: its path), in
+    that order: records as ``markdown.record_markdown`` (of the outcomes named there), the others as saved."""
+    from helpers.artifacts import load_csv
+    from helpers.markdown import frame_markdown, record_markdown
+
+    frames = {name: load_csv(saved(name)) for name in TABLES if saved(name).exists()}
+    return [(TABLES[name][0], record_markdown(f, TABLES[name][1]) if TABLES[name][1] else
+             frame_markdown(f.set_index(f.columns[0]), ".4g")) for name, f in frames.items()]
 
 
-def regulariser_tests(evaluation, standard, n_boot, seed):
-    """One Holm family: each (setting, discriminator) of ``evaluation`` (its runs at the chosen
-    lambda) against the ``standard`` runs of the same setting, on the maps both ran; rows named
-    "setting: discriminator (lambda L) vs standard", a = regularised, b = standard (with the
-    per-map solved-rate difference, :func:`solved_difference`)."""
-    rows = [_regularised_row(g, standard[standard.setting == s], f"{s}: {d} (lambda {g['lambda'].iloc[0]:g}) vs standard",
-                             n_boot, seed)
-            for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)]
-    return holm(pd.DataFrame(rows).set_index("comparison"))
+def comparisons(runs, pairs, n_boot, seed, label="method", family="search", endpoint="secondary"):
+    """:func:`records` of each (a, b) of ``pairs`` (values of ``runs[label]``), Holm within ``family``:
+    ``pairs`` is the family."""
+    return judged([r for a, b in pairs for r in records(runs, a, b, family=family, endpoint=endpoint, n_boot=n_boot,
+                                                         seed=seed, by=label)])
 
 
-def map_information_tests(evaluation, n_boot, seed, own="conditional D", other=None):
-    """One Holm family: under each setting, the conditional D given the run's own map (``own``)
-    against the same D given another map's planes (``other``, default :data:`WRONG_MAP`), same
-    lambda, maps and run seeds; rows named "setting: own vs other", a = own, b = other."""
-    other = other or WRONG_MAP
-    rows = []
-    for s, g in evaluation.groupby("setting", sort=False):
-        a, b = g[g.discriminator == own], g[g.discriminator == other]
-        if len(a) and len(b):
-            rows.append(_regularised_row(a, b, f"{s}: {own} vs {other}", n_boot, seed))
-    if not rows:
+def warm_tests(outcome, arms, against, n_boot, seed, endpoint="secondary"):
+    """One Holm family, "warm starts against <against>": every arm of ``arms`` but ``against`` against it
+    (:func:`records` on column ``arm``) under every setting of ``outcome`` ({setting: runs with the charged
+    outcome, :func:`as_outcome`}); the column ``setting`` first."""
+    return judged([r for s, runs in outcome.items() for arm in arms if arm != against
+                   for r in records(runs, arm, against, family=f"warm starts against {against}", endpoint=endpoint,
+                                    n_boot=n_boot, seed=seed, setting=s)])
+
+
+def regulariser_tests(evaluation, standard, n_boot, seed, family="regulariser", endpoint="exploratory",
+                      baseline=STANDARD):
+    """One Holm family: each (setting, discriminator) of ``evaluation`` (its runs at the chosen lambda)
+    against the ``standard`` runs of the same setting (arm ``baseline``), on the maps both ran, with the
+    per-map solved-rate difference (:func:`records`); the columns setting and lambda first."""
+    return judged([r for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)
+                   for r in records(pd.concat([g.assign(arm=d), standard[standard.setting == s].assign(arm=baseline)]),
+                                    d, baseline, family=family, endpoint=endpoint, n_boot=n_boot, seed=seed, solved=True,
+                                    setting=s, **{"lambda": g["lambda"].iloc[0]})])
+
+
+def map_information_tests(evaluation, n_boot, seed, own="conditional D", other=WRONG_MAP, endpoint="exploratory"):
+    """One Holm family, "map information": under each setting, the conditional D given the run's own map
+    (``own``) against the same D given another map's planes (``other``), same lambda, maps and run seeds,
+    with the per-map solved-rate difference (:func:`records`); the column setting first."""
+    recs = [r for s, g in evaluation.groupby("setting", sort=False) if {own, other} <= set(g.discriminator)
+            for r in records(g.assign(arm=g.discriminator), own, other, family="map information", endpoint=endpoint,
+                             n_boot=n_boot, seed=seed, solved=True, setting=s)]
+    if not recs:
         raise ValueError(f"no setting has runs of both {own!r} and {other!r}: run the wrong-map control beside the conditional D")
-    return holm(pd.DataFrame(rows).set_index("comparison"))
-
-
-def survival(runs, cap, label="method"):
-    """Fraction of runs solved after each episode 1..cap, one column per ``label`` value."""
-    grid = np.arange(1, cap + 1)
-    return pd.DataFrame({name: [(g.solved & (g.episodes <= e)).mean() for e in grid]
-                         for name, g in runs.groupby(label, sort=False)}, index=pd.Index(grid, name="episode"))
+    return judged(recs)
 
 
 # ----------------------------------------------------------------------------- warm starts
@@ -215,7 +266,7 @@ def warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed
     tasks, n = task_planes(maps), len(maps)
     one = lambda p: np.repeat(np.asarray(p, np.int64)[:, :1], runs_per_arm, axis=1)  # noqa: E731
     return {
-        "standard": None,
+        STANDARD: None,
         "cgan": C.sample_policies(models["cgan"], tasks, runs_per_arm, seed + 1).astype(np.int64),
         "cvae": C.sample_policies(models["cvae"], tasks, runs_per_arm, seed + 2).astype(np.int64),
         "supervised": one(C.sample_policies(models["supervised"], tasks, 1, seed + 3)),
@@ -256,37 +307,44 @@ def as_outcome(runs):
     return runs.assign(episodes=runs.episodes_total, solved=runs.solved_total)
 
 
+def every_setting(held):
+    """A goal's verdict: "met" when it holds under every setting (``held``: one bool per setting)."""
+    return "met" if all(held) else "not met"
+
+
 def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, speed_goal, p_goal, beat_p=0.05):
-    """Issue 12's four goals for each generator arm, computed from the warm-start runs and the two
-    test tables (``met`` only when a goal holds under every setting of ``settings_names``)."""
-    rows = []
+    """The four declared goals of each generator arm, from the warm-start runs and the two test tables
+    (:func:`warm_tests`), each judged under every setting of ``settings_names`` (:func:`every_setting`)."""
+    out = []
     for arm in GENERATOR_ARMS:
         rate = {s: runs[(runs.setting == s) & (runs.arm == arm)].solved_total.mean() for s in settings_names}
-        std = {s: vs_standard.loc[f"{s}: {arm} vs standard"] for s in settings_names}
-        sup = {s: vs_supervised.loc[f"{s}: {arm} vs supervised"] for s in settings_names}
+        std = {s: record(vs_standard, RESTRICTED_MEAN, setting=s, arm=arm) for s in settings_names}
+        sup = {s: record(vs_supervised, RESTRICTED_MEAN, setting=s, arm=arm) for s in settings_names}
+        fold = {s: record(vs_standard, RATIO, setting=s, arm=arm).estimate for s in settings_names}
+        beat = {s: record(vs_supervised, RATIO, setting=s, arm=arm).estimate for s in settings_names}
         label = WARM_LABELS[arm]
-        rows.append(dict(arm=label, goal=f"solved within the cap >= {solve_goal:.0%} of runs, every setting",
+        out.append(dict(arm=label, goal=f"solved within the cap >= {solve_goal:.0%} of runs, every setting",
                          measured="; ".join(f"{s} {rate[s]:.1%}" for s in settings_names),
-                         met=all(rate[s] >= solve_goal for s in settings_names)))
-        rows.append(dict(arm=label, goal=f"restricted mean <= 1/{speed_goal:g} of standard A2C's, every setting",
-                         measured="; ".join(f"{s} {1 / std[s]['b / a']:.2f} of standard" for s in settings_names),
-                         met=all(std[s]["b / a"] >= speed_goal for s in settings_names)))
-        rows.append(dict(arm=label, goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
-                         measured="; ".join(f"{s} p = {std[s]['sign-flip p (Holm)']:.2g}" for s in settings_names),
-                         met=all(std[s]["sign-flip p (Holm)"] < p_goal and std[s]["b / a"] > 1 for s in settings_names)))
-        rows.append(dict(arm=label, goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
-                         measured="; ".join(f"{s} {sup[s]['restricted mean a']:.0f} vs {sup[s]['restricted mean b']:.0f}, "
-                                            f"p = {sup[s]['sign-flip p (Holm)']:.2g}" for s in settings_names),
-                         met=all(sup[s]["b / a"] > 1 and sup[s]["sign-flip p (Holm)"] < beat_p for s in settings_names)))
-    return pd.DataFrame(rows)
+                         verdict=every_setting(rate[s] >= solve_goal for s in settings_names)))
+        out.append(dict(arm=label, goal=f"restricted mean <= 1/{speed_goal:g} of standard A2C's, every setting",
+                         measured="; ".join(f"{s} {1 / fold[s]:.2f} of standard" for s in settings_names),
+                         verdict=every_setting(fold[s] >= speed_goal for s in settings_names)))
+        out.append(dict(arm=label, goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
+                         measured="; ".join(f"{s} p = {std[s]['Holm p']:.2g}" for s in settings_names),
+                         verdict=every_setting(std[s]["Holm p"] < p_goal and fold[s] > 1 for s in settings_names)))
+        out.append(dict(arm=label, goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
+                         measured="; ".join(f"{s} {sup[s]['arm mean']:.0f} vs {sup[s]['baseline mean']:.0f}, "
+                                            f"p = {sup[s]['Holm p']:.2g}" for s in settings_names),
+                         verdict=every_setting(beat[s] > 1 and sup[s]["Holm p"] < beat_p for s in settings_names)))
+    return pd.DataFrame(out)
 
 
-def uptake(runs, warm_start):
-    """The mechanism of a warm start, per setting and arm, over the runs whose warm policy alone
+def uptake(runs, warm_start, by=("setting", "arm")):
+    """The mechanism of a warm start, per value of ``by``, over the runs whose warm policy alone
     solves the map: how many the learner solves within the warm-start episodes and within the cap,
     how many end with one action everywhere, how many diverge."""
     sub = runs[runs.warm_policy_solves]
-    return sub.groupby(["setting", "arm"], sort=False).agg(
+    return sub.groupby(list(by), sort=False).agg(
         runs=("solved", "size"), solved_during_warm_start=("episodes", lambda e: float(np.mean(
             (e <= warm_start) & sub.loc[e.index, "solved"]))), solved_within_cap=("solved", "mean"),
         one_action_everywhere=("distinct_actions", lambda d: float((d == 1).mean())),
