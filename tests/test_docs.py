@@ -12,7 +12,7 @@ HEADING = re.compile(r"^## (\d{4}-\d{2}-\d{2}) · \S", re.MULTILINE)
 POINTER = re.compile(r"docs/decisions\.md, (\d{4}-\d{2}-\d{2})")
 # notebooks whose findings cell (tagged "findings"; edited only with that cell's owner) still names an
 # issue: each is allowed there, and only there, until its cell is rewritten, then it must leave this set
-FINDINGS_PENDING = {"06_conditional_generators.ipynb", "07_generators_in_use.ipynb"}
+FINDINGS_PENDING = {"06_conditional_generators.ipynb"}
 
 
 def searched_files():
