@@ -168,18 +168,23 @@ def test_reward_summary_rates():
 
 # ----------------------------------------------------------------------------- verdicts
 
-def test_verdicts():
+def test_verdict_words_against_each_baseline_are_computed_from_the_numbers():
     row = pd.Series({"GAN": 0.5, "resample": 0.9, "independent": 0.1, "training data": 0.6})
-    assert gm.verdict(row, "higher") == "beats independent; worse than resample"
-    assert gm.verdict(row, "lower") == "beats resample; worse than independent"
-    assert gm.verdict(row, "closer") == "beats resample and independent"   # |0.5 - 0.6| is smallest
-    assert gm.verdict(row.replace(0.9, 0.62), "closer") == "beats independent; worse than resample"
-    assert gm.verdict(row, None) == ""
-    tie = pd.Series({"GAN": 1.0, "resample": 1.0, "independent": 1.0, "training data": 1.0})
-    assert gm.verdict(tie, "higher") == "ties"
-    table = gm.comparison_table({"GAN": {"m": 1.0}, "resample": {"m": 0.0}, "independent": {"m": 0.5},
-                                 "training data": {"m": 0.0}}, {"m": "higher"})
-    assert table.loc["m", "GAN vs baselines"] == "beats resample and independent"
+    words = lambda better: [gm.against(row, better, "GAN", b) for b in gm.BASELINES]  # noqa: E731
+    assert words("higher") == ["worse", "better"] and words("lower") == ["better", "worse"]
+    assert words("closer") == ["better", "better"]                     # |0.5 - 0.6| is the smallest distance
+    assert [gm.against(row.replace(0.9, 0.62), "closer", "GAN", b) for b in gm.BASELINES] == ["worse", "better"]
+    assert words(None) == ["", ""] and gm.against(row.replace(0.5, np.nan), "higher", "GAN", "resample") == ""
+    tie = pd.Series({"GAN": 1.0, "resample": 1.0 + 1e-13, "independent": 1.0, "training data": 1.0})
+    assert [gm.against(tie, "higher", "GAN", b) for b in gm.BASELINES] == ["tie", "tie"]
+    table = gm.comparison_table({"GAN": {"m": 1.0, "n": 0.2}, "resample": {"m": 0.0, "n": 0.1},
+                                 "independent": {"m": 0.5, "n": 0.3}, "training data": {"m": 0.0, "n": 0.0}},
+                                {"m": "higher", "n": "lower"})
+    assert table.loc["m", ["better when", "GAN vs resample", "GAN vs independent"]].tolist() == ["higher", "better", "better"]
+    assert table.loc["n", ["GAN vs resample", "GAN vs independent"]].tolist() == ["worse", "better"]
+    assert gm.metrics_where(table, "GAN", "better", "independent") == ["m", "n"]
+    assert gm.comparison_table(table[["GAN", "resample", "independent", "training data"]], {"m": "higher"}).equals(
+        gm.comparison_table(table[["GAN", "resample", "independent", "training data"]].to_dict(), {"m": "higher"}))
 
 
 def test_route_paths_keep_only_routes_that_arrive():
@@ -199,11 +204,12 @@ def test_example_pickers():
     assert [i for i, _ in gm.policy_examples(pol)] == [1, 2]
 
 
-def test_verdict_words_are_read_back_from_the_verdicts():
-    worse = lambda text: gm.verdict_parts(text, "worse than")  # noqa: E731
-    assert worse("beats independent; worse than resample") == {"resample"}
-    assert worse("worse than resample and independent") == {"resample", "independent"}
-    assert worse("beats resample and independent") == set() and worse("ties") == set()
-    assert gm.verdict_parts("beats independent; worse than resample") == {"independent"}
-    assert gm.verdict_parts("beats resample and independent") == {"resample", "independent"}
-    assert gm.verdict_parts("worse than resample") == set() and gm.verdict_parts(float("nan")) == set()
+def test_seed_comparison_is_welch_and_the_exact_permutation_test_and_collapse_needs_both_signs():
+    x, y = [0.1, 0.2, 0.15, 0.12, 0.18], [0.3, 0.35, 0.25, 0.4, 0.28]
+    r = gm.seed_comparison(x, y)
+    assert r["estimate"] == pytest.approx(-0.166) and r["p"] == pytest.approx(2 / 252)   # the 2 most extreme of C(10,5)
+    assert r["low"] < -0.166 < r["high"] < 0 and r["verdict"] == "lower"
+    same = gm.seed_comparison(x, x[::-1])
+    assert same["estimate"] == pytest.approx(0, abs=1e-12) and same["p"] > 0.9 and same["verdict"] == "undetected"
+    assert gm.collapsed(10, 28, (1.0, 0.95)) and not gm.collapsed(14, 28, (1.0, 1.0))
+    assert not gm.collapsed(10, 28, (1.0, 0.9))

@@ -14,11 +14,13 @@ between the data's background 0 and goal 1; **single-goal rate**: exactly one); 
 the peak minus the mean of the other 63 cells; **margin**, the peak minus the runner-up.
 
 Baselines: ``resample_rows`` (training rows) and ``independent_columns`` (each column drawn from its
-training values: for policies, each state's action from its training frequencies).
+training values: for policies, each state's action from its training frequencies). A GAN is judged
+against each baseline on each metric by a word computed from the numbers (:func:`comparison_table`).
 """
 import numpy as np
 import pandas as pd
 
+from helpers.comparison import verdict
 from helpers.env.frozenlake import MAX_EPISODE_STEPS, open_grid_next_state, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, non_terminal
 from helpers.env.policies import follow, reaches, solves
@@ -265,49 +267,61 @@ def policy_examples(policies):
 
 # ----------------------------------------------------------------------------- comparison
 
-def verdict(row, better, gan="GAN", baselines=("resample", "independent"), reference="training data"):
-    """Whether the GAN beats each baseline on one metric row, given which way is better.
+BASELINES = ("resample", "independent")
+REFERENCE = "training data"
+WORDS = ("better", "worse", "tie")   # a GAN against one baseline on one metric, given which way is better
 
-    ``better`` is "higher", "lower", "closer" (to the reference column) or None (no
-    better direction: reported only).
-    """
-    if better is None or pd.isna(row[gan]):
+
+def against(row, better, gan, baseline, reference=REFERENCE):
+    """The word of ``gan`` against ``baseline`` on one metric row: "better", "worse" or "tie" (within 1e-12), given
+    ``better``: "higher", "lower", "closer" (to the ``reference`` column); "" without a direction or a GAN value."""
+    if not better or pd.isna(row[gan]):
         return ""
-    if better == "closer":
-        score = {k: -abs(row[k] - row[reference]) for k in (gan,) + baselines}
-    else:
-        sign = 1.0 if better == "higher" else -1.0
-        score = {k: sign * row[k] for k in (gan,) + baselines}
-    beaten = [b for b in baselines if score[gan] > score[b] + 1e-12]
-    lost = [b for b in baselines if score[gan] < score[b] - 1e-12]
-    parts = []
-    if beaten:
-        parts.append("beats " + " and ".join(beaten))
-    if lost:
-        parts.append("worse than " + " and ".join(lost))
-    return "; ".join(parts) if parts else "ties"
+    score = {k: -abs(row[k] - row[reference]) if better == "closer" else (1.0 if better == "higher" else -1.0) * row[k]
+             for k in (gan, baseline)}
+    lead = score[gan] - score[baseline]
+    return WORDS[0] if lead > 1e-12 else WORDS[1] if lead < -1e-12 else WORDS[2]
 
 
-def comparison_table(summaries, better, gans=("GAN",)):
-    """Metrics (rows) by source (columns), plus one verdict column per GAN column in ``gans``
-    saying where that GAN beats the two baselines and where it does not.
-
-    ``summaries``: {source name: Series of metrics}, including "resample", "independent"
-    and "training data"; ``better``: {metric: "higher" | "lower" | "closer" | None}.
-    """
+def comparison_table(summaries, better, gans=("GAN",), baselines=BASELINES):
+    """Metrics (rows) by source (columns) of ``summaries`` ({source: Series of metrics}, or that table itself, with
+    the baselines and "training data"), then the direction of each metric ("better when", from ``better``:
+    {metric: "higher" | "lower" | "closer" | None}) and one column of :func:`against` words per GAN of ``gans``
+    and baseline ("GAN vs resample"), computed from the numbers."""
     table = pd.DataFrame(summaries)
+    out = table.assign(**{"better when": [better.get(m) or "" for m in table.index]})
     for gan in gans:
-        table[f"{gan} vs baselines"] = [verdict(table.loc[m], better.get(m), gan=gan) for m in table.index]
-    return table
+        for b in baselines:
+            out[f"{gan} vs {b}"] = [against(table.loc[m], better.get(m), gan, b) for m in table.index]
+    return out
 
 
-def verdict_parts(verdict_text, outcome="beats"):
-    """The baselines a :func:`verdict` string says the GAN beats (``outcome="beats"``) or is worse than
-    (``outcome="worse than"``), as a set (empty for "ties", "" or a missing value)."""
-    for part in verdict_text.split("; ") if isinstance(verdict_text, str) else ():
-        if part.startswith(outcome + " "):
-            return set(part[len(outcome) + 1:].split(" and "))
-    return set()
+def metrics_where(table, gan, word, baseline):
+    """The metrics (index of ``table``) on which ``gan``'s word against ``baseline`` is ``word``."""
+    return list(table.index[table[f"{gan} vs {baseline}"] == word])
+
+
+def seed_comparison(x, y):
+    """Mean of ``x`` minus mean of ``y``, two independent sets of training runs (one value per GAN seed):
+    {x runs, y runs, x mean, y mean, estimate, low, high (Welch's 95% interval), p (exact permutation test over
+    every split of the seeds), verdict (:func:`helpers.comparison.verdict` of them)}."""
+    from scipy import stats as sst
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    perm = sst.permutation_test((x, y), lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
+                                permutation_type="independent", n_resamples=np.inf)
+    ci = sst.ttest_ind(x, y, equal_var=False).confidence_interval()
+    return {"x runs": len(x), "y runs": len(y), "x mean": x.mean(), "y mean": y.mean(), "estimate": float(perm.statistic),
+            "low": float(ci.low), "high": float(ci.high), "p": float(perm.pvalue), "verdict": verdict(ci.low, ci.high, perm.pvalue)}
+
+
+COLLAPSE_GOALS, COLLAPSE_ACCURACY = 0.5, 0.9
+
+
+def collapsed(distinct_goals, training_goals, accuracy):
+    """Mode collapse: fewer than COLLAPSE_GOALS of the training data's distinct goal cells while the
+    discriminator is right on more than COLLAPSE_ACCURACY of both real and fake rows (``accuracy``: the two)."""
+    return bool(distinct_goals < COLLAPSE_GOALS * training_goals and min(accuracy) > COLLAPSE_ACCURACY)
 
 
 POLICY_BETTER = {
