@@ -1,8 +1,9 @@
 """Task-conditioned policy generators (notebook 06): a conditional GAN, a conditional
 VAE, an unconditional VAE and supervised map -> policy networks, in Keras 3. A supervised net is
-either the 2 x 1024 ReLU MLP (``arch="relu_mlp"``) or a generator's own policy net without z
-(``build_policy_net(s, latent=False)``: the same-build baseline). The policy net's trunk is the
-dissertation's MLP or a convolutional one (:mod:`helpers.generators.trunks`).
+either the 2 x 1024 ReLU MLP (``arch="relu_mlp"``) or a generator's own networks without z
+(the same-build baseline: ``build_policy_net(s, latent=False)``, or, for a learned-prior cVAE,
+:func:`build_prior_supervised`). The policy net's trunk is the dissertation's MLP or a convolutional
+one (:mod:`helpers.generators.trunks`).
 
 Shared conventions:
 
@@ -59,7 +60,8 @@ class CondSettings:
     mismatch_weight: float = 0.5  # cGAN: D also learns (real policy, wrong map) = fake (Reed et al.)
     gumbel_tau: float = 0.5       # cGAN, stochastic head: temperature of the straight-through Gumbel draw
     kl_weight: float = 1.0        # VAE: weight of KL(q(z|x) || prior)
-    prior: str = "standard"       # cVAE: "standard" N(0, I), or "learned" p(z | task) (Sohn et al. 2015)
+    prior: str = "standard"       # cVAE: "standard" N(0, I), or "learned" p(z | task) (Sohn et al. 2015); a
+                                  # supervised net with "learned": the prior's trunk on the task feeds z
     conv_channels: int = 64       # fcn: channels per layer; vin: channels of the feature layer
     conv_layers: int = 8          # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
     vin_k: int = 20               # vin: value-iteration steps
@@ -70,8 +72,9 @@ class CondSettings:
             raise ValueError(f"unknown arch {self.arch!r}: use one of {ARCHS}")
         if self.arch == "relu_mlp" and self.kind != "supervised":
             raise ValueError(f"arch 'relu_mlp' is the supervised network's; {self.kind} uses 'mlp', 'fcn' or 'vin'")
-        if self.prior not in PRIORS or (self.prior == "learned" and self.kind != "cvae"):
-            raise ValueError(f"prior {self.prior!r} with kind {self.kind!r}: use one of {PRIORS}; 'learned' is a cVAE's")
+        if self.prior not in PRIORS or (self.prior == "learned" and self.kind not in ("cvae", "supervised")):
+            raise ValueError(f"prior {self.prior!r} with kind {self.kind!r}: use one of {PRIORS}; 'learned' is a cVAE's"
+                             " (or its same-build supervised net's)")
 
     @property
     def conditional(self):
@@ -168,13 +171,19 @@ def build_encoder(s):
     return keras.Model(single(inputs), [mean, log_var], name=f"{s.name}_encoder")
 
 
+def prior_trunk(task, s):
+    """The learned prior's layers on the task: the encoder's, FC(units) -> LeakyReLU over the reversed trunk."""
+    x = task
+    for k, units in enumerate(reversed(s.trunk), start=1):
+        x = dense_lrelu(x, units, s, k, "p_")
+    return x
+
+
 def build_prior(s):
     """task -> (mean, log-variance) of the learned conditional prior p(z | task) of a cVAE (Sohn et al.
     2015): the encoder's layers on the task alone."""
     task = keras.Input((N_TASK,), name="task")
-    x = task
-    for k, units in enumerate(reversed(s.trunk), start=1):
-        x = dense_lrelu(x, units, s, k, "p_")
+    x = prior_trunk(task, s)
     mean = keras.layers.Dense(s.latent_dim, name="prior_mean")(x)
     log_var = keras.layers.Dense(s.latent_dim, name="prior_log_var")(x)
     return keras.Model(task, [mean, log_var], name=f"{s.name}_prior")
@@ -190,6 +199,16 @@ def with_prior(decoder, prior):
         [keras.ops.exp(0.5 * log_var), noise])])
     probs = keras.layers.Identity(name="action_probs")(decoder([z, task]))   # every generator names its softmax so
     return keras.Model([noise, task], probs, name=f"{decoder.name}_sampler")   # (helpers.learners.latent_search)
+
+
+def build_prior_supervised(s):
+    """task -> action probabilities: a learned-prior cVAE's policy net whose z is the prior's mean on the task
+    (:func:`prior_trunk` and its mean layer), trained as one net on cross-entropy: the generator's networks on
+    the task with nothing sampled and no encoder (its same-build baseline; the log-variance layer, which only
+    scales the noise, is left out)."""
+    task = keras.Input((N_TASK,), name="task")
+    mean = keras.layers.Dense(s.latent_dim, name="prior_mean")(prior_trunk(task, s))
+    return keras.Model(task, build_policy_net(s)([mean, task]), name=f"{s.name}_net")
 
 
 def build_supervised(s, hidden=(1024, 1024)):
@@ -313,7 +332,8 @@ def build(s, seed):
         nets = (build_encoder(s), build_policy_net(s)) + ((build_prior(s),) if s.prior == "learned" else ())
         return nets, *vae_step(s, *nets)
     if s.kind == "supervised":
-        nets = (build_supervised(s) if s.arch == "relu_mlp" else build_policy_net(s, latent=False),)
+        nets = (build_supervised(s) if s.arch == "relu_mlp" else build_prior_supervised(s) if s.prior == "learned"
+                else build_policy_net(s, latent=False),)
         return nets, *supervised_step(s, *nets)
     raise ValueError(f"unknown model kind {s.kind!r}")
 
@@ -376,14 +396,16 @@ def draw_actions(probs, rng):
     return np.minimum((u >= cdf).sum(axis=-1), N_ACTIONS - 1)
 
 
-def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent_dim=None):
+def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent_dim=None, noise_scale=1.0):
     """(n_tasks, n_per_task, 64) int8 sampled policies: one latent per sample; the
     deterministic head takes each state's argmax, the stochastic head draws each state's
-    action from the softmax once (a deterministic policy drawn from the stochastic one)."""
+    action from the softmax once (a deterministic policy drawn from the stochastic one).
+    ``noise_scale=0`` feeds z = 0, the prior's mean (of N(0, I), or of p(z | task) behind :func:`with_prior`),
+    with the same draws of the stochastic head."""
     rng = np.random.default_rng(seed)
     tasks = np.repeat(np.asarray(tasks, dtype=np.float32), n_per_task, axis=0)
     latent_dim = latent_dim or dict((t.name.split(":")[0], t.shape[-1]) for t in model.inputs).get("z", 1)
-    z = rng.standard_normal((len(tasks), latent_dim), dtype=np.float32)
+    z = noise_scale * rng.standard_normal((len(tasks), latent_dim), dtype=np.float32)
     probs = model_outputs(model, tasks, z)
     actions = probs.argmax(axis=-1) if head == "deterministic" else draw_actions(probs, rng)
     return actions.reshape(-1, n_per_task, N_STATES).astype(np.int8)
