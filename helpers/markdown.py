@@ -83,3 +83,21 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
         PHRASES[row["verdict"]].format(arm=row["arm"])
     return (f"{head}{means}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps ({row['endpoint']}, "
             f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")
+
+
+def tally(rows):
+    """The verdict words of comparison rows counted, most frequent first: "15 lower, 6 undetected, 1 higher"."""
+    return ", ".join(f"{n} {word}" for word, n in rows["verdict"].value_counts().items()) or "no comparison"
+
+
+def record_table(rows, keys, scale=1.0, digits=".3g"):
+    """Comparison records (rows of ``helpers.comparison.holm``) as a markdown table: the columns ``keys``, then the
+    difference with its interval, the maps, the test's (Holm) p and the verdict."""
+    signed = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
+    p = [p_text(r["p"] if pd.isna(r["Holm p"]) else r["Holm p"], raw=r["p"],
+                floor=None if pd.isna(r["p floor"]) else r["p floor"]) for _, r in rows.iterrows()]
+    shown = rows[list(keys)].assign(**{
+        "difference [95% interval]": [f"{signed(r['estimate'])} [{signed(r['low'])}, {signed(r['high'])}]"
+                                      for _, r in rows.iterrows()],
+        "maps": rows["maps"], "(Holm) p": p, "verdict": rows["verdict"]})
+    return frame_markdown(shown.set_index(keys[0]))

@@ -116,3 +116,15 @@ def test_a_reshaped_table_keeps_its_numbers_and_its_chain_back_to_the_run(tmp_pa
     assert not rs.followed(ran, str(csv), rs.ledger(results))
     with pytest.raises(ValueError, match="restore it from git"):
         rs.reshape("05_a2c_warm_start.ipynb", csv, {}, "again", results=results)
+
+
+def test_tally_counts_verdicts_and_record_table_shows_each_row_with_its_interval_and_p():
+    from helpers.markdown import record_table, tally
+
+    rows = cmp.holm(cmp.table([{**template, "arm": a, "p": p, "low": lo, "high": hi}
+                               for a, p, lo, hi in (("x", 1e-5, 0.05, 0.15), ("y", 0.5, -0.1, 0.2), ("z", 0.01, -0.3, -0.1))]))
+    assert tally(rows) == "1 higher, 1 undetected, 1 lower" and tally(rows.iloc[:0]) == "no comparison"
+    lines = record_table(rows, ["arm", "baseline"], scale=100).splitlines()
+    assert lines[0] == "| | baseline | difference [95% interval] | maps | (Holm) p | verdict |"
+    assert lines[2] == "| x | b | +10 [+5, +15] | 10 | ≤ 3e-05 | higher |"     # Holm's 3 x 1e-5, at the floor 2e-5
+    assert lines[3] == "| y | b | +10 [-10, +20] | 10 | 0.5 | undetected |"

@@ -134,10 +134,13 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
                                  trunks={"vin": dict(vin_k=2), "fcn": {}}, conv_families={"fcn": ["cvae"]})
     assert {k for k in settings if k.endswith("_fcn")} == {"cvae_fcn", "same_build_cvae_fcn"}
     assert {k for k in settings if k.endswith("_vin")} == {"cgan_det_vin", "cgan_stoch_vin", "cvae_vin", "cvae_prior_vin",
-                                                           "same_build_cgan_vin", "same_build_cvae_vin"}
+                                                           "same_build_cgan_vin", "same_build_cvae_vin",
+                                                           "same_build_cvae_prior_vin"}
     assert settings["cvae_prior"] == replace(settings["cvae"], name="cvae_prior", prior="learned")
-    assert cx.baseline_of("cvae_prior_vin") == "same_build_cvae_vin" and settings["cvae_vin"].prior == "standard"
-    for key in ("cvae", "cvae_vin", "cvae_prior", "cvae_prior_vin", "cgan_det", "cgan_stoch_vin"):
+    assert cx.baseline_of("cvae_prior_vin") == "same_build_cvae_prior_vin" and settings["cvae_vin"].prior == "standard"
+    assert settings["same_build_cvae_prior_vin"] == replace(settings["cvae_prior_vin"], name="same_build_cvae_prior_vin",
+                                                            kind="supervised", head="stochastic")   # the prior kept
+    for key in ("cvae", "cvae_vin", "cgan_det", "cgan_stoch_vin"):
         gen, base = settings[key], settings[cx.baseline_of(key)]
         assert base.kind == "supervised" and base.arch == gen.arch and base.trunk == gen.trunk
         assert (base.learning_rate, base.beta_1, base.iterations, base.batch_size) == \
@@ -149,20 +152,53 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
     assert cx.baseline_of("cgan_stoch") == cx.baseline_of("cgan_det") == "same_build_cgan"
     assert cx.baseline_of("vae") is None and settings["supervised"].arch == "relu_mlp"
     assert cx.source_name("same_build_cvae_vin", "deterministic") == "supervised, cVAE build [VIN] (argmax)"
+    assert cx.source_name("same_build_cvae_prior", "stochastic") == \
+        "supervised, cVAE build with the prior's trunk (sampled softmax)"
     with pytest.raises(ValueError, match="relu_mlp"):
         C.CondSettings(kind="cvae", arch="relu_mlp")
+
+
+@pytest.mark.parametrize("arch", ["mlp", "vin"])
+def test_a_learned_priors_same_build_baseline_is_its_prior_trunk_feeding_its_policy_net(data, arch):
+    from helpers.experiments.conditional import protocol as cx
+    maps, policies = data
+    settings = cx.model_settings(dict(SMALL, **CONV), {"cvae": dict(iterations=3)}, trunks={"vin": dict(vin_k=2)})
+    gen_s, base_s = settings[cx.model_key("cvae_prior", arch)], settings[cx.baseline_of(cx.model_key("cvae_prior", arch))]
+    (enc, dec, prior), _, _ = C.build(gen_s, 0)
+    (net,), _, _ = C.build(base_s, 0)
+    assert [t.name.split(":")[0] for t in net.inputs] == ["task"]
+    layers = {l.name for l in net.layers} | {l.name for l in net.layers[-1].layers}     # its policy net is the last layer
+    assert layers - {net.layers[-1].name} == ({l.name for l in prior.layers} | {l.name for l in dec.layers}) - {
+        "prior_log_var"}                                               # the prior's trunk and mean, and the decoder
+    log_var = prior.get_layer("prior_log_var").count_params()
+    assert net.count_params() == prior.count_params() - log_var + dec.count_params()
+    # the weights of the generator's prior and decoder in it: it gives the decoder's output at z = the prior's mean
+    for layer in prior.layers + dec.layers:
+        if layer.weights and layer.name != "prior_log_var":
+            (net.layers[-1] if layer in dec.layers else net).get_layer(layer.name).set_weights(layer.get_weights())
+    tasks = cd.task_planes(maps[:4])
+    mean = prior(tasks, training=False)[0].numpy()
+    np.testing.assert_allclose(net(tasks, training=False).numpy(), dec([mean, tasks], training=False).numpy(), atol=1e-6)
+    sampler = C.with_prior(dec, prior)                                  # and the generator with z at the prior's mean
+    assert np.array_equal(C.sample_policies(sampler, tasks, 3, seed=2, noise_scale=0.0),
+                          np.repeat(C.sample_policies(net, tasks, 1, seed=2), 3, axis=1))
+    fitted = C.fit(base_s, *arrays(maps, policies), seed=0)          # it trains as a supervised net
+    assert list(fitted.history.columns) == ["iteration", "recon_ce"] and np.isfinite(fitted.history["recon_ce"]).all()
 
 
 def test_the_stated_family_pairs_each_head_with_the_same_head_of_its_baseline_and_the_curve_keeps_order():
     import pandas as pd
     from helpers.experiments.conditional import protocol as cx
-    pairs = cx.comparisons(["cgan_det", "cgan_stoch_vin", "cvae", "vae", "same_build_cvae"], 800)
-    assert [(g, b) for _, g, b in pairs] == [
-        ("cGAN, deterministic head", "supervised, cGAN build (argmax)"),
-        ("cGAN (trained through samples) [VIN], stochastic head", "supervised, cGAN build [VIN] (sampled softmax)"),
-        ("cVAE, deterministic head", "supervised, cVAE build (argmax)"),
-        ("cVAE, stochastic head", "supervised, cVAE build (sampled softmax)")]
-    assert all(name.endswith(", 800 tasks") for name, _, _ in pairs) and len({n for n, _, _ in pairs}) == 4
+    pairs = cx.same_build_pairs(["cgan_det", "cgan_stoch_vin", "cvae", "vae", "same_build_cvae"])
+    assert pairs == [
+        ("cgan_det", "cGAN, deterministic head", "same_build_cgan", "supervised, cGAN build (argmax)"),
+        ("cgan_stoch_vin", "cGAN (trained through samples) [VIN], stochastic head", "same_build_cgan_vin",
+         "supervised, cGAN build [VIN] (sampled softmax)"),
+        ("cvae", "cVAE, deterministic head", "same_build_cvae", "supervised, cVAE build (argmax)"),
+        ("cvae", "cVAE, stochastic head", "same_build_cvae", "supervised, cVAE build (sampled softmax)")]
+    assert cx.sampling_pairs(["cvae", "cvae_prior_vin"]) == [
+        ("cvae_prior_vin", f"cVAE, learned prior [VIN], {h} head", "cvae_prior_vin",
+         f"cVAE, learned prior [VIN], {h} head, z at the prior's mean") for h in C.HEADS]
     table = pd.DataFrame({"source": ["a", "b", "a", "b"], "train tasks": [800, 800, 3200, 3200],
                           **{m: [0.1, 0.2, 0.3, 0.4] for m in ("solve alone", "solve alone low", "solve alone high")}})
     curve = cx.data_curve(table, ["b", "a"], metrics=("solve alone",))
@@ -184,8 +220,8 @@ def test_the_generators_in_use_are_each_familys_best_trunk_on_the_validation_map
     assert keys == {"cvae": "cvae_fcn", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_fcn"}
     prior = pd.DataFrame([("cvae_prior_vin", "cVAE, learned prior [VIN], deterministic head", 0.96, True)],
                          columns=labels.columns)                      # the learned-prior cVAE competes for the cVAE's role
-    keys = cx.in_use_keys(pd.concat([labels, prior], ignore_index=True))
-    assert keys == {"cvae": "cvae_prior_vin", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_vin"}
+    keys = cx.in_use_keys(pd.concat([labels, prior], ignore_index=True))   # and brings its own same-build baseline
+    assert keys == {"cvae": "cvae_prior_vin", "cgan": "cgan_det_vin", "supervised": "same_build_cvae_prior_vin"}
 
 
 def test_the_generators_in_use_round_trip_and_a_missing_choice_is_one_line(tmp_path):

@@ -185,44 +185,60 @@ def test_walk_outcomes_tell_solves_holes_loops_and_running_out():
     assert modes == {"failing samples": 4, "share hole": 0.25, "share loop": 0.5, "share out of steps": 0.25}
 
 
-def test_compare_and_holm_say_indistinguishable_unless_the_interval_excludes_zero():
+def test_compare_pairs_give_one_record_per_pair_with_its_family_endpoint_and_keys():
+    from helpers import comparison as cmp
+    from helpers.experiments.conditional import protocol as cx
+
     rng = np.random.default_rng(0)
     base = (rng.random(400) < 0.8).astype(float)
     better = np.maximum(base, (rng.random(400) < 0.5))   # solves every map base solves, and more
     same = base.copy()
     same[:10] = 1 - same[:10]                            # a few maps swapped either way
-    rows = [{"comparison": "better", **cm.compare(better, base, 500, 0, n_resamples=999)},
-            {"comparison": "same", **cm.compare(same, base, 500, 0, n_resamples=999)},
-            {"comparison": "worse", **cm.compare(base, better, 500, 0, n_resamples=999)}]
-    table = cm.with_holm(rows).set_index("comparison")
-    assert table.loc["better", "low"] > 0 and table.loc["worse", "high"] < 0
-    assert list(table["verdict"]) == ["higher", "indistinguishable", "lower"]
-    assert (table["holm p"] >= table["p"]).all() and table.loc["better", "holm p"] > table.loc["better", "p"]
-    assert table.loc["better", "difference"] == pytest.approx((better - base).mean())
-    with pytest.raises(ValueError, match="same maps"):
-        cm.compare(base, base[:10], 10, 0)
+    per_map = {(s, 80): pd.DataFrame({"solve alone": v}) for s, v in (("a", better), ("b", base), ("c", same))}
+    pairs = [("ka", "a", "kb", "b"), ("kc", "c", "kb", "b"), ("kb", "b", "ka", "a")]
+    family = "same-build, solve alone"
+    rows = cmp.holm(cmp.table(cx.compare_pairs(per_map, pairs, 80, "solve alone", family, n_boot=500, seed=0,
+                                               n_resamples=999, runs_per_map=10)))
+    assert list(rows.columns[:4]) == ["train tasks", "map set", "arm model", "baseline model"]
+    assert rows[["arm", "arm model", "baseline model", "train tasks", "map set"]].values.tolist() == [
+        ["a", "ka", "kb", 80, "held-out"], ["c", "kc", "kb", 80, "held-out"], ["b", "kb", "ka", 80, "held-out"]]
+    assert (rows["endpoint"] == cx.FAMILIES[family]).all() and (rows["runs per map"] == 10).all()
+    assert rows["verdict"].tolist() == ["higher", "undetected", "lower"]
+    assert rows["estimate"].iloc[0] == pytest.approx((better - base).mean()) and (rows["Holm p"] > rows["p"]).any()
+    five = {(s, 8): pd.DataFrame({"solve alone": v}) for s, v in (("a", np.ones(5)), ("b", np.zeros(5)))}
+    (r,) = cx.compare_pairs(five, pairs[:1], 8, "solve alone", family, n_boot=200, seed=0, n_resamples=999)
+    assert r["p"] == pytest.approx(2 / 32) and r["p floor"] == pytest.approx(2 / 32)   # 2^5 patterns, enumerated
 
 
-def test_holm_turns_a_lone_raw_success_indistinguishable_in_a_larger_family():
-    # an interval above 0 with raw p 0.02: "higher" alone, not among five tests (Holm p 0.1)
-    hit = {"comparison": "hit", "p": 0.02, "low": 0.01, "high": 0.05}
-    nulls = [{"comparison": f"null {i}", "p": 0.5, "low": -0.1, "high": 0.1} for i in range(4)]
-    assert cm.with_holm([hit])["verdict"].tolist() == ["higher"]
-    table = cm.with_holm([hit] + nulls).set_index("comparison")
-    assert table.loc["hit", "holm p"] == pytest.approx(0.1)
-    assert set(table["verdict"]) == {"indistinguishable"}
+def test_the_generation_goal_needs_the_interval_above_one_point_and_a_same_build_baseline():
+    from helpers.experiments.conditional import protocol as cx
+
+    rows = pd.DataFrame([  # a same-build row 2 points up whose interval reaches below +1 point, and a not same-build
+        dict(arm="g", baseline="b", **{"arm model": "cvae", "baseline model": "same_build_cvae", "Holm p": 0.001},
+             estimate=0.02, low=0.005, high=0.03),
+        dict(arm="h", baseline="c", **{"arm model": "cvae_prior_vin", "baseline model": "same_build_cvae_vin",
+                                       "Holm p": 0.028}, estimate=0.034, low=0.0113, high=0.056)])
+    assert cx.same_build(rows).tolist() == [True, False]
+    assert [cx.generation_verdict(r) for _, r in rows.iterrows()] == ["not met", "not judged"]
+    word, row = cx.generation_goal(rows)
+    assert (word, row["arm"]) == ("not met", "g")          # the margin is one point: +0.5 at the low end is not enough
+    assert cx.generation_goal(rows, margin=0.001)[0] == "met"
+    assert cx.generation_goal(rows.assign(low=[0.011, 0.0113]))[0] == "met"
+    assert cx.generation_goal(rows.assign(**{"Holm p": [0.06, 0.028]}))[0] == "not met"   # Holm p decides too
 
 
-def test_compare_floor_is_the_smallest_p_its_test_can_return():
-    # the sign-flip test flips every paired value, ties included: 5 maps are enumerated (2^5 patterns),
-    # 400 maps are resampled even when only 3 of them differ (a p below 2 / 2^3 is then possible)
-    five = cm.compare(np.ones(5), np.zeros(5), 200, 0, n_resamples=999)
-    assert five["p"] == pytest.approx(2 / 32) and five["floor"] == pytest.approx(2 / 32)
-    base = np.zeros(400)
-    moved = base.copy()
-    moved[:3] = 1.0
-    got = cm.compare(moved, base, 200, 0, n_resamples=999)
-    assert got["floor"] == pytest.approx(2 / 1000) and got["p"] >= got["floor"]
+def test_the_data_curve_figure_is_a_small_png_with_the_same_bytes_each_time(tmp_path):
+    from PIL import Image
+
+    from helpers.plots.conditional import write_data_curve
+
+    curve = pd.DataFrame([{"source": s, "train tasks": n, "metric": m, "mean": v, "low": v - 0.05, "high": v + 0.02}
+                          for s, off in (("gen", 0.0), ("base", 0.1)) for n, v in ((800, 0.8 - off), (3200, 0.9 - off))
+                          for m in ("solve alone", "any of k")])
+    a, b = (write_data_curve(curve, tmp_path / f"{x}.png", goals={"solve alone": 0.995}) for x in "ab")
+    assert a.read_bytes() == b.read_bytes() and a.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = Image.open(a).size
+    assert width <= 8 * 110 and height <= 4.5 * 110
 
 
 def test_overlap_counts_shared_maps_and_fixed_tie_break_is_one_policy():

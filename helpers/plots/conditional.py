@@ -1,6 +1,10 @@
 """Figures of notebook 06: sampled policies on held-out maps, and metrics against data size."""
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+
+from helpers.artifacts import atomic_path
+from helpers.paths import repo_path
 
 from helpers.env.frozenlake import tables_from_maps
 from helpers.plots.core import draw_policy
@@ -28,11 +32,12 @@ def draw_samples_on_maps(maps, samples, solved, map_ids, n_samples=2, max_steps=
     return fig
 
 
-def plot_data_curve(curve, goals=None):
+def plot_data_curve(curve, goals=None, fig=None):
     """One panel per metric: mean and bootstrap interval against training tasks, one line per source.
-    ``goals``: optional {metric: level} drawn as dashed lines."""
+    ``goals``: optional {metric: level} drawn as dashed lines; ``fig``: draw on it (default: a new pyplot figure)."""
     metrics = list(dict.fromkeys(curve["metric"]))
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.6), squeeze=False)
+    fig = fig or plt.figure(figsize=(4.6 * len(metrics), 3.6))
+    axes = fig.subplots(1, len(metrics), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         part = curve[curve["metric"] == metric]
         for source, rows in part.groupby("source", sort=False):
@@ -49,3 +54,13 @@ def plot_data_curve(curve, goals=None):
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def write_data_curve(curve, path, metric="solve alone", goals=None):
+    """``metric`` of the data curve (:func:`plot_data_curve`'s panel) as a PNG at ``path`` (repository-relative or
+    absolute), drawn by Agg off pyplot at 110 dpi with no software stamp, so the same table gives the same bytes."""
+    fig = plot_data_curve(curve[curve["metric"] == metric], goals, Figure(figsize=(7, 4.2)))
+    fig.axes[0].set_title(f"{metric} on the held-out maps, mean and 95% map-bootstrap interval")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
+    return repo_path(path)

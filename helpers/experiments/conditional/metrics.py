@@ -18,15 +18,14 @@ Every source gives ``k`` policies per held-out map, an (m, k, 64) integer array.
 * **distinct solving routes**: how many different S -> G state sequences the solving
   policies among the k follow (0 if none solves).
 
-Intervals are percentile bootstraps over maps. Two sources on the same maps are compared by their
-paired per-map difference (:func:`compare`): its map-bootstrap interval, a sign-flip p-value, Holm over
-the stated family. How a walk from S ends (:func:`walk_outcomes`): it solves, enters a hole, loops
-(comes back to a state it visited, a wall bump included) or runs out of steps.
+Intervals are percentile bootstraps over maps; two sources on the same maps are compared by
+:mod:`helpers.comparison` on these per-map values (``protocol.compare_pairs``). How a walk from S ends
+(:func:`walk_outcomes`): it solves, enters a hole, loops (comes back to a state it visited, a wall bump
+included) or runs out of steps.
 """
 import numpy as np
 import pandas as pd
 
-from helpers import stats
 from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, edge_states
@@ -208,30 +207,3 @@ def failure_modes(outcomes):
     n = max(len(failing), 1)
     return {"failing samples": int(len(failing)),
             **{f"share {o}": float((failing == i).sum() / n) for i, o in enumerate(OUTCOMES) if i}}
-
-
-VERDICTS = ("higher", "lower", "indistinguishable")
-
-
-def compare(a, b, n_boot, seed, n_resamples=99_999):
-    """The paired per-map difference a - b (two (m,) arrays on the same maps): {difference, low, high
-    (map bootstrap), p (sign-flip), floor (the smallest p the test can give)}."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if a.shape != b.shape:
-        raise ValueError(f"paired per-map values differ in shape {a.shape} and {b.shape}: score both on the same maps")
-    est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
-    test = stats.sign_flip_test(a, b, n_resamples=n_resamples, seed=seed)
-    return {"difference": est.estimate, "low": est.low, "high": est.high, "p": test.pvalue,
-            "floor": stats.sign_flip_floor(len(a), n_resamples)}
-
-
-def with_holm(rows, alpha=0.05):
-    """Comparison rows (dicts with a unique 'comparison' name and 'p') as a table with the Holm p over
-    all of them (the family) and a verdict: 'higher' / 'lower' only when the interval excludes 0 and
-    Holm p < alpha, else 'indistinguishable'."""
-    table = pd.DataFrame(rows)
-    table["holm p"] = stats.adjust(dict(zip(table["comparison"], table["p"])), table["comparison"]).to_numpy()
-    sure = table["holm p"] < alpha
-    table["verdict"] = np.where(sure & (table["low"] > 0), "higher",
-                                np.where(sure & (table["high"] < 0), "lower", "indistinguishable"))
-    return table

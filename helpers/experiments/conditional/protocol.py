@@ -1,6 +1,7 @@
 """The reusable steps of notebook 06's protocol: the settings, training, saving and sampling of each
-generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the data
-curve and the display of the metrics table. The notebook holds the loops over them."""
+generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the comparison
+families (:data:`FAMILIES`, records of :mod:`helpers.comparison`) and the generation goal, the data curve
+and the display of the metrics table. The notebook holds the loops over them."""
 import tempfile
 import time
 from contextlib import contextmanager
@@ -10,23 +11,29 @@ from typing import Callable, NamedTuple
 
 import pandas as pd
 
+from helpers import comparison as cmp
+from helpers.artifacts import load_csv
 from helpers.generators import conditional as C
 from helpers.generators.gans import load_generator, save_generator
 from helpers.experiments.conditional import data as cd
 from helpers.experiments.conditional import metrics as cm
+from helpers.markdown import claim, frame_markdown, record_table
 from helpers.paths import repo_path
 
 GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior", "vae")
 CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior")
-# the same-build supervised baseline of each conditional family: its policy net with the latent and the
-# adversary (or the encoder) removed, trained on cross-entropy only with the same optimiser and budget
+# the same-build supervised baseline of each conditional family: its networks on the task with the latent and
+# the adversary (or the encoder) removed, trained on cross-entropy only with the same optimiser and budget; a
+# learned prior's trunk is part of them (it feeds z to the policy net: C.build_prior_supervised)
 SAME_BUILD = {"cgan_det": "same_build_cgan", "cgan_stoch": "same_build_cgan", "cvae": "same_build_cvae",
-              "cvae_prior": "same_build_cvae"}   # the learned prior is not part of the policy net
+              "cvae_prior": "same_build_cvae_prior"}
+SUPERVISED = ("supervised", *dict.fromkeys(SAME_BUILD.values()))
+MEAN_Z = ("cvae_prior",)   # families also scored with z at the prior's mean (nothing sampled; no training)
 LABELS = {
     "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE",
     "cvae_prior": "cVAE, learned prior", "vae": "VAE (unconditional)",
     "supervised": "supervised 2x1024 ReLU MLP", "same_build_cgan": "supervised, cGAN build",
-    "same_build_cvae": "supervised, cVAE build",
+    "same_build_cvae": "supervised, cVAE build", "same_build_cvae_prior": "supervised, cVAE build with the prior's trunk",
 }
 TRUNKS = {"mlp": "", "fcn": " [FCN]", "vin": " [VIN]"}
 
@@ -201,34 +208,80 @@ def heads_of(key):
     return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(split_key(key)[0], C.HEADS)
 
 
-def source_name(key, head):
-    """The metrics table's name of a model's samples through one head ("cVAE [VIN], deterministic head")."""
+def source_name(key, head, mean_z=False):
+    """The metrics table's name of a model's samples through one head ("cVAE [VIN], deterministic head"), or
+    with z at the prior's mean (``mean_z``)."""
     family, arch = split_key(key)
     label = LABELS[family] + TRUNKS[arch]
-    if family in ("supervised", "same_build_cgan", "same_build_cvae"):
+    if family in SUPERVISED:
         return f"{label} ({'argmax' if head == 'deterministic' else 'sampled softmax'})"
-    return f"{label}, {head} head"
+    return f"{label}, {head} head" + (", z at the prior's mean" if mean_z else "")
 
 
-def model_samples(fitted, key, maps, k, seed):
-    """{source name: (m, k, 64) samples} of one fitted model, one entry per head."""
+def model_samples(fitted, key, maps, k, seed, mean_z=False):
+    """{source name: (m, k, 64) samples} of one fitted model, one entry per head; ``mean_z``: also each head
+    with z at the prior's mean, for the families of :data:`MEAN_Z`."""
     tasks = cd.task_planes(maps)
-    return {source_name(key, h): C.sample_policies(fitted.generator, tasks, k, seed, head=h) for h in heads_of(key)}
+    zs = (False, True) if mean_z and split_key(key)[0] in MEAN_Z else (False,)
+    return {source_name(key, h, m): C.sample_policies(fitted.generator, tasks, k, seed, head=h, noise_scale=float(not m))
+            for m in zs for h in heads_of(key)}
 
 
-def comparisons(keys, size):
-    """The stated family of "generator vs baseline" comparisons of the generators ``keys`` at one size:
-    [(name, generator source, baseline source)], each generator head against the same head of its
-    same-build baseline."""
-    out = []
-    for key in keys:
-        base = baseline_of(key)
-        if base is None:
-            continue
-        for h in heads_of(key):
-            gen = source_name(key, h)
-            out.append((f"{gen} - {source_name(base, h)}, {size} tasks", gen, source_name(base, h)))
-    return out
+FAMILIES = {  # notebook 06's comparison families and the endpoint each was declared as
+    "same-build, solve alone": "primary",
+    "what generation adds": "secondary",
+    "against the 2x1024 ReLU MLP, solve alone": "secondary",
+    "confirmation maps, solve alone": "primary",
+    "what sampling z costs, solve alone": "exploratory",   # added after the outside check of the learned prior
+}
+BY_DESIGN = ("against the 2x1024 ReLU MLP, solve alone", "what sampling z costs, solve alone")  # another build, as declared
+GOAL_MARGIN = 0.01   # the generation goal: a generator beats its same-build baseline by one point of solve alone
+
+
+def same_build_pairs(keys):
+    """[(arm model, arm source, baseline model, baseline source)]: each head of each conditional generator of
+    ``keys`` against the same head of its same-build baseline."""
+    return [(k, source_name(k, h), baseline_of(k), source_name(baseline_of(k), h))
+            for k in keys if baseline_of(k) for h in heads_of(k)]
+
+
+def sampling_pairs(keys):
+    """[(model, source, model, source with z at the prior's mean)] of each head of the :data:`MEAN_Z` models."""
+    return [(k, source_name(k, h), k, source_name(k, h, mean_z=True))
+            for k in keys if split_key(k)[0] in MEAN_Z for h in heads_of(k)]
+
+
+def compare_pairs(per_map, pairs, size, outcome, family, map_set="held-out", **options):
+    """The records (:func:`helpers.comparison.paired`, endpoint from :data:`FAMILIES`) of ``pairs`` (as
+    :func:`same_build_pairs`) on ``outcome`` of the per-map tables ``per_map[(source, size)]``; ``options``:
+    n_boot, seed, n_resamples, runs_per_map."""
+    return [cmp.paired(per_map[(a, size)][outcome], per_map[(b, size)][outcome], outcome=outcome, arm=a, baseline=b,
+                       family=family, endpoint=FAMILIES[family], **options, **{"train tasks": size, "map set": map_set,
+                                                                              "arm model": am, "baseline model": bm})
+            for am, a, bm, b in pairs]
+
+
+def same_build(rows):
+    """Per comparison row: whether its baseline model is its arm model's same-build baseline (:func:`baseline_of`)."""
+    return pd.Series([baseline_of(a) == b for a, b in zip(rows["arm model"], rows["baseline model"])], index=rows.index,
+                     dtype=bool)
+
+
+def generation_verdict(row, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
+    """The generation goal on one row of the primary family: "met" when its interval lies above ``margin`` and its
+    Holm p < ``alpha``, else "not met"; "not judged" when its baseline is not the generator's same build."""
+    if baseline_of(row["arm model"]) != row["baseline model"]:
+        return "not judged"
+    return "met" if cmp.verdict(row["low"], row["high"], row["Holm p"], alpha, margin) == "higher" else "not met"
+
+
+def generation_goal(rows, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
+    """The generation goal over the rows of the primary family: ("met" if a row is (:func:`generation_verdict`),
+    else "not met"; the row it is decided on: the met row, else the judged row, of the largest estimate)."""
+    words = pd.Series([generation_verdict(r, margin, alpha) for _, r in rows.iterrows()], index=rows.index, dtype=object)
+    met = rows[words == "met"]
+    return ("met" if len(met) else "not met"), (met if len(met) else rows[words != "not judged"]).sort_values(
+        "estimate").iloc[-1]
 
 
 class Baseline(NamedTuple):
@@ -263,6 +316,49 @@ def data_curve(table, sources, metrics=("solve alone", "any of k", "distinct sol
         ["order", "train tasks"], kind="stable")
     return pd.DataFrame([{"source": r["source"], "train tasks": int(r["train tasks"]), "metric": m, "mean": r[m],
                           "low": r[f"{m} low"], "high": r[f"{m} high"]} for _, r in part.iterrows() for m in metrics])
+
+
+TABLES = ("metrics", "goals", "comparisons", "data_curve", "failures", "confirmation", "overlap", "labels", "sizing")
+
+
+def saved_tables(results_dir):
+    """{name: the table 06_conditional_<name>.csv of ``results_dir``} over :data:`TABLES`, the comparisons with
+    "same build": whether the row's baseline is its arm's same build (True for the :data:`BY_DESIGN` families)."""
+    t = {name: load_csv(f"{results_dir}/06_conditional_{name}.csv") for name in TABLES}
+    t["comparisons"]["same build"] = same_build(t["comparisons"]) | t["comparisons"]["family"].isin(BY_DESIGN)
+    return t
+
+
+def says(rows):
+    """The sentences (:func:`helpers.markdown.claim`) of comparison rows of :func:`saved_tables`: shares in points,
+    routes in routes; a row whose baseline is not the generator's same build is marked withdrawn."""
+    units = lambda r: dict(digits=".2f", unit=" routes") if r["outcome"] == "distinct solving routes" else dict(  # noqa: E731
+        scale=100, digits=".1f", unit=" points")
+    return " ".join(claim(r, **units(r)) + ("" if r["same build"] else " Its baseline is not of the same build: withdrawn "
+                                            "until the same-build control runs.") for _, r in rows.iterrows())
+
+
+def findings_tables(t):
+    """The (title, markdown) tables of notebook 06's findings from :func:`saved_tables`."""
+    curve, n = t["data_curve"], int(t["overlap"].set_index("maps").loc["held-out", "n"])
+    curve = curve.assign(value=[f"{a:.3f} [{lo:.3f}, {hi:.3f}]" for a, lo, hi in zip(curve["mean"], curve["low"], curve["high"])])
+    shown = display_table(t["metrics"], ("solve alone", "any of k", "safe states", "diversity", "distinct solving routes"))
+    shown.insert(0, "targets", t["metrics"]["targets"].to_numpy())
+    return [
+        (f"Metrics per source on {n} held-out maps: mean [95% bootstrap interval over maps], solve = reach G from S within "
+         f"{cm.MAX_STEPS} steps", frame_markdown(shown.reset_index().set_index("source"))),
+        ("Paired per-map differences, arm - baseline (shares, or routes), Holm within each family", record_table(
+            t["comparisons"], ["arm", "baseline", "family", "outcome", "train tasks", "map set", "same build"], digits=".3f")),
+        ("The goals", frame_markdown(t["goals"].set_index("goal"), floatfmt=".4f")),
+        ("The confirmation maps: mean [95% bootstrap interval over maps]", frame_markdown(display_table(
+            t["confirmation"], ("solve alone", "any of k", "distinct solving routes")).reset_index().set_index("source"))),
+        ("How failing samples end (shares of the failing samples)", frame_markdown(t["failures"].set_index("source"), floatfmt=".3f")),
+        ("Tie-break rule of the training targets: validation solve alone", frame_markdown(t["labels"].set_index("source"), floatfmt=".3f")),
+        ("Conv trunk sizes: validation solve alone of the cVAE-build supervised net",
+         frame_markdown(t["sizing"].drop(columns="ms per iteration").set_index("trunk"), floatfmt=".3f")),
+        ("Data curve: mean [95% interval] against training tasks", frame_markdown(curve.assign(
+            row=curve["source"] + ": " + curve["metric"]).pivot_table(index="row", columns="train tasks", values="value",
+                                                                       aggfunc="first", sort=False).rename_axis(None)))]
 
 
 def display_table(table, metrics=cm.METRICS):
