@@ -182,7 +182,6 @@ def test_verdict_words_against_each_baseline_are_computed_from_the_numbers():
                                 {"m": "higher", "n": "lower"})
     assert table.loc["m", ["better when", "GAN vs resample", "GAN vs independent"]].tolist() == ["higher", "better", "better"]
     assert table.loc["n", ["GAN vs resample", "GAN vs independent"]].tolist() == ["worse", "better"]
-    assert gm.metrics_where(table, "GAN", "better", "independent") == ["m", "n"]
     assert gm.comparison_table(table[["GAN", "resample", "independent", "training data"]], {"m": "higher"}).equals(
         gm.comparison_table(table[["GAN", "resample", "independent", "training data"]].to_dict(), {"m": "higher"}))
 

@@ -296,11 +296,6 @@ def comparison_table(summaries, better, gans=("GAN",), baselines=BASELINES):
     return out
 
 
-def metrics_where(table, gan, word, baseline):
-    """The metrics (index of ``table``) on which ``gan``'s word against ``baseline`` is ``word``."""
-    return list(table.index[table[f"{gan} vs {baseline}"] == word])
-
-
 def seed_comparison(x, y):
     """Mean of ``x`` minus mean of ``y``, two independent sets of training runs (one value per GAN seed):
     {x runs, y runs, x mean, y mean, estimate, low, high (Welch's 95% interval), p (exact permutation test over
