@@ -167,9 +167,9 @@ def test_a_learned_priors_same_build_baseline_is_its_prior_trunk_feeding_its_pol
     (enc, dec, prior), _, _ = C.build(gen_s, 0)
     (net,), _, _ = C.build(base_s, 0)
     assert [t.name.split(":")[0] for t in net.inputs] == ["task"]
-    layers = {l.name for l in net.layers} | {l.name for l in net.layers[-1].layers}     # its policy net is the last layer
-    assert layers - {net.layers[-1].name} == ({l.name for l in prior.layers} | {l.name for l in dec.layers}) - {
-        "prior_log_var"}                                               # the prior's trunk and mean, and the decoder
+    names = lambda model: {layer.name for layer in model.layers}  # noqa: E731
+    # the prior's trunk and mean, and the decoder (the last layer, nested)
+    assert names(net) - {net.layers[-1].name} | names(net.layers[-1]) == (names(prior) | names(dec)) - {"prior_log_var"}
     log_var = prior.get_layer("prior_log_var").count_params()
     assert net.count_params() == prior.count_params() - log_var + dec.count_params()
     # the weights of the generator's prior and decoder in it: it gives the decoder's output at z = the prior's mean
