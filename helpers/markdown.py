@@ -119,3 +119,21 @@ def record_markdown(table, outcomes=None, digits=".4g"):
     rows = table if outcomes is None else table[table.outcome.isin(outcomes)]
     shown = rows.set_index("outcome")[[c for c in rows.columns if c not in RECORD] + RECORD_SHOWN]
     return frame_markdown(shown.astype(object).where(shown.notna(), ""), digits)
+
+
+def tally(rows):
+    """The verdict words of comparison rows counted, most frequent first: "15 lower, 6 undetected, 1 higher"."""
+    return ", ".join(f"{n} {word}" for word, n in rows["verdict"].value_counts().items()) or "no comparison"
+
+
+def record_table(rows, keys, scale=1.0, digits=".3g"):
+    """Comparison records (rows of ``helpers.comparison.holm``) as a markdown table: the columns ``keys``, then the
+    difference with its interval, the maps, the test's (Holm) p and the verdict."""
+    signed = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
+    p = [p_text(r["p"] if pd.isna(r["Holm p"]) else r["Holm p"], raw=r["p"],
+                floor=None if pd.isna(r["p floor"]) else r["p floor"]) for _, r in rows.iterrows()]
+    shown = rows[list(keys)].assign(**{
+        "difference [95% interval]": [f"{signed(r['estimate'])} [{signed(r['low'])}, {signed(r['high'])}]"
+                                      for _, r in rows.iterrows()],
+        "maps": rows["maps"], "(Holm) p": p, "verdict": rows["verdict"]})
+    return frame_markdown(shown.set_index(keys[0]))
