@@ -328,22 +328,6 @@ def test_resampling_is_swept_at_the_plain_priors_beta_over_the_patiences_only():
     assert "prior_resample" not in set(sweep_grid([0.1, 1.0], [100], [0.01]).channel)   # not crossed with the betas
 
 
-def test_generation_tests_pair_only_the_maps_and_reps_both_arms_ran():
-    import pandas as pd
-
-    from helpers.experiments.a2c.channels import generation_tests
-
-    rows = [dict(setting="s", arm="a", map=m, rep=r, episodes=5 + m, solved=True, diverged=False)
-            for m in range(6) for r in range(3)]                      # arm a: 6 maps x 3 reps
-    rows += [dict(setting="s", arm="b", map=m, rep=0, episodes=30, solved=m % 2 == 0, diverged=False)
-             for m in range(4)]                                       # arm b: the first 4 maps x 1 rep
-    table = generation_tests(pd.DataFrame(rows), [1, 2, 3, 5], "a", "b", ["solved"], 30, 200, 0)
-    r = table.iloc[0]
-    assert (r.maps, r["runs per map"]) == (3, 1)                      # maps 1, 2, 3; rep 0
-    assert r["a mean"] == 1.0 and r["b mean"] == pytest.approx(1 / 3) and r.difference == pytest.approx(2 / 3)
-    assert generation_tests(pd.DataFrame(rows), [5], "a", "b", ["solved"], 30, 200, 0).empty   # no shared map
-
-
 # ----------------------------------------------------------------------------- resampling the warm policy
 def test_goal_distances_are_the_shortest_path_lengths_of_the_conditional_targets():
     from helpers.experiments.conditional.data import UNREACHABLE, goal_distances
@@ -430,3 +414,219 @@ def test_the_pool_is_used_only_with_a_patience_and_its_first_row_alone_is_the_pl
         assert kl_end[i] == pytest.approx(channels.warm_kl(params[i], pool[i, moves[i] % 3]), rel=1e-12)
     with pytest.raises(ValueError, match=r"warm_policies has shape \(4, 64, 3\)"):
         train_a2c(tables_from_maps(maps), np.arange(4), st, pool.transpose(0, 2, 1))
+
+
+# ----------------------------------------------------------------------------- notebook 09's analysis
+def protocol_runs(arms, setting="s"):
+    """A runs table: {arm: (channel, source, solved (maps, reps), warm_policy_solves (maps, reps) or None)};
+    a solved run took 5 episodes, an unsolved one the cap (30)."""
+    import pandas as pd
+
+    rows = []
+    for arm, (channel, source, solved, alone) in arms.items():
+        solved = np.asarray(solved, bool)
+        alone = np.zeros_like(solved) if alone is None else np.asarray(alone, bool)
+        rows += [dict(setting=setting, map=m, arm=arm, channel=channel, source=source, rep=r, run_seed=10 * m + r,
+                      episodes=5 if solved[m, r] else 30, stopped_at=5 if solved[m, r] else 30, solved=solved[m, r],
+                      diverged=False, warm_policy_solves=alone[m, r], kl_end=float(m))
+                 for m in range(solved.shape[0]) for r in range(solved.shape[1])]
+    return pd.DataFrame(rows)
+
+
+def test_channel_tests_take_the_arm_minus_standard_and_keep_declared_endpoints_in_their_family():
+    from helpers.experiments.a2c.channels import channel_tests
+
+    standard = [[0, 0], [1, 0], [0, 0], [0, 1], [0, 0]]
+    runs = protocol_runs({"standard": ("-", "-", standard, None),
+                          "prior: cvae": ("prior", "cvae", np.ones((5, 2)), None),
+                          "prior: random": ("prior", "random", standard, None)})
+    t = channel_tests(runs, 30, ["solved", "rmst"], {("s", "prior: cvae", "solved"), ("s", "prior: random", "solved")},
+                      200, 0).set_index(["arm", "outcome"])
+    r = t.loc[("prior: cvae", "solved rate")]
+    assert (r.baseline, r["arm mean"], r["baseline mean"], r.maps, r["runs per map"]) == ("standard", 1.0, 0.2, 5, 2)
+    assert r.estimate == pytest.approx(0.8) and r.low > 0 and r.verdict == "undetected"
+    assert r.p == pytest.approx(2 / 32) and r["p floor"] == pytest.approx(2 / 32)
+    assert r["Holm p"] == pytest.approx(2 * 2 / 32)   # Holm over the two primary tests (the other: p 1)
+    assert t.loc[("prior: cvae", "restricted mean episodes-to-solve"), "estimate"] == pytest.approx(-20)   # 5 - 25
+    same = t.loc[("prior: random", "solved rate")]   # declared: primary whatever its data
+    assert (same.family, same.endpoint, same.verdict) == ("primary", "primary", "identical")
+    undeclared = t.loc[("prior: random", "restricted mean episodes-to-solve")]   # no evidence: in no family
+    assert (undeclared.family, undeclared.endpoint) == ("", "secondary") and np.isnan(undeclared["Holm p"])
+    assert t.loc[("prior: cvae", "restricted mean episodes-to-solve"), "family"] == "secondary"
+
+
+def test_the_decayed_prior_runs_with_its_own_chosen_weight_not_the_plain_priors():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import channel_changes, chosen_channel_weights
+
+    chosen = pd.DataFrame([dict(setting="s", channel="prior", beta=1.0, decay_episodes=0, patience=0),
+                           dict(setting="s", channel="prior_decay", beta=3.0, decay_episodes=300, patience=0),
+                           dict(setting="s", channel="prior_resample", beta=0.3, decay_episodes=0, patience=10),
+                           dict(setting="t", channel="prior", beta=9.0, decay_episodes=0, patience=0),
+                           dict(setting="t", channel="prior_decay", beta=9.0, decay_episodes=100, patience=0),
+                           dict(setting="t", channel="prior_resample", beta=9.0, decay_episodes=0, patience=30)])
+    w = chosen_channel_weights(chosen, "s", rho_bar=1.0, c_bar=1.0, distil_steps=5, distil_lr=0.3, prior_every=1)
+    assert channel_changes("prior_decay", w) == dict(warm_start=0, prior_beta=3.0, prior_episodes=300, prior_every=1)
+    assert channel_changes("prior", w)["prior_beta"] == 1.0
+    assert channel_changes("prior_resample", w) == dict(warm_start=0, prior_beta=0.3, resample_patience=10,
+                                                        prior_every=1)
+
+
+def test_kept_counts_only_the_runs_whose_warm_policy_solves_alone():
+    from helpers.experiments.a2c.channels import kept
+
+    runs = protocol_runs({"prior: cvae": ("prior", "cvae", [[1, 0, 0], [1, 1, 0]], [[1, 1, 0], [1, 0, 0]])})
+    k = kept(runs).iloc[0]
+    assert (k.runs, k.learner_solves) == (3, pytest.approx(2 / 3))   # alone: (0,0) solved, (0,1) not, (1,0) solved
+    assert k.median_kl_at_stop == 0.0                                 # kl_end = map index: maps 0, 0, 1
+
+
+def test_uptake_curves_keep_a_stopped_runs_last_kl():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import uptake_curves
+
+    runs = pd.DataFrame(dict(setting="s", channel="prior", source="cvae", arm="prior: cvae", stopped_at=[8, 12, 3]))
+    kl = np.array([[1.0, 0.5, np.nan], [2.0, 1.0, 0.2], [4.0, np.nan, np.nan]])   # recorded before episodes 0, 5, 10
+    c = uptake_curves(kl, runs, 5)
+    np.testing.assert_allclose(c["mean KL"], [7 / 3, 5.5 / 3, 4.7 / 3])
+    np.testing.assert_allclose(c["median KL"], [2.0, 1.0, 0.5])
+    np.testing.assert_allclose(c.running, [1.0, 2 / 3, 1 / 3])
+
+
+def test_solves_alone_follows_each_policy_on_its_own_map():
+    from helpers.env.policies import reaches_goal
+    from helpers.experiments.a2c.channels import solves_alone
+    from helpers.experiments.conditional.data import optimal_policies
+
+    maps = np.stack([generate_map("bottom", 50), generate_map("top", 51)])
+    best = optimal_policies(maps, 0).astype(np.int64)
+    assert not reaches_goal(best[::-1], tables_from_maps(maps), 40).any()   # each map's policy fails on the other
+    policies = np.stack([np.stack([best[0], best[1]]), np.stack([best[1], best[1]])])   # (2 maps, 2 reps, 64)
+    np.testing.assert_array_equal(solves_alone(policies, maps, 40), [[True, False], [True, True]])
+
+
+def test_tests_on_map_sets_pair_only_the_maps_and_reps_both_arms_ran():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import tests_on_map_sets
+
+    rows = [dict(setting="s", arm="a", map=m, rep=r, episodes=5 + m, solved=True, diverged=False)
+            for m in range(6) for r in range(3)]                      # arm a: 6 maps x 3 reps
+    rows += [dict(setting="s", arm="b", map=m, rep=0, episodes=30, solved=m % 2 == 0, diverged=False)
+             for m in range(4)]                                       # arm b: the first 4 maps x 1 rep
+    r = tests_on_map_sets(pd.DataFrame(rows), [("x", [1, 2, 3, 5], "a", "b")], ["solved"], 30, 200, 0, "f").iloc[0]
+    assert (r["maps"], r["runs per map"], r["arm"], r["baseline"]) == (3, 1, "a", "b")   # maps 1, 2, 3; rep 0
+    assert r["arm mean"] == 1.0 and r["baseline mean"] == pytest.approx(1 / 3) and r["estimate"] == pytest.approx(2 / 3)
+    assert tests_on_map_sets(pd.DataFrame(rows), [("x", [5], "a", "b")], ["solved"], 30, 200, 0, "f").empty
+
+
+def test_tests_on_map_sets_apply_holm_over_the_whole_table():
+    from helpers.experiments.a2c.channels import tests_on_map_sets
+
+    runs = protocol_runs({"a": ("prior", "cvae", np.ones((11, 1)), None),
+                          "b": ("prior", "supervised", np.zeros((11, 1)), None)})
+    sets = [("five maps", np.arange(5), "a", "b"), ("six maps", np.arange(5, 11), "a", "b")]
+    t = tests_on_map_sets(runs, sets, ["solved"], 30, 200, 0, family="f")
+    assert t["maps of"].tolist() == ["five maps", "six maps"] and t.p.tolist() == pytest.approx([2 / 32, 2 / 64])
+    assert t["Holm p"].tolist() == pytest.approx([2 / 32, 2 / 32])   # per set, Holm would leave 2/64
+    assert list(tests_on_map_sets(runs, [("none", [0], "a", "b")], ["solved"], 30, 200, 0, family="f").columns) == \
+        list(t.columns)
+
+
+def test_learning_tests_compare_each_arm_with_its_warm_policy_alone_and_rescues_on_the_same_seeds():
+    from helpers.experiments.a2c.channels import KEPT_ALONE, RESCUED, WARM_ALONE, learning_tests
+
+    alone = [[1, 0], [1, 0], [0, 0], [1, 1]]
+    runs = protocol_runs({"standard": ("-", "-", [[0, 1], [0, 0], [1, 0], [0, 0]], None),
+                          "prior: cvae": ("prior", "cvae", [[1, 1], [1, 0], [0, 1], [1, 1]], alone)})
+    t = learning_tests(runs, ["prior: cvae"], "standard", 200, 0).set_index("outcome")
+    vs_alone = t.loc["solved rate"]
+    assert (vs_alone.baseline, vs_alone["arm mean"], vs_alone["baseline mean"]) == (WARM_ALONE, 0.75, 0.5)
+    assert vs_alone.estimate == pytest.approx(0.25) and vs_alone.endpoint == "exploratory"
+    rescue = t.loc[RESCUED]   # runs (0,1), (1,1), (2,0), (2,1): maps 0, 1, 2
+    assert (rescue.baseline, rescue.maps, rescue["runs per map"]) == ("standard", 3, 1)
+    assert rescue["arm mean"] == pytest.approx(1.5 / 3) and rescue["baseline mean"] == pytest.approx(1.5 / 3)
+    kept = t.loc[KEPT_ALONE]     # runs (0,0), (1,0), (3,0), (3,1): maps 0, 1, 3
+    assert kept["arm mean"] == 1.0 and kept["baseline mean"] == 0.0 and kept.maps == 3
+    even = protocol_runs({"prior: cvae": ("prior", "cvae", np.arange(20).reshape(2, 10) % 10 < [[7], [9]],
+                                          np.ones((2, 10)) * (np.arange(10) < 8)), "standard": ("-", "-", np.zeros((2, 10)), None)})
+    assert learning_tests(even, ["prior: cvae"], "standard", 200, 0).estimate.iloc[0] == 0.0   # 0.7 - 0.8 + 0.9 - 0.8
+
+
+def test_the_decay_reached_counts_the_runs_that_play_past_the_chosen_decay_length():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import decay_reached
+
+    runs = pd.DataFrame(dict(setting=["s"] * 3 + ["t"], arm="prior_decay: cvae", channel="prior_decay",
+                             stopped_at=[5, 300, 1000, 12]))
+    chosen = pd.DataFrame(dict(setting=["s", "t", "s"], channel=["prior_decay", "prior_decay", "prior"],
+                               decay_episodes=[300, 10, 0]))
+    d = decay_reached(runs, chosen).set_index("setting")
+    assert d.loc["s", ["runs", "reached", "decay_episodes", "median_stop", "beta_left"]].tolist() == [3, 1, 300, 300, 0]
+    assert d.loc["t", "reached"] == 1 and d.loc["t", "beta_left"] == 0   # stopped past its length: no beta left
+
+
+@pytest.mark.parametrize("verdicts, goal", [(["met", "met"], "met"), (["met", "not met"], "not met"),
+                                            (["met", "undecided"], "undecided"), ([], "undecided"),
+                                            (["not met", "undecided"], "not met")])
+def test_a_goal_is_met_only_when_it_is_met_in_every_setting(verdicts, goal):
+    from helpers.experiments.a2c.channels import in_every
+
+    assert in_every(verdicts) == goal
+
+
+def test_the_speed_goal_needs_a_tenth_of_standards_episodes_below_its_holm_threshold():
+    from helpers.experiments.a2c.channels import speed_goal
+
+    row = {"arm mean": 20.0, "baseline mean": 900.0, "Holm p": 0.004, "high": -800.0}
+    assert speed_goal(row) == "met"
+    assert speed_goal({**row, "arm mean": 91.0}) == "not met" and speed_goal({**row, "Holm p": 0.02}) == "not met"
+
+
+def test_best_cells_pick_the_highest_solved_rate_ties_to_the_fewer_episodes():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import best_cells
+
+    rows = [dict(setting="s", arm=a, family="primary", outcome=o, **{"arm mean": v})
+            for a, solved, rmst in (("x", 0.9, 10.0), ("y", 0.99, 30.0), ("z", 0.99, 20.0))
+            for o, v in (("solved rate", solved), ("restricted mean episodes-to-solve", rmst))]
+    solved, rmst = best_cells(pd.DataFrame(rows))["s"]
+    assert solved.arm == rmst.arm == "z" and rmst["arm mean"] == 20.0
+
+
+def test_generation_is_decided_by_the_sibling_control_once_it_has_run():
+    import pandas as pd
+
+    from helpers.experiments.a2c.channels import DECIDING, generation_goal
+
+    declared = dict(setting="s", family="confirmation", outcome="solved rate", arm="prior: cvae",
+                    baseline="prior: supervised", verdict="higher", **{"maps of": DECIDING})
+    control = {**declared, "family": "selection controls", "baseline": "prior: sibling", "verdict": "undetected"}
+    assert generation_goal(pd.DataFrame([declared]), "s") == "undecided"
+    assert generation_goal(pd.DataFrame([declared, control]), "s") == "not met"
+    assert generation_goal(pd.DataFrame([declared, {**control, "verdict": "higher"}]), "s") == "met"
+    assert generation_goal(pd.DataFrame([{**declared, "verdict": "undetected"}]), "s") == "not met"
+
+
+def test_solved_rates_are_claimed_in_points_and_episodes_as_they_are():
+    from helpers.experiments.a2c.channels import RESCUED, units
+
+    assert units("solved rate") == units(RESCUED) == dict(scale=100, unit=" points")
+    assert units("restricted mean episodes-to-solve") == {}
+
+
+def test_saved_tables_read_a_test_in_no_family_back_as_written(tmp_path):
+    import pandas as pd
+
+    from helpers.artifacts import OUTPUTS
+    from helpers.experiments.a2c.channels import saved_tables
+
+    for _, name in OUTPUTS["09_warm_start_channels.ipynb"]:
+        pd.DataFrame({"family": ["", ""] if name == "09_resampling.csv" else ["", "primary"], "p": [1.0, 0.5]}).to_csv(
+            tmp_path / name, index=False)
+    t = saved_tables(tmp_path)
+    assert t["tests"].family.tolist() == ["", "primary"] and t["resampling"].family.tolist() == ["", ""]

@@ -1,5 +1,7 @@
-"""Figures of notebook 09: the weights chosen on the sweep maps, and the uptake of the warm policy."""
+"""Figures of notebook 09: the weights chosen on the sweep maps, the uptake of the warm policy, and every channel
+x source against standard A2C (the README's figure)."""
 import matplotlib.pyplot as plt
+import numpy as np
 
 
 def plot_weight_choice(table, cap):
@@ -58,3 +60,40 @@ def plot_uptake(curves, source):
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def plot_channel_effects(tests, outcome):
+    """One panel per setting: per channel (a row) and warm-policy source (a marker colour), the difference of
+    ``outcome`` from standard A2C (arm minus standard, mean over maps) with its 95% interval; filled where the
+    verdict is a detected difference. ``tests``: records of helpers.experiments.a2c.channels.channel_tests."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    rows = tests[(tests.outcome == outcome) & (tests.source != "-")]
+    names, channels, sources = (list(dict.fromkeys(rows[c])) for c in ("setting", "channel", "source"))
+    fig = Figure(figsize=(8, 4.5))
+    axes = fig.subplots(1, len(names), squeeze=False, sharey=True)[0]
+    for ax, name in zip(axes, names):
+        for k, source in enumerate(sources):
+            g = rows[(rows.setting == name) & (rows.source == source)]
+            y = np.array([channels.index(c) for c in g.channel]) + (k - (len(sources) - 1) / 2) * 0.8 / len(sources)
+            ax.errorbar(g.estimate, y, xerr=[g.estimate - g.low, g.high - g.estimate], fmt="none", ecolor=f"C{k}",
+                        lw=0.8)
+            shown = g.verdict.isin(["higher", "lower"]).to_numpy()
+            ax.scatter(g.estimate, y, s=14, color=f"C{k}", facecolor=np.where(shown, f"C{k}", "white"), zorder=3)
+        ax.axvline(0, color="black", lw=0.8)
+        ax.set(title=f"setting: {name}", xlabel=f"{outcome}: arm minus standard A2C")
+    axes[0].set_yticks(range(len(channels)), channels, fontsize=8)
+    axes[0].invert_yaxis()
+    marks = [Line2D([], [], marker="o", ls="none", color=f"C{k}", ms=4) for k in range(len(sources))]
+    fig.legend(marks, sources, loc="lower center", ncol=len(sources), fontsize=7, frameon=False,
+               title="source (filled: a difference detected after Holm; open: none detected)", title_fontsize=7)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    return fig
+
+
+def save_figure(fig, path):
+    """Write ``fig`` as a PNG at ``path`` (its folder made), 110 dpi, with no software stamp so the bytes repeat."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    return path

@@ -14,22 +14,36 @@
   target maps, the weight with the lowest restricted mean episodes-to-solve (ties to the smaller
   weight), per setting and channel; prior_resample keeps the plain prior's chosen beta and only its
   patience is swept (:func:`resample_grid`).
-* **Tests** (:func:`channel_tests`): per setting, every channel x source against standard A2C over
-  maps (paired per-map difference, map-bootstrap CI, sign-flip test), with a ``family`` column
-  (primary / secondary / none) and Holm within each family (``analysis.with_holm``).
+* **Tests** (:func:`channel_tests`, :func:`tests_on_map_sets`): records of ``helpers.comparison`` (paired
+  per-map difference, map-bootstrap CI, sign-flip test over maps), Holm within each named family.
+* **Endpoint**: a run is solved at the first episode after which the learner's greedy walk from S reaches G
+  within ``max_eval_steps`` moves, and the run stops there.
+* **Learning** (:func:`learning_tests`): each arm against its warm policy followed alone (no learning), and
+  on the runs whose warm policy fails alone, the share the learner rescues against a baseline's same runs.
 * **Uptake** (:func:`uptake_curves`, :func:`kept`): the recorded KL(pi_warm || pi_theta) over
   episodes, and the share of runs whose warm policy solves alone that the learner solves.
+* **Goals** (:data:`GOALS`, :func:`in_every`, :func:`speed_goal`, :func:`generation_goal`): the declared
+  thresholds and the rule that a goal is met only when it is met in every setting.
 """
 import numpy as np
 import pandas as pd
 
+from helpers import comparison as cmp
 from helpers import stats
 from helpers.experiments.a2c import analysis as an
 
 SOURCES = ("cvae", "cgan", "supervised", "nearest", "real", "gan", "random", "oracle")
 CHANNELS = ("behaviour", "behaviour_vtrace", "initialisation", "prior", "prior_decay", "prior_resample")
 RESAMPLED_SOURCES = ("cvae", "cgan")   # the sources with a latent to draw again (prior_resample)
-REFERENCES = ("standard", "discriminator prior")
+SIBLING = "sibling"   # the source: another supervised net of notebook 06 than the one in use (sibling_supervised)
+WARM_ALONE = "its warm policy alone"   # the arm of no learning: the run's warm policy followed from S (0 episodes)
+RESCUED = "solved rate where the warm policy fails alone"   # the outcome of learning_tests that measures learning
+KEPT_ALONE = "solved rate where the warm policy solves alone"
+DECIDING = "second confirmation"   # the confirmation that decides the goal of generation against the supervised net
+MIRRORED = "mirrored selection"    # its control: fresh maps where the cVAE's first sample fails alone
+CONFIRMATION, CONTROLS, TARGET = "confirmation", "selection controls", "target maps"   # families; the target maps' label
+TITLES = {"learning": "What the learner adds to its warm policy (learning_table, from the runs tables)",
+          "decay": "The decayed prior: runs that play past its decay length (decay_reached, from the runs table)"}
 
 
 def nearest_distances(maps, train_maps):
@@ -122,35 +136,57 @@ def chosen_weights(sweep, cap):
     return chosen, table
 
 
+def saved_tables(results_dir):
+    """{name: frame} of the tables notebook 09 saved (09_<name>.csv in ``results_dir``); a comparison table's family ""
+    (in no family) as it was written, not the NaN a CSV reads back."""
+    from helpers.artifacts import OUTPUTS, load_csv
+    from helpers.paths import repo_path
+
+    out = {}
+    for _, name in OUTPUTS["09_warm_start_channels.ipynb"]:
+        frame = load_csv(repo_path(results_dir) / name, allow_empty=True)
+        out[name[3:-len(".csv")]] = frame.assign(family=frame.family.astype(object).fillna("")) if "family" in frame else frame
+    return out
+
+
+def chosen_channel_weights(chosen, setting, **fixed):
+    """The ``weights`` of :func:`channel_changes` in ``setting``: ``fixed`` (rho_bar, c_bar, distil_steps,
+    distil_lr, prior_every) and, from ``chosen`` (:func:`chosen_weights`), each prior channel its own weights."""
+    pick = chosen.set_index(["setting", "channel"]).loc[setting]
+    return dict(fixed, beta=pick.loc["prior", "beta"], decay_beta=pick.loc["prior_decay", "beta"],
+                decay_episodes=int(pick.loc["prior_decay", "decay_episodes"]),
+                resample_beta=pick.loc["prior_resample", "beta"], patience=int(pick.loc["prior_resample", "patience"]))
+
+
+def per_map(runs, cap):
+    """One row per (map, arm) of ``runs``: analysis.map_outcomes under the labels of analysis.OUTCOMES, and ``runs``."""
+    return an.map_outcomes(runs, cap).rename(columns=an.OUTCOMES).assign(
+        runs=runs.groupby(["map", "arm"]).size().to_numpy())
+
+
+def _in_family(record, family):
+    """``record`` in ``family``, or in none ("") when every per-map difference is zero: no test at all."""
+    return {**record, "family": "" if record["low"] == record["high"] == 0 else family}
+
+
 def channel_tests(runs, cap, outcomes, primary, n_boot, seed):
-    """Per setting, every arm with a source (column ``source`` not "-") and the references against
-    standard A2C: for each outcome key of ``outcomes`` (analysis.OUTCOMES), the mean over maps of the
-    paired per-map difference (arm minus standard) on the maps both ran, its map-bootstrap 95% CI and a
-    sign-flip test over maps. ``primary``: set of (setting, arm, outcome key) in the primary family (a
-    declared endpoint stays there whatever its data); the other tests are secondary, or in none when every
-    per-map difference is zero; Holm within each family (analysis.with_holm)."""
-    rows = []
+    """Per setting, every arm against standard A2C (analysis.AGAINST), for each outcome key of ``outcomes``: the
+    record of helpers.comparison (the mean over the maps both ran of the per-map difference, arm minus standard,
+    its map-bootstrap 95% interval, a sign-flip test over maps), keyed by setting, channel and source.
+    ``primary``: the declared endpoints, a set of (setting, arm, outcome key), family "primary" whatever their
+    data; every other test is secondary, or in no family when every per-map difference is zero; Holm within each."""
+    records = []
     for setting, sub in runs.groupby("setting", sort=False):
-        per = an.map_outcomes(sub, cap)
-        against = per[per.arm == an.AGAINST].set_index("map")
+        per = per_map(sub, cap)
         for arm in [a for a in sub.arm.unique() if a != an.AGAINST]:
-            mine = per[per.arm == arm].set_index("map")
-            maps = mine.index.intersection(against.index)
-            a0 = sub[sub.arm == arm].iloc[0]
+            first = sub[sub.arm == arm].iloc[0]
             for key in outcomes:
-                a, b = mine.loc[maps, key], against.loc[maps, key]
-                est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
-                family = ("primary" if (setting, arm, key) in primary else
-                          "none" if (a.to_numpy() == b.to_numpy()).all() else "secondary")
-                rows.append({"setting": setting, "arm": arm, "channel": a0.channel, "source": a0.source,
-                             "outcome": an.OUTCOMES[key], "family": family, "maps": len(maps),
-                             "runs per map": int(sub[sub.arm == arm].groupby("map").size().min()),
-                             "arm mean": a.mean(), "standard mean": b.mean(), "difference": est.estimate,
-                             "95% CI low": est.low, "95% CI high": est.high,
-                             "p": stats.sign_flip_test(a, b, seed=seed).pvalue})
-    table = pd.DataFrame(rows)
-    table.index = [f"{r.setting}: {r.arm} vs {an.AGAINST}, {r.outcome}" for r in table.itertuples()]
-    return an.with_holm(table)
+                declared = (setting, arm, key) in primary
+                family = "primary" if declared else "secondary"
+                r = cmp.compare(per, arm, an.AGAINST, an.OUTCOMES[key], family=family, endpoint=family, n_boot=n_boot,
+                                seed=seed, setting=setting, channel=first.channel, source=first.source)
+                records.append(r if declared else _in_family(r, family))
+    return cmp.holm(cmp.table(records))
 
 
 def uptake_curves(kl, runs, every):
@@ -193,40 +229,144 @@ def solves_alone(policies, maps, max_steps):
                         max_steps).reshape(n, reps)
 
 
-def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
-    """Per setting, arm ``a`` against arm ``b`` on those of the maps ``maps`` (e.g. where the supervised argmax
-    policy fails) that both arms ran, with the runs both arms ran (the reps they share): the paired per-map difference (a minus b) of
-    each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm over exactly these rows
-    (no row for a setting with fewer than two such maps)."""
-    rows = []
-    for setting, sub in runs[runs["map"].isin(maps) & runs.arm.isin([a, b])].groupby("setting", sort=False):
-        reps = sub.groupby("arm").rep.max().min()
-        per = an.map_outcomes(sub[sub.rep <= reps], cap)
-        x, y = per[per.arm == a].set_index("map"), per[per.arm == b].set_index("map")
-        both = x.index.intersection(y.index)   # the maps both arms ran
-        x, y = x.loc[both], y.loc[both]
-        if len(x) < 2:   # no interval, no test on fewer than two maps
-            continue
-        for key in outcomes:
-            est = stats.paired_difference(x[key], y[key], n_boot=n_boot, seed=seed)
-            same = bool((x[key].to_numpy() == y[key].to_numpy()).all())
-            rows.append({"setting": setting, "a": a, "b": b, "outcome": an.OUTCOMES[key], "maps": len(x),
-                         "runs per map": int(reps) + 1, "a mean": x[key].mean(), "b mean": y[key].mean(),
-                         "difference": est.estimate, "95% CI low": est.low, "95% CI high": est.high,
-                         "p": 1.0 if same else stats.sign_flip_test(x[key], y[key], seed=seed).pvalue})
-    table = pd.DataFrame(rows, columns=["setting", "a", "b", "outcome", "maps", "runs per map", "a mean", "b mean",
-                                        "difference", "95% CI low", "95% CI high", "p"])
-    table.index = [f"{r.setting}: {a} vs {b}, {r.outcome}" for r in table.itertuples()]
-    table["Holm p"] = stats.adjust(table["p"].to_dict(), family=list(table.index)) if len(table) else []
-    return table
+def tests_on_map_sets(runs, sets, outcomes, cap, n_boot, seed, family, endpoint="secondary"):
+    """Per (label, maps, a, b) of ``sets`` and setting, arm ``a`` against arm ``b`` on those of the maps ``maps`` that
+    both ran, with the reps both ran: per outcome key, the record of the per-map difference (a minus b), its
+    map-bootstrap 95% interval and a sign-flip test over maps (none on fewer than two maps), keyed by setting and
+    ``maps of`` (the label); Holm over all the table's rows: one ``family``."""
+    records = []
+    for label, maps, a, b in sets:
+        for setting, sub in runs[runs["map"].isin(maps) & runs.arm.isin([a, b])].groupby("setting", sort=False):
+            per = per_map(sub[sub.rep <= sub.groupby("arm").rep.max().min()], cap)
+            if (per.groupby("map").arm.nunique() == 2).sum() >= 2:
+                records += [_in_family(cmp.compare(per, a, b, an.OUTCOMES[k], family=family, endpoint=endpoint,
+                                                   n_boot=n_boot, seed=seed, setting=setting, **{"maps of": label}),
+                                       family) for k in outcomes]
+    return cmp.holm(cmp.table(records)) if records else pd.DataFrame(columns=["setting", "maps of", *cmp.RECORD])
 
 
-def tests_on_map_sets(runs, map_sets, a, b, outcomes, cap, n_boot, seed):
-    """:func:`generation_tests` of arm ``a`` against arm ``b`` on each named set of maps (``map_sets``:
-    {label: map indices}), as one table (column ``maps of``: the label), Holm over all its rows."""
-    parts = [generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed).assign(**{"maps of": label})
-             for label, maps in map_sets.items()]
-    table = pd.concat(parts)
-    table.index = [f"{i} ({label})" for i, label in zip(table.index, table["maps of"])]
-    table["Holm p"] = stats.adjust(table["p"].to_dict(), family=list(table.index)) if len(table) else []
-    return table
+def mean_of_shares(d, axis=-1):
+    """The mean of per-map differences of shares (a statistic of helpers.comparison.paired), at 1e-12: shares equal on
+    average give 0, not the 1e-16 their float differences sum to."""
+    return np.round(np.mean(d, axis=axis), 12)
+
+
+def learning_tests(runs, arms, baseline, n_boot, seed, by=("setting",), family="learning"):
+    """What the learner adds to its warm policy (exploratory, one ``family``, Holm over all rows), per group
+    ``by`` and arm of ``arms``: its solved rate against its warm policy followed alone (WARM_ALONE: no learning, no
+    episode, solved iff the policy's walk from S reaches G), on every map it ran; and, among its runs whose warm
+    policy fails (then solves) alone, its solved rate against the runs of ``baseline`` with the same seeds (map,
+    rep), on the maps that hold such a run (none on fewer than two)."""
+    records = []
+    for group, sub in runs.groupby(list(by), sort=False):
+        keys = dict(zip(by, group))
+        other = sub[sub.arm == baseline][["map", "rep"]].assign(other=sub.solved[sub.arm == baseline].astype(float))
+        for arm in [a for a in arms if (sub.arm == a).any()]:
+            mine = sub[sub.arm == arm].merge(other, on=["map", "rep"], how="left")
+            per = mine.groupby("map")[["solved", "warm_policy_solves"]].mean()
+            common = dict(family=family, endpoint="exploratory", statistic=mean_of_shares, n_boot=n_boot, seed=seed, **keys)
+            records.append(_in_family(cmp.paired(per.solved, per.warm_policy_solves, outcome="solved rate", arm=arm,
+                                                 baseline=WARM_ALONE, runs_per_map=mine.groupby("map").size().min(),
+                                                 **common), family))
+            for solves, outcome in ((False, RESCUED), (True, KEPT_ALONE)):
+                part = mine[(mine.warm_policy_solves == solves) & mine.other.notna()].groupby("map")
+                if part.ngroups >= 2:
+                    records.append(_in_family(cmp.paired(
+                        part.solved.mean(), part.other.mean(), outcome=outcome, arm=arm, baseline=baseline,
+                        runs_per_map=part.size().min(), **common), family))
+    return cmp.holm(cmp.table(records))
+
+
+def units(outcome):
+    """The options of helpers.markdown.claim for ``outcome``: a solved rate (or a share of it) in points, else as is."""
+    return dict(scale=100, unit=" points") if outcome.startswith(an.OUTCOMES["solved"]) else {}
+
+
+def decay_reached(runs, chosen):
+    """Per setting and prior_decay arm of ``runs``: its runs, how many play past the decay length chosen for the
+    setting (``chosen`` of :func:`chosen_weights`; the prior is off from there on), the median episode a run
+    stopped, and the share of beta the prior still had there."""
+    length = chosen[chosen.channel == "prior_decay"].set_index("setting").decay_episodes
+    sub = runs[runs.channel == "prior_decay"]
+    sub = sub.assign(decay_episodes=sub.setting.map(length).to_numpy())
+    out = sub.assign(reached=sub.stopped_at > sub.decay_episodes).groupby(["setting", "arm"], sort=False).agg(
+        runs=("reached", "size"), reached=("reached", "sum"), decay_episodes=("decay_episodes", "first"),
+        median_stop=("stopped_at", "median")).reset_index()
+    return out.assign(beta_left=np.maximum(1 - out.median_stop / out.decay_episodes, 0))
+
+
+# ----------------------------------------------------------------------------- the goals, declared before the paper run
+GOALS = {"solved": 0.95, "speedup": 10, "alpha": 0.01}   # solved share; restricted mean over standard's; its Holm p
+
+
+def in_every(verdicts):
+    """A goal over settings from its verdict in each: "met" when met in every one, "not met" when not met in
+    some, else "undecided"."""
+    verdicts = list(verdicts)
+    return ("met" if verdicts and all(v == "met" for v in verdicts) else
+            "not met" if "not met" in verdicts else "undecided")
+
+
+def best_cells(tests):
+    """{setting: (solved-rate row, restricted-mean row)} of :func:`channel_tests`: the primary cell with the highest
+    solved rate, ties to the lower restricted mean."""
+    out = {}
+    for setting, sub in tests[tests.family == "primary"].groupby("setting", sort=False):
+        solved, rmst = (sub[sub.outcome == an.OUTCOMES[k]].set_index("arm", drop=False) for k in ("solved", "rmst"))
+        arm = solved.assign(rmst=rmst["arm mean"]).sort_values(["arm mean", "rmst"], ascending=[False, True],
+                                                               kind="stable").index[0]
+        out[setting] = solved.loc[arm], rmst.loc[arm]
+    return out
+
+
+def solved_goal(row, target=GOALS["solved"]):
+    """"met" when the solved-rate row of a cell has its arm solving at least ``target`` of its runs."""
+    return "met" if row["arm mean"] >= target else "not met"
+
+
+def speed_goal(row, speedup=GOALS["speedup"], alpha=GOALS["alpha"]):
+    """"met" when a cell's restricted-mean row is at most 1/``speedup`` of standard's, lower with Holm p < alpha."""
+    ok = row["arm mean"] * speedup <= row["baseline mean"] and row["Holm p"] < alpha and row["high"] < 0
+    return "met" if ok else "not met"
+
+
+def generation_goal(confirmation, setting):
+    """Generation beyond the supervised net in ``setting``, from the confirmation table: "met" when, on the maps of
+    DECIDING (where the supervised net in use fails alone), the cVAE prior's solved rate is higher than that of the
+    prior toward the supervised net (the declared test, family CONFIRMATION) and toward a sibling supervised net (the
+    control for choosing the maps by the first net's failure, family CONTROLS); "not met" when either is not;
+    "undecided" while the control has no row (not run)."""
+    rows = confirmation[(confirmation.setting == setting) & (confirmation["maps of"] == DECIDING)
+                        & (confirmation.outcome == an.OUTCOMES["solved"]) & (confirmation.arm == "prior: cvae")]
+    declared = rows[rows.family == CONFIRMATION].verdict.tolist()
+    control = rows[(rows.family == CONTROLS) & (rows.baseline == f"prior: {SIBLING}")].verdict.tolist()
+    if "higher" not in declared:
+        return "not met"
+    return "undecided" if not control else "met" if control == ["higher"] else "not met"
+
+
+def goals(best, confirmation):
+    """{goal: verdict over the settings (:func:`in_every`)} of the goals declared before the paper run, from
+    :func:`best_cells` and the confirmation table; generation beyond the supervised net as declared, and restated
+    with the control for the maps' selection (:func:`generation_goal`)."""
+    declared = confirmation[(confirmation.family == CONFIRMATION) & (confirmation["maps of"] == DECIDING)
+                            & (confirmation.outcome == an.OUTCOMES["solved"])]
+    return {f"a primary cell solves at least {GOALS['solved']:.0%} of its runs": in_every(
+                solved_goal(row) for row, _ in best.values()),
+            f"its restricted mean at most 1/{GOALS['speedup']} of standard's, Holm p < {GOALS['alpha']}": in_every(
+                speed_goal(row) for _, row in best.values()),
+            f"generation beyond the supervised net as declared (on the maps of the {DECIDING})": in_every(
+                "met" if v == "higher" else "not met" for v in declared.verdict),
+            "the same with the control for choosing those maps by the net's failure (a sibling supervised net)":
+                in_every(generation_goal(confirmation, s) for s in best)}
+
+
+def learning_table(runs, confirmation_runs, tests, confirmation, n_boot, seed):
+    """:func:`learning_tests` of the primary cells on the target maps against standard A2C (``maps of`` TARGET), and of
+    the declared confirmation's arm against its baseline on each confirmation's maps (their own family): one table."""
+    declared = confirmation[confirmation.family == CONFIRMATION]
+    return pd.concat([learning_tests(runs, tests[tests.family == "primary"].arm.unique(), an.AGAINST, n_boot, seed)
+                      .assign(**{"maps of": TARGET}),
+                      learning_tests(confirmation_runs, declared.arm.unique(), declared.baseline.iloc[0], n_boot, seed,
+                                     ("confirmation", "setting"), f"learning, {CONFIRMATION} maps")
+                      .rename(columns={"confirmation": "maps of"})], ignore_index=True)
