@@ -184,7 +184,9 @@ RULES = {
         lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
                      lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
         disc_every=COUNT, confirm_candidates=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
-        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
+        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT,
+        sibling_supervised=Rule("a model name of notebook 06 (models/conditional/<name>_<conditional_size>.keras)",
+                                lambda v: isinstance(v, str) and v.strip() != "" and "/" not in v)),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
