@@ -47,6 +47,7 @@ LITERAL = {
     "regulariser confirmation": lambda seed: seed + 3,
     "first confirmation": lambda seed: seed + 2,
     "second confirmation": lambda seed: seed + 4,
+    "mirrored selection": lambda seed: seed + 6,
     "resampling pools": lambda seed: seed + 30,
     "sweep resampling pools": lambda seed: seed + 31,
 }
