@@ -1,6 +1,6 @@
 # For conda users. The README's commands use venv + pip with requirements.txt (the same pins).
 # After `conda env create -f environment.yml && conda activate gan-rl-frozenlake`, register the
-# project's Jupyter kernel (what `make venv` does): python -m helpers.pipeline --register-kernel
+# project's Jupyter kernel (what `make venv` does): python -m helpers.run.pipeline --register-kernel
 name: gan-rl-frozenlake
 channels:
   - conda-forge
