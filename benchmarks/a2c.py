@@ -22,12 +22,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from a2c_reference import KerasA2C, train_a2c_reference  # noqa: E402
-
-from helpers.learners.a2c.train import A2CSettings, train_a2c  # noqa: E402
 from helpers.env.frozenlake import make, tables_from_maps  # noqa: E402
 from helpers.env.maps import EDGES, generate_map  # noqa: E402
+from helpers.learners.a2c.train import A2CSettings, train_a2c  # noqa: E402
 
-FIRST_CALL = ("import time; t = time.perf_counter(); import numpy as np; from helpers.learners.a2c.train import A2CSettings, train_a2c; "
+FIRST_CALL = ("import time; t = time.perf_counter(); import numpy as np; "
+              "from helpers.learners.a2c.train import A2CSettings, train_a2c; "
               "from helpers.env.frozenlake import tables_from_maps; from helpers.env.maps import generate_map; "
               "train_a2c(tables_from_maps(generate_map('top', 1)[None]), [1], A2CSettings(n_episodes=2)); "
               "print(time.perf_counter() - t)")

@@ -18,12 +18,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from qlearning_reference import q_learning_reference  # noqa: E402
-
-from helpers.experiments.collection import collect, make_maps, task_seeds  # noqa: E402
 from helpers.env.frozenlake import make, tables_from_maps  # noqa: E402
 from helpers.env.maps import EDGES  # noqa: E402
+from helpers.experiments.collection import collect, make_maps, task_seeds  # noqa: E402
 from helpers.learners.qlearning import N_DRAWS, QSettings, q_learning  # noqa: E402
+from qlearning_reference import q_learning_reference  # noqa: E402
 
 
 def reference_throughput(maps, settings, seed=0):

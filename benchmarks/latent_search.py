@@ -20,11 +20,11 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from helpers.learners import latent_search as ls  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
 from helpers.env.frozenlake import tables_from_maps  # noqa: E402
-from helpers.generators.gans import load_generator  # noqa: E402
 from helpers.env.maps import target_maps  # noqa: E402
+from helpers.generators.gans import load_generator  # noqa: E402
+from helpers.learners import latent_search as ls  # noqa: E402
 
 
 class PerCandidate:

@@ -12,13 +12,11 @@ first on the 2-core machine; the figures vary with load.
 import argparse
 import time
 
-from helpers.experiments.reward import protocol as rx
-from helpers.experiments.reward import seeds as rs
-from helpers.experiments.reward import tables as rt
 from helpers.artifacts import load_npz
-from helpers.run.pipeline import resolved_parameters
-from helpers.learners.qlearning import QSettings
+from helpers.experiments.reward import protocol as rx, seeds as rs, tables as rt
 from helpers.experiments.reward.goals import GENERATOR_PATH, gan_sampler
+from helpers.learners.qlearning import QSettings
+from helpers.run.pipeline import resolved_parameters
 
 TARGET_SECONDS = 60.0
 

@@ -23,8 +23,8 @@ import json
 import tempfile
 import time
 
-from helpers.experiments import seed_sweeps as ss
 from helpers import parallel
+from helpers.experiments import seed_sweeps as ss
 from helpers.run import sweeps
 
 SETTINGS = ("dissertation", "plain_sgd_sampled")
@@ -68,8 +68,8 @@ def scaling(args):
 def reward_unit_cost(args):
     """One reward unit at notebook 04's size (100 repeats, 2000 episodes), after a warm-up unit."""
     from helpers.artifacts import load_npz
-    from helpers.learners.qlearning import QSettings
     from helpers.experiments.reward.seeds import read_manifest
+    from helpers.learners.qlearning import QSettings
 
     manifest = read_manifest(args.input_dir)
     avoid = load_npz(f"{args.input_dir}/tasks.npz", keys=["seed"])["seed"]

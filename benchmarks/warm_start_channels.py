@@ -13,8 +13,9 @@ behaviour with off-policy correction (V-trace, rho_bar = c_bar = 1), initialisat
 decaying (beta 1 falling to 0 over 200 episodes, no warm behaviour), the prior's gradient over the
 64 states recomputed at every update (prior_every=1: an update then costs about 10x a plain one;
 reusing it for 10 updates at beta 1 kills the actor's first layer, see the report of issue 21).
-``--only`` runs the named channels alone (the references are "standard" and "discriminator prior"). Every episode is counted;
-distillation costs no episode, its updates and seconds are printed. Prints one row per channel.
+``--only`` runs the named channels alone (the references are "standard" and "discriminator prior").
+Every episode is counted; distillation costs no episode, its updates and seconds are printed. Prints
+one row per channel.
 """
 import argparse
 import sys
@@ -35,8 +36,8 @@ from helpers.experiments.a2c import protocol as ax  # noqa: E402
 from helpers.experiments.conditional.data import optimal_policies  # noqa: E402
 from helpers.generators.gans import load_generator  # noqa: E402
 from helpers.learners.a2c.regulariser import learner_inputs  # noqa: E402
-from helpers.markdown import frame_markdown  # noqa: E402
 from helpers.learners.a2c.train import train_a2c  # noqa: E402
+from helpers.markdown import frame_markdown  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
 
 SEED, N_MAPS_05, REPS_05 = 2018, 100, 10   # notebook 05's parameters

@@ -4,10 +4,9 @@ against it; ``benchmarks/a2c.py`` times it. It follows the recipe in the docstri
 ``helpers/learners/a2c/train.py`` and uses the same draws (``uniforms``) and initial weights (``init_nets``)."""
 import numpy as np
 
-from helpers.env.frozenlake import N_STATES
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.learners.a2c.nets import SHAPES, learner_keys, uniforms
 from helpers.learners.a2c.train import A2CSettings, init_nets
-from helpers.env.frozenlake import N_ACTIONS
 
 ACTOR_SIZES = (N_STATES, 4, 128, N_ACTIONS)
 CRITIC_SIZES = (N_STATES, 4, 1)

@@ -18,12 +18,12 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from helpers.experiments.a2c import protocol as ax  # noqa: E402
 from helpers.artifacts import load_npz  # noqa: E402
 from helpers.env.frozenlake import N_STATES, tables_from_maps  # noqa: E402
 from helpers.env.maps import target_maps  # noqa: E402
-from helpers.learners.a2c.train import train_a2c  # noqa: E402
+from helpers.experiments.a2c import protocol as ax  # noqa: E402
 from helpers.generators.gans import load_generator  # noqa: E402
+from helpers.learners.a2c.train import train_a2c  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
 from unchanged import first_difference  # noqa: E402  (tests/, the script's own folder)
 

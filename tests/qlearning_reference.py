@@ -27,7 +27,7 @@ def q_learning_reference(env, settings=QSettings(), draw=None, q_init=None, rewa
     for episode in range(settings.n_episodes):
         s, _ = env.reset()
         eps = settings.epsilon(episode)
-        for t in range(1, settings.max_steps + 1):
+        for t in range(1, settings.max_steps + 1):  # noqa: B007 - the episode's length, read after the loop
             a = choose_action(q[s], draw(), eps)
             s2, r, terminated, truncated, _ = env.step(a)
             if reward is not None:

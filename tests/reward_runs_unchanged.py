@@ -26,11 +26,11 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from helpers.artifacts import load_npz  # noqa: E402
 from helpers.experiments import gan_eval as gm  # noqa: E402
 from helpers.experiments.reward import protocol as rx  # noqa: E402
-from helpers.artifacts import load_npz  # noqa: E402
-from helpers.paths import repo_path  # noqa: E402
 from helpers.learners.qlearning import QSettings  # noqa: E402
+from helpers.paths import repo_path  # noqa: E402
 from unchanged import first_difference  # noqa: E402
 
 SEED, N_REPEATS, SETTINGS = 5, 10, QSettings(n_episodes=60)

@@ -7,13 +7,13 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
+from a2c_reference import KerasA2C, train_a2c_reference
+from helpers.env.frozenlake import make, tables_from_maps
+from helpers.env.maps import generate_map
 from helpers.learners.a2c import kernel, nets as layout
 from helpers.learners.a2c.nets import learner_keys, uniforms
 from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
-from helpers.env.frozenlake import make, tables_from_maps
-from helpers.env.maps import generate_map
 from helpers.paths import ROOT
-from a2c_reference import KerasA2C, train_a2c_reference
 
 # The dissertation's settings in float64, without flushing. Keras keeps the learning rate and
 # the momentum as float32 (0.1 -> 0.10000000149, 0.9 -> 0.89999998), so the compiled learner is

@@ -2,13 +2,12 @@
 import numpy as np
 import pandas as pd
 
-from helpers.experiments.a2c import analysis as an
-from helpers.experiments.a2c import protocol as ax
-from helpers.learners.a2c.nets import DIAGNOSTICS
-from helpers.learners.a2c.train import A2CSettings, train_a2c
 from helpers.artifacts import load_csv, save_csv
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES, generate_map, target_maps
+from helpers.experiments.a2c import analysis as an, protocol as ax
+from helpers.learners.a2c.nets import DIAGNOSTICS
+from helpers.learners.a2c.train import A2CSettings, train_a2c
 from helpers.run import params
 
 
@@ -113,7 +112,7 @@ def test_the_a2c_parameter_rules_are_rules_of_settings_fields():
     assert set(params._A2C) <= {f.name for f in fields(A2CSettings)}  # a rule, never a second declaration of a value
 
 
-# ----------------------------------------------------------------------------- control a: a real policy of the map's edge
+# ----------------------------------------------------------------------------- control a: a real policy of the map edge
 def hand_made_training_set(per_edge=6, seed=0):
     """Distinct random training policies, ``per_edge`` of each goal edge, shuffled so that the edges
     interleave; and {policy bytes: its edge}, to read a drawn policy's edge back without the code under test."""

@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 
 from helpers.artifacts import load_npz
-from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES
-from helpers.paths import repo_path
 from helpers.env.policies import reaches_goal
+from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
 from helpers.learners.qlearning import QSettings
+from helpers.paths import repo_path
 
 
 @pytest.fixture(scope="module")

@@ -5,11 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from helpers.env.maps import EDGES, generate_map
+from helpers.experiments.conditional import data as cd, metrics as cm
 from helpers.generators import conditional as C
 from helpers.generators.gans import save_generator
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
-from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras
 
 SMALL = dict(trunk=(64, 64), latent_dim=4, batch_size=64, disc_units=(64,), learning_rate=2e-3)
@@ -119,7 +118,7 @@ def test_conv_trunks_read_the_planes_as_an_image_and_reload_with_plain_keras(dat
 def test_value_iteration_module_shares_one_kernel_over_its_steps():
     s = C.CondSettings(name="t_vin", kind="supervised", arch="vin", **{**SMALL, **CONV})
     net = C.build_policy_net(s, latent=False)
-    steps = [l for l in net.layers if l.name == "vi_step"]
+    steps = [layer for layer in net.layers if layer.name == "vi_step"]
     assert len(steps) == 1 and steps[0].kernel.shape == (3, 3, 2, CONV["vin_q"])
     longer = C.build_policy_net(C.CondSettings(name="t_vin2", kind="supervised", arch="vin",
                                                **{**SMALL, **CONV, "vin_k": 9}), latent=False)
@@ -144,8 +143,8 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
                (gen.learning_rate, gen.beta_1, gen.iterations, gen.batch_size)
         g_net, b_net = C.build_policy_net(gen), C.build(base, 0)[0][0]
         assert "z" not in [t.name.split(":")[0] for t in b_net.inputs]
-        g_layers = {l.name for l in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
-        assert g_layers == {l.name for l in b_net.layers}, key
+        g_layers = {layer.name for layer in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
+        assert g_layers == {layer.name for layer in b_net.layers}, key
     assert cx.baseline_of("cgan_stoch") == cx.baseline_of("cgan_det") == "same_build_cgan"
     assert cx.baseline_of("vae") is None and settings["supervised"].arch == "relu_mlp"
     assert cx.source_name("same_build_cvae_vin", "deterministic") == "supervised, cVAE build [VIN] (argmax)"
@@ -155,6 +154,7 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
 
 def test_the_stated_family_pairs_each_head_with_the_same_head_of_its_baseline_and_the_curve_keeps_order():
     import pandas as pd
+
     from helpers.experiments.conditional import protocol as cx
     pairs = cx.comparisons(["cgan_det", "cgan_stoch_vin", "cvae", "vae", "same_build_cvae"], 800)
     assert [(g, b) for _, g, b in pairs] == [

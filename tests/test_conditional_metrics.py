@@ -3,10 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT
 from helpers.env.maps import edge_states, place
+from helpers.experiments.conditional import data as cd, metrics as cm
 
 N_DECISION = 64 - 7 - 1  # a map with 7 holes and one G
 

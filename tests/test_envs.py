@@ -1,9 +1,8 @@
 import gymnasium
 import numpy as np
-import pytest
 from gymnasium.utils.env_checker import check_env
 
-from helpers.env.frozenlake import ENV_ID, DOWN, LEFT, RIGHT, UP, make, tables_from_maps
+from helpers.env.frozenlake import DOWN, ENV_ID, LEFT, RIGHT, UP, make, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
 
 
@@ -47,7 +46,7 @@ def test_time_limit_truncates_at_100_steps():
     env = make(goal_edge="bottom", map_seed=0)
     env.reset(seed=0)
     assert env.unwrapped.s // 8 == 0  # the start is on the top edge: keep bumping into it
-    for t in range(1, 101):
+    for t in range(1, 101):  # noqa: B007 - read after the loop
         _, _, terminated, truncated, _ = env.step(UP)
         assert not terminated
     assert truncated and t == 100

@@ -3,9 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.experiments import gan_eval as gm
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT, UP
 from helpers.env.maps import EDGES, generate_map, place
+from helpers.experiments import gan_eval as gm
 
 GOAL_BLOCK = 68  # start of the s' block in a 132-vector
 
@@ -85,7 +85,7 @@ def test_held_out_solve_rate_uses_the_sample_direction():
 def test_held_out_maps_skip_training_maps():
     train = np.stack([generate_map(e, 10**6 + j * 10**5) for j, e in enumerate(EDGES)])
     held = gm.held_out_maps(3, exclude_maps=train)
-    for e, maps in held.items():
+    for maps in held.values():
         assert maps.shape == (3, 8, 8)
         assert not any((m == t).all() for m in maps for t in train)
         assert all((m == "G").sum() == 1 for m in maps)

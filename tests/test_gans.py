@@ -4,8 +4,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from helpers.generators import gans, keras_io
 from helpers.env.maps import EDGES, generate_map
+from helpers.generators import gans, keras_io
 from helpers.tf_setup import keras, tf
 
 TINY = gans.with_settings(gans.REWARD_SETTINGS, name="test", iterations=3)
@@ -36,18 +36,18 @@ def test_reward_scaling_round_trip_and_refusal():
 
 def test_architectures_follow_the_dissertation():
     gan = gans.build_reward_gan(TINY, seed=0)
-    g_units = [l.units for l in gan.generator.layers if isinstance(l, keras.layers.Dense)]
-    d_units = [l.units for l in gan.discriminator.layers if isinstance(l, keras.layers.Dense)]
+    g_units = [layer.units for layer in gan.generator.layers if isinstance(layer, keras.layers.Dense)]
+    d_units = [layer.units for layer in gan.discriminator.layers if isinstance(layer, keras.layers.Dense)]
     assert g_units == [256, 512, 1024, 132] and d_units == [512, 256, 1]
-    drop = [l.rate for l in gan.generator.layers if isinstance(l, keras.layers.Dropout)]
-    bn = [l.momentum for l in gan.generator.layers if isinstance(l, keras.layers.BatchNormalization)]
+    drop = [layer.rate for layer in gan.generator.layers if isinstance(layer, keras.layers.Dropout)]
+    bn = [layer.momentum for layer in gan.generator.layers if isinstance(layer, keras.layers.BatchNormalization)]
     assert drop == [0.2] * 3 and bn == [0.8] * 3
     assert gan.generator.input_shape == (None, 16) and gan.generator.output_shape == (None, 132)
     assert gan.g_optimizer.beta_1 == 0.5 and float(gan.d_optimizer.learning_rate) == pytest.approx(1e-4)
     pgan = gans.build_policy_gan(gans.with_settings(gans.POLICY_SETTINGS, iterations=3), seed=0)
     assert pgan.generator.output_shape == (None, 64, 4)
-    assert [l.units for l in pgan.generator.layers if isinstance(l, keras.layers.Dense)] == [256, 512, 1024, 256]
-    assert [l.units for l in pgan.discriminator.layers if isinstance(l, keras.layers.Dense)] == [256, 1]
+    assert [layer.units for layer in pgan.generator.layers if isinstance(layer, keras.layers.Dense)] == [256, 512, 1024, 256]
+    assert [layer.units for layer in pgan.discriminator.layers if isinstance(layer, keras.layers.Dense)] == [256, 1]
 
 
 def test_straight_through_one_hot_is_exact_and_passes_gradients():
@@ -119,6 +119,7 @@ def test_sampling_units_and_save_load(tmp_path):
 def test_saves_are_byte_identical_across_time(tmp_path):
     """Two saves of the same weights, seconds apart, give the same file (fingerprints stay valid)."""
     import time
+
     from helpers.artifacts import digest
     gan, _, _ = train_tiny("reward", seed=0)
     gans.save_generator(gan.generator, tmp_path / "a.keras")

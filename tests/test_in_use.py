@@ -121,7 +121,7 @@ def test_warm_tests_are_one_holm_family_over_every_arm_and_setting(against):
     others = [a for a in ARMS if a != against]
     assert list(table.index) == [f"{s}: {a} vs {against}" for s in ("s1", "s2") for a in others]
     assert table.setting.tolist() == [s for s in ("s1", "s2") for _ in others]
-    for name, row in table.iterrows():   # each row compares the two arms within its own setting only
+    for _, row in table.iterrows():   # each row compares the two arms within its own setting only
         runs = outcome[row.setting]
         assert row["restricted mean a"] == pytest.approx(runs[runs.arm == row.a].groupby("map").episodes.mean().mean())
         assert row["restricted mean b"] == pytest.approx(runs[runs.arm == against].groupby("map").episodes.mean().mean())

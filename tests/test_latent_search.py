@@ -3,8 +3,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.learners import latent_search as ls
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT, tables_from_maps
+from helpers.learners import latent_search as ls
 
 
 def desc(rows):

@@ -9,8 +9,8 @@ import sys
 import nbformat
 import pytest
 
-from helpers.run import execute, pipeline, stages
 from helpers.paths import ROOT
+from helpers.run import execute, pipeline, stages
 
 REFERENCE = ROOT / "tests" / "nbval_reference"
 SANITIZE = ROOT / "tests" / "nbval_sanitize.cfg"

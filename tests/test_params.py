@@ -6,10 +6,10 @@ import sys
 import papermill
 import pytest
 
-from helpers.run import params
-from helpers.run.params import ParameterError
 from helpers.paths import ROOT
+from helpers.run import params
 from helpers.run.execute import ensure_kernel
+from helpers.run.params import ParameterError
 from helpers.run.stages import parameters_cell
 
 

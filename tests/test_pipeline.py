@@ -9,11 +9,9 @@ import pandas as pd
 import pytest
 from jupyter_client.kernelspec import KernelSpecManager
 
-from helpers.run import params
-from helpers.run import execute, pipeline, stages
 from helpers import markdown
-from helpers.run import readme as report
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
+from helpers.run import execute, params, pipeline, readme as report, stages
 
 NOTEBOOKS = list(stages.NOTEBOOKS)
 

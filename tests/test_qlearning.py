@@ -58,6 +58,7 @@ def test_batched_equals_reference_with_prior_q_and_reward_tables():
     res, refs = run_both(maps, tables, q_init=q_init, reward=reward, seed=3)
     for i, (q, won, steps) in enumerate(refs):
         np.testing.assert_array_equal(res.q[i], q)
+        np.testing.assert_array_equal(res.won[i], won)
         np.testing.assert_array_equal(res.steps[i], steps)
 
 

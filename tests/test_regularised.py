@@ -1,10 +1,9 @@
-"""The discriminator regulariser's compiled gradient (helpers/learners/a2c/regulariser.py) against TensorFlow's autodiff."""
+"""The discriminator regulariser's compiled gradient (helpers/learners/a2c/regulariser.py) against TensorFlow's
+autodiff."""
 import numpy as np
 import pytest
 
-from helpers.learners.a2c import train as a2c
-from helpers.learners.a2c import kernel, nets as layout
-from helpers.learners.a2c import regulariser as rg
+from helpers.learners.a2c import kernel, nets as layout, regulariser as rg, train as a2c
 
 
 def actor_in_tf(tf, weights):
@@ -87,10 +86,10 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
     # exactly -lr * (its gradient at the weights before the update)
     from dataclasses import replace
 
-    from helpers.generators import gans
-    from helpers.experiments.a2c.protocol import SETTINGS
     from helpers.env.frozenlake import tables_from_maps
     from helpers.env.maps import generate_map
+    from helpers.experiments.a2c.protocol import SETTINGS
+    from helpers.generators import gans
 
     gans.seed_everything(3)
     disc = rg.export_discriminator(gans.build_policy_discriminator())
@@ -120,10 +119,10 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
     # computed at the weights of update every * (t // every), at every update in between too.
     from dataclasses import replace
 
-    from helpers.generators import gans
-    from helpers.experiments.a2c.protocol import SETTINGS
     from helpers.env.frozenlake import tables_from_maps
     from helpers.env.maps import generate_map
+    from helpers.experiments.a2c.protocol import SETTINGS
+    from helpers.generators import gans
 
     gans.seed_everything(3)
     disc = rg.export_discriminator(gans.build_policy_discriminator())
@@ -153,13 +152,13 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
     # notebook 07's wrong-map control: map i's learner must see D(pi | planes of map (i + 1) mod n), not
     # D(pi | its own map's planes); checked on the logit the compiled D computes from the bias row each
     # learner is handed, against the Keras D given the donor's planes and given the map's own planes
+    from types import SimpleNamespace
+
     from helpers.env.maps import generate_map
     from helpers.experiments import in_use as gu
     from helpers.experiments.a2c.protocol import SETTINGS
     from helpers.experiments.conditional.data import task_planes
     from helpers.generators import conditional as C, gans
-    from types import SimpleNamespace
-
     from helpers.learners.a2c import train as a2c_train
 
     C.seed_everything(4)

@@ -2,17 +2,15 @@
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats as sps
+from statsmodels.stats.multitest import multipletests
 
-from helpers.experiments.reward import protocol as rx
-from helpers.experiments.reward import goals as rg
-from helpers.experiments.reward import tables as rt
 from helpers.artifacts import ArtifactError, load_csv
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import OPPOSITE, edge_states, has_path, target_maps
+from helpers.env.rewards import N_FEATURES, NEXT_BLOCK, reward_table
+from helpers.experiments.reward import goals as rg, protocol as rx, tables as rt
 from helpers.learners.qlearning import QSettings, q_learning
-from helpers.env.rewards import NEXT_BLOCK, N_FEATURES, reward_table
-from scipy import stats as sps
-from statsmodels.stats.multitest import multipletests
 from reward_stand_in import one_hot_sampler
 
 SMALL = QSettings(n_episodes=40)

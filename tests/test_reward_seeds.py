@@ -6,10 +6,9 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
-from helpers.experiments.reward import seeds as rs
-from helpers.experiments.reward import tables as rt
 from helpers import stats
 from helpers.artifacts import ArtifactError
+from helpers.experiments.reward import seeds as rs, tables as rt
 
 
 def grid_runs(effects, n_maps=10, scratch=0.5):
@@ -113,7 +112,7 @@ def test_effect_table_is_holm_adjusted_over_every_generator_and_seed():
     assert len(table) == 5
     signs = np.array(list(itertools.product((1.0, -1.0), repeat=10)))
     raw = []
-    for (v, k), part in runs.groupby(["variant", "gan_seed"], sort=False):
+    for _, part in runs.groupby(["variant", "gan_seed"], sort=False):
         d = (part["won_fraction_prior"] - part["won_fraction_scratch"]).to_numpy()
         raw.append(float(np.mean(np.abs(signs @ d) >= abs(d.sum()) * (1 - 1e-12))))
     np.testing.assert_allclose(table["sign-flip p"], raw, rtol=1e-9)

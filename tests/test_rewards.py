@@ -2,9 +2,21 @@ import numpy as np
 
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES, generate_map
+from helpers.env.rewards import (
+    A_BLOCK,
+    N_FEATURES,
+    NEXT_BLOCK,
+    S_BLOCK,
+    arrival_reward,
+    features,
+    fit_reward,
+    fit_task_rewards,
+    goal_state,
+    observed_transitions,
+    predict,
+    reward_table,
+)
 from helpers.learners.qlearning import QSettings, q_learning
-from helpers.env.rewards import (A_BLOCK, N_FEATURES, NEXT_BLOCK, S_BLOCK, arrival_reward, features, fit_reward,
-                             fit_task_rewards, goal_state, observed_transitions, predict, reward_table)
 
 
 def learned_tasks(n=8):

@@ -6,8 +6,8 @@ import pandas as pd
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES, generate_map, non_terminal
 from helpers.env.policies import reaches_goal
-from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.env.rewards import fit_task_rewards, observed_transitions, predict
+from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 
 TASK_KEYS = ("maps", "goal_edge", "seed", "q", "policy", "reward", "wins", "steps", "episode_won", "solved",
              "visited", "candidate_goal_edge", "candidate_solved", "candidate_steps")

@@ -208,9 +208,9 @@ def warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed
     ``reference`` (tasks.npz) with the map's goal edge; random: uniform actions.
     """
     from helpers.experiments.a2c import protocol as ax
-    from helpers.generators import conditional as C
     from helpers.experiments.conditional.data import task_planes
     from helpers.experiments.conditional.metrics import nearest_neighbour_policies
+    from helpers.generators import conditional as C
 
     tasks, n = task_planes(maps), len(maps)
     one = lambda p: np.repeat(np.asarray(p, np.int64)[:, :1], runs_per_arm, axis=1)  # noqa: E731

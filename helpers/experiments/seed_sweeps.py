@@ -47,8 +47,8 @@ def reward_unit(variant, gan_seed, experiment_seed, input_dir, n_repeats, settin
 def protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed):
     """Notebook 05's inputs at protocol seed ``seed``: (maps, goal edges, map seeds, run seeds,
     {arm: warm-start policies}) for the arms gan, standard, real and random."""
-    from helpers.experiments.a2c import protocol as ax
     from helpers.env.maps import target_maps
+    from helpers.experiments.a2c import protocol as ax
 
     maps, goal_edges, map_seeds = target_maps(n_maps, seed, avoid_seeds=tasks["seed"])
     warm = {"gan": ax.gan_policies(generator, n_maps, runs_per_arm, seed), "standard": None,
@@ -61,8 +61,8 @@ def a2c_unit(setting, seed, input_dir, n_maps, runs_per_arm, base):
     """Notebook 05's protocol under the named ``setting`` (built on the A2CSettings fields ``base``)
     at protocol seed ``seed``: one row per run (map, arm, rep) with the columns of A2C_RUN_COLUMNS
     (``stopped_at``: the episode a diverged run stopped at)."""
-    from helpers.experiments.a2c import protocol as ax
     from helpers.artifacts import load_npz, require
+    from helpers.experiments.a2c import protocol as ax
     from helpers.generators.gans import load_generator
 
     tasks = load_npz(f"{input_dir}/tasks.npz", keys=("seed", "policy", "goal_edge"))

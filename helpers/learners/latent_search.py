@@ -38,8 +38,8 @@ import numpy as np
 import pandas as pd
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
-from helpers.jit import njit
 from helpers.env.policies import walk
+from helpers.jit import njit
 
 MAX_DISTANCE = 14  # largest Manhattan distance on an 8 x 8 grid
 

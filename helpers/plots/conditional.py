@@ -3,8 +3,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from helpers.env.frozenlake import tables_from_maps
-from helpers.plots.core import draw_policy
 from helpers.env.policies import follow
+from helpers.plots.core import draw_policy
 
 
 def draw_samples_on_maps(maps, samples, solved, map_ids, n_samples=2, max_steps=40):

@@ -1,4 +1,5 @@
-"""Figures every notebook shares: maps, value heatmaps, policy arrow grids (figures 3.2-3.4 style), smoothed curves, survival curves."""
+"""Figures every notebook shares: maps, value heatmaps, policy arrow grids (figures 3.2-3.4 style), smoothed
+curves, survival curves."""
 import matplotlib.pyplot as plt
 import numpy as np
 import seaborn as sns

@@ -4,8 +4,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from helpers.env.frozenlake import tables_from_maps
-from helpers.plots.core import draw_policy, draw_survival
 from helpers.env.policies import follow
+from helpers.plots.core import draw_policy, draw_survival
 
 
 def survival_panels(curves, titles, labels=None, vline=None, width=6.5):

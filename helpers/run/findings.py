@@ -36,7 +36,7 @@ def main(argv=None):
             print(f"[{args.profile}] {notebook}: findings", flush=True)
             recompute(notebook, args.profile)
     except PipelineError as err:
-        raise SystemExit(f"error: {err}")
+        raise SystemExit(f"error: {err}") from err
 
 
 if __name__ == "__main__":

@@ -135,11 +135,13 @@ RULES = {
     "05_a2c_warm_start.ipynb": dict(
         input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT, n_episodes=COUNT,
         warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"),
-        primary_settings=names_from(_a2c_settings, "setting names"), **_A2C, n_boot=COUNT, check_maps=COUNT, check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
+        primary_settings=names_from(_a2c_settings, "setting names"), **_A2C, n_boot=COUNT, check_maps=COUNT,
+        check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
     "06_conditional_generators.ipynb": dict(
         input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
         collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
-        heldout_seed_base=SEED, n_confirm=QUARTERS, confirm_seed_base=SEED, k_samples=COUNT, n_boot=COUNT, latent_dim=COUNT, trunk=LAYER_LIST,
+        heldout_seed_base=SEED, n_confirm=QUARTERS, confirm_seed_base=SEED, k_samples=COUNT, n_boot=COUNT,
+        latent_dim=COUNT, trunk=LAYER_LIST,
         dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
         disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
         mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
@@ -184,7 +186,8 @@ RULES = {
         lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
                      lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
         disc_every=COUNT, confirm_candidates=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
-        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT, n_boot=COUNT, workers=COUNT),
+        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT,
+        n_boot=COUNT, workers=COUNT),
 }
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
@@ -194,7 +197,8 @@ def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
     relations = [
         (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
         (notebook, ("runs_per_arm",), lambda r: r <= 200,
-         "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one goal edge)"),
+         "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one "
+         "goal edge)"),
     ]
     if replay:
         relations.append((notebook, ("batch_size", "buffer_size"), lambda b, s: b <= s,

@@ -34,8 +34,15 @@ import sys
 
 from helpers.artifacts import INPUTS, ArtifactError, atomic_path, check_inputs, producer_of
 from helpers.paths import PROFILE_DIRS, repo_path
-from helpers.run.execute import (GRACE_SECONDS, HEARTBEAT_SECONDS, KERNEL_NAME, StageFailed, Stopper, ensure_kernel,
-                                 run_stage)
+from helpers.run.execute import (
+    GRACE_SECONDS,
+    HEARTBEAT_SECONDS,
+    KERNEL_NAME,
+    StageFailed,
+    Stopper,
+    ensure_kernel,
+    run_stage,
+)
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, parameters_cell
 
 OUTPUT_PARAMETERS = ("data_dir", "results_dir")            # all the paper profile may inject

@@ -195,8 +195,9 @@ def solves_alone(policies, maps, max_steps):
 
 def generation_tests(runs, maps, a, b, outcomes, cap, n_boot, seed):
     """Per setting, arm ``a`` against arm ``b`` on those of the maps ``maps`` (e.g. where the supervised argmax
-    policy fails) that both arms ran, with the runs both arms ran (the reps they share): the paired per-map difference (a minus b) of
-    each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm over exactly these rows
+    policy fails) that both arms ran, with the runs both arms ran (the reps they share): the paired per-map
+    difference (a minus b) of each outcome key, its map-bootstrap 95% CI, a sign-flip test over maps; Holm
+    over exactly these rows
     (no row for a setting with fewer than two such maps)."""
     rows = []
     for setting, sub in runs[runs["map"].isin(maps) & runs.arm.isin([a, b])].groupby("setting", sort=False):

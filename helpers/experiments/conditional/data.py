@@ -16,10 +16,10 @@ import time
 import numpy as np
 
 from helpers.artifacts import load_npz, save_npz
-from helpers.experiments.collection import collect
-from helpers.learners.qlearning import QSettings
 from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
+from helpers.experiments.collection import collect
+from helpers.learners.qlearning import QSettings
 from helpers.paths import repo_path
 
 PLANES = ("H", "S", "G")

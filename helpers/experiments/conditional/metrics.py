@@ -27,10 +27,10 @@ import numpy as np
 import pandas as pd
 
 from helpers import stats
-from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, edge_states
 from helpers.env.policies import follow, reaches_goal, walk
+from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.jit import njit
 
 MAX_STEPS = 40

@@ -10,10 +10,9 @@ from typing import Callable, NamedTuple
 
 import pandas as pd
 
+from helpers.experiments.conditional import data as cd, metrics as cm
 from helpers.generators import conditional as C
 from helpers.generators.gans import load_generator, save_generator
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
 from helpers.paths import repo_path
 
 GENERATOR_FAMILIES = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior", "vae")

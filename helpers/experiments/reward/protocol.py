@@ -12,9 +12,9 @@ import pandas as pd
 from helpers.env.frozenlake import TaskTables, tables_with_goal
 from helpers.env.maps import N_HOLES, hole_map, target_maps
 from helpers.env.policies import reaches_goal
-from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
-from helpers.experiments.reward.goals import SampledGoals, sample_goals, uniform_edge_goals, user_goals
 from helpers.env.rewards import NEXT_BLOCK, reward_table
+from helpers.experiments.reward.goals import SampledGoals, sample_goals, uniform_edge_goals, user_goals
+from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 
 PHASE1_ARMS = ("phase1_gan", "phase1_true", "phase1_edge", "scratch")  # first batch: Q starts at zero
 PHASE2_ARMS = ("prior", "edge_prior", "goal_prior", "oracle")          # second batch: Q of PRIOR_OF[arm]

@@ -10,10 +10,10 @@ from scipy import stats as sps
 
 from helpers import stats
 from helpers.artifacts import ArtifactError, digest, load_csv, producer_hint, save_csv
-from helpers.paths import relative, repo_path
-from helpers.learners.qlearning import QSettings
 from helpers.experiments.reward.goals import generator_sampler
 from helpers.experiments.reward.protocol import run_experiment, runs_frame
+from helpers.learners.qlearning import QSettings
+from helpers.paths import relative, repo_path
 
 MANIFEST = "models/reward_generators.csv"
 GENERATOR_DIR = "models/reward_generators"

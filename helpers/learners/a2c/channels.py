@@ -32,8 +32,24 @@ the distillation are cross-entropies toward the warm policy's actions.
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.nets import (A, C_BAR, GAMMA, H1, H2, N_BATCH, N_STATES, RHO_BAR, TINY, V1, actor_backward,
-                                       actor_forward, argmax, backward_by_state, critic_forward, softmax)
+from helpers.learners.a2c.nets import (
+    A,
+    C_BAR,
+    GAMMA,
+    H1,
+    H2,
+    N_BATCH,
+    N_STATES,
+    RHO_BAR,
+    TINY,
+    V1,
+    actor_backward,
+    actor_forward,
+    argmax,
+    backward_by_state,
+    critic_forward,
+    softmax,
+)
 
 
 @njit(cache=True)

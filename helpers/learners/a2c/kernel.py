@@ -10,12 +10,42 @@ draw and :func:`train_run` / :func:`train_runs`.
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.channels import (behaviour_probability, prior_gradient, vtrace_gradient, vtrace_workspace,
-                                          warm_kl)
-from helpers.learners.a2c.nets import (A, ACTOR_GRAD, B1, BETA, CLIP, DIAGNOSTICS, DISC, H1, H2, HC, N_STATES, N_UPDATES,
-                                       V1, W1, a2c_gradient, actor_forward, argmax, choose_action, clip_gradient,
-                                       critic_forward, norm, record_pushes, sgd_step, uniform, workspace)
+from helpers.learners.a2c.channels import (
+    behaviour_probability,
+    prior_gradient,
+    vtrace_gradient,
+    vtrace_workspace,
+    warm_kl,
+)
+from helpers.learners.a2c.nets import (
+    A,
+    ACTOR_GRAD,
+    B1,
+    BETA,
+    CLIP,
+    DIAGNOSTICS,
+    DISC,
+    H1,
+    H2,
+    HC,
+    N_STATES,
+    N_UPDATES,
+    V1,
+    W1,
+    a2c_gradient,
+    actor_forward,
+    argmax,
+    choose_action,
+    clip_gradient,
+    critic_forward,
+    norm,
+    record_pushes,
+    sgd_step,
+    uniform,
+    workspace,
+)
 from helpers.learners.a2c.regulariser import DISC_LEAK, regulariser_gradient
+
 
 @njit(cache=True)
 def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):

@@ -23,9 +23,9 @@ The recipe of :func:`regulariser_gradient`, at the actor weights p:
 """
 import numpy as np
 
-from helpers.learners.a2c.nets import H1, H2, N_STATES, actor_backward, actor_forward, softmax
 from helpers.env.frozenlake import N_ACTIONS
 from helpers.jit import njit
+from helpers.learners.a2c.nets import H1, H2, N_STATES, actor_backward, actor_forward, softmax
 
 N_POLICY = N_STATES * N_ACTIONS
 DISC_LEAK = 0.2  # LeakyReLU slope of both discriminators (notebooks 03 and 06)
