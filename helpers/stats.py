@@ -20,10 +20,12 @@ Conventions, stated once:
   by each cause by each time; without censoring before the last time it is the plain share.
 * **Multiplicity.** :func:`adjust` takes the family of tests explicitly, by name.
 """
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 from scipy import stats
 from statsmodels.duration.survfunc import CumIncidenceRight
 from statsmodels.stats.multitest import multipletests
@@ -47,7 +49,7 @@ NO_EVIDENCE = Test(0.0, 1.0)  # what every test returns when all differences are
 
 # ----------------------------------------------------------------------------- summaries
 
-def quantile(values, q):
+def quantile(values: ArrayLike, q: float) -> float:
     """Linear-interpolation quantile (pandas' default) that keeps +inf values meaningful:
     between a finite value and inf it is inf, between two infs it is inf (not NaN)."""
     x = np.sort(np.asarray(values, dtype=float))
@@ -58,7 +60,7 @@ def quantile(values, q):
     return float(x[lo] + (x[hi] - x[lo]) * (pos - lo))
 
 
-def describe(values):
+def describe(values: ArrayLike) -> pd.Series:
     """pandas-style describe() that counts infinite values (e.g. cost per win of runs that
     never won). "mean" and "std" are over all values (inf when any value is inf: the spread
     is unbounded); "finite mean" is over the finite values only; the order statistics are exact."""
@@ -74,13 +76,13 @@ def describe(values):
     return pd.Series(rows, index=DESCRIBE_ROWS, dtype=float)
 
 
-def pooled_ratio(numerator, denominator):
+def pooled_ratio(numerator: ArrayLike, denominator: ArrayLike) -> float:
     """sum(numerator) / sum(denominator), e.g. all interactions / all wins; inf without any win."""
     den = float(np.sum(denominator))
     return float(np.sum(numerator)) / den if den else np.inf
 
 
-def per_cluster(statistic, clusters, *columns):
+def per_cluster(statistic: Callable[..., float], clusters: ArrayLike, *columns: ArrayLike) -> pd.Series:
     """``statistic(*columns)`` within each cluster, as a Series indexed by the sorted cluster
     labels, e.g. ``per_cluster(np.mean, runs["map"], runs.solved)``."""
     labels, inverse = np.unique(np.asarray(clusters), return_inverse=True)
@@ -92,7 +94,7 @@ def per_cluster(statistic, clusters, *columns):
 
 # ----------------------------------------------------------------------------- bootstrap
 
-def cluster_table(values, clusters):
+def cluster_table(values: ArrayLike, clusters: ArrayLike) -> np.ndarray:
     """(n_clusters, largest cluster) array of the values, one row per cluster, NaN-padded."""
     values = np.asarray(values, dtype=float)
     _, inverse = np.unique(np.asarray(clusters), return_inverse=True)
@@ -104,14 +106,26 @@ def cluster_table(values, clusters):
     return table
 
 
-def bootstrap(values, statistic=np.mean, clusters=None, n_boot=9999, level=0.95, seed=0,
-              method="percentile"):
+def bootstrap(values: ArrayLike, statistic: Callable[..., np.ndarray] = np.mean, clusters: ArrayLike | None = None,
+              n_boot: int = 9999, level: float = 0.95, seed: int = 0, method: str = "percentile") -> Estimate:
     """Estimate(statistic(values), low, high) with a bootstrap interval.
 
     iid mode (``clusters=None``) resamples values; cluster mode resamples whole clusters
     with all their values. ``statistic(x, axis=-1)`` must reduce along an axis like
     ``np.mean``; with clusters of unequal size the table is NaN-padded, so pass a NaN-aware
     statistic (``np.nanmean``). Vectorised: scipy resamples cluster indices in batches.
+
+    Args:
+        values: one number per row.
+        statistic: the reduction, called as ``statistic(x, axis=-1)``.
+        clusters: the cluster label of every row, or None to resample rows.
+        n_boot: bootstrap resamples.
+        level: the interval's confidence level.
+        seed: seed of the resampling.
+        method: :func:`scipy.stats.bootstrap`'s interval method.
+
+    Returns:
+        The statistic of all values and the interval's bounds.
     """
     values = np.asarray(values, dtype=float)
     table = cluster_table(values, np.arange(len(values)) if clusters is None else clusters)
@@ -132,9 +146,17 @@ def bootstrap(values, statistic=np.mean, clusters=None, n_boot=9999, level=0.95,
 
 # ----------------------------------------------------------------------------- paired data
 
-def differences(x, y):
+def differences(x: ArrayLike, y: ArrayLike) -> np.ndarray:
     """x - y per pair, with inf - inf counted as a tie (0). Series are aligned on their index
-    (which must hold the same labels), arrays by position."""
+    (which must hold the same labels), arrays by position.
+
+    Args:
+        x: the first value of every pair.
+        y: the second value of every pair.
+
+    Returns:
+        The float differences, in the order of ``x``.
+    """
     if isinstance(x, pd.Series) and isinstance(y, pd.Series):
         if set(x.index) != set(y.index) or not x.index.is_unique:
             raise ValueError("paired series must have the same unique index labels")
@@ -145,16 +167,37 @@ def differences(x, y):
     return np.where(np.isinf(x) & (x == y), 0.0, d)
 
 
-def paired_difference(x, y, statistic=np.mean, n_boot=9999, level=0.95, seed=0):
+def paired_difference(x: ArrayLike, y: ArrayLike, statistic: Callable[..., np.ndarray] = np.mean,
+                      n_boot: int = 9999, level: float = 0.95, seed: int = 0) -> Estimate:
     """Estimate(statistic(x - y), low, high), resampling pairs. With one value per map and
-    arm (see :func:`per_cluster`) this is the map-level (cluster) bootstrap of the difference."""
+    arm (see :func:`per_cluster`) this is the map-level (cluster) bootstrap of the difference.
+
+    Args:
+        x, y: the pairs, as for :func:`differences`.
+        statistic, n_boot, level, seed: as for :func:`bootstrap`.
+
+    Returns:
+        The statistic of the differences and its bootstrap interval.
+    """
     return bootstrap(differences(x, y), statistic, n_boot=n_boot, level=level, seed=seed)
 
 
-def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided"):
+def sign_flip_test(x: ArrayLike, y: ArrayLike | None = None, n_resamples: int = 99_999, seed: int = 0,
+                   alternative: str = "two-sided") -> Test:
     """Test(mean difference, p): paired sign-flip permutation test of mean(x - y) = 0
     (:func:`scipy.stats.permutation_test`, exact when 2^n <= n_resamples). Differences
-    must be finite."""
+    must be finite.
+
+    Args:
+        x: the first value of every pair, or the differences themselves when ``y`` is None.
+        y: the second value of every pair.
+        n_resamples: sign patterns drawn when there are more than this many.
+        seed: seed of the drawn patterns.
+        alternative: "two-sided", "greater" or "less".
+
+    Returns:
+        The mean difference and its p-value; (0, 1) when every difference is a tie.
+    """
     d = np.asarray(x, dtype=float) if y is None else differences(x, y)
     if not np.isfinite(d).all():
         raise ValueError("sign-flip test needs finite differences (use wilcoxon for inf costs)")
@@ -166,7 +209,7 @@ def sign_flip_test(x, y=None, n_resamples=99_999, seed=0, alternative="two-sided
     return Test(float(res.statistic), float(res.pvalue))
 
 
-def sign_flip_floor(n, n_resamples=99_999):
+def sign_flip_floor(n: int, n_resamples: int = 99_999) -> float:
     """The smallest two-sided p :func:`sign_flip_test` can return for ``n`` paired differences: 2 / 2^n
     when it enumerates every sign pattern (2^n <= n_resamples), else 2 / (n_resamples + 1). ``n`` counts
     the ties (zero differences) too: the test flips them as well, so it resamples whenever 2^n exceeds
@@ -175,7 +218,7 @@ def sign_flip_floor(n, n_resamples=99_999):
     return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
 
 
-def p_text(p, raw=None, floor=None, relation=False):
+def p_text(p: float, raw: float | None = None, floor: float | None = None, relation: bool = False) -> str:
     """A p-value as a sentence prints it: two significant digits, or "≤ p" when the test's raw p-value
     ``raw`` (default: ``p`` itself) is at its resampling ``floor`` (:func:`sign_flip_floor`): then ``p``
     (e.g. Holm's multiple of the floor) is a bound set by the number of resamples, not an estimate.
@@ -195,7 +238,7 @@ def _untied(x, y=None):
     return d[d != 0]
 
 
-def wilcoxon(x, y=None):
+def wilcoxon(x: ArrayLike, y: ArrayLike | None = None) -> Test:
     """Test(W, p): two-sided Wilcoxon signed-rank test on paired differences, zeros dropped
     (:func:`scipy.stats.wilcoxon`); all ties give (0, 1)."""
     d = _untied(x, y)
@@ -205,7 +248,7 @@ def wilcoxon(x, y=None):
     return Test(float(res.statistic), float(res.pvalue))
 
 
-def sign_test(x, y=None):
+def sign_test(x: ArrayLike, y: ArrayLike | None = None) -> Test:
     """Test(number of positive differences, p): two-sided exact sign test, zeros dropped
     (:func:`scipy.stats.binomtest`); all ties give (0, 1)."""
     d = _untied(x, y)
@@ -217,10 +260,19 @@ def sign_test(x, y=None):
 
 # ----------------------------------------------------------------------------- survival
 
-def restricted_mean(time, event, cap):
+def restricted_mean(time: ArrayLike, event: ArrayLike, cap: float) -> float:
     """Restricted mean time to event: the area under the Kaplan-Meier survival curve
     (:func:`scipy.stats.ecdf`) from 0 to ``cap``. Without censoring before the cap it is
-    mean(min(time, cap)); times past the cap are censored there."""
+    mean(min(time, cap)); times past the cap are censored there.
+
+    Args:
+        time: per run, the time of its event or of its censoring.
+        event: per run, whether ``time`` is an event (True) or a censoring.
+        cap: the end of the area.
+
+    Returns:
+        The restricted mean, ``cap`` when no run has an event by the cap.
+    """
     time, event = np.asarray(time, dtype=float), np.asarray(event, dtype=bool)
     event = event & (time <= cap)
     time = np.minimum(time, cap)
@@ -233,7 +285,7 @@ def restricted_mean(time, event, cap):
     return float(np.sum(width * surv[:len(width)]))
 
 
-def logrank(time, event, group):
+def logrank(time: ArrayLike, event: ArrayLike, group: ArrayLike) -> Test:
     """Test(z, p): :func:`scipy.stats.logrank` of the ``group`` True runs against the others;
     z > 0 means the True group has more events (solves sooner) than expected."""
     time, event, group = np.asarray(time, float), np.asarray(event, bool), np.asarray(group, bool)
@@ -243,12 +295,22 @@ def logrank(time, event, group):
     return Test(float(res.statistic), float(res.pvalue))
 
 
-def cumulative_incidence(time, cause, causes, grid):
+def cumulative_incidence(time: ArrayLike, cause: ArrayLike, causes: Iterable[str], grid: ArrayLike) -> pd.DataFrame:
     """Competing risks: (len(grid) x len(causes)) frame of the cumulative incidence of each cause
     by each time of ``grid``: the share of runs that ended by that cause at or before it,
     Aalen-Johansen (:class:`statsmodels.duration.survfunc.CumIncidenceRight`), so runs censored
     early leave the risk set instead of counting as "not yet". ``cause`` holds, per run, the name
-    of the cause that ended it at ``time``, or None for a run censored then (e.g. at the cap)."""
+    of the cause that ended it at ``time``, or None for a run censored then (e.g. at the cap).
+
+    Args:
+        time: per run, the time it ended or was censored.
+        cause: per run, the name of its cause, or None.
+        causes: the names of the causes, in the frame's column order.
+        grid: the times of the frame's rows.
+
+    Returns:
+        The incidences, indexed by ``grid`` (named "time"), one column per cause.
+    """
     time, cause = np.asarray(time, dtype=float), np.asarray(cause, dtype=object)
     unknown = set(cause[cause != None]) - set(causes)  # noqa: E711 - elementwise
     if unknown:
@@ -268,11 +330,20 @@ def _censored(time, event):
     return stats.CensoredData(uncensored=time[event], right=time[~event])
 
 
-def stratified_logrank(time, event, group, strata):
+def stratified_logrank(time: ArrayLike, event: ArrayLike, group: ArrayLike, strata: ArrayLike) -> Test:
     """Test(z, p): log-rank test of the ``group`` True runs against the others, stratified
     (e.g. by map): observed-minus-expected events of the True group and their hypergeometric
     variances are summed over every stratum and event time, z = sum(O - E) / sqrt(sum V).
-    With one stratum this is :func:`scipy.stats.logrank` (which has no strata)."""
+    With one stratum this is :func:`scipy.stats.logrank` (which has no strata).
+
+    Args:
+        time, event: as for :func:`restricted_mean`.
+        group: per run, True for the group tested against the others.
+        strata: per run, the label of its stratum.
+
+    Returns:
+        The z statistic and its two-sided p-value; (0, 1) without any event or variance.
+    """
     time, event, group = np.asarray(time, float), np.asarray(event, bool), np.asarray(group, bool)
     _, s = np.unique(np.asarray(strata), return_inverse=True)
     times = np.unique(time[event])
@@ -305,9 +376,18 @@ def _risk_table(time, event, strata, times, mask):
 
 # ----------------------------------------------------------------------------- multiplicity
 
-def adjust(pvalues, family, method="holm"):
+def adjust(pvalues: Mapping[Hashable, float], family: Iterable[Hashable], method: str = "holm") -> pd.Series:
     """Adjusted p-values over exactly the tests named in ``family`` (each must be a key of
-    ``pvalues``), by :func:`statsmodels.stats.multitest.multipletests` (Holm by default)."""
+    ``pvalues``), by :func:`statsmodels.stats.multitest.multipletests` (Holm by default).
+
+    Args:
+        pvalues: the raw p-value of every test, by name.
+        family: the names of the tests adjusted together.
+        method: :func:`statsmodels.stats.multitest.multipletests`'s method.
+
+    Returns:
+        The adjusted p-values, indexed by ``family`` and named "{method} p".
+    """
     family = list(family)
     if len(set(family)) != len(family):
         raise ValueError("family names a test twice")
