@@ -32,12 +32,13 @@ all of their episodes in one compiled call. CMA-ES is the ``cma`` package's (ask
 instance per search, each with its own seeded normal draws; a stopped instance (e.g. flat
 fitness) restarts from its initial mean and step size with the next seed.
 """
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS, N_STATES
+from helpers.env.frozenlake import N_ACTIONS, N_STATES, TaskTables
 from helpers.env.policies import walk
 from helpers.jit import njit
 
@@ -88,9 +89,17 @@ class GeneratorSpace:
             raise ValueError("a conditional generator needs the target maps' task planes (tasks=...)")
         self.chunk = chunk
 
-    def probs(self, x, map_index):
+    def probs(self, x: np.ndarray, map_index: np.ndarray) -> np.ndarray:
         """(n, 64, 4) float64 action probabilities of candidates x (n, dim) on maps ``map_index`` (n,):
-        one batched inference-mode call (in chunks of ``chunk`` rows)."""
+        one batched inference-mode call (in chunks of ``chunk`` rows).
+
+        Args:
+            x: the candidates' latent vectors (n, dim).
+            map_index: each candidate's row of ``tasks`` (used by a conditional generator).
+
+        Returns:
+            The action probabilities (n, 64, 4).
+        """
         x = np.asarray(x, np.float32)
         out = []
         for i in range(0, len(x), self.chunk):
@@ -107,7 +116,8 @@ class RawSpace:
 
     dim = N_STATES * N_ACTIONS
 
-    def probs(self, x, map_index=None):
+    def probs(self, x: np.ndarray, map_index: np.ndarray | None = None) -> np.ndarray:
+        """(n, 64, 4) softmax per state of the candidates' logits x (n, 256); ``map_index`` is unused."""
         logits = np.asarray(x, np.float64).reshape(-1, N_STATES, N_ACTIONS)
         logits = logits - logits.max(axis=-1, keepdims=True)
         e = np.exp(logits)
@@ -139,8 +149,17 @@ def _draw(p, u):
 
 
 @njit(cache=True)
-def shaped(state, goal_state, at_goal):
-    """1 on entering G, else (1 - Manhattan distance to G / 14) / 2."""
+def shaped(state: int, goal_state: int, at_goal: bool) -> float:
+    """1 on entering G, else (1 - Manhattan distance to G / 14) / 2.
+
+    Args:
+        state: where the episode ended.
+        goal_state: the map's G.
+        at_goal: whether the episode entered G.
+
+    Returns:
+        The shaped outcome, in [0, 1].
+    """
     if at_goal:
         return 1.0
     d = abs(state // 8 - goal_state // 8) + abs(state % 8 - goal_state % 8)
@@ -148,13 +167,24 @@ def shaped(state, goal_state, at_goal):
 
 
 @njit(cache=True)
-def evaluate(probs, task, next_state, terminal, goal, start, goal_state, u, n_sampled, max_steps,
-             max_eval_steps):
+def evaluate(probs: np.ndarray, task: np.ndarray, next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
+             start: np.ndarray, goal_state: np.ndarray, u: np.ndarray, n_sampled: int, max_steps: int,
+             max_eval_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Score candidates: for candidate i on map ``task[i]``, (solves, J, policy).
 
     probs (n, 64, 4); next_state/terminal/goal/start/goal_state: the maps' dynamics (as
     :class:`helpers.env.frozenlake.TaskTables`, plus each map's G state); u (n, n_sampled, max_steps)
     uniforms for the sampled episodes. A candidate that solves gets J = 1 and no sampled episode.
+
+    Args:
+        probs: the candidates' action probabilities (n, 64, 4).
+        task: each candidate's map (n,).
+        next_state, terminal, goal, start, goal_state: the maps' dynamics and G states.
+        u: uniforms of the sampled episodes (n, n_sampled, max_steps).
+        n_sampled, max_steps, max_eval_steps: as in :class:`SearchSettings`.
+
+    Returns:
+        Per candidate: whether it solves (n,), its J (n,) and its policy (n, 64).
     """
     n = len(probs)
     solves = np.zeros(n, np.bool_)
@@ -227,10 +257,22 @@ def _charge(used, solves, cost, budget):
     return used, -1, len(solves)
 
 
-def cma_search(space, tables, map_ids, seeds, settings=SearchSettings(), progress=None):
+def cma_search(space: GeneratorSpace | RawSpace, tables: TaskTables, map_ids: Iterable[int], seeds: Iterable[int],
+               settings: SearchSettings = SearchSettings(), progress=None) -> SearchResult:
     """CMA-ES on every (map, seed) pair in lock-step; returns a :class:`SearchResult`.
 
     map_ids: rows of ``tables`` searched (each once per seed); seeds: optimiser seeds.
+
+    Args:
+        space: turns candidates into action probabilities.
+        tables: the target maps' dynamics.
+        map_ids: the rows of ``tables`` searched.
+        seeds: the optimiser seeds, one search per map and seed.
+        settings: scoring and budget.
+        progress: a tqdm-like bar advanced by the episodes used, or None.
+
+    Returns:
+        One row per (map, seed) search, with its best policy and CMA-ES's means.
     """
     import cma
     from threadpoolctl import threadpool_limits
@@ -293,9 +335,18 @@ def _cma_search(cma, space, maps, map_ids, seeds, settings, progress):
     return SearchResult(table, best_policy, means, best_x)
 
 
-def random_search(space, tables, map_ids, seeds, settings=SearchSettings(), scale=1.0, progress=None):
+def random_search(space: GeneratorSpace | RawSpace, tables: TaskTables, map_ids: Iterable[int], seeds: Iterable[int],
+                  settings: SearchSettings = SearchSettings(), scale: float = 1.0, progress=None) -> SearchResult:
     """Random search on every (map, seed) pair in lock-step: candidates x ~ N(0, scale^2 I) (the
-    generators' prior; for raw logits every argmax policy is then equally likely), 1 episode each."""
+    generators' prior; for raw logits every argmax policy is then equally likely), 1 episode each.
+
+    Args:
+        space, tables, map_ids, seeds, settings, progress: as for :func:`cma_search`.
+        scale: the candidates' standard deviation.
+
+    Returns:
+        One row per (map, seed) search, with its best policy (``means`` empty).
+    """
     maps = Maps(tables)
     pairs = [(int(m), int(s)) for m in map_ids for s in seeds]
     n = len(pairs)

@@ -13,11 +13,12 @@ results do not depend on which other tasks share the batch. The kernel consumes 
 chunks of steps. The per-task gymnasium learner it is tested against, draw for draw, lives in
 ``tests/qlearning_reference.py``.
 """
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from helpers.env.frozenlake import MAX_EPISODE_STEPS, N_ACTIONS
+from helpers.env.frozenlake import MAX_EPISODE_STEPS, N_ACTIONS, TaskTables
 from helpers.jit import njit
 
 N_DRAWS = 2 + N_ACTIONS  # per step: explore coin, random action, one tie-break key per action
@@ -46,8 +47,15 @@ class QSettings:
             raise ValueError(f"QSettings needs 0 < alpha <= 1 and 0 <= gamma <= 1, not alpha={self.alpha!r}, "
                              f"gamma={self.gamma!r}")
 
-    def epsilon(self, episode):
-        """ε for 0-based ``episode``: ε_start − episode / n_episodes, floored at 0."""
+    def epsilon(self, episode: int | np.ndarray) -> np.ndarray:
+        """ε for 0-based ``episode``: ε_start − episode / n_episodes, floored at 0.
+
+        Args:
+            episode: 0-based episode index (or an array of them).
+
+        Returns:
+            ε of each episode, as a numpy value.
+        """
         return np.maximum(self.eps_start - episode / self.n_episodes, 0.0)
 
 
@@ -60,12 +68,21 @@ class QResult:
 
 
 @njit(cache=True)
-def choose_action(q, s, u, eps):
+def choose_action(q: np.ndarray, s: int, u: np.ndarray, eps: float) -> int:
     """ε-greedy on the Q table ``q`` (S, A) at state s, with the step's uniforms ``u`` (N_DRAWS,).
 
     Explore if u0 < ε and take action floor(A·u1); otherwise take argmax Q[s] with ties
     broken uniformly at random by the keys u2..u5 (the tied action with the largest key,
     the first of equal keys).
+
+    Args:
+        q: one task's Q table (S, A).
+        s: the current state.
+        u: the step's uniforms (N_DRAWS,).
+        eps: the exploration rate ε.
+
+    Returns:
+        The action.
     """
     if u[0] < eps:
         return int(u[1] * N_ACTIONS)  # u < 1, so at most A - 1
@@ -79,8 +96,16 @@ def choose_action(q, s, u, eps):
     return action
 
 
-def greedy_policy(q, rng):
-    """Greedy actions (..., S) of Q tables (..., S, A), ties broken uniformly at random."""
+def greedy_policy(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Greedy actions (..., S) of Q tables (..., S, A), ties broken uniformly at random.
+
+    Args:
+        q: Q tables (..., S, A).
+        rng: draws the tie-break keys.
+
+    Returns:
+        The int actions (..., S).
+    """
     q = np.asarray(q)
     keys = rng.random(q.shape)
     is_best = q == q.max(axis=-1, keepdims=True)
@@ -88,12 +113,27 @@ def greedy_policy(q, rng):
 
 
 @njit(cache=True)
-def q_learning_steps(q, u, state, episode, t, won, steps, visited, next_state, reward, terminal, goal, start,
-                     alpha, gamma, eps_start, n_episodes, max_steps):
+def q_learning_steps(q: np.ndarray, u: np.ndarray, state: np.ndarray, episode: np.ndarray, t: np.ndarray,
+                     won: np.ndarray, steps: np.ndarray, visited: np.ndarray, next_state: np.ndarray,
+                     reward: np.ndarray, terminal: np.ndarray, goal: np.ndarray, start: np.ndarray, alpha: float,
+                     gamma: float, eps_start: float, n_episodes: int, max_steps: int) -> int:
     """Advance every unfinished task i by the lock-steps of the draws ``u`` (K, N_DRAWS, N).
 
     In place: Q tables q (N, S, A), the tasks' state, episode and step counters, and the
     records won, steps (N, n_episodes) and visited (N, S, A). Returns the episodes finished.
+
+    Args:
+        q: Q tables (N, S, A), updated in place.
+        u: the uniforms of K lock-steps (K, N_DRAWS, N).
+        state, episode, t: per task (N,), its state, 0-based episode and step within the episode (in place).
+        won, steps: per task and episode (N, n_episodes): entered a goal state; env steps (in place).
+        visited: (N, S, A), set where (s, a) was taken (in place).
+        next_state, reward, terminal, goal, start: the tasks' dynamics, as in
+            :class:`helpers.env.frozenlake.TaskTables`.
+        alpha, gamma, eps_start, n_episodes, max_steps: as in :class:`QSettings`.
+
+    Returns:
+        The number of episodes finished by these steps.
     """
     finished = 0
     for i in range(len(state)):
@@ -122,7 +162,9 @@ def q_learning_steps(q, u, state, episode, t, won, steps, visited, next_state, r
     return finished
 
 
-def q_learning(tables, settings=QSettings(), rng=None, q_init=None, draw=None, progress=None, chunk=16):
+def q_learning(tables: TaskTables, settings: QSettings = QSettings(), rng: np.random.Generator | None = None,
+               q_init: np.ndarray | None = None, draw: Callable[[], np.ndarray] | None = None, progress=None,
+               chunk: int = 16) -> QResult:
     """Q-learning on every task of ``tables`` at once (see the module docstring).
 
     rng: numpy Generator (default: seed 0), drawn as ``rng.random((N_DRAWS, N))`` per
@@ -130,6 +172,21 @@ def q_learning(tables, settings=QSettings(), rng=None, q_init=None, draw=None, p
     returning the (N_DRAWS, N) uniforms of the next step, replacing ``rng``;
     q_init: optional (N, S, A) prior Q (copied); progress: optional tqdm-like bar,
     updated with episodes finished.
+
+    Args:
+        tables: the N tasks' dynamics.
+        settings: the learner's settings.
+        rng: the draws' generator (default: seed 0).
+        q_init: the prior Q tables (N, S, A), or None for zeros.
+        draw: returns the next step's (N_DRAWS, N) uniforms, in place of ``rng``.
+        progress: a tqdm-like bar (``update(n)``), or None.
+        chunk: lock-steps drawn at once.
+
+    Returns:
+        The final Q tables and the per-episode records of every task.
+
+    Raises:
+        ValueError: ``q_init`` of another shape than (N, S, A).
     """
     n = tables.n_tasks
     n_states = tables.next_state.shape[1]

@@ -53,21 +53,50 @@ from helpers.learners.a2c.nets import (
 
 
 @njit(cache=True)
-def behaviour_probability(a, warm_action, eps):
-    """mu(a|s) of a step whose non-random share follows ``warm_action``: eps/4 + (1 - eps)[a = warm]."""
+def behaviour_probability(a: int, warm_action: int, eps: float) -> float:
+    """mu(a|s) of a step whose non-random share follows ``warm_action``: eps/4 + (1 - eps)[a = warm].
+
+    Args:
+        a: the action taken.
+        warm_action: the warm policy's action at the step's state.
+        eps: the step's exploration rate.
+
+    Returns:
+        The probability mu(a|s).
+    """
     return eps / A + ((1.0 - eps) if a == warm_action else 0.0)
 
 
 @njit(cache=True)
-def vtrace_workspace(buffer_size):
-    """Per stored transition: V(s), the V-trace target, the actor's corrected advantage, rho."""
+def vtrace_workspace(buffer_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per stored transition: V(s), the V-trace target, the actor's corrected advantage, rho.
+
+    Args:
+        buffer_size: slots of the replay memory.
+
+    Returns:
+        Four uninitialised float64 arrays (buffer_size,), in that order.
+    """
     return np.empty(buffer_size), np.empty(buffer_size), np.empty(buffer_size), np.empty(buffer_size)
 
 
 @njit(cache=True)
-def vtrace_targets(p, s, a, r, s2, cont, link, mu, newest, hp, work, vwork):
+def vtrace_targets(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
+                   link: np.ndarray, mu: np.ndarray, newest: int, hp: np.ndarray, work: tuple,
+                   vwork: tuple) -> None:
     """vwork <- (V(s_t), v_t, corrected advantage, rho_t) of every stored transition (module
-    docstring); ``newest``: the slot of the last stored step; link[t]: step t's episode went on."""
+    docstring); ``newest``: the slot of the last stored step; link[t]: step t's episode went on.
+
+    Args:
+        p: the learner's flat weights.
+        s, a, r, s2, cont: the replay memory's transitions (s, a, r, s', 1 - terminated), per slot.
+        link: per slot, whether the step's episode went on in the next slot.
+        mu: per slot, the behaviour probability of its action, or 0 for an on-policy step.
+        newest: the slot of the last stored step.
+        hp: the kernels' float constants (:meth:`helpers.learners.a2c.train.A2CSettings.hyper`).
+        work: the update's scratch arrays (:func:`helpers.learners.a2c.nets.workspace`).
+        vwork: :func:`vtrace_workspace`'s arrays, filled in place.
+    """
     pi, h1, h2, logits, hc = work[7], work[9], work[10], work[11], work[13]
     v_s, target, adv, rho_t = vwork
     n = len(s)
@@ -97,9 +126,17 @@ def vtrace_targets(p, s, a, r, s2, cont, link, mu, newest, hp, work, vwork):
 
 
 @njit(cache=True)
-def vtrace_gradient(p, s, a, r, s2, cont, link, mu, newest, batch, hp, g, work, vwork):
+def vtrace_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
+                    link: np.ndarray, mu: np.ndarray, newest: int, batch: np.ndarray, hp: np.ndarray, g: np.ndarray,
+                    work: tuple, vwork: tuple) -> None:
     """g <- gradient of the corrected critic's and actor's loss (module docstring) on the
-    transitions ``batch``; the same per-state bookkeeping as nets.a2c_gradient."""
+    transitions ``batch``; the same per-state bookkeeping as nets.a2c_gradient.
+
+    Args:
+        p, s, a, r, s2, cont, link, mu, newest, hp, work, vwork: as for :func:`vtrace_targets`.
+        batch: the replayed slots.
+        g: the gradient, overwritten.
+    """
     index, states, value, sum_dv, sum_adv, entry_state, entry_adv = (work[0], work[1], work[2], work[3], work[4],
                                                                      work[14], work[15])
     vtrace_targets(p, s, a, r, s2, cont, link, mu, newest, hp, work, vwork)
@@ -123,8 +160,16 @@ def vtrace_gradient(p, s, a, r, s2, cont, link, mu, newest, batch, hp, g, work, 
 
 
 @njit(cache=True)
-def neg_log_pi(logits, k):
-    """-log softmax(logits)[k], by log-sum-exp in float64."""
+def neg_log_pi(logits: np.ndarray, k: int) -> float:
+    """-log softmax(logits)[k], by log-sum-exp in float64.
+
+    Args:
+        logits: the actor's logits at one state (4,).
+        k: the action.
+
+    Returns:
+        -log pi(k).
+    """
     top = logits[0]
     for j in range(1, A):
         top = max(top, logits[j])
@@ -135,8 +180,18 @@ def neg_log_pi(logits, k):
 
 
 @njit(cache=True)
-def prior_gradient(p, warm, beta, g):
-    """g <- d/dp of beta * mean_s KL(onehot(warm[s]) || pi_p(.|s)) (actor entries only); returns it."""
+def prior_gradient(p: np.ndarray, warm: np.ndarray, beta: float, g: np.ndarray) -> float:
+    """g <- d/dp of beta * mean_s KL(onehot(warm[s]) || pi_p(.|s)) (actor entries only); returns it.
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+        beta: the prior's weight.
+        g: the gradient, overwritten.
+
+    Returns:
+        The prior's value beta * mean_s KL.
+    """
     dt = p.dtype
     h1, h2, logits, pi = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt), np.empty(A, dt)
     grad_logits, back = np.empty(A, dt), np.empty(H1, dt)
@@ -153,8 +208,16 @@ def prior_gradient(p, warm, beta, g):
 
 
 @njit(cache=True)
-def warm_kl(p, warm):
-    """mean over the 64 states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp)."""
+def warm_kl(p: np.ndarray, warm: np.ndarray) -> float:
+    """mean over the 64 states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp).
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+
+    Returns:
+        The mean KL.
+    """
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     value = 0.0
@@ -165,9 +228,19 @@ def warm_kl(p, warm):
 
 
 @njit(cache=True)
-def distil(p, warm, steps, lr):
+def distil(p: np.ndarray, warm: np.ndarray, steps: int, lr: float) -> float:
     """``steps`` full-batch gradient-descent steps of rate ``lr`` on the actor's weights (in place)
-    on mean_s -log pi(warm(s)|s); returns the share of the 64 states where the actor's argmax is warm(s)."""
+    on mean_s -log pi(warm(s)|s); returns the share of the 64 states where the actor's argmax is warm(s).
+
+    Args:
+        p: the learner's flat weights, updated in place.
+        warm: the warm policy's action at each state (64,).
+        steps: gradient-descent steps.
+        lr: their rate.
+
+    Returns:
+        :func:`fit` after the steps.
+    """
     g = np.zeros_like(p)
     for _ in range(steps):
         prior_gradient(p, warm, 1.0, g)
@@ -177,8 +250,16 @@ def distil(p, warm, steps, lr):
 
 
 @njit(cache=True)
-def fit(p, warm):
-    """Share of the 64 states at which the actor's argmax action is warm[s]."""
+def fit(p: np.ndarray, warm: np.ndarray) -> float:
+    """Share of the 64 states at which the actor's argmax action is warm[s].
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+
+    Returns:
+        The share, in [0, 1].
+    """
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     same = 0

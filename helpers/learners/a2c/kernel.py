@@ -48,10 +48,21 @@ from helpers.learners.a2c.regulariser import DISC_LEAK, regulariser_gradient
 
 
 @njit(cache=True)
-def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):
+def greedy_reaches_goal(p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
+                        max_steps: int) -> bool:
     """Whether the actor's greedy policy, followed from ``start``, enters a goal state within
     ``max_steps`` moves: :func:`helpers.env.policies.walk`, with the actor's argmax computed only at
-    the states the walk visits (a collapsed actor walks into a wall within a few moves)."""
+    the states the walk visits (a collapsed actor walks into a wall within a few moves).
+
+    Args:
+        p: the learner's flat weights.
+        start, next_state, terminal, goal: the task's dynamics (a row of
+            :class:`helpers.env.frozenlake.TaskTables`).
+        max_steps: moves of the walk.
+
+    Returns:
+        Whether the walk enters G.
+    """
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     seen = np.zeros(N_STATES, np.bool_)
@@ -66,8 +77,15 @@ def greedy_reaches_goal(p, start, next_state, terminal, goal, max_steps):
 
 
 @njit(cache=True)
-def goal_distances(next_state, terminal, goal):
-    """(64,) fewest moves from each state to G (0 at G; N_STATES at holes and at states cut off from G)."""
+def goal_distances(next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(64,) fewest moves from each state to G (0 at G; N_STATES at holes and at states cut off from G).
+
+    Args:
+        next_state, terminal, goal: the task's dynamics.
+
+    Returns:
+        The int64 distances (64,).
+    """
     dist = np.full(N_STATES, N_STATES, np.int64)
     for s in range(N_STATES):
         if goal[s]:
@@ -86,9 +104,18 @@ def goal_distances(next_state, terminal, goal):
 
 
 @njit(cache=True)
-def greedy_closest(p, start, next_state, terminal, dist, max_steps):
+def greedy_closest(p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, dist: np.ndarray,
+                   max_steps: int) -> int:
     """The smallest goal distance ``dist`` of the states that the greedy walk of
-    :func:`greedy_reaches_goal` visits (0: it reaches G)."""
+    :func:`greedy_reaches_goal` visits (0: it reaches G).
+
+    Args:
+        p, start, next_state, terminal, max_steps: as for :func:`greedy_reaches_goal`.
+        dist: :func:`goal_distances` of the task.
+
+    Returns:
+        The smallest distance on the walk.
+    """
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     seen = np.zeros(N_STATES, np.bool_)
@@ -104,8 +131,15 @@ def greedy_closest(p, start, next_state, terminal, dist, max_steps):
 
 
 @njit(cache=True)
-def greedy_policy(p):
-    """(64,) argmax actions of the actor at every state."""
+def greedy_policy(p: np.ndarray) -> np.ndarray:
+    """(64,) argmax actions of the actor at every state.
+
+    Args:
+        p: the learner's flat weights.
+
+    Returns:
+        The int64 actions (64,).
+    """
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     policy = np.empty(N_STATES, np.int64)
@@ -116,8 +150,15 @@ def greedy_policy(p):
 
 
 @njit(cache=True)
-def state_values(p):
-    """(64,) critic values of every state."""
+def state_values(p: np.ndarray) -> np.ndarray:
+    """(64,) critic values of every state.
+
+    Args:
+        p: the learner's flat weights.
+
+    Returns:
+        The float64 values (64,).
+    """
     hc, values = np.empty(HC, p.dtype), np.empty(N_STATES)
     for s in range(N_STATES):
         values[s] = critic_forward(p, s, hc)
@@ -125,9 +166,16 @@ def state_values(p):
 
 
 @njit(cache=True)
-def dead_states(p):
+def dead_states(p: np.ndarray) -> int:
     """States at which every first-layer ReLU unit of the actor is off (the actor's output there
-    no longer depends on the state, and no gradient reaches its row)."""
+    no longer depends on the state, and no gradient reaches its row).
+
+    Args:
+        p: the learner's flat weights.
+
+    Returns:
+        The number of such states.
+    """
     count = 0
     for s in range(N_STATES):
         dead = True
@@ -146,9 +194,14 @@ def _all_finite(p):
 
 
 @njit(cache=True)
-def replay_batch(keys, out):
+def replay_batch(keys: np.ndarray, out: np.ndarray) -> None:
     """out <- the len(out) buffer slots with the smallest keys, in slot order: a uniform draw
-    without replacement (a slot is drawn when fewer than len(out) keys are below its own)."""
+    without replacement (a slot is drawn when fewer than len(out) keys are below its own).
+
+    Args:
+        keys: one uniform per buffer slot.
+        out: the drawn slots, overwritten.
+    """
     n = 0
     for i in range(len(keys)):
         rank = 0
@@ -162,10 +215,13 @@ def replay_batch(keys, out):
 
 
 @njit(cache=True)
-def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_episodes, warm_start,
-              eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-              disc_w, disc_sizes, disc_bias, disc_every, offpolicy=False, prior_episodes=0, prior_every=1,
-              kl_every=0, kl=None, pool=None, patience=0):
+def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
+              start: int, key: np.uint64, warm: np.ndarray, hp: np.ndarray, n_episodes: int, warm_start: int,
+              eps_start: float, buffer_size: int, batch_size: int, max_train_steps: int, max_eval_steps: int,
+              sample: bool, nesterov: bool, disc_w: np.ndarray, disc_sizes: np.ndarray, disc_bias: np.ndarray,
+              disc_every: int, offpolicy: bool = False, prior_episodes: int = 0, prior_every: int = 1,
+              kl_every: int = 0, kl: np.ndarray | None = None, pool: np.ndarray | None = None,
+              patience: int = 0) -> tuple:
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
@@ -180,6 +236,23 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
     best since the warm policy last moved, the warm policy moves to the pool's next row (cyclically):
     behaviour, prior and KL record follow it, the prior's gradient is recomputed at the next update
     and its decay (``prior_episodes``) starts again from that episode. Every episode counts.
+
+    Args:
+        p: the learner's flat weights, updated in place.
+        next_state, reward, terminal, goal, start: the task's dynamics.
+        key: the run's stream key (:func:`helpers.learners.a2c.nets.learner_keys`).
+        warm: the warm policy's action at each state (64,); -1 at state 0 for a standard run.
+        hp: the kernels' float constants (:meth:`helpers.learners.a2c.train.A2CSettings.hyper`).
+        n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
+            disc_every, offpolicy, prior_episodes, prior_every, kl_every: the
+            :class:`helpers.learners.a2c.train.A2CSettings` fields of these names.
+        sample, nesterov, patience: A2CSettings' greedy == "sample", nesterov and resample_patience.
+        disc_w, disc_sizes, disc_bias: the discriminator's export (this run's bias row; empty for none).
+        kl: the KL record, written in place, or None.
+        pool: the run's warm policies (k, 64), or None.
+
+    Returns:
+        The tuple listed above.
     """
     dt = p.dtype
     m, g = np.zeros_like(p), np.empty_like(p)
@@ -271,15 +344,29 @@ def train_run(p, next_state, reward, terminal, goal, start, key, warm, hp, n_epi
 
 
 @njit(cache=True)
-def train_runs(params, next_state, reward, terminal, goal, start, keys, warm, hp, n_episodes, warm_start,
-               eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps, sample, nesterov,
-               disc_w, disc_sizes, disc_bias, disc_every, offpolicy, prior_episodes, prior_every, kl_every, pools,
-               patience):
+def train_runs(params: np.ndarray, next_state: np.ndarray, reward: np.ndarray, terminal: np.ndarray,
+               goal: np.ndarray, start: np.ndarray, keys: np.ndarray, warm: np.ndarray, hp: np.ndarray,
+               n_episodes: int, warm_start: int, eps_start: float, buffer_size: int, batch_size: int,
+               max_train_steps: int, max_eval_steps: int, sample: bool, nesterov: bool, disc_w: np.ndarray,
+               disc_sizes: np.ndarray, disc_bias: np.ndarray, disc_every: int, offpolicy: bool, prior_episodes: int,
+               prior_every: int, kl_every: int, pools: np.ndarray, patience: int) -> tuple:
     """:func:`train_run` for every row (run) of the inputs (``pools``: (n, k, 64), run i's pool of warm
     policies, pools[i, 0] = warm[i]); returns the per-run outcomes, then (n, records) of
     :func:`train_run`'s ``kl`` (NaN where not recorded; 0 records when kl_every = 0), the moves of
     each run's warm policy, and channels.warm_kl toward the warm policy in use when the run stopped
-    (NaN without a warm policy)."""
+    (NaN without a warm policy).
+
+    Args:
+        params: the runs' flat weights (n, N_PARAMS), updated in place.
+        next_state, reward, terminal, goal, start, keys, warm, disc_bias: one row per run of
+            :func:`train_run`'s arguments of these names.
+        pools: each run's pool of warm policies (n, k, 64).
+        hp, n_episodes, ..., patience: as for :func:`train_run`, shared by every run.
+
+    Returns:
+        Per run: episodes done, solved, diverged, env steps, wins, dead states, greedy policy, state
+        values, diagnostics, KL record, moves and final KL.
+    """
     n = len(params)
     stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
                                          np.zeros(n, np.int64))

@@ -8,8 +8,10 @@ choice, the A2C gradient over a replayed batch and the SGD step. The loop that u
 (``hp``, indexed by GAMMA ... BETA), so that float32 arithmetic stays float32.
 """
 import math
+from collections.abc import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.jit import njit
@@ -60,7 +62,7 @@ def _splitmix(z):
 
 
 @njit(cache=True)
-def uniform(key, counter, n, j):
+def uniform(key: np.uint64, counter: np.uint64, n: int, j: int) -> float:
     """Draw ``j`` (0-based) of the ``n`` uniforms in [0, 1) of step ``counter`` of stream ``key``.
 
     Counter-based, so a run's draws depend only on its own seed and step count, never on
@@ -70,14 +72,30 @@ def uniform(key, counter, n, j):
     return np.float64(_splitmix(_splitmix(z)) >> _S11) * 2.0 ** -53
 
 
-def learner_keys(seeds):
-    """One 64-bit stream key per run seed."""
+def learner_keys(seeds: Iterable[int]) -> np.ndarray:
+    """One 64-bit stream key per run seed.
+
+    Args:
+        seeds: the runs' seeds.
+
+    Returns:
+        The uint64 keys, one per seed.
+    """
     return np.array([np.random.SeedSequence(int(s)).generate_state(1, np.uint64)[0] for s in seeds],
                     dtype=np.uint64)
 
 
-def uniforms(keys, counters, n):
-    """(L, n) uniforms of step ``counters`` (L,) of the streams ``keys`` (L,) (see :func:`uniform`)."""
+def uniforms(keys: ArrayLike, counters: ArrayLike, n: int) -> np.ndarray:
+    """(L, n) uniforms of step ``counters`` (L,) of the streams ``keys`` (L,) (see :func:`uniform`).
+
+    Args:
+        keys: L stream keys.
+        counters: the step of each stream.
+        n: uniforms per step.
+
+    Returns:
+        The uniforms (L, n).
+    """
     return _uniforms(np.asarray(keys, np.uint64), np.asarray(counters, np.uint64), n)
 
 
@@ -98,7 +116,7 @@ def _keep_if(x, on):
 
 
 @njit(cache=True)
-def actor_forward(p, s, h1, h2, logits):
+def actor_forward(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
     """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
     for k in range(H1):
         h1[k] = np.maximum(p[W1 + s * H1 + k] + p[B1 + k], 0.0)  # a one-hot input picks a kernel row
@@ -117,7 +135,7 @@ def actor_forward(p, s, h1, h2, logits):
 
 
 @njit(cache=True)
-def critic_forward(p, s, h):
+def critic_forward(p: np.ndarray, s: int, h: np.ndarray) -> float:
     """V(s) at the one-hot state s; h keeps the hidden activations."""
     for k in range(HC):
         h[k] = np.maximum(p[V1 + s * HC + k] + p[C1 + k], 0.0)
@@ -128,7 +146,7 @@ def critic_forward(p, s, h):
 
 
 @njit(cache=True)
-def argmax(x):
+def argmax(x: np.ndarray) -> int:
     """Index of the largest entry, ties to the lowest, the first NaN if any (numpy's rule)."""
     best = 0
     for i in range(1, len(x)):
@@ -138,7 +156,7 @@ def argmax(x):
 
 
 @njit(cache=True)
-def softmax(logits, out, tiny):
+def softmax(logits: np.ndarray, out: np.ndarray, tiny: float) -> None:
     """pi = exp(logits - logsumexp(logits)) in the dtype of ``out``; probabilities below ``tiny``
     (the smallest normal number, or 0 for none) are set to zero."""
     top = logits[0]
@@ -155,7 +173,7 @@ def softmax(logits, out, tiny):
 
 
 @njit(cache=True)
-def sample_action(logits, u):
+def sample_action(logits: np.ndarray, u: float) -> int:
     """A draw from pi(.|s) by inversion of the uniform ``u`` (in float64)."""
     pi = np.empty(A)
     softmax(logits.astype(np.float64), pi, 0.0)
@@ -168,10 +186,24 @@ def sample_action(logits, u):
 
 
 @njit(cache=True)
-def choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits):
+def choose_action(p: np.ndarray, s: int, u0: float, u1: float, u2: float, eps: float, warm_action: int,
+                  sample: bool, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> tuple[int, int]:
     """(action, its source): ε-greedy over the actor, or over the warm-start policy where
     ``warm_action`` >= 0; the source is 0 for a random action, 1 for the warm-start policy's,
-    2 for the actor's (see SOURCES)."""
+    2 for the actor's (see SOURCES).
+
+    Args:
+        p: the learner's flat weights.
+        s: the state.
+        u0, u1, u2: the step's uniforms: explore coin, random action, policy draw.
+        eps: the exploration rate.
+        warm_action: the warm-start policy's action at s, or -1 to follow the actor.
+        sample: draw the actor's action from pi (True) or take its argmax.
+        h1, h2, logits: scratch for :func:`actor_forward`.
+
+    Returns:
+        The action and its source.
+    """
     if u0 < eps:
         return min(int(u1 * A), A - 1), 0
     if warm_action >= 0:
@@ -181,7 +213,7 @@ def choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits):
 
 
 @njit(cache=True)
-def workspace(p, batch_size):
+def workspace(p: np.ndarray, batch_size: int) -> tuple:
     """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`); the
     last three keep, per batch entry, its distinct state's position and its advantage, and per
     distinct state pi(.|s), for :func:`record_pushes`."""
@@ -194,12 +226,21 @@ def workspace(p, batch_size):
 
 
 @njit(cache=True)
-def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
+def a2c_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
+                 batch: np.ndarray, hp: np.ndarray, g: np.ndarray, work: tuple) -> None:
     """g <- gradient of the critic's and the actor's loss on the transitions ``batch`` (indices)
     of (s, a, r, s', 1 - terminated).
 
     Per-sample terms are summed per distinct state (in float64, then cast), and each network
     runs its backward pass once per distinct state. ``work``: see :func:`workspace`.
+
+    Args:
+        p: the learner's flat weights.
+        s, a, r, s2, cont: the replay memory's transitions, per slot.
+        batch: the replayed slots.
+        hp: the kernels' float constants (GAMMA ... BETA).
+        g: the gradient, overwritten.
+        work: :func:`workspace`'s scratch arrays.
     """
     (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
      entry_state, entry_adv, entry_pi) = work
@@ -223,7 +264,7 @@ def a2c_gradient(p, s, a, r, s2, cont, batch, hp, g, work):
 
 
 @njit(cache=True)
-def backward_by_state(p, n_distinct, hp, g, work):
+def backward_by_state(p: np.ndarray, n_distinct: int, hp: np.ndarray, g: np.ndarray, work: tuple) -> None:
     """g += both networks' gradients from the per-state sums that the batch loop of
     :func:`a2c_gradient` (or of helpers.learners.a2c.channels.vtrace_gradient) left in ``work``:
     d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
@@ -248,7 +289,7 @@ def backward_by_state(p, n_distinct, hp, g, work):
 
 
 @njit(cache=True)
-def record_pushes(a, source, batch, work, diagnostics):
+def record_pushes(a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tuple, diagnostics: np.ndarray) -> None:
     """diagnostics += the size of each batch entry's push on the actor, by where its action came
     from (source 0: random, 1: warm-start policy, 2: the actor): |A_b| * ||pi(.|s_b) - e_(a_b)||,
     the length of that entry's term of d actor loss / d logits (before the mean over the batch).
@@ -266,7 +307,7 @@ def record_pushes(a, source, batch, work, diagnostics):
 
 
 @njit(cache=True)
-def norm(g, lo, hi):
+def norm(g: np.ndarray, lo: int, hi: int) -> float:
     """L2 norm of g[lo:hi] (in float64)."""
     total = 0.0
     for i in range(lo, hi):
@@ -275,7 +316,7 @@ def norm(g, lo, hi):
 
 
 @njit(cache=True)
-def clip_gradient(g, clip):
+def clip_gradient(g: np.ndarray, clip: float) -> None:
     """Scale the actor's gradient g[:V1] and the critic's g[V1:], each, down to L2 norm ``clip``
     when longer (gradient-norm clipping per network)."""
     for lo, hi in ((0, V1), (V1, N_PARAMS)):
@@ -287,7 +328,7 @@ def clip_gradient(g, clip):
 
 
 @njit(cache=True)
-def critic_backward(p, s, grad_v, h, g):
+def critic_backward(p: np.ndarray, s: int, grad_v: float, h: np.ndarray, g: np.ndarray) -> None:
     """g += the critic's weight gradients at state s from d loss / d V (``h``: its activations there)."""
     for k in range(HC):
         grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)   # back through FC(1) and the ReLU
@@ -298,7 +339,8 @@ def critic_backward(p, s, grad_v, h, g):
 
 
 @njit(cache=True)
-def actor_backward(p, s, grad_logits, h1, h2, back, g):
+def actor_backward(p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarray, h2: np.ndarray, back: np.ndarray,
+                   g: np.ndarray) -> None:
     """g += the actor's weight gradients at state s from d loss / d logits (``h1``, ``h2``: its
     activations there). One pass over the 128 hidden units does both hidden layers; ``back``
     accumulates d loss / d h1 on the way."""
@@ -324,13 +366,20 @@ def actor_backward(p, s, grad_logits, h1, h2, back, g):
 
 
 @njit(cache=True)
-def sgd_step(p, m, g, hp, nesterov):
+def sgd_step(p: np.ndarray, m: np.ndarray, g: np.ndarray, hp: np.ndarray, nesterov: bool) -> None:
     """In place: SGD with (Nesterov) momentum, Keras's rule (m <- mu m - lr g; w <- w + mu m - lr g).
 
     Velocities and weights whose magnitude falls below hp[TINY] (see FLUSH_MARGIN; 0 for none)
     are set to zero: values that decay geometrically (the momentum of a weight without
     gradient, the critic's output bias fitting V = 0) would otherwise linger in the subnormal
     range, where every operation on them is 10-100x slower.
+
+    Args:
+        p: the learner's flat weights, updated in place.
+        m: their velocities, updated in place.
+        g: the gradient.
+        hp: the kernels' float constants (LR, MOMENTUM and TINY are read).
+        nesterov: Nesterov momentum (True) or classical momentum.
     """
     lr, mu, tiny = hp[LR], hp[MOMENTUM], hp[TINY]
     if mu == 0:

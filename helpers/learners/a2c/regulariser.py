@@ -31,10 +31,21 @@ N_POLICY = N_STATES * N_ACTIONS
 DISC_LEAK = 0.2  # LeakyReLU slope of both discriminators (notebooks 03 and 06)
 
 
-def export_discriminator(model, task=None):
+def export_discriminator(model, task: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(weights (flat float64), sizes (int64), first_bias (float64)) of a Keras policy discriminator:
     notebook 03's (policy -> p_real) or notebook 06's conditional one (policy, task -> logit), with
-    ``task`` (192,) folded into the first layer's bias."""
+    ``task`` (192,) folded into the first layer's bias.
+
+    Args:
+        model: the Keras discriminator.
+        task: the target map's task planes (192 values), for a conditional discriminator.
+
+    Returns:
+        The flat weights, the layer widths and the first layer's bias (the task folded in).
+
+    Raises:
+        ValueError: a conditional discriminator without ``task``.
+    """
     dense = [layer for layer in model.layers if type(layer).__name__ == "Dense"]
     kernels = [np.asarray(d.get_weights()[0], np.float64) for d in dense]
     biases = [np.asarray(d.get_weights()[1], np.float64) for d in dense]
@@ -63,10 +74,21 @@ def _layer_offsets(sizes):
 
 
 @njit(cache=True)
-def d_logit_and_input_gradient(w, sizes, first_bias, x, leak, grad_x):
+def d_logit_and_input_gradient(w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, x: np.ndarray,
+                               leak: float, grad_x: np.ndarray) -> float:
     """D's output logit at the input x (flattened policy), and grad_x <- d logit / d x.
 
-    ``first_bias`` replaces the first layer's own bias (the task folded in)."""
+    ``first_bias`` replaces the first layer's own bias (the task folded in).
+
+    Args:
+        w, sizes, first_bias: D's export (:func:`export_discriminator`).
+        x: the flattened policy (256,).
+        leak: the LeakyReLU slope.
+        grad_x: d logit / d x, overwritten.
+
+    Returns:
+        D's output logit.
+    """
     n_layers = len(sizes) - 1
     offsets = _layer_offsets(sizes)
     width = 0
@@ -110,14 +132,32 @@ def d_logit_and_input_gradient(w, sizes, first_bias, x, leak, grad_x):
 
 
 @njit(cache=True)
-def log_sigmoid(z):
-    """log(1 / (1 + exp(-z))), stable for large |z|."""
+def log_sigmoid(z: float) -> float:
+    """log(1 / (1 + exp(-z))), stable for large |z|.
+
+    Args:
+        z: a logit.
+
+    Returns:
+        log sigmoid(z).
+    """
     return -np.log1p(np.exp(-z)) if z >= 0 else z - np.log1p(np.exp(z))
 
 
 @njit(cache=True)
-def regulariser_gradient(p, w, sizes, first_bias, leak, lam, g):
-    """g <- d R / d p for R = -lam * log D(pi_p) (only the actor's entries are non-zero); returns R."""
+def regulariser_gradient(p: np.ndarray, w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, leak: float,
+                         lam: float, g: np.ndarray) -> float:
+    """g <- d R / d p for R = -lam * log D(pi_p) (only the actor's entries are non-zero); returns R.
+
+    Args:
+        p: the learner's flat weights.
+        w, sizes, first_bias, leak: as for :func:`d_logit_and_input_gradient`.
+        lam: the regulariser's weight lambda.
+        g: the gradient, overwritten.
+
+    Returns:
+        The regulariser's value R.
+    """
     dt = p.dtype
     h1s, h2s = np.empty((N_STATES, H1), dt), np.empty((N_STATES, H2), dt)
     logits, pi = np.empty(N_ACTIONS, dt), np.empty(N_ACTIONS, dt)
@@ -143,17 +183,33 @@ def regulariser_gradient(p, w, sizes, first_bias, leak, lam, g):
     return value
 
 
-def conditional_first_biases(model, tasks):
+def conditional_first_biases(model, tasks: np.ndarray) -> np.ndarray:
     """(n, width) first-layer biases of a conditional discriminator with each task (n, 192) folded in
-    (what :func:`export_discriminator` computes for one task), for one learner per map."""
+    (what :func:`export_discriminator` computes for one task), for one learner per map.
+
+    Args:
+        model: the Keras conditional discriminator.
+        tasks: the maps' task planes (n, 192).
+
+    Returns:
+        The biases (n, width).
+    """
     dense = [layer for layer in model.layers if type(layer).__name__ == "Dense"]
     kernel, bias = (np.asarray(w, np.float64) for w in dense[0].get_weights())
     return bias + np.asarray(tasks, np.float64) @ kernel[N_POLICY:]
 
 
-def learner_inputs(model, tasks=None):
+def learner_inputs(model, tasks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(weights, sizes, first-layer biases (n, width)) for the learner's ``discriminator`` argument:
-    one bias row per task for a conditional discriminator, one row for an unconditional one."""
+    one bias row per task for a conditional discriminator, one row for an unconditional one.
+
+    Args:
+        model: the Keras discriminator.
+        tasks: the maps' task planes (n, 192) for a conditional one, else None.
+
+    Returns:
+        The flat weights, the layer widths and the biases (n, width), or (1, width) without tasks.
+    """
     conditional = tasks is not None
     w, sizes, bias = export_discriminator(model, np.asarray(tasks)[0] if conditional else None)
     return w, sizes, conditional_first_biases(model, tasks) if conditional else bias[None]

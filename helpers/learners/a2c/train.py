@@ -61,11 +61,14 @@ Modules: this one holds the settings, the weights' initialisation and layout con
 """
 import math
 import time
+from collections.abc import Iterable
 from contextlib import closing
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from helpers.env.frozenlake import TaskTables
 from helpers.learners.a2c.channels import distil
 from helpers.learners.a2c.kernel import train_runs
 from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
@@ -174,14 +177,15 @@ class A2CSettings:
             raise ValueError(f"A2CSettings.dtype must be 'float32' or 'float64', not {self.dtype!r}")
 
     @property
-    def n_draws(self):
+    def n_draws(self) -> int:
         """Uniforms per learner per step: explore coin, random action, policy draw, replay keys."""
         return 3 + self.buffer_size
 
-    def epsilon(self, episode):
+    def epsilon(self, episode: int | np.ndarray) -> np.ndarray:
+        """eps of the 0-based ``episode`` (or array of them): eps_start - episode / n_episodes, floored at 0."""
         return np.maximum(self.eps_start - np.asarray(episode) / self.n_episodes, 0.0)
 
-    def hyper(self):
+    def hyper(self) -> np.ndarray:
         """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
         tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
         return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm,
@@ -189,15 +193,23 @@ class A2CSettings:
 
 
 # ----------------------------------------------------------------------------- weights
-def lecun_uniform(rng, fan_in, shape):
+def lecun_uniform(rng: np.random.Generator, fan_in: int, shape: tuple[int, ...]) -> np.ndarray:
     """Keras's LeCun-uniform draw: U(-sqrt(3 / fan_in), sqrt(3 / fan_in))."""
     limit = np.sqrt(3.0 / fan_in)
     return rng.uniform(-limit, limit, size=shape)
 
 
-def init_nets(seeds, dtype="float32"):
+def init_nets(seeds: Iterable[int], dtype: str = "float32") -> dict[str, np.ndarray]:
     """Fresh weights, one learner per seed: a dict of (L, ...) arrays in Keras layout
-    (kernels (in, out)), LeCun-uniform kernels and zero biases."""
+    (kernels (in, out)), LeCun-uniform kernels and zero biases.
+
+    Args:
+        seeds: the L runs' seeds.
+        dtype: "float32" or "float64".
+
+    Returns:
+        The weights by name (SHAPES' keys), each (L, ...).
+    """
     per_run = []
     for seed in seeds:
         rng = np.random.default_rng([int(seed), 1])
@@ -206,13 +218,27 @@ def init_nets(seeds, dtype="float32"):
     return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}
 
 
-def pack(nets):
-    """(L, N_PARAMS) flat weight vectors of a dict of (L, ...) weights."""
+def pack(nets: dict[str, np.ndarray]) -> np.ndarray:
+    """(L, N_PARAMS) flat weight vectors of a dict of (L, ...) weights.
+
+    Args:
+        nets: the weights by name, as :func:`init_nets` returns them.
+
+    Returns:
+        The flat vectors (L, N_PARAMS).
+    """
     return np.concatenate([nets[k].reshape(len(nets[k]), -1) for k in SHAPES], axis=1)
 
 
-def unpack(flat):
-    """The dict of (L, ...) weights of (L, N_PARAMS) flat vectors."""
+def unpack(flat: np.ndarray) -> dict[str, np.ndarray]:
+    """The dict of (L, ...) weights of (L, N_PARAMS) flat vectors.
+
+    Args:
+        flat: flat vectors (L, N_PARAMS), or one (N_PARAMS,).
+
+    Returns:
+        The weights by name, each (L, ...).
+    """
     flat = np.atleast_2d(flat)
     return {k: flat[:, OFFSETS[k]:OFFSETS[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in SHAPES.items()}
 
@@ -250,7 +276,7 @@ class A2CResult:
     kl_end: np.ndarray = field(default=None, repr=False)
 
 
-def collect_results(outputs, settings):
+def collect_results(outputs: list, settings: A2CSettings) -> A2CResult:
     """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
     stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, moves, kl_end, fit, seconds = (
         np.concatenate(x) for x in zip(*outputs))
@@ -314,13 +340,15 @@ def _discriminator_inputs(discriminator, settings, n):
     return np.asarray(w, np.float64), np.asarray(sizes, np.int64), np.broadcast_to(np.atleast_2d(bias), (n, bias.shape[-1]))
 
 
-def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progress=None, workers=1,
-              chunk_size=16, client=None, discriminator=None):
+def train_a2c(tables: TaskTables, seeds: ArrayLike, settings: A2CSettings = A2CSettings(),
+              warm_policies: ArrayLike | None = None, progress=None, workers: int = 1, chunk_size: int = 16,
+              client=None, discriminator: tuple | None = None) -> A2CResult:
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
     warm_policies: optional (N, 64) int actions followed during warm start (and the target of the
     other channels); rows of -1 (or None for all) mean a standard run. (N, k, 64): a pool of k
-    warm policies per run, the first used first, the others reached by ``resample_patience``. progress: optional tqdm-like bar, advanced by
+    warm policies per run, the first used first, the others reached by ``resample_patience``.
+    progress: optional tqdm-like bar, advanced by
     ``n_episodes`` for each finished run (the episodes it played and those it skipped by
     stopping early), so its total is N * n_episodes. The runs go in chunks of ``chunk_size``,
     each chunk one unit of :func:`helpers.parallel.map_units`: on ``client`` (a Dask Client, e.g.
@@ -330,7 +358,17 @@ def train_a2c(tables, seeds, settings=A2CSettings(), warm_policies=None, progres
     so the results are the same for any ``workers``, ``client`` or ``chunk_size``. Pending chunks
     are cancelled when the call ends, also when it is interrupted.
     discriminator: for ``settings.disc_lambda`` > 0, (weights, sizes, first-layer biases (N, width)
-    or (width,)) of :func:`helpers.learners.a2c.regulariser.learner_inputs` (one bias row per run: its task folded in).
+    or (width,)) of :func:`helpers.learners.a2c.regulariser.learner_inputs` (one bias row per run: its
+    task folded in).
+
+    Args:
+        tables: the N tasks' dynamics.
+        seeds: the N runs' seeds.
+        settings: the learner's settings.
+        warm_policies, progress, workers, chunk_size, client, discriminator: as described above.
+
+    Returns:
+        The outcomes of every run, in the order of ``tables``.
     """
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
