@@ -6,8 +6,10 @@ STAMP     := $(VENV)/.installed
 QUICK     := build/quick
 REFERENCE := tests/nbval_reference
 NBVAL_RUN := build/nbval
+LINTED    := helpers tests benchmarks
 
-.PHONY: venv reproduce test unit-tests notebook-tests quick-pipeline nbval refresh-references benchmarks clean-quick
+.PHONY: venv reproduce test check format unit-tests notebook-tests quick-pipeline nbval refresh-references benchmarks \
+        clean-quick
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,11 +33,24 @@ reproduce: venv
 test: venv
 	$(MAKE) -j2 --output-sync=line unit-tests notebook-tests
 
+# the fast tier, under a minute: lint, the layers contract, and the tests not marked slow
+check: $(STAMP)
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/lint-imports
+	$(BIN)/python -m pytest -m "not slow" -q tests
+
+# ruff's formatter, then its fixable lint (imports sorted...); review the diff before committing
+format: $(STAMP)
+	$(BIN)/ruff format $(LINTED)
+	$(BIN)/ruff check --fix $(LINTED)
+
 notebook-tests: venv
 	$(MAKE) quick-pipeline
 	$(MAKE) nbval
 
+# every test, slow ones included (tests/test_layers.py runs lint-imports)
 unit-tests: venv
+	$(BIN)/ruff check $(LINTED)
 	$(BIN)/python -m pytest tests --durations=15
 
 # the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?

@@ -33,6 +33,7 @@ def random_batch(rng, size=30, n_states=64):
             rng.integers(0, 64, size), (rng.random(size) < 0.3).astype(float))
 
 
+@pytest.mark.slow  # trains the Keras reference learner
 @pytest.mark.parametrize("n_states", [64, 3])
 def test_compiled_and_keras_learners_make_the_same_updates(n_states):
     rng, hp = np.random.default_rng(0), F64_AS_KERAS.hyper()
@@ -51,6 +52,7 @@ def test_compiled_and_keras_learners_make_the_same_updates(n_states):
             np.testing.assert_allclose(ours[k], theirs[k], rtol=1e-9, atol=1e-12, err_msg=k)
 
 
+@pytest.mark.slow  # trains the Keras reference learner
 @pytest.mark.parametrize("warm, greedy", [(False, "argmax"), (True, "argmax"), (False, "sample")])
 def test_compiled_trainer_follows_the_reference_episode_by_episode(warm, greedy):
     settings = replace(F64, n_episodes=12, warm_start=6, greedy=greedy)
@@ -92,6 +94,7 @@ def fixture_run(fx, name, n_runs=96, **change):
     return _RUNS[key]
 
 
+@pytest.mark.slow  # the fixture workload on a Dask cluster
 @pytest.mark.parametrize("name", list(FIXTURE_SETTINGS))
 def test_float64_runs_equal_the_numpy_learner_it_replaced(numpy_outcomes, name):
     res = fixture_run(numpy_outcomes, name, dtype="float64", flush_subnormals=False)
@@ -107,6 +110,7 @@ def differing_runs(res, fx, name, fields):
             for f in fields}
 
 
+@pytest.mark.slow  # the fixture workload on a Dask cluster
 def test_float32_runs_equal_the_numpy_learner_at_the_dissertation_settings(numpy_outcomes):
     # In float32 the two learners round differently (OpenBLAS's fused multiply-adds and summation
     # order against plain loops), and a run amplifies a rounding difference. At the dissertation's
@@ -118,6 +122,7 @@ def test_float32_runs_equal_the_numpy_learner_at_the_dissertation_settings(numpy
     assert len(differ["policy"]) <= 1, differ
 
 
+@pytest.mark.slow  # the fixture workload on a Dask cluster
 def test_float32_runs_under_sampling_match_the_numpy_learner_on_almost_every_run(numpy_outcomes):
     # Sampling from pi turns a rounding difference of a probability into another action whenever
     # the uniform falls between the two values; measured: 3 of the 96 trajectories differ.
@@ -127,6 +132,7 @@ def test_float32_runs_under_sampling_match_the_numpy_learner_on_almost_every_run
     assert abs(int(res.solved.sum()) - int(numpy_outcomes["plain_sgd_sampled/solved"].sum())) <= 1
 
 
+@pytest.mark.slow  # the fixture workload on a Dask cluster
 def test_flushing_tiny_values_changes_no_outcome_on_the_fixture_workload(numpy_outcomes):
     # on half of the workload here (all 96 runs and both settings were compared once: the same)
     flushed = fixture_run(numpy_outcomes, "dissertation")
@@ -241,6 +247,7 @@ def test_diverged_runs_are_censored_at_the_cap():
     assert not res.solved[res.diverged].any()
 
 
+@pytest.mark.slow  # a Dask cluster
 def test_runs_are_the_same_for_any_workers_client_and_chunking_and_report_episodes():
     from helpers.parallel import shared_client
 
@@ -270,6 +277,7 @@ def test_bad_settings_are_refused_by_name(change, words):
         A2CSettings(**change)
 
 
+@pytest.mark.slow  # a subprocess
 def test_a_missing_numba_is_an_error_that_says_so():
     code = "import sys; sys.modules['numba'] = None; import helpers.learners.a2c.train"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

@@ -96,6 +96,7 @@ def test_keras_file_without_a_model_says_corrupt(tmp_path):
         artifacts.require(path)
 
 
+@pytest.mark.slow  # trains and saves a Keras model
 def test_corrupt_keras_is_reported_by_the_loader_too(tmp_path):
     from helpers.generators.gans import load_generator
 

@@ -59,6 +59,7 @@ def assert_same_gradient(g, ref):
 
 
 # ----------------------------------------------------------------------------- prior and distillation
+@pytest.mark.slow  # TensorFlow's autodiff is the reference
 def test_prior_gradient_is_beta_times_the_mean_kl_to_the_warm_policy():
     from helpers.tf_setup import tf
 
@@ -72,6 +73,7 @@ def test_prior_gradient_is_beta_times_the_mean_kl_to_the_warm_policy():
     assert not g[nets.V1:].any()   # the actor only
 
 
+@pytest.mark.slow  # TensorFlow's autodiff is the reference
 def test_distillation_is_gradient_descent_on_the_cross_entropy_and_reports_its_fit():
     from helpers.tf_setup import tf
 
@@ -145,6 +147,7 @@ def vtrace_reference(p, memory, newest, order, gamma, rho_bar, c_bar):
     return target, adv
 
 
+@pytest.mark.slow  # TensorFlow's autodiff is the reference
 @pytest.mark.parametrize("seed", [0, 1])
 def test_vtrace_gradient_matches_espeholts_targets_under_autodiff(seed):
     from helpers.tf_setup import tf

@@ -58,6 +58,7 @@ def test_task_seeds_are_distinct_and_stable():
     assert len(np.unique(s)) == 1000 and np.array_equal(s[:10], task_seeds(5, 10))
 
 
+@pytest.mark.slow  # Q-learning on every committed task
 def test_the_compiled_collection_rebuilds_the_committed_tasks_bit_for_bit():
     # the compiled Q-learner consumes the same draws as the numpy learner that made data/tasks.npz
     # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018). The regressed rewards

@@ -11,6 +11,8 @@ from helpers.generators import conditional as C
 from helpers.generators.gans import save_generator
 from helpers.tf_setup import keras
 
+pytestmark = pytest.mark.slow  # every test builds, and most train, Keras models
+
 SMALL = dict(trunk=(64, 64), latent_dim=4, batch_size=64, disc_units=(64,), learning_rate=2e-3)
 
 

@@ -10,6 +10,7 @@ from helpers.run import findings
 from helpers.run.stages import NOTEBOOKS
 
 
+@pytest.mark.slow  # recomputes every notebook's findings
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_committed_findings_are_what_the_notebook_computes_from_the_committed_tables(notebook, tmp_path):
     committed = findings_paths(ROOT / "results", notebook)

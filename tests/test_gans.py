@@ -8,6 +8,8 @@ from helpers.env.maps import EDGES, generate_map
 from helpers.generators import gans, keras_io
 from helpers.tf_setup import keras, tf
 
+pytestmark = pytest.mark.slow  # TensorFlow: every test builds, and most train, Keras models
+
 TINY = gans.with_settings(gans.REWARD_SETTINGS, name="test", iterations=3)
 
 

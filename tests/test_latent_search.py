@@ -91,6 +91,7 @@ def test_random_raw_search_needs_one_over_p_episodes():
     assert res.episodes.mean() == pytest.approx(1 / p, abs=0.5)
 
 
+@pytest.mark.slow  # builds a Keras generator
 def test_generator_space_returns_the_generators_softmax():
     from helpers.generators import gans
 

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import grimp
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +55,7 @@ def test_the_circle_finder_sees_a_circle_through_a_function_level_import(tmp_pat
     assert import_circles("circular") == [["circular.a", "circular.b"]]
 
 
+@pytest.mark.slow  # a subprocess (make check runs lint-imports itself)
 def test_the_layers_contract_is_kept():
     lint = Path(sys.executable).with_name("lint-imports")
     done = subprocess.run([str(lint)], cwd=ROOT, capture_output=True, text=True, timeout=120)

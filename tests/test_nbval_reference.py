@@ -63,6 +63,7 @@ def nbval(path):
                           cwd=ROOT, capture_output=True, text=True, timeout=300, env=KERNEL_ENV)
 
 
+@pytest.mark.slow  # nbval in a subprocess
 def test_a_changed_seed_fails_the_regression_check(tmp_path):
     # `make nbval` is the positive control: the unchanged references pass it
     notebook = "01_data_collection.ipynb"

@@ -44,6 +44,7 @@ def test_unknown_setting_names_list_the_allowed_ones():
     assert "'plain_sgd_sampled'" in message and "\n" not in message
 
 
+@pytest.mark.slow  # a subprocess
 def test_checking_values_that_name_no_choices_does_not_import_tensorflow():
     # the pipeline checks every injected value before it runs a stage; a rule whose choices live in a
     # module that imports TensorFlow (a names list) pays that import (about 8 s) only when it is used
@@ -80,6 +81,7 @@ def test_validate_reads_a_notebook_namespace():
     ("04_reward_warm_start.ipynb", "n_repeats", 0),
     ("05_a2c_warm_start.ipynb", "settings_names", ["dissertaton"]),
 ])
+@pytest.mark.slow  # papermill
 def test_each_notebook_stops_at_its_top_with_a_one_line_error(tmp_path, notebook, name, value):
     # bypasses the pipeline's own check: papermill alone, as a user might call it
     out = tmp_path / notebook
@@ -109,6 +111,7 @@ def test_notebook_05_defaults_rebuild_every_named_setting_unchanged():
         ax.named_settings(["dissertaton"], **base)
 
 
+@pytest.mark.slow  # imports TensorFlow (helpers.generators.gans)
 @pytest.mark.parametrize("notebook", ["02_reward_gan.ipynb", "03_policy_gan.ipynb"])
 def test_gan_notebook_defaults_are_the_named_settings(notebook):
     from helpers.generators import gans
@@ -122,6 +125,7 @@ def test_gan_notebook_defaults_are_the_named_settings(notebook):
         assert gans.with_settings(gans.POLICY_SETTINGS, **training) == gans.POLICY_SETTINGS
 
 
+@pytest.mark.slow  # imports TensorFlow (helpers.generators.gans)
 def test_gan_settings_are_frozen_and_every_field_is_described():
     import dataclasses
 
@@ -145,6 +149,7 @@ def test_a_misspelled_injected_parameter_is_refused_with_the_closest_name():
     validate("04_reward_warm_start.ipynb", namespace)
 
 
+@pytest.mark.slow  # papermill
 def test_papermill_shows_a_misspelled_parameter_as_one_line(tmp_path):
     """Plain papermill (not the pipeline) only warns about an unknown name; the validate cell stops it."""
     import nbformat

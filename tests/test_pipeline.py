@@ -70,7 +70,8 @@ def shrinks(quick, paper):
     return isinstance(quick, int) and isinstance(paper, int) and quick < paper
 
 
-@pytest.mark.parametrize("notebook", NOTEBOOKS)
+@pytest.mark.parametrize("notebook", [pytest.param(nb, marks=pytest.mark.slow) if nb.startswith("06_") else nb
+                                      for nb in NOTEBOOKS])  # 06's rules import TensorFlow (they name its models)
 def test_every_parameter_has_a_rule_and_the_defaults_pass(notebook):
     names = parameter_names(notebook)
     assert set(names) == set(params.RULES[notebook]), f"rules differ from the parameters cell of {notebook}"
@@ -130,6 +131,7 @@ def test_bad_only_lists_the_valid_names(only):
     assert all(nb in str(err.value) for nb in NOTEBOOKS)
 
 
+@pytest.mark.slow  # a subprocess
 def test_misspelled_only_on_the_command_line_fails_before_running(tmp_path):
     result = run_cli("--profile", "quick", "--only", "02_reward_gam")
     assert result.returncode == 2
@@ -137,11 +139,13 @@ def test_misspelled_only_on_the_command_line_fails_before_running(tmp_path):
     assert "valid names: 01_data_collection.ipynb" in result.stderr and "[quick]" not in result.stdout
 
 
+@pytest.mark.slow  # a subprocess
 def test_empty_only_on_the_command_line_lists_the_names():
     result = run_cli("--profile", "quick", "--only")
     assert result.returncode == 2 and "--only needs at least one notebook name; valid names:" in result.stderr
 
 
+@pytest.mark.slow  # a subprocess
 def test_unknown_parameter_is_an_error():
     result = run_cli("--profile", "scratch", "--only", "04", "-p", "n_episode", "5")
     assert result.returncode == 2
@@ -149,6 +153,7 @@ def test_unknown_parameter_is_an_error():
     assert "n_episodes" in result.stderr  # the names it does have
 
 
+@pytest.mark.slow  # a subprocess
 def test_bad_parameter_value_is_refused_before_running():
     result = run_cli("--profile", "scratch", "--only", "04", "-p", "n_episodes", "-3")
     assert result.returncode == 2

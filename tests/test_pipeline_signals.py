@@ -17,6 +17,8 @@ from nbformat.v4 import new_code_cell, new_notebook
 
 from helpers.paths import ROOT
 
+pytestmark = pytest.mark.slow  # every test runs the pipeline in a subprocess
+
 STAGE = "01_standin.ipynb"
 
 WORKER_MODULE = '''

@@ -5,6 +5,8 @@ import pytest
 
 from helpers.learners.a2c import kernel, nets as layout, regulariser as rg, train as a2c
 
+pytestmark = pytest.mark.slow  # TensorFlow: every test builds a Keras discriminator
+
 
 def actor_in_tf(tf, weights):
     """The actor's softmax table (64, 4) from tf.Variables of its weights (Keras layout)."""

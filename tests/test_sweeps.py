@@ -20,7 +20,8 @@ from helpers.run import sweeps
 # make its finished units look stale
 run_sweep = partial(sweeps.run_sweep, version="test")
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
+pytestmark = [pytest.mark.slow,  # a real Dask cluster
+              pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")]
 
 
 # ----------------------------------------------------------------------------- units (run on the workers)
