@@ -37,8 +37,11 @@ class KerasA2C:
         self.tf, self.settings = tf, settings
         self.actor, self.critic = build_keras_nets(settings.dtype)
         self.set_nets(init_nets([seed], settings.dtype))
-        make_opt = lambda: keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,  # noqa: E731
-                                                nesterov=settings.nesterov)
+
+        def make_opt():
+            return keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,
+                                        nesterov=settings.nesterov)
+
         self.actor_opt, self.critic_opt = make_opt(), make_opt()
         self.eye = np.eye(N_STATES, dtype=settings.dtype)
         rows = lambda dtype, shape=(None,): tf.TensorSpec(shape, dtype)  # noqa: E731

@@ -207,8 +207,10 @@ def test_models_trained_in_worker_processes_are_the_in_process_models_bit_for_bi
 
     maps, policies = data
     train_set = {"maps": maps, "policy": policies}
-    small = lambda kind, arch="mlp", **k: C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch,  # noqa: E731
-                                                         **{"iterations": 3, **SMALL, **k})
+
+    def small(kind, arch="mlp", **k):
+        return C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch, **{"iterations": 3, **SMALL, **k})
+
     jobs = {("cgan", 8): (small("cgan"), train_set, "random"),
             ("cvae_fcn", 8): (small("cvae", "fcn", conv_layers=2, conv_channels=4), train_set, "first"),
             ("same_build_cvae_vin", 8): (small("supervised", "vin", vin_k=2, conv_channels=4, vin_q=2), train_set, "first"),

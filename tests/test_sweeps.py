@@ -20,8 +20,7 @@ from helpers.run import sweeps
 # make its finished units look stale
 run_sweep = partial(sweeps.run_sweep, version="test")
 
-pytestmark = [pytest.mark.slow,  # a real Dask cluster
-              pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")]
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning")
 
 
 # ----------------------------------------------------------------------------- units (run on the workers)
@@ -105,6 +104,7 @@ def test_a_unit_key_changes_with_the_function_the_fixed_arguments_the_parameters
 
 # ----------------------------------------------------------------------------- on the cluster
 
+@pytest.mark.slow  # a real Dask cluster
 def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
     table = run_sweep(noisy_unit, GRID, tmp_path, client, progress=False)
     assert list(table.columns) == ["x", "seed", "y", "draw", "error", "seconds"]
@@ -128,6 +128,7 @@ class StopAfter:
             raise KeyboardInterrupt
 
 
+@pytest.mark.slow  # a real Dask cluster
 def test_an_interrupted_sweep_resumes_and_skips_its_finished_units(client, tmp_path):
     log = tmp_path / "calls.txt"
     with pytest.raises(KeyboardInterrupt):
@@ -151,6 +152,7 @@ def model_unit(x, seed, model):
     return {"y": float(Path(model).read_text()) * x + seed}
 
 
+@pytest.mark.slow  # a real Dask cluster
 def test_a_changed_input_file_reruns_every_unit_that_reads_it(client, tmp_path):
     model = tmp_path / "generator.txt"
     model.write_text("1.0")
@@ -168,6 +170,7 @@ def test_a_changed_input_file_reruns_every_unit_that_reads_it(client, tmp_path):
                   inputs=[tmp_path / "no_such_model.keras"])
 
 
+@pytest.mark.slow  # a real Dask cluster
 def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path):
     client.wait_for_workers(2, timeout=30)
     marker = tmp_path / "killed.pid"
@@ -193,6 +196,7 @@ def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path
     pd.testing.assert_frame_equal(table[["x", "seed", "y", "draw"]], expected(GRID))
 
 
+@pytest.mark.slow  # a real Dask cluster
 def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(client, tmp_path):
     flag = tmp_path / "fixed"
     table = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
@@ -214,6 +218,7 @@ def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(clien
     sweeps.check_complete(again)
 
 
+@pytest.mark.slow  # a real Dask cluster
 def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are_named(client, monkeypatch):
     monkeypatch.setenv(parallel.SCHEDULER_ENV, "tcp://127.0.0.1:9")
     with pytest.raises(parallel.SchedulerError, match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
