@@ -1,7 +1,8 @@
 """Tables as GitHub markdown, and a notebook's closing statement written beside its tables.
 
 A leaf: it knows no experiment. :func:`claim` renders one sentence from one comparison record
-(``helpers.comparison``), so a findings cell selects rows and writes no number by hand. Each notebook's last cell (tagged ``findings``) computes its
+(``helpers.comparison``), so a findings cell selects rows and writes no number by hand.
+Each notebook's last cell (tagged ``findings``) computes its
 statement from its own saved tables and calls :func:`write_findings`; the README only
 assembles those files (``helpers.run.readme``).
 """

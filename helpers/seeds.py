@@ -35,7 +35,8 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
   "confirmation bootstrap"; and ``heldout_seed_base + 500_000`` "validation maps";
 * notebooks 07 and 09: ``seed + 1`` "weight sweep" (its maps, run seeds and warm policies, the same in both);
   notebook 07: ``seed + 3`` "regulariser confirmation"; notebook 09: ``seed + 2`` "first confirmation",
-  ``seed + 4`` "second confirmation", ``seed + 6`` "mirrored selection", ``seed + 30`` "resampling pools", ``seed + 31`` "sweep resampling pools".
+  ``seed + 4`` "second confirmation", ``seed + 6`` "mirrored selection", ``seed + 30`` "resampling pools",
+  ``seed + 31`` "sweep resampling pools".
 
 Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
 batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``

@@ -4,10 +4,9 @@ against it; ``benchmarks/a2c.py`` times it. It follows the recipe in the docstri
 ``helpers/learners/a2c/train.py`` and uses the same draws (``uniforms``) and initial weights (``init_nets``)."""
 import numpy as np
 
-from helpers.env.frozenlake import N_STATES
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.learners.a2c.nets import SHAPES, learner_keys, uniforms
 from helpers.learners.a2c.train import A2CSettings, init_nets
-from helpers.env.frozenlake import N_ACTIONS
 
 ACTOR_SIZES = (N_STATES, 4, 128, N_ACTIONS)
 CRITIC_SIZES = (N_STATES, 4, 1)
@@ -38,8 +37,11 @@ class KerasA2C:
         self.tf, self.settings = tf, settings
         self.actor, self.critic = build_keras_nets(settings.dtype)
         self.set_nets(init_nets([seed], settings.dtype))
-        make_opt = lambda: keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,  # noqa: E731
-                                                nesterov=settings.nesterov)
+
+        def make_opt():
+            return keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,
+                                        nesterov=settings.nesterov)
+
         self.actor_opt, self.critic_opt = make_opt(), make_opt()
         self.eye = np.eye(N_STATES, dtype=settings.dtype)
         rows = lambda dtype, shape=(None,): tf.TensorSpec(shape, dtype)  # noqa: E731

@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 
 from helpers.artifacts import load_npz
-from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES
-from helpers.paths import repo_path
 from helpers.env.policies import reaches_goal
+from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
 from helpers.learners.qlearning import QSettings
+from helpers.paths import repo_path
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +58,7 @@ def test_task_seeds_are_distinct_and_stable():
     assert len(np.unique(s)) == 1000 and np.array_equal(s[:10], task_seeds(5, 10))
 
 
+@pytest.mark.slow  # Q-learning on every committed task
 def test_the_compiled_collection_rebuilds_the_committed_tasks_bit_for_bit():
     # the compiled Q-learner consumes the same draws as the numpy learner that made data/tasks.npz
     # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018). The regressed rewards

@@ -5,12 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from helpers.env.maps import EDGES, generate_map
+from helpers.experiments.conditional import data as cd, metrics as cm
 from helpers.generators import conditional as C
 from helpers.generators.gans import save_generator
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
-from helpers.env.maps import EDGES, generate_map
 from helpers.tf_setup import keras
+
+pytestmark = pytest.mark.slow  # every test builds, and most train, Keras models
 
 SMALL = dict(trunk=(64, 64), latent_dim=4, batch_size=64, disc_units=(64,), learning_rate=2e-3)
 
@@ -119,7 +120,7 @@ def test_conv_trunks_read_the_planes_as_an_image_and_reload_with_plain_keras(dat
 def test_value_iteration_module_shares_one_kernel_over_its_steps():
     s = C.CondSettings(name="t_vin", kind="supervised", arch="vin", **{**SMALL, **CONV})
     net = C.build_policy_net(s, latent=False)
-    steps = [l for l in net.layers if l.name == "vi_step"]
+    steps = [layer for layer in net.layers if layer.name == "vi_step"]
     assert len(steps) == 1 and steps[0].kernel.shape == (3, 3, 2, CONV["vin_q"])
     longer = C.build_policy_net(C.CondSettings(name="t_vin2", kind="supervised", arch="vin",
                                                **{**SMALL, **CONV, "vin_k": 9}), latent=False)
@@ -147,8 +148,8 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
                (gen.learning_rate, gen.beta_1, gen.iterations, gen.batch_size)
         g_net, b_net = C.build_policy_net(gen), C.build(base, 0)[0][0]
         assert "z" not in [t.name.split(":")[0] for t in b_net.inputs]
-        g_layers = {l.name for l in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
-        assert g_layers == {l.name for l in b_net.layers}, key
+        g_layers = {layer.name for layer in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
+        assert g_layers == {layer.name for layer in b_net.layers}, key
     assert cx.baseline_of("cgan_stoch") == cx.baseline_of("cgan_det") == "same_build_cgan"
     assert cx.baseline_of("vae") is None and settings["supervised"].arch == "relu_mlp"
     assert cx.source_name("same_build_cvae_vin", "deterministic") == "supervised, cVAE build [VIN] (argmax)"
@@ -188,6 +189,7 @@ def test_a_learned_priors_same_build_baseline_is_its_prior_trunk_feeding_its_pol
 
 def test_the_stated_family_pairs_each_head_with_the_same_head_of_its_baseline_and_the_curve_keeps_order():
     import pandas as pd
+
     from helpers.experiments.conditional import protocol as cx
     pairs = cx.same_build_pairs(["cgan_det", "cgan_stoch_vin", "cvae", "vae", "same_build_cvae"])
     assert pairs == [
@@ -241,8 +243,10 @@ def test_models_trained_in_worker_processes_are_the_in_process_models_bit_for_bi
 
     maps, policies = data
     train_set = {"maps": maps, "policy": policies}
-    small = lambda kind, arch="mlp", **k: C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch,  # noqa: E731
-                                                         **{"iterations": 3, **SMALL, **k})
+
+    def small(kind, arch="mlp", **k):
+        return C.CondSettings(name=f"w_{kind}_{arch}", kind=kind, arch=arch, **{"iterations": 3, **SMALL, **k})
+
     jobs = {("cgan", 8): (small("cgan"), train_set, "random"),
             ("cvae_fcn", 8): (small("cvae", "fcn", conv_layers=2, conv_channels=4), train_set, "first"),
             ("same_build_cvae_vin", 8): (small("supervised", "vin", vin_k=2, conv_channels=4, vin_q=2), train_set, "first"),

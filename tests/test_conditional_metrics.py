@@ -3,10 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT
 from helpers.env.maps import edge_states, place
+from helpers.experiments.conditional import data as cd, metrics as cm
 
 N_DECISION = 64 - 7 - 1  # a map with 7 holes and one G
 
@@ -140,6 +139,7 @@ def test_leave_one_out_neighbours_uses_other_maps_only():
     assert nearest == pytest.approx(1 / 3) and any_k == pytest.approx(2 / 3)
 
 
+@pytest.mark.slow  # imports TensorFlow (the protocol module)
 def test_baselines_registry_says_how_each_is_scored():
     from helpers.experiments.conditional import protocol as cx
 

@@ -3,8 +3,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.learners import latent_search as ls
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT, tables_from_maps
+from helpers.learners import latent_search as ls
 
 
 def desc(rows):
@@ -91,6 +91,7 @@ def test_random_raw_search_needs_one_over_p_episodes():
     assert res.episodes.mean() == pytest.approx(1 / p, abs=0.5)
 
 
+@pytest.mark.slow  # builds a Keras generator
 def test_generator_space_returns_the_generators_softmax():
     from helpers.generators import gans
 

@@ -9,8 +9,8 @@ import sys
 import nbformat
 import pytest
 
-from helpers.run import execute, pipeline, stages
 from helpers.paths import ROOT
+from helpers.run import execute, pipeline, stages
 
 REFERENCE = ROOT / "tests" / "nbval_reference"
 SANITIZE = ROOT / "tests" / "nbval_sanitize.cfg"
@@ -63,6 +63,7 @@ def nbval(path):
                           cwd=ROOT, capture_output=True, text=True, timeout=300, env=KERNEL_ENV)
 
 
+@pytest.mark.slow  # nbval in a subprocess
 def test_a_changed_seed_fails_the_regression_check(tmp_path):
     # `make nbval` is the positive control: the unchanged references pass it
     notebook = "01_data_collection.ipynb"

@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import nbformat
 import psutil
@@ -17,6 +16,8 @@ import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
 from helpers.paths import ROOT
+
+pytestmark = pytest.mark.slow  # every test runs the pipeline in a subprocess
 
 STAGE = "01_standin.ipynb"
 

@@ -4,11 +4,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from helpers.artifacts import atomic_path
-from helpers.paths import repo_path
-
 from helpers.env.frozenlake import tables_from_maps
-from helpers.plots.core import draw_policy
 from helpers.env.policies import follow
+from helpers.paths import repo_path
+from helpers.plots.core import draw_policy
 
 
 def draw_samples_on_maps(maps, samples, solved, map_ids, n_samples=2, max_steps=40):

@@ -15,7 +15,6 @@ from helpers.artifacts import atomic_path, digest, load_csv, save_csv
 from helpers.paths import ROOT, relative, repo_path
 
 
-
 def ledger_path(stage, results=ROOT / "results"):
     return results / "reshaped" / f"{stage[:2]}.json"
 

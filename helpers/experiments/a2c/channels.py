@@ -28,8 +28,7 @@
 import numpy as np
 import pandas as pd
 
-from helpers import comparison as cmp
-from helpers import stats
+from helpers import comparison as cmp, stats
 from helpers.experiments.a2c import analysis as an
 from helpers.seeds import stream
 

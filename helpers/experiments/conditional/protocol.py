@@ -13,10 +13,9 @@ import pandas as pd
 
 from helpers import comparison as cmp
 from helpers.artifacts import load_csv
+from helpers.experiments.conditional import data as cd, metrics as cm
 from helpers.generators import conditional as C
 from helpers.generators.gans import load_generator, save_generator
-from helpers.experiments.conditional import data as cd
-from helpers.experiments.conditional import metrics as cm
 from helpers.markdown import claim, frame_markdown, record_table
 from helpers.paths import repo_path
 
