@@ -41,10 +41,17 @@ def findings_paths(results_dir, notebook):
     return Path(results_dir) / f"{stem}_findings.md", Path(results_dir) / f"{stem}_tables.md"
 
 
-def write_findings(results_dir, notebook, statement, tables=()):
+def claims_path(results_dir, notebook):
+    """The comparison records a findings cell computed from the saved tables (``NN_claims.csv``)."""
+    return Path(results_dir) / f"{Path(notebook).stem.split('_')[0]}_claims.csv"
+
+
+def write_findings(results_dir, notebook, statement, tables=(), claims=None):
     """Write ``notebook``'s closing statement (a list of markdown bullets, each a computed sentence)
     to ``results_dir/NN_findings.md`` and its ``tables`` ((title, markdown table) pairs) to
-    ``results_dir/NN_tables.md``, atomically; print the statement and return the two paths."""
+    ``results_dir/NN_tables.md``, atomically; print the statement and return the two paths.
+    ``claims``: the comparison records the cell computed itself (not read from a saved table), written to
+    ``NN_claims.csv`` so that the README's front page can name them by key."""
     if not statement or not all(isinstance(s, str) and s.strip() for s in statement):
         raise ValueError(f"{notebook}: the statement must be a non-empty list of non-empty sentences")
     findings, table_file = findings_paths(results_dir, notebook)
@@ -56,6 +63,9 @@ def write_findings(results_dir, notebook, statement, tables=()):
     parts += [f"## {title}\n\n{table}" for title, table in tables]
     with atomic_path(table_file) as tmp:
         tmp.write_text("\n\n".join(parts) + "\n")
+    if claims is not None:
+        with atomic_path(claims_path(results_dir, notebook)) as tmp:
+            claims.to_csv(tmp, index=False)
     print(body, end="")
     return findings, table_file
 

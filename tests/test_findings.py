@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from helpers.markdown import findings_paths
+from helpers.markdown import claims_path, findings_paths
 from helpers.paths import ROOT
 from helpers.run import findings
 from helpers.run.stages import NOTEBOOKS
@@ -17,9 +17,15 @@ def test_committed_findings_are_what_the_notebook_computes_from_the_committed_ta
     if not all(p.exists() for p in committed):
         pytest.skip(f"results/ holds no findings of {notebook} yet (make reproduce writes them)")
     results = tmp_path / "results"
-    shutil.copytree(ROOT / "results", results, ignore=shutil.ignore_patterns("*.ipynb", "*_findings.md", "*_tables.md"))
+    shutil.copytree(ROOT / "results", results,
+                    ignore=shutil.ignore_patterns("*.ipynb", "*_findings.md", "*_tables.md", "*_claims.csv", "figures"))
     findings.recompute(notebook, "paper", results_dir=str(results))
-    for old, new in zip(committed, findings_paths(results, notebook)):
+    made = [*findings_paths(results, notebook), claims_path(results, notebook)]
+    for new in [p for p in made if p.exists()]:
+        old = ROOT / "results" / new.name
+        assert old.exists(), f"results/{old.name} is missing: the findings cell writes it (helpers.run.findings)"
         assert new.read_text() == old.read_text(), (
             f"results/{old.name} is stale: rerun .venv/bin/python -m helpers.run.findings --only {notebook[:2]}, "
             f"then .venv/bin/python -m helpers.run.readme, and commit both")
+    for figure in sorted((results / "figures").glob("*.png")):   # bytes may differ across machines: only their presence
+        assert (ROOT / "results" / "figures" / figure.name).exists(), f"results/figures/{figure.name} is missing"
