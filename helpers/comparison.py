@@ -34,6 +34,8 @@ TESTS = {  # name -> (test of the paired differences d: (p, the smallest p it ca
     "sign-flip": (_sign_flip, "sign-flip over maps"),
     "wilcoxon": (lambda d, n_resamples, seed: (stats.wilcoxon(d).pvalue, np.nan), "Wilcoxon signed-rank"),
     "sign": (lambda d, n_resamples, seed: (stats.sign_test(d).pvalue, np.nan), "exact sign test"),
+    # an interval without a test (e.g. the median of a cost that can be infinite): p NaN, in no family
+    "none": (lambda d, n_resamples, seed: (np.nan, np.nan), "none (interval only)"),
 }
 
 

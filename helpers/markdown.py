@@ -83,3 +83,17 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
         PHRASES[row["verdict"]].format(arm=row["arm"])
     return (f"{head}{means}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps ({row['endpoint']}, "
             f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")
+
+
+def interval_claim(row, what=None, scale=1.0, digits=".3g", unit=""):
+    """One sentence from a record with an interval and no test (test "none"), in :func:`claim`'s order: where
+    the interval lies ("{arm} higher/lower (interval only)") or, when it holds 0, what it rules out."""
+    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
+    diff = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
+    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
+    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
+    side = "higher" if row["low"] > 0 else "lower" if row["high"] < 0 else None
+    bound = number(max(abs(row["low"]), abs(row["high"])), scale, digits)
+    phrase = f"{row['arm']} {side} (interval only)" if side else f"no difference beyond ±{bound}{unit} detectable on {row['maps']} maps"
+    return (f"{head}{means}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, {diff(row['high'])}] on {row['maps']} maps "
+            f"({row['endpoint']}, no test): {phrase}.")

@@ -116,3 +116,22 @@ def test_a_reshaped_table_keeps_its_numbers_and_its_chain_back_to_the_run(tmp_pa
     assert not rs.followed(ran, str(csv), rs.ledger(results))
     with pytest.raises(ValueError, match="restore it from git"):
         rs.reshape("05_a2c_warm_start.ipynb", csv, {}, "again", results=results)
+
+
+def test_an_interval_without_a_test_is_in_no_family_untested_and_says_where_its_interval_lies():
+    from helpers.markdown import interval_claim
+
+    maps = per_map({"a": [1.0, 2.0, 3.0, 5.0], "b": [0.0, 0.0, 0.0, 0.0]})
+    r = cmp.compare(maps, "a", "b", "solved", family="", test="none", statistic=np.median, n_boot=999)
+    assert r["estimate"] == 2.5 and np.isnan(r["p"]) and np.isnan(r["p floor"]) and r["test"] == "none (interval only)"
+    row = cmp.holm(cmp.table([r])).iloc[0]
+    assert row.verdict == "untested" and np.isnan(row["Holm p"])
+    assert interval_claim(row, digits=".2g") == (
+        f"solved, a against b (2.8 against 0): +2.5 [{row.low:+.2g}, {row.high:+.2g}] on 4 maps (secondary, no test): "
+        "a higher (interval only).")
+    wide = {**template, "estimate": -0.004, "low": -0.012, "high": 0.004, "arm mean": np.nan}
+    assert interval_claim(wide, scale=100, digits=".2g", unit=" points").endswith(
+        "-0.4 points [-1.2, +0.4] on 10 maps (primary, no test): no difference beyond ±1.2 points detectable on 10 maps.")
+    assert interval_claim({**wide, "low": -0.02, "high": -0.01}).endswith(": a lower (interval only).")
+    with pytest.raises(ValueError, match="NaN"):  # a test without a p cannot be in a Holm family
+        cmp.holm(cmp.table([{**r, "family": "f"}, {**r, "family": "f", "arm": "c"}]))
