@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
+from helpers.comparison import RECORD
 from helpers.experiments.a2c import analysis as an
 from helpers.experiments.a2c.protocol import warm_start_diagnostics
 
@@ -51,10 +52,12 @@ def test_table_4_4_takes_the_best_warm_start_on_maps_where_one_won():
     assert table.loc["mean", ("dissertation (not measured)", "A2C")] == 385.04
 
 
-def test_survival_counts_only_solved_runs():
-    surv = an.survival(toy_runs(), 1000)
-    assert surv.loc[1000, "standard"] == 0.5 and surv.loc[99, "gan"] == 1 / 6
-    assert (np.diff(surv.to_numpy(), axis=0) >= 0).all()
+def test_the_solved_curve_of_incidence_counts_only_solved_runs():
+    runs = toy_runs().assign(stopped_at=lambda r: r.episodes)
+    solved = an.incidence(runs, 1000).pivot(index="episode", columns="arm", values="solved")
+    assert solved.loc[1000, "standard"] == 0.5 and solved.loc[99, "gan"] == 1 / 6
+    assert solved.loc[100, "gan"] == pytest.approx(2 / 6)
+    assert (np.diff(solved.to_numpy(), axis=0) >= 0).all()
 
 
 def test_arm_summary_rates_count_every_run():
@@ -105,17 +108,34 @@ def test_map_outcomes_known_values():
     assert set(per.columns) == set(an.OUTCOMES)
 
 
+def record(table, outcome, setting="s", arm="gan"):
+    """The comparison record of ``arm`` against standard on ``outcome`` (a label of OUTCOMES, or SURVIVAL)."""
+    return table.set_index(["setting", "arm", "outcome"]).loc[(setting, arm, an.OUTCOMES.get(outcome, outcome))]
+
+
 def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
     table = an.comparisons(paired_runs(n_maps=6, reps=4, gain=0.5), n_boot=200)
-    rate = table.loc["s: gan vs standard, solved rate"]
-    assert rate.maps == 6 and rate.difference == pytest.approx(0.25)  # +0.5 on the 3 even maps, 0 on the odd
-    assert rate["95% CI low"] <= 0.25 <= rate["95% CI high"]
+    assert list(table.columns) == ["setting", *RECORD]
+    rate = record(table, "solved")
+    assert rate.maps == 6 and rate.estimate == pytest.approx(0.25)  # +0.5 on the 3 even maps, 0 on the odd
+    assert rate.low <= 0.25 <= rate.high and rate["runs per map"] == 4 and rate.baseline == an.AGAINST
     # three maps differ, all the same way: of the 2^3 sign patterns only 2 are as extreme
-    assert rate.p == pytest.approx(2 / 8)
-    surv = table.loc["s: gan vs standard, " + an.SURVIVAL]
-    assert surv.difference > 0  # gan solves sooner
-    rmst = table.loc["s: gan vs standard, restricted mean episodes-to-solve"]
-    assert rmst.difference == pytest.approx(-0.5 * 900 / 2)
+    assert rate.p == pytest.approx(2 / 8) and rate["p floor"] == 2 / 2 ** 6
+    surv = record(table, an.SURVIVAL)
+    assert surv.estimate > 0 and surv.test == an.LOGRANK and np.isnan(surv.low)  # gan solves sooner
+    rmst = record(table, "rmst")
+    assert rmst.estimate == pytest.approx(-0.5 * 900 / 2)
+
+
+def test_a_log_rank_verdict_follows_the_sign_of_z():
+    # gan solves every run of every map at episode 100, standard none: gan sooner, z > 0, "higher"
+    table = an.comparisons(all_or_nothing_runs(n_maps=8, reps=10).assign(
+        solved=lambda r: (r.arm == "gan"), episodes=lambda r: np.where(r.arm == "gan", 100, 1000)), n_boot=100)
+    fast = record(table, an.SURVIVAL)
+    assert fast.estimate > 0 and fast["Holm p"] < 0.05 and fast.verdict == "higher"
+    swapped = an.comparisons(all_or_nothing_runs(n_maps=8, reps=10).assign(
+        solved=lambda r: (r.arm == "standard"), episodes=lambda r: np.where(r.arm == "standard", 100, 1000)), n_boot=100)
+    assert record(swapped, an.SURVIVAL).verdict == "lower" and record(swapped, "solved").verdict == "lower"
 
 
 def test_the_map_level_test_is_a_sign_flip_of_the_mean_difference():
@@ -130,41 +150,52 @@ def test_the_map_level_test_is_a_sign_flip_of_the_mean_difference():
     d = np.array([-0.75] + [0.25] * 5)
     signs = np.array(list(itertools.product([1, -1], repeat=6)))
     expected = np.mean(np.abs((signs * d).mean(axis=1)) >= abs(d.mean()) - 1e-12)  # all 64 sign patterns
-    row = an.comparisons(pd.DataFrame(rows), n_boot=100).loc["s: gan vs standard, solved rate"]
-    assert row.difference == pytest.approx(d.mean()) and row.p == pytest.approx(expected)
+    row = record(an.comparisons(pd.DataFrame(rows), n_boot=100), "solved")
+    assert row.estimate == pytest.approx(d.mean()) and row.p == pytest.approx(expected)
 
 
 def test_more_runs_on_the_same_maps_add_no_map_level_evidence():
     # copies of the runs on a map are not new evidence: the map-level p stays where it was,
-    # while the old run-level test grows more confident with every copy
+    # while a run-level test (every run independent) grows more confident with every copy
+    from scipy.stats import mannwhitneyu
+
     few, many = paired_runs(n_maps=8, reps=4), paired_runs(n_maps=8, reps=40)
-    p_few = an.comparisons(few, n_boot=100).loc["s: gan vs standard, solved rate", "p"]
-    p_many = an.comparisons(many, n_boot=100).loc["s: gan vs standard, solved rate", "p"]
+    p_few, p_many = (record(an.comparisons(r, n_boot=100), "solved").p for r in (few, many))
     assert p_few == p_many == pytest.approx(2 / 16)
-    assert an.run_level_p(many, "gan") < an.run_level_p(few, "gan") < p_few
+    run_level = [mannwhitneyu(*(r[r.arm == a].episodes for a in ("gan", "standard"))).pvalue for r in (many, few)]
+    assert run_level[0] < run_level[1] < p_few
 
 
 def test_holm_runs_over_the_declared_primary_endpoints_and_separately_over_the_secondary_tests():
     runs = pd.concat([paired_runs(setting="a"), paired_runs(gain=0.25, setting="b")])
-    held = an.with_holm(an.comparisons(runs, n_boot=100, primary_settings=["a"]))
+    held = an.comparisons(runs, n_boot=100, primary_settings=["a"]).set_index(["setting", "outcome"])
     family = held.family.to_dict()
     assert family == {**{name: "secondary" for name in held.index},
-                      "a: gan vs standard, solved rate": "primary",
-                      "a: gan vs standard, divergence rate": "none",   # no run diverged in either arm
-                      "b: gan vs standard, divergence rate": "none"}, family
+                      ("a", "solved rate"): "primary",
+                      ("a", "divergence rate"): "",   # no run diverged in either arm: no test, in no family
+                      ("b", "divergence rate"): ""}, family
+    assert held.endpoint.to_dict() == {name: "primary" if name == ("a", "solved rate") else "secondary" for name in held.index}
     for kind in ("primary", "secondary"):
         part = held[held.family == kind]
         np.testing.assert_allclose(part["Holm p"], multipletests(part.p, method="holm")[1])
-    assert held.loc[held.family == "none", "Holm p"].isna().all()
+    none = held[held.family == ""]
+    assert none["Holm p"].isna().all() and (none.verdict == "identical").all()
     # one primary test: Holm leaves it as it is; over every row it would be multiplied
-    primary = held.loc["a: gan vs standard, solved rate"]
+    primary = held.loc[("a", "solved rate")]
     assert primary["Holm p"] == primary.p < multipletests(held.p, method="holm")[1][list(held.index).index(primary.name)]
 
 
-def test_dispersion_ratio_of_all_or_nothing_maps():
-    # maps solve all or none of their k runs, half each: var over maps is 0.25 n/(n-1), binomial 0.25/k
-    runs = paired_runs(n_maps=6, reps=4, gain=0.0)
-    assert an.dispersion_ratio(runs[runs.arm == "standard"]) == pytest.approx(4 * 6 / 5)
+def test_incidence_at_the_end_of_the_warm_start_and_the_share_diverged_early():
+    runs = pd.DataFrame(dict(setting="s", arm=["gan"] * 4 + ["standard"] * 4, map=0, rep=list(range(4)) * 2,
+                             solved=False, diverged=[True, True, True, False] + [False] * 4, episodes=1000,
+                             stopped_at=[10, 20, 50, 1000] + [1000] * 4))
+    inc = an.incidence(runs, cap=60)
+    assert an.warm_end(inc, 30) == 30 and an.warm_end(inc, 200) == 60
+    table = an.incidence_at(inc, 30)
+    assert list(table.columns) == [f"{end} by episode {e}" for end in an.ENDS for e in (30, 60)]  # half the cap: 30 too
+    assert table.loc[("s", "gan"), "diverged by episode 30"] == 0.5 and table.loc[("s", "gan"), "diverged by episode 60"] == 0.75
+    early = an.diverged_early(inc, 30)
+    assert early["s", "gan"] == pytest.approx(2 / 3) and np.isnan(early["s", "standard"])  # none diverged: no share
 
 
 def test_warm_start_diagnostics_are_means_per_entry_and_per_update():
@@ -232,12 +263,28 @@ def test_the_per_arm_solved_interval_resamples_maps_not_runs():
 def test_the_paired_difference_interval_resamples_maps_not_runs():
     n_maps, reps = 8, 10
     runs = all_or_nothing_runs(n_maps, reps)
-    row = an.comparisons(runs, n_boot=4000).loc["s: gan vs standard, solved rate"]
-    assert row.maps == n_maps and row.difference == pytest.approx(0.5)
+    row = record(an.comparisons(runs, n_boot=4000), "solved")
+    assert row.maps == n_maps and row.estimate == pytest.approx(0.5)
     per_map = np.array([1.0 if m % 2 == 0 else 0.0 for m in range(n_maps)])  # gan - standard on each map
     per_run = np.repeat(per_map, reps)  # what pairing rep j of gan with rep j of standard gives
-    ci = [row["95% CI low"], row["95% CI high"]]
+    ci = [row.low, row.high]
     np.testing.assert_allclose(ci, binomial_mean_quantiles(n_maps), atol=1e-9)
     np.testing.assert_allclose(ci, own_bootstrap_ci(per_map), atol=1 / n_maps)
     run_ci = own_bootstrap_ci(per_run)
     assert ci[1] - ci[0] > 2.5 * (run_ci[1] - run_ci[0])
+
+
+def test_the_readme_incidence_figure_is_a_small_png_whose_bytes_depend_on_the_data_only(tmp_path):
+    from PIL import Image
+
+    from helpers.plots.a2c import README_FIGURE, write_incidence_figure
+
+    runs = pd.concat([paired_runs(setting=s).assign(stopped_at=lambda r: r.episodes) for s in ("a", "b", "c")])
+    inc = an.incidence(runs, 1000)
+    first, again = (write_incidence_figure(inc, ["a", "b", "c"], 200, tmp_path / name) for name in ("1.png", "2.png"))
+    data = first.read_bytes()
+    assert data == again.read_bytes() and b"Software" not in data  # no version stamp
+    width, height = README_FIGURE["figsize"]
+    assert width <= 8 and height <= 4.5 and Image.open(first).size == (width * README_FIGURE["dpi"], height * README_FIGURE["dpi"])
+    other = write_incidence_figure(inc.assign(solved=inc.solved / 2), ["a", "b", "c"], 200, tmp_path / "3.png")
+    assert other.read_bytes() != data

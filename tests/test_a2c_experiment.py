@@ -42,8 +42,7 @@ def test_protocol_rows_match_direct_runs_and_share_seeds_across_arms(tmp_path):
     assert warm_row.push_warm > 0 and np.isnan(warm_row.push_actor)  # the actor never acts during warm start
     runs["arm"] = runs.arm.replace({"random": "gan"})
     save_csv(tmp_path / "a2c_runs.csv", runs)
-    tables = an.setting_tables(load_csv(tmp_path / "a2c_runs.csv"), n_boot=20)
-    assert tables["4.3"].loc["count", "this repository"] == 2
+    assert an.table_4_3(load_csv(tmp_path / "a2c_runs.csv")).loc["count", "this repository"] == 2
 
 
 def test_notebook_loop_over_arms_gives_the_rows_of_run_protocol():
@@ -159,7 +158,8 @@ def test_the_runs_table_shows_a_diverged_run_unsolved_and_censored_at_the_cap():
     assert (check.diverged == runs.diverged).all() and not check.solved[check.diverged].any()
     assert (check.episodes[check.diverged] == 50).all()
     # the analysis then counts them as unsolved: never in the survival curve, restricted mean at the cap
-    assert an.survival(runs, 50).loc[50, "standard"] == runs.solved.mean() == (runs.solved & ~runs.diverged).mean()
+    solved = an.incidence(runs, 50).set_index("episode").solved
+    assert solved[50] == runs.solved.mean() == (runs.solved & ~runs.diverged).mean()
     per = an.map_outcomes(runs, cap=50).set_index("map")
     assert (per.loc[gone["map"], "solved"] == 0).all() and (per.loc[gone["map"], "rmst"] == 50).all()
 

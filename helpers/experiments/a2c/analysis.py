@@ -1,22 +1,19 @@
 """Analysis of the A2C warm-start runs (notebook 05): the dissertation's tables 4.3 and 4.4,
 and map-level inference of every warm-start arm against standard A2C.
 
-A map is the independent unit: the runs on one map share it, and (common random numbers)
-rep j of every arm shares its seed. So every comparison here is made over maps: one number
-per map and arm, the paired per-map difference (arm minus standard), a map-bootstrap interval
-of its mean and a sign-flip test over maps (:mod:`helpers.stats`); episodes-to-solve is compared
-by a log-rank test stratified by map. Unsolved runs, diverged ones included, are censored at
-the episode cap for episodes-to-solve; solving and diverging are also competing outcomes of a run
-(:func:`incidence`). The primary endpoints are declared before the run (the notebook's
-``primary_settings``): per such setting and warm-start arm, the paired per-map solved-rate
-difference. Holm's correction runs over them; every other test is secondary, with Holm's correction
-over the secondary family, and a test whose per-map differences are all zero is no test at all.
+A map is the independent unit: the runs on one map share it, and (common random numbers) rep j of
+every arm shares its seed. So every comparison is over maps, one record of :mod:`helpers.comparison`
+each: the paired per-map difference (arm minus standard), its map-bootstrap interval and a sign-flip
+test; episodes-to-solve also by a log-rank test stratified by map. A run is solved at the first
+episode whose greedy walk reaches G, and stops there; unsolved runs, diverged ones included, are
+censored at the cap; solving and diverging are competing outcomes of a run (:func:`incidence`). The
+primary endpoints (the notebook's ``primary_settings``): per such setting and warm-start arm, the
+solved-rate difference, Holm over them; every other test is secondary, Holm over that family.
 """
 import numpy as np
 import pandas as pd
-from scipy.stats import mannwhitneyu
 
-from helpers import dissertation, stats
+from helpers import comparison as cmp, dissertation, stats
 from helpers.experiments.a2c.protocol import ARM_LABELS, ARMS
 
 AGAINST = "standard"
@@ -28,7 +25,8 @@ OUTCOMES = {
 }
 PRIMARY_OUTCOME = "solved"   # the outcome of the primary endpoints (per primary setting and warm-start arm)
 ENDS = ("solved", "diverged")  # how a run can end before the cap: the competing risks of incidence()
-SURVIVAL = "episodes-to-solve (survival)"
+SURVIVAL = "speed of solving (log-rank z)"  # z > 0: the arm solves sooner
+LOGRANK = "log-rank stratified by map (z)"
 
 
 def warm_arms(runs):
@@ -74,30 +72,15 @@ def table_4_4(runs):
 
 
 # ----------------------------------------------------------------------------- per arm
-def survival(runs, n_episodes):
-    """Fraction of runs solved after each episode 1..n_episodes, one column per arm."""
-    grid = np.arange(1, n_episodes + 1)
-    return pd.DataFrame({arm: [(g.solved & (g.episodes <= e)).mean() for e in grid]
-                         for arm, g in runs.groupby("arm", sort=False)}, index=pd.Index(grid, name="episode"))
-
-
-def bootstrap_ci(runs, column, statistic, n_boot, seed, level=0.95):
-    """Percentile CI of ``statistic`` (e.g. np.mean) of ``runs[column]``, resampling whole maps
-    (runs on a map are not independent): :func:`helpers.stats.bootstrap` in cluster mode."""
-    est = stats.bootstrap(runs[column].to_numpy(dtype=float), statistic, clusters=runs["map"].to_numpy(),
-                          n_boot=n_boot, level=level, seed=seed)
-    return est.low, est.high
-
-
 def arm_summary(runs, n_boot=1000, seed=0):
-    """Per arm over all runs: solved rate and median episodes-to-solve with map-bootstrap 95% CIs
-    (censored runs count as the cap, so a median at the cap means 'not solved'), and the divergence
-    rate with its map-bootstrap CI."""
+    """Per arm over all runs: solved rate and median episodes-to-solve with 95% CIs from a bootstrap of
+    whole maps (censored runs count as the cap, so a median at the cap means 'not solved'), and the
+    divergence rate with its CI."""
     rows = {}
+    ci = lambda g, column, statistic: stats.bootstrap(g[column].to_numpy(dtype=float), statistic,  # noqa: E731
+                                                      clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)[1:]
     for arm, g in runs.groupby("arm", sort=False):
-        rate_ci = bootstrap_ci(g, "solved", np.mean, n_boot, seed)
-        med_ci = bootstrap_ci(g, "episodes", np.median, n_boot, seed)
-        div_ci = bootstrap_ci(g, "diverged", np.mean, n_boot, seed)
+        rate_ci, med_ci, div_ci = ci(g, "solved", np.mean), ci(g, "episodes", np.median), ci(g, "diverged", np.mean)
         rows[ARM_LABELS.get(arm, arm)] = {
             "runs": len(g), "solved rate": g.solved.mean(), "solved 95% CI": f"{rate_ci[0]:.2f}-{rate_ci[1]:.2f}",
             "median episodes": g.episodes.median(), "median 95% CI": f"{med_ci[0]:.0f}-{med_ci[1]:.0f}",
@@ -107,29 +90,20 @@ def arm_summary(runs, n_boot=1000, seed=0):
     return pd.DataFrame(rows).T
 
 
-def per_map(runs, how, values="episodes"):
-    """(maps x arms) table of ``values`` aggregated per map by ``how`` ("median", "min", "mean")."""
-    return runs.pivot_table(index="map", columns="arm", values=values, aggfunc=how)
-
-
 # ----------------------------------------------------------------------------- map-level inference
 def map_outcomes(runs, cap):
     """One row per (map, arm) with the outcomes of OUTCOMES: solved rate; restricted mean
     episodes-to-solve (area under the Kaplan-Meier curve up to ``cap``, unsolved runs censored
     there); divergence rate."""
-    rows = []
-    for (m, arm), g in runs.groupby(["map", "arm"], sort=True):
-        rows.append({"map": m, "arm": arm, "solved": g.solved.mean(),
-                     "rmst": stats.restricted_mean(g.episodes, g.solved, cap), "diverged": g.diverged.mean()})
-    return pd.DataFrame(rows)
+    return pd.DataFrame([{"map": m, "arm": arm, "solved": g.solved.mean(), "diverged": g.diverged.mean(),
+                          "rmst": stats.restricted_mean(g.episodes, g.solved, cap)}
+                         for (m, arm), g in runs.groupby(["map", "arm"], sort=True)])[["map", "arm", *OUTCOMES]]
 
 
 def incidence(runs, cap):
-    """Solving and diverging as competing risks: one row per (setting, arm, episode 1..cap) with the
-    cumulative incidence of each of ENDS (:func:`helpers.stats.cumulative_incidence`): the share of
-    the arm's runs that had solved, or diverged, by that episode. A diverged run ends at its
-    ``stopped_at`` episode; a run that reaches the cap unsolved is censored there, so nothing is
-    censored before the cap and these are exact shares (not conditional on not diverging)."""
+    """Solving and diverging as competing risks: per (setting, arm, episode 1..cap), the cumulative incidence
+    of each of ENDS (:func:`helpers.stats.cumulative_incidence`), the share of the arm's runs that had solved,
+    or diverged (at ``stopped_at``), by then. Nothing is censored before the cap: these are exact shares."""
     frames, grid = [], np.arange(1, cap + 1)
     for (setting, arm), g in runs.groupby(["setting", "arm"], sort=False):
         cause = np.where(g.solved, "solved", np.where(g.diverged, "diverged", None))
@@ -140,51 +114,45 @@ def incidence(runs, cap):
 
 
 def comparisons(runs, cap=None, n_boot=2000, seed=0, primary_settings=()):
-    """Every warm-start arm against standard, one row per test: for each outcome of OUTCOMES
-    the mean over maps of the paired per-map difference (arm minus standard) with its
-    map-bootstrap 95% CI and a sign-flip test over maps (maps where the outcome is undefined
-    for either arm are left out, see ``maps``); and a log-rank test of episodes-to-solve
-    stratified by map (``difference``: its z, > 0 when the arm solves sooner). ``runs`` may
-    hold several settings (column ``setting``); each is compared within itself. ``cap``: the
-    episode cap (default: the largest episodes-to-solve, which is the cap whenever a run was
-    censored, and gives the same restricted means when none was). Column ``family``: "primary"
-    for the solved rate in a setting of ``primary_settings``, "none" for a test without evidence
-    (every per-map difference zero, or a log-rank test without a solve), else "secondary"."""
-    rows = []
+    """Every warm-start arm against standard within each setting of ``runs``, one comparison record per
+    test, Holm within each family: per outcome of OUTCOMES, the mean per-map difference (on the maps
+    where both arms have it), its map-bootstrap 95% CI and a sign-flip test; and :func:`logrank_record`.
+    ``cap``: the episode cap (default: the largest episodes-to-solve, the cap whenever a run was
+    censored). Family and endpoint "primary" for the solved rate in a setting of ``primary_settings``;
+    family "" (no test) where every per-map difference is zero; else "secondary"."""
+    records = []
     for setting, sub in runs.groupby("setting", sort=False):
-        per = map_outcomes(sub, sub.episodes.max() if cap is None else cap)
+        per = map_outcomes(sub, sub.episodes.max() if cap is None else cap).rename(columns=OUTCOMES)
+        reps = int(sub.groupby(["map", "arm"]).size().min())
         for arm in warm_arms(sub):
-            x, y = per[per.arm == arm].set_index("map"), per[per.arm == AGAINST].set_index("map")
-            for outcome, label in OUTCOMES.items():
-                both = x[outcome].notna() & y[outcome].notna()
-                a, b = x.loc[both, outcome], y.loc[both, outcome]
-                est = stats.paired_difference(a, b, n_boot=n_boot, seed=seed)
-                family = ("none" if (a.to_numpy() == b.to_numpy()).all() else
-                          "primary" if setting in primary_settings and outcome == PRIMARY_OUTCOME else "secondary")
-                rows.append({"setting": setting, "arm": arm, "outcome": label, "family": family, "maps": int(both.sum()),
-                             "arm mean": a.mean(), "standard mean": b.mean(), "difference": est.estimate,
-                             "95% CI low": est.low, "95% CI high": est.high, "test": "sign-flip over maps",
-                             "p": stats.sign_flip_test(a, b, seed=seed).pvalue})
-            pair = sub[sub.arm.isin([arm, AGAINST])]
-            z = stats.stratified_logrank(pair.episodes, pair.solved, pair.arm == arm, pair["map"])
-            rows.append({"setting": setting, "arm": arm, "outcome": SURVIVAL, "maps": pair["map"].nunique(),
-                         "family": "secondary" if pair.solved.any() else "none",
-                         "arm mean": np.nan, "standard mean": np.nan, "difference": z.statistic,
-                         "95% CI low": np.nan, "95% CI high": np.nan, "test": "log-rank stratified by map (z)",
-                         "p": z.pvalue})
-    table = pd.DataFrame(rows)
-    table.index = [test_name(r) for _, r in table.iterrows()]
+            for key, outcome in OUTCOMES.items():
+                primary = setting in primary_settings and key == PRIMARY_OUTCOME
+                both = per.pivot(index="map", columns="arm", values=outcome)[[arm, AGAINST]].dropna()
+                family = "" if (both[arm] == both[AGAINST]).all() else "primary" if primary else "secondary"
+                records.append(cmp.compare(per, arm, AGAINST, outcome, family=family, n_boot=n_boot, seed=seed,
+                                           endpoint="primary" if primary else "secondary", runs_per_map=reps,
+                                           setting=setting))
+            records.append(logrank_record(sub[sub.arm.isin([arm, AGAINST])], arm, reps, setting=setting))
+    table = cmp.holm(cmp.table(records))
+    rank = table.test == LOGRANK
+    table.loc[rank, "verdict"] = [cmp.verdict(r.estimate, r.estimate, r.p if pd.isna(r["Holm p"]) else r["Holm p"])
+                                  for _, r in table[rank].iterrows()]  # the sign of z is the direction
     return table
 
 
-def test_name(row):
-    """The name of one test of :func:`comparisons` in the Holm family."""
-    return f"{row['setting']}: {row['arm']} vs {AGAINST}, {row['outcome']}"
+def logrank_record(pair, arm, runs_per_map, **keys):
+    """The comparison record of a log-rank test of episodes-to-solve of ``arm`` against standard,
+    stratified by map (``pair``: the runs of both): estimate = z (> 0 when the arm solves sooner), no
+    interval; family "secondary", or "" when no run solved."""
+    z = stats.stratified_logrank(pair.episodes, pair.solved, pair.arm == arm, pair["map"])
+    return {**keys, **dict.fromkeys(cmp.RECORD, np.nan), "family": "secondary" if pair.solved.any() else "",
+            "endpoint": "secondary", "outcome": SURVIVAL, "arm": arm, "baseline": AGAINST, "maps": pair["map"].nunique(),
+            "runs per map": runs_per_map, "estimate": z.statistic, "test": LOGRANK, "p": z.pvalue, "verdict": ""}
 
 
 def with_holm(table):
-    """``table`` (from :func:`comparisons`) with a column of Holm-adjusted p within each family
-    (primary; secondary); NaN for the tests of family "none"."""
+    """``table`` (``channels.channel_tests``, notebook 09) with Holm's p within each family (primary;
+    secondary), NaN for family "none"; this module's records use :func:`helpers.comparison.holm`."""
     out = table.copy()
     out["Holm p"] = np.nan
     for family in ("primary", "secondary"):
@@ -196,10 +164,9 @@ def with_holm(table):
 
 # ----------------------------------------------------------------------------- why warm starts diverge
 def push_table(runs):
-    """Per setting and arm, over the first ``warm_start`` episodes (see helpers.learners.a2c.train.DIAGNOSTICS):
-    the median over runs of the mean advantage-weighted push on the actor of one replayed
-    entry, by where its action came from (NaN where an arm has no such actions), the median
-    actor gradient norm per update, its mean over the runs where it is finite, and the divergence rate."""
+    """Per setting and arm, over the warm-start episodes (helpers.learners.a2c.train.DIAGNOSTICS): the median over
+    runs of the mean advantage-weighted push on the actor of one replayed entry, by where its action came from
+    (NaN without such actions), the median and mean (finite runs) actor gradient norm, the divergence rate."""
     cols = {"push_random": "random action", "push_warm": "warm-start action", "push_actor": "actor's action",
             "actor_grad_norm": "actor gradient norm"}
     groups = runs.groupby(["setting", "arm"], sort=False)
@@ -208,36 +175,6 @@ def push_table(runs):
     table["mean actor gradient norm"] = finite.groupby(["setting", "arm"], sort=False).actor_grad_norm.mean()
     table["diverged"] = groups.diverged.mean()
     return table
-
-
-def push_ratio(runs, arm="gan"):
-    """Map-level ratio of the actor's gradient norm during the warm-start episodes, ``arm``
-    against standard: exp of the mean over maps of the paired difference of per-map mean log
-    norms, with its map-bootstrap CI (Estimate). Runs whose norm is not finite are left out."""
-    sub = runs[np.isfinite(runs.actor_grad_norm) & (runs.actor_grad_norm > 0)]
-    logs = per_map(sub.assign(log_norm=np.log(sub.actor_grad_norm)), "mean", "log_norm")
-    both = logs[arm].notna() & logs[AGAINST].notna()
-    est = stats.paired_difference(logs.loc[both, arm], logs.loc[both, AGAINST], n_boot=2000)
-    return stats.Estimate(*np.exp(est))
-
-
-def dispersion_ratio(runs):
-    """How much more per-map solved rates vary than if every run were independent: the variance
-    over maps of the per-map solved rate divided by the binomial variance p(1 - p) / k of a
-    rate over k independent runs, averaged over the arms (1: no map effect)."""
-    ratios = []
-    for _, g in runs.groupby("arm"):
-        rate = g.groupby("map").solved.mean()
-        p, k = g.solved.mean(), g.groupby("map").size().mean()
-        if 0 < p < 1:
-            ratios.append(rate.var(ddof=1) / (p * (1 - p) / k))
-    return float(np.mean(ratios)) if ratios else np.nan
-
-
-def run_level_p(runs, arm, against=AGAINST):
-    """The old run-level Mann-Whitney p of episodes-to-solve (every run taken as independent),
-    kept only to say what it overstated (notebook 05's findings)."""
-    return float(mannwhitneyu(runs[runs.arm == arm].episodes, runs[runs.arm == against].episodes).pvalue)
 
 
 def example_run(runs):
@@ -250,6 +187,42 @@ def example_run(runs):
     return (int(best["map"]), int(best["rep"])) if best.gain > 0 else (0, 0)
 
 
-def setting_tables(runs, n_boot=1000, seed=0):
-    """The tables of one setting's runs: {"4.3", "4.4", "arms"}."""
-    return {"4.3": table_4_3(runs), "4.4": table_4_4(runs), "arms": arm_summary(runs, n_boot, seed)}
+def warm_end(incidence, warm_start):
+    """The last episode of the warm start within the cap of ``incidence`` (:func:`incidence`)."""
+    return min(warm_start, incidence.episode.max())
+
+
+def incidence_at(incidence, warm_start):
+    """The cumulative incidence (:func:`incidence`) of each end, one row per (setting, arm), one column per end
+    and episode: the end of the warm start (:func:`warm_end`), half the cap and the cap."""
+    cap = incidence.episode.max()
+    at = incidence[incidence.episode.isin({warm_end(incidence, warm_start), cap // 2, cap})]
+    shares = at.pivot_table(index=["setting", "arm"], columns="episode", values=list(ENDS), sort=False)
+    shares.columns = [f"{end} by episode {e}" for end, e in shares.columns]
+    return shares
+
+
+def diverged_early(incidence, warm_start):
+    """Per (setting, arm): of the runs that diverged by the cap, the share that had diverged by the end of the
+    warm start (:func:`warm_end`); NaN where none diverged."""
+    curve = incidence.set_index(["setting", "arm", "episode"])["diverged"].unstack("episode")
+    by_cap = curve[incidence.episode.max()]
+    return (curve[warm_end(incidence, warm_start)] / by_cap).where(by_cap > 0)
+
+
+def findings_tables(runs, table, incidence, warm_start, n_boot=1000, seed=0):
+    """Notebook 05's NN_tables.md, (title, markdown) pairs: the named settings; per setting, tables 4.3, 4.4 and
+    every arm's summary; ``table`` (:func:`comparisons`) whole; the cumulative incidence (:func:`incidence_at`)."""
+    from helpers.experiments.a2c.protocol import settings_table
+    from helpers.markdown import frame_markdown
+
+    out = [("Named A2C settings: what each changes from notebook 05's parameters, and why", frame_markdown(settings_table()))]
+    for s, sub in runs.groupby("setting", sort=False):
+        out += [(f"Table 4.3, setting `{s}`: per map, share of the warm-start runs that solve faster than the standard "
+                 "run", frame_markdown(table_4_3(sub))), (f"Table 4.4, setting `{s}`: best warm start against the "
+                                                          "standard run, on maps where one beat it", frame_markdown(table_4_4(sub))),
+                (f"All runs, every arm, setting `{s}`", frame_markdown(arm_summary(sub, n_boot, seed)))]
+    return out + [("Every warm-start arm against standard A2C, over maps (comparison records; log-rank rows: z, no "
+                   "interval)", frame_markdown(table.astype(object).where(table.notna(), "").set_index("setting"), floatfmt=".3g")),
+                  ("Solving and diverging as competing risks: cumulative incidence, share of all runs of the arm",
+                   frame_markdown(incidence_at(incidence, warm_start).reset_index(), floatfmt=".3f"))]
