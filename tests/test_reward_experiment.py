@@ -7,6 +7,7 @@ from helpers.experiments.reward import protocol as rx
 from helpers.experiments.reward import goals as rg
 from helpers.experiments.reward import tables as rt
 from helpers.artifacts import ArtifactError, load_csv
+from helpers.comparison import RECORD
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import OPPOSITE, edge_states, has_path, target_maps
 from helpers.learners.qlearning import QSettings, q_learning
@@ -276,9 +277,10 @@ def test_tables_from_saved_csv_sit_beside_the_dissertation(runs, tmp_path):
 
 def test_comparisons_cover_every_arm(runs):
     comps = rt.comparisons(runs, n_boot=200)
-    assert set(comps["arm"]) == set(rx.PHASE2_ARMS)
-    assert (comps["repeats"] == len(runs)).all()
-    assert comps["Holm p"].between(comps["p-value"], 1).all()
+    assert set(comps["arm"]) == {rt.label(a) for a in rx.PHASE2_ARMS} and list(comps.columns) == RECORD
+    assert (comps["maps"] == len(runs)).all()
+    assert comps["Holm p"].between(comps["p"], 1).all()
+    assert comps.groupby("endpoint").size().to_dict() == {"primary": 2, "secondary": 14}
 
 
 def hand_made_runs(n=25, seed=3):
@@ -303,25 +305,38 @@ def test_comparisons_are_holm_adjusted_over_the_stated_family_of_sixteen():
     family |= {(m, "prior", b) for b in ("edge_prior", "goal_prior") for m in ("won_fraction", "interactions_per_win")}
     runs = hand_made_runs()
     comps = rt.comparisons(runs, n_boot=99)
-    rows = list(zip(comps["metric"], comps["arm"], comps["baseline"]))
+    keys = {(rt.METRICS[m], rt.label(a), rt.label(b)): (m, a, b) for m, a, b in family}
+    rows = [keys[r] for r in zip(comps["outcome"], comps["arm"], comps["baseline"])]
     assert len(rows) == 16 and set(rows) == family
     raw = [sps.wilcoxon(runs[f"{m}_{a}"] - runs[f"{m.replace('charged_', '')}_{b}"]).pvalue for m, a, b in rows]
-    np.testing.assert_allclose(comps["p-value"], raw, rtol=1e-12)
+    np.testing.assert_allclose(comps["p"], raw, rtol=1e-12)
     holm = multipletests(raw, method="holm")[1]
     np.testing.assert_allclose(comps["Holm p"], holm, rtol=1e-12)
     # the hand-made case is one where the correction matters: the smallest p is multiplied by 16
     assert comps["Holm p"].min() == pytest.approx(min(1.0, 16 * min(raw)))
-    assert (comps["Holm p"] > comps["p-value"] * 1.5).sum() >= 8 and (comps["Holm p"] < 1).sum() >= 4
+    assert (comps["Holm p"] > comps["p"] * 1.5).sum() >= 8 and (comps["Holm p"] < 1).sum() >= 4
 
 
-def test_compare_on_a_known_paired_shift():
+def test_comparisons_on_a_known_paired_shift_mean_for_the_won_fraction_median_for_a_cost():
     base = np.linspace(0.3, 0.7, 20)
-    runs = pd.DataFrame({"won_fraction_scratch": base, "won_fraction_prior": base + 0.1})
-    row = rt.compare(runs, "won_fraction", "prior", n_boot=500)
-    assert row["arm better"] == 20 and row["ties"] == 0
-    assert row["mean difference"] == pytest.approx(0.1)
-    assert row["mean CI low"] == pytest.approx(0.1) and row["mean CI high"] == pytest.approx(0.1)
-    assert row["p-value"] < 1e-4
+    cost = np.linspace(20, 40, 20)
+    shift = np.r_[np.full(15, 0.1), np.full(5, 0.2)]  # mean 0.125, median 0.1
+    runs = pd.DataFrame({"won_fraction_scratch": base, "won_fraction_prior": base + shift,
+                         "interactions_per_win_scratch": cost, "interactions_per_win_prior": np.r_[cost[:-1] + 5, np.inf]})
+    family = [("won_fraction", "prior", "scratch"), ("interactions_per_win", "prior", "scratch")]
+    won, per_win = (r for _, r in rt.comparisons(runs, n_boot=500, family=family).iterrows())
+    assert won.estimate == pytest.approx(0.125) and 0.1 <= won.low < won.high <= 0.2
+    assert won["arm mean"] == pytest.approx(0.625) and won.p < 1e-4 and won.verdict == "higher"
+    # one prior run never won: its cost is infinite, the median difference still +5, the means left empty
+    assert per_win.estimate == 5.0 and np.isnan(per_win["arm mean"]) and per_win["baseline mean"] == pytest.approx(30)
+    assert per_win.verdict == "higher" and rt.claimed(per_win) == "lower" and rt.claimed(won) == "higher"
+    assert rt.claimed({"outcome": "won fraction", "arm": rt.label("oracle"), "baseline": rt.label("scratch")}) is None
+
+
+def test_printed_sets_the_dissertations_numbers_beside_these(runs):
+    printed = rt.printed(rt.paper_tables(runs))
+    assert printed.loc["4.1"].tolist()[:3] == ["mean", 0.54, 0.51] and printed.loc["4.2"].tolist()[:3] == ["50th percentile", 32.67, 33.66]
+    assert printed.loc["4.1", "this repository, prior"] == pytest.approx(runs["won_fraction_prior"].mean())
 
 
 def test_stand_in_sampler_puts_some_goals_off_edge():

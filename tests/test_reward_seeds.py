@@ -9,6 +9,7 @@ from statsmodels.stats.multitest import multipletests
 from helpers.experiments.reward import seeds as rs
 from helpers.experiments.reward import tables as rt
 from helpers import stats
+from helpers.comparison import RECORD
 from helpers.artifacts import ArtifactError
 
 
@@ -43,11 +44,11 @@ def test_effect_for_takes_prior_minus_scratch_per_repeat(monkeypatch):
     assert runs["generator"].eq("models/reward_generators/v_seed0.keras").all()
     # pooled over two GAN seeds that played these maps (as notebook 04 stacks them): the prior is ahead
     seeds = pd.concat([runs.assign(variant="v", gan_seed=k) for k in (0, 1)], ignore_index=True)
-    pooled = rs.pooled_effects(seeds, n_boot=199).iloc[0]
-    assert pooled["won fraction difference"] == pytest.approx(0.7 / 4) and pooled["won fraction difference"] > 0
-    assert pooled["interactions per win, median difference"] == pytest.approx(-5.0)
-    row = rs.effect_row(runs, n_boot=199)
-    assert row["won fraction difference"] == pytest.approx(0.175) and row["prior better"] == 2
+    won, cost = (r for _, r in rs.pooled_effects(seeds, n_boot=199).iterrows())
+    assert won.estimate == pytest.approx(0.7 / 4) and won.outcome == "won fraction"
+    assert cost.estimate == pytest.approx(-5.0) and cost.outcome == "interactions per win"
+    row = rs.effect_records(runs, "f", n_boot=199)[0]
+    assert row["estimate"] == pytest.approx(0.175) and row["arm higher"] == 2
 
 
 def test_effect_for_differences_are_those_of_the_episode_logs(monkeypatch):
@@ -88,17 +89,20 @@ def test_grid_must_be_crossed():
 def test_effect_table_and_pooling_on_known_shifts():
     runs = grid_runs([0.1, -0.05, 0.0])
     table = rs.effect_table(runs, n_boot=499)
-    np.testing.assert_allclose(table["won fraction difference"], [0.1, -0.05, 0.0])
-    np.testing.assert_allclose(table["CI low"], [0.1, -0.05, 0.0])
-    assert table["prior better"].tolist() == [10, 0, 0]
-    assert table["sign-flip p"].iloc[0] == pytest.approx(2 / 2 ** 10)   # exact: all ten differences positive
-    assert table["sign-flip p"].iloc[2] == 1.0                          # all ties: no evidence
-    np.testing.assert_allclose(table["interactions per win, median difference"], [10.0, -5.0, 0.0])
-    assert (table["Holm p"] >= table["sign-flip p"]).all()
+    assert list(table.columns) == ["variant", "gan_seed", *RECORD, "arm higher"]
+    won, cost = table[table.outcome == "won fraction"], table[table.outcome == "interactions per win"]
+    np.testing.assert_allclose(won.estimate, [0.1, -0.05, 0.0])
+    np.testing.assert_allclose(won.low, [0.1, -0.05, 0.0])
+    assert won["arm higher"].tolist() == [10, 0, 0] and won.verdict.tolist() == ["higher", "lower", "identical"]
+    assert won.p.iloc[0] == pytest.approx(2 / 2 ** 10)   # exact: all ten differences positive
+    assert won.p.iloc[2] == 1.0                          # all ties: no evidence
+    np.testing.assert_allclose(cost.estimate, [10.0, -5.0, 0.0])
+    assert (won["Holm p"] >= won.p).all() and cost.p.isna().all() and (cost.family == "").all()
+    assert (cost.verdict == "untested").all()  # an interval without a test
     pooled = rs.pooled_effects(runs, n_boot=499).iloc[0]
-    assert pooled["won fraction difference"] == pytest.approx(0.05 / 3)
+    assert pooled.estimate == pytest.approx(0.05 / 3) and pooled["GAN seeds"] == 3 and pooled.maps == 10
     assert pooled["seed effects: min"] == pytest.approx(-0.05) and pooled["seed effects: max"] == pytest.approx(0.1)
-    assert pooled["CI low"] < 0 < pooled["CI high"]  # three seeds disagree in sign: the interval says so
+    assert pooled.low < 0 < pooled.high and pooled.verdict == "untested"  # three seeds disagree in sign
 
 
 def test_effect_table_is_holm_adjusted_over_every_generator_and_seed():
@@ -110,15 +114,16 @@ def test_effect_table_is_holm_adjusted_over_every_generator_and_seed():
                      ignore_index=True)
     runs["won_fraction_prior"] += rng.normal(0, 0.05, len(runs))
     table = rs.effect_table(runs, n_boot=99)
+    table = table[table.outcome == "won fraction"]
     assert len(table) == 5
     signs = np.array(list(itertools.product((1.0, -1.0), repeat=10)))
     raw = []
     for (v, k), part in runs.groupby(["variant", "gan_seed"], sort=False):
         d = (part["won_fraction_prior"] - part["won_fraction_scratch"]).to_numpy()
         raw.append(float(np.mean(np.abs(signs @ d) >= abs(d.sum()) * (1 - 1e-12))))
-    np.testing.assert_allclose(table["sign-flip p"], raw, rtol=1e-9)
+    np.testing.assert_allclose(table.p, raw, rtol=1e-9)
     np.testing.assert_allclose(table["Holm p"], multipletests(raw, method="holm")[1], rtol=1e-9)
-    assert table["Holm p"].min() == pytest.approx(5 * min(raw)) and (table["Holm p"] > 1.5 * table["sign-flip p"]).any()
+    assert table["Holm p"].min() == pytest.approx(5 * min(raw)) and (table["Holm p"] > 1.5 * table.p).any()
 
 
 def test_manifest_checks_every_generator(tmp_path):
@@ -150,5 +155,6 @@ def test_pooled_ratio_difference_and_its_charged_view():
 def test_effects_frame_keeps_both_levels():
     runs = grid_runs([0.1, 0.2], n_maps=4)
     frame = rs.effects_frame(rs.effect_table(runs, n_boot=99), rs.pooled_effects(runs, n_boot=99))
-    assert frame["level"].tolist() == ["GAN seed", "GAN seed", "pooled"]
-    assert stats.quantile(frame["won fraction difference"], 0.5) == pytest.approx(0.15)
+    assert frame["level"].tolist() == ["GAN seed"] * 4 + ["pooled"] * 2 and list(frame.columns[:3]) == ["variant", "gan_seed", "level"]
+    won = frame[frame.outcome == "won fraction"]
+    assert stats.quantile(won.estimate, 0.5) == pytest.approx(0.15) and won.gan_seed.tolist()[-1] == "all"

@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
+from helpers.comparison import RECORD
 from helpers.experiments import seed_sweeps as ss
 
 SETTINGS, SEEDS, N_MAPS = ("dissertation", "plain_sgd_sampled"), (1, 2), 8
@@ -49,23 +50,17 @@ def test_a2c_effects_are_holm_adjusted_within_the_per_seed_rows_and_within_the_p
         for _, r in rows.iterrows():
             part = wide.loc[r["setting"]] if r["seed"] == "all" else wide.loc[(r["setting"], r["seed"])]
             d = (part[r["arm"]] - part["standard"]).to_numpy()
-            assert r["solved-rate difference"] == pytest.approx(d.mean())  # arm - standard, per map
+            assert r.estimate == pytest.approx(d.mean())  # arm - standard, per map
+            assert r["arm mean"] == pytest.approx(part[r["arm"]].mean()) and r["baseline mean"] == pytest.approx(part.standard.mean())
+            assert (r["arm higher"], r["baseline higher"]) == ((d > 0).sum(), (d < 0).sum())
             raw.append(exact_sign_flip_p(d))
-        np.testing.assert_allclose(rows["sign-flip p"], raw, rtol=1e-9)
+        np.testing.assert_allclose(rows.p, raw, rtol=1e-9)
         np.testing.assert_allclose(rows["Holm p"], multipletests(raw, method="holm")[1], rtol=1e-9)
-        assert rows["Holm p"].min() == pytest.approx(min(1.0, family_size * min(raw)))
+        assert rows["Holm p"].min() == pytest.approx(min(1.0, family_size * min(raw))) and rows.family.nunique() == 1
     # the hand-made case is one where the correction matters
-    assert (effects["Holm p"] > 1.5 * effects["sign-flip p"]).sum() >= 4 and (effects["Holm p"] < 0.05).any()
-
-
-def test_difference_row_on_a_hand_made_pair():
-    x = pd.Series([0.5, 0.7, 0.2, 0.9], index=list("abcd"))
-    y = pd.Series([0.4, 0.9, 0.2, 0.3], index=list("dcba"))  # aligned on the map labels, not by position
-    row = ss.difference_row(x, y, n_boot=99, seed=0)
-    d = np.array([0.5 - 0.3, 0.7 - 0.2, 0.2 - 0.9, 0.9 - 0.4])
-    assert row["solved-rate difference"] == pytest.approx(d.mean())
-    assert (row["maps"], row["arm higher"], row["standard higher"]) == (4, 3, 1)
-    assert row["sign-flip p"] == pytest.approx(exact_sign_flip_p(d))
+    assert (effects["Holm p"] > 1.5 * effects.p).sum() >= 4 and (effects["Holm p"] < 0.05).any()
+    assert list(effects.columns) == ["setting", "seed", *RECORD, "arm higher", "baseline higher"]
+    assert (effects["runs per map"] == 10).all() and set(effects.family) == {"per protocol seed", "pooled over seeds"}
 
 
 def test_the_per_map_table_counts_each_units_runs_per_map_and_arm_in_the_order_they_came():

@@ -246,14 +246,14 @@ def test_a2c_effects_are_per_map_differences_per_seed_and_pooled_over_seeds():
     effects = ss.a2c_effects(a2c_table({"gan": -0.1, "random": 0.0}), n_boot=200)
     assert len(effects) == 2 * 2 * 2 + 2 * 2  # (setting, seed, arm) rows, then (setting, arm) pooled
     gan = effects[effects.arm == "gan"]
-    np.testing.assert_allclose(gan["solved-rate difference"], -0.1)
-    np.testing.assert_allclose(gan[["CI low", "CI high"]], -0.1)  # the same difference on every map
-    assert gan.maps.tolist() == [3, 3, 3, 3, 6, 6] and (gan["standard higher"] == gan.maps).all()
+    np.testing.assert_allclose(gan.estimate, -0.1)
+    np.testing.assert_allclose(gan[["low", "high"]], -0.1)  # the same difference on every map
+    assert gan.maps.tolist() == [3, 3, 3, 3, 6, 6] and (gan["baseline higher"] == gan.maps).all()
     random = effects[effects.arm == "random"]
-    assert (random["solved-rate difference"] == 0).all() and (random["sign-flip p"] == 1).all()
+    assert (random.estimate == 0).all() and (random.p == 1).all() and (random.verdict == "identical").all()
     rates = ss.a2c_rates(a2c_table({}), n_boot=200)
     np.testing.assert_allclose(rates["solved rate"], (0.2 + 0.5 + 0.3) / 3)
-    assert (rates["CI low"] < rates["solved rate"]).all() and (rates["runs"] == 30).all()
+    assert (rates["low"] < rates["solved rate"]).all() and (rates["runs"] == 30).all()
 
 
 def test_unit_costs_of_an_empty_folder_say_to_run_the_sweep(tmp_path):
@@ -265,27 +265,29 @@ def test_a2c_across_seeds_counts_the_seeds_on_each_side_of_zero():
     from helpers.experiments import seed_sweeps as ss
 
     table = a2c_table({"gan": -0.1, "random": 0.0})
-    rows = ss.a2c_across_seeds(table, ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
-    assert len(rows) == 4 and rows.loc[("dissertation", "gan"), "solved-rate difference"] == pytest.approx(-0.1)
+    rows = ss.a2c_across_seeds(ss.a2c_effects(table, n_boot=200)).set_index(["setting", "arm"])
+    assert len(rows) == 4 and rows.loc[("dissertation", "gan"), "estimate"] == pytest.approx(-0.1)
     assert rows.loc[("dissertation", "gan"), ["seeds below 0", "seeds"]].tolist() == [2, 2]
     assert rows.loc[("dissertation", "random"), ["seeds below 0", "seeds"]].tolist() == [0, 2]
-    assert rows.loc[("dissertation", "gan"), "standard solved"] == pytest.approx((0.2 + 0.5 + 0.3) / 3)
-    assert rows.loc[("dissertation", "gan"), "arm solved"] == pytest.approx((0.2 + 0.5 + 0.3) / 3 - 0.1)
+    assert rows.loc[("dissertation", "gan"), "baseline mean"] == pytest.approx((0.2 + 0.5 + 0.3) / 3)
+    assert rows.loc[("dissertation", "gan"), "arm mean"] == pytest.approx((0.2 + 0.5 + 0.3) / 3 - 0.1)
+    # three maps per seed: the exact sign-flip p of each seed is 2/8 at best, so no seed's verdict is "lower"
+    assert rows.loc[("dissertation", "gan"), ["seeds lower", "seeds higher"]].tolist() == [0, 0]
 
 
 def test_reward_across_seeds_counts_each_experiment_seeds_own_units():
     from helpers.experiments import seed_sweeps as ss
 
-    effects = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 1, 2, 2],
-                            "CI low": [-0.3, -0.2, 0.1, -0.1], "CI high": [-0.1, 0.1, 0.2, 0.1]})
-    pooled = pd.DataFrame({"variant": ["v"] * 3, "experiment_seed": [1, 2, "all"], "GAN seeds": [2] * 3,
-                           "maps": [5, 5, 10], "won fraction difference": [-0.1, 0.05, -0.025],
-                           "CI low": [-0.2, 0.0, -0.1], "CI high": [0.0, 0.1, 0.05]})
+    effects = pd.DataFrame({"variant": ["v"] * 5, "experiment_seed": [1, 1, 2, 2, 2], "outcome": ["won fraction"] * 4 + ["other"],
+                            "low": [-0.3, -0.2, 0.1, -0.1, 0.5], "high": [-0.1, 0.1, 0.2, 0.1, 0.6]})
+    pooled = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 2, "all", "all"], "GAN seeds": [2] * 4,
+                           "outcome": ["won fraction"] * 3 + ["other"], "maps": [5, 5, 10, 10],
+                           "estimate": [-0.1, 0.05, -0.025, 0.55], "low": [-0.2, 0.0, -0.1, 0.5], "high": [0.0, 0.1, 0.05, 0.6]})
     rows = ss.reward_across_seeds(effects, pooled).set_index("experiment_seed")
-    assert rows["units"].tolist() == [2, 2, 4]
+    assert rows["units"].tolist() == [2, 2, 4]  # the other outcome's rows are not counted
     assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]
     assert rows.loc["all", ["GAN seeds", "maps"]].tolist() == [2, 10]
-    assert rows.loc[2, ["CI low", "CI high"]].tolist() == [0.0, 0.1]
+    assert rows.loc[2, ["low", "high"]].tolist() == [0.0, 0.1]
 
 
 def test_the_code_version_hashes_every_subpackage_recursively(tmp_path):

@@ -11,11 +11,11 @@ Two sweeps (:func:`helpers.run.sweeps.run_sweep`), one unit per grid point:
   :func:`helpers.experiments.a2c.analysis.incidence` into the cumulative incidence of solving and
   diverging by episode.
 
-A map is the independent unit (runs on one map share it), so every interval resamples maps:
-per unit, a bootstrap over its maps (:mod:`helpers.stats`); pooled over seeds, the reward effect
-uses the crossed GAN-seeds x maps bootstrap of :func:`helpers.experiments.reward.seeds.pooled_effects` (every
-GAN seed plays the same maps), and the A2C difference resamples the maps of all protocol seeds
-(each seed draws its own maps, runs and policies). Holm's correction runs over each table's rows.
+A map is the independent unit (runs on one map share it), so every interval resamples maps; pooled
+over seeds, the reward effect uses the crossed GAN-seeds x maps bootstrap of
+:func:`helpers.experiments.reward.seeds.pooled_effects` (every GAN seed plays the same maps), the A2C
+difference the maps of all protocol seeds (each draws its own). Each comparison is one record of
+:mod:`helpers.comparison`, Holm within each family.
 """
 import warnings
 from contextlib import contextmanager
@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import DegenerateDataWarning
 
-from helpers import stats
+from helpers import comparison as cmp, stats
 
 REWARD_COLUMNS = ("repeat", "map_seed", "won_fraction_scratch", "won_fraction_prior", "d_won_fraction",
                   "interactions_per_win_scratch", "interactions_per_win_prior", "d_interactions_per_win")
@@ -96,11 +96,11 @@ def _degenerate_ok():
 
 @_degenerate_ok()
 def reward_effects(table, n_boot=9999, seed=0):
-    """One row per unit (variant, GAN seed, experiment seed): the prior - scratch won-fraction
-    difference with its bootstrap interval over maps and sign-flip p, Holm over every row."""
+    """Per unit (variant, GAN seed, experiment seed): the prior - scratch records of
+    :func:`helpers.experiments.reward.seeds.effect_table`, Holm over every unit's won-fraction row."""
     from helpers.experiments.reward.seeds import effect_table
 
-    return effect_table(table, keys=REWARD_KEYS, n_boot=n_boot, seed=seed)
+    return effect_table(table, keys=REWARD_KEYS, family="prior - scratch per unit", n_boot=n_boot, seed=seed)
 
 
 @_degenerate_ok()
@@ -109,10 +109,8 @@ def reward_pooled(table, n_boot=9999, seed=0):
     of them (``experiment_seed`` "all"): :func:`helpers.experiments.reward.seeds.pooled_effects`."""
     from helpers.experiments.reward.seeds import pooled_effects
 
-    frames = [pooled_effects(part, n_boot, seed).assign(experiment_seed=k)
-              for k, part in table.groupby("experiment_seed", sort=True)]
-    frames.append(pooled_effects(table, n_boot, seed).assign(experiment_seed="all"))
-    out = pd.concat(frames, ignore_index=True)
+    out = pd.concat([pooled_effects(part, n_boot, seed).assign(experiment_seed=k)
+                     for k, part in [*table.groupby("experiment_seed", sort=True), ("all", table)]], ignore_index=True)
     return out[["variant", "experiment_seed"] + [c for c in out.columns if c not in ("variant", "experiment_seed")]]
 
 
@@ -131,73 +129,57 @@ def a2c_rates(table, n_boot=9999, seed=0):
     for (setting, k, arm), part in table.groupby(["setting", "seed", "arm"], sort=False):
         est = stats.bootstrap(part["solved"], np.mean, n_boot=n_boot, seed=seed)
         rows.append({"setting": setting, "seed": k, "arm": arm, "maps": len(part), "runs": int(part["runs"].sum()),
-                     "solved rate": est.estimate, "CI low": est.low, "CI high": est.high,
+                     "solved rate": est.estimate, "low": est.low, "high": est.high,
                      "diverged runs": int(part["diverged"].sum())})
     return pd.DataFrame(rows)
 
 
-def difference_row(x, y, n_boot, seed):
-    """Mean of the per-map differences x - y (Series on the same index) with its interval over
-    maps, the sign-flip p and how many maps favour each side."""
-    est = stats.paired_difference(x, y, np.mean, n_boot, seed=seed)
-    d = stats.differences(x, y)
-    return {"maps": len(d), "arm higher": int((d > 0).sum()), "standard higher": int((d < 0).sum()),
-            "solved-rate difference": est.estimate, "CI low": est.low, "CI high": est.high,
-            "sign-flip p": stats.sign_flip_test(x, y, seed=seed).pvalue}
-
-
 @_degenerate_ok()
 def a2c_effects(table, against="standard", n_boot=9999, seed=0):
-    """Each warm-start arm minus ``against`` in solved rate, per map: one row per setting,
-    protocol seed and arm (interval over that seed's maps), then per setting and arm pooled over
-    the maps of every seed (``seed`` "all"). Holm over the rows of each kind."""
-    base = per_map(table, against)
-    rows = []
+    """Each warm-start arm against ``against`` in solved rate, per map: one record per setting, protocol seed
+    and arm (family "per protocol seed"), then per setting and arm over the maps of every seed (``seed`` "all",
+    family "pooled over seeds"), Holm within each; with how many maps favour each side."""
+    base, rows = per_map(table, against), []
     arms = [a for a in table.arm.unique() if a != against]
-    for pooled in (False, True):
-        part_rows = []
+    for family, pooled in (("per protocol seed", False), ("pooled over seeds", True)):
         for setting in table.setting.unique():
-            for k in (["all"] if pooled else sorted(table[table.setting == setting].seed.unique())):
+            part = table[table.setting == setting]
+            for k in (["all"] if pooled else sorted(part.seed.unique())):
                 for arm in arms:
-                    x = per_map(table, arm).loc[setting]
-                    y = base.loc[setting]
-                    if not pooled:
-                        x, y = x.loc[k], y.loc[k]
-                    part_rows.append({"setting": setting, "seed": k, "arm": arm, **difference_row(x, y, n_boot, seed)})
-        frame = pd.DataFrame(part_rows)
-        names = [f"{r.setting} / {r.seed} / {r.arm}" for r in frame.itertuples()]
-        frame["Holm p"] = stats.adjust(dict(zip(names, frame["sign-flip p"])), names).to_numpy()
-        rows.append(frame)
-    return pd.concat(rows, ignore_index=True)
+                    x, y = per_map(table, arm).loc[setting], base.loc[setting]
+                    x, y = (x, y) if pooled else (x.loc[k], y.loc[k])
+                    d, sub = stats.differences(x, y), part if pooled else part[part.seed == k]
+                    runs = int(sub[sub.arm.isin([arm, against])].runs.min())
+                    rows.append({"setting": setting, "seed": k, **cmp.paired(
+                        x, y, outcome="solved rate", arm=arm, baseline=against, family=family, n_boot=n_boot,
+                        seed=seed, runs_per_map=runs), "arm higher": int((d > 0).sum()), "baseline higher": int((d < 0).sum())})
+    return cmp.holm(pd.DataFrame(rows))
 
 
 # ----------------------------------------------------------------------------- summaries over seeds
 
-def reward_across_seeds(effects, pooled):
-    """``pooled``'s rows (:func:`reward_pooled`; per variant and experiment seed, and "all"), sorted by
-    variant, with how many units' own intervals (``effects``, :func:`reward_effects`) of that variant
-    and experiment seed there are (``units``) and lie below 0 or above 0."""
+def reward_across_seeds(effects, pooled, outcome="won fraction"):
+    """``pooled``'s rows of ``outcome`` (:func:`reward_pooled`; per variant and experiment seed, and "all"),
+    sorted by variant, with how many units' own records of it (``effects``, :func:`reward_effects`) of that
+    variant and experiment seed there are (``units``) and how many of their intervals lie below or above 0."""
     rows = []
-    for _, r in pooled.sort_values("variant", kind="stable").iterrows():
-        units = effects[effects.variant == r["variant"]]
+    for _, r in pooled[pooled.outcome == outcome].sort_values("variant", kind="stable").iterrows():
+        units = effects[(effects.variant == r["variant"]) & (effects.outcome == outcome)]
         if r["experiment_seed"] != "all":
             units = units[units.experiment_seed.astype(str) == str(r["experiment_seed"])]
-        rows.append({**r.to_dict(), "units": len(units), "unit CI below 0": int((units["CI high"] < 0).sum()),
-                     "unit CI above 0": int((units["CI low"] > 0).sum())})
+        rows.append({**r.to_dict(), "units": len(units), "unit CI below 0": int((units["high"] < 0).sum()),
+                     "unit CI above 0": int((units["low"] > 0).sum())})
     return pd.DataFrame(rows)
 
 
-def a2c_across_seeds(table, effects, alpha=0.05):
-    """Per setting and warm-start arm, the row of ``effects`` (:func:`a2c_effects`) pooled over every
-    protocol seed, with standard's and the arm's solved rates over those maps (``table``, the A2C
-    sweep) and, over the seeds: how many (``seeds``), how many per-seed differences lie below 0 and
-    how many per-seed rows have Holm p < ``alpha``."""
+def a2c_across_seeds(effects):
+    """Per setting and warm-start arm, the record of ``effects`` (:func:`a2c_effects`) pooled over every
+    protocol seed with, over the seeds: how many (``seeds``), how many per-seed differences lie below 0,
+    and the per-seed verdicts (Holm within the per-seed family) that are "lower" and "higher"."""
     pooled = effects.seed.astype(str) == "all"
     rows = []
     for _, r in effects[pooled].iterrows():
         seeds = effects[~pooled & (effects.setting == r["setting"]) & (effects.arm == r["arm"])]
-        rows.append({**r.drop("seed").to_dict(), "standard solved": per_map(table, "standard").loc[r["setting"]].mean(),
-                     "arm solved": per_map(table, r["arm"]).loc[r["setting"]].mean(), "seeds": len(seeds),
-                     "seeds below 0": int((seeds["solved-rate difference"] < 0).sum()),
-                     f"seeds Holm p < {alpha}": int((seeds["Holm p"] < alpha).sum())})
+        rows.append({**r.drop("seed").to_dict(), "seeds": len(seeds), "seeds below 0": int((seeds.estimate < 0).sum()),
+                     **{f"seeds {word}": int((seeds.verdict == word).sum()) for word in ("lower", "higher")}})
     return pd.DataFrame(rows)

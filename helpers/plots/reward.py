@@ -73,21 +73,22 @@ def plot_distributions(runs):
     return fig
 
 
-def plot_effects(effects, pooled, column="won fraction difference", low="CI low", high="CI high"):
-    """Per generator variant (one panel each): the effect at every GAN seed and the pooled effect (a diamond),
-    with their intervals, against zero."""
+def plot_effects(effects, pooled, outcome="won fraction"):
+    """Per generator variant (one panel each): the ``outcome`` effect (comparison records) at every GAN seed
+    and the pooled effect (a diamond), with their intervals, against zero."""
+    effects, pooled = (t[t.outcome == outcome] for t in (effects, pooled))
     variants = list(pooled["variant"])
     fig, axes = plt.subplots(1, len(variants), figsize=(6 * len(variants), 3.6), squeeze=False, sharex=True)
     for ax, variant in zip(axes[0], variants):
         rows = effects[effects["variant"] == variant].reset_index(drop=True)
         y = np.arange(len(rows))[::-1] + 1
-        ax.errorbar(rows[column], y, xerr=[rows[column] - rows[low], rows[high] - rows[column]], fmt="o",
+        ax.errorbar(rows.estimate, y, xerr=[rows.estimate - rows.low, rows.high - rows.estimate], fmt="o",
                     color="tab:blue", capsize=3)
         p = pooled[pooled["variant"] == variant].iloc[0]
-        ax.errorbar([p[column]], [0], xerr=[[p[column] - p[low]], [p[high] - p[column]]], fmt="D",
+        ax.errorbar([p.estimate], [0], xerr=[[p.estimate - p.low], [p.high - p.estimate]], fmt="D",
                     color="black", capsize=4)
         ax.axvline(0, color="grey", lw=1)
         ax.set_yticks([0, *y], ["pooled", *[f"seed {k}" for k in rows["gan_seed"]]])
-        ax.set(title=f"generator {variant}", xlabel="prior - scratch, won fraction")
+        ax.set(title=f"generator {variant}", xlabel=f"prior - scratch, {outcome}")
     fig.tight_layout()
     return fig

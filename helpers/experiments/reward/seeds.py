@@ -2,18 +2,20 @@
 
 Notebook 02 saves a generator per variant and GAN seed, listed with their sha256 in a manifest; notebook 04
 runs its protocol once per generator (:func:`effect_for`) on the same maps. Effects (prior - scratch) per
-generator and seed (:func:`effect_table`) and pooled per variant over seeds x maps (:func:`pooled_effects`).
+generator and seed (:func:`effect_table`) and pooled per variant over seeds x maps (:func:`pooled_effects`),
+as records of :mod:`helpers.comparison`.
 """
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from helpers import stats
+from helpers import comparison as cmp, stats
 from helpers.artifacts import ArtifactError, digest, load_csv, producer_hint, save_csv
 from helpers.paths import relative, repo_path
 from helpers.learners.qlearning import QSettings
 from helpers.experiments.reward.goals import generator_sampler
 from helpers.experiments.reward.protocol import run_experiment, runs_frame
+from helpers.experiments.reward.tables import METRICS, finite_means
 
 MANIFEST = "models/reward_generators.csv"
 GENERATOR_DIR = "models/reward_generators"
@@ -96,30 +98,25 @@ def effect_for(generator_path, experiment_seed, n_repeats, settings=QSettings(),
     return runs
 
 
-def effect_row(runs, n_boot=9999, seed=0):
-    """The prior - scratch effect of one generator at one experiment seed (one row of runs per repeat)."""
-    won = stats.paired_difference(runs["won_fraction_prior"], runs["won_fraction_scratch"], np.mean, n_boot,
-                                  seed=seed)
-    test = stats.sign_flip_test(runs["won_fraction_prior"], runs["won_fraction_scratch"], seed=seed)
-    d_cost = stats.differences(runs["interactions_per_win_prior"], runs["interactions_per_win_scratch"])
-    cost = stats.bootstrap(d_cost, np.median, n_boot=n_boot, seed=seed)
-    return {"repeats": len(runs), "won fraction, scratch": runs["won_fraction_scratch"].mean(),
-            "won fraction, prior": runs["won_fraction_prior"].mean(),
-            "prior better": int((runs["won_fraction_prior"] > runs["won_fraction_scratch"]).sum()),
-            "won fraction difference": won.estimate, "CI low": won.low, "CI high": won.high, "sign-flip p": test.pvalue,
-            "interactions per win, median difference": cost.estimate, "interactions CI low": cost.low,
-            "interactions CI high": cost.high}
+def effect_records(runs, family, n_boot=9999, seed=0, **keys):
+    """The prior - scratch records of one generator at one experiment seed (``runs``: one row per repeat, i.e.
+    map): the won fraction (mean difference, sign-flip over maps, in ``family``; ``arm higher``: the maps where
+    the prior's is higher) and interactions per win (median difference, interval only: a cost can be inf)."""
+    x, y = runs["won_fraction_prior"], runs["won_fraction_scratch"]
+    won = cmp.paired(x, y, outcome=METRICS["won_fraction"], arm="prior", baseline="scratch", family=family,
+                     n_boot=n_boot, seed=seed, **keys)
+    cost = cmp.paired(runs["interactions_per_win_prior"], runs["interactions_per_win_scratch"], family="",
+                      outcome=METRICS["interactions_per_win"], arm="prior", baseline="scratch", statistic=np.median,
+                      test="none", n_boot=n_boot, seed=seed, **keys)
+    return [{**won, "arm higher": int((x > y).sum())}, {**cost, "arm higher": np.nan}]
 
 
-def effect_table(runs, keys=("variant", "gan_seed"), n_boot=9999, seed=0):
-    """One :func:`effect_row` per group of ``keys`` (by default generator variant and GAN seed),
-    with the Holm-adjusted sign-flip p over the family of every row of the table."""
-    rows = [{**dict(zip(keys, k if isinstance(k, tuple) else (k,))), **effect_row(g, n_boot, seed)}
-            for k, g in runs.groupby(list(keys), sort=False)]
-    table = pd.DataFrame(rows)
-    names = [" / ".join(str(r[k]) for k in keys) for _, r in table.iterrows()]
-    table["Holm p"] = stats.adjust(dict(zip(names, table["sign-flip p"])), names).to_numpy()
-    return table
+def effect_table(runs, keys=("variant", "gan_seed"), family="prior - scratch per generator", n_boot=9999, seed=0):
+    """:func:`effect_records` per group of ``keys`` (by default generator variant and GAN seed), Holm over
+    the won-fraction rows of every group (``family``)."""
+    rows = [r for k, g in runs.groupby(list(keys), sort=False)
+            for r in effect_records(g, family, n_boot, seed, **dict(zip(keys, k)))]
+    return cmp.holm(finite_means(pd.DataFrame(rows)[[*keys, *cmp.RECORD, "arm higher"]]))
 
 
 def seed_map_grid(runs, column):
@@ -149,24 +146,27 @@ def two_way_bootstrap(grid, statistic=np.mean, n_boot=9999, level=0.95, seed=0):
 
 
 def pooled_effects(runs, n_boot=9999, seed=0):
-    """Per generator variant: the prior - scratch won fraction over every GAN seed and map with its two-way
-    bootstrap interval, the per-seed effects' spread and range, the median interactions-per-win difference."""
+    """Per generator variant, pooled over every GAN seed and map: prior - scratch records with the interval of
+    :func:`two_way_bootstrap` and no test, of the won fraction (mean; with the spread and range of the per-seed
+    effects) and of interactions per win (median)."""
     rows = []
     for variant, part in runs.groupby("variant", sort=False):
-        won = seed_map_grid(part, "d_won_fraction")
-        per_seed = won.mean(axis=1)
-        est = two_way_bootstrap(won, np.mean, n_boot, seed=seed)
-        cost = two_way_bootstrap(seed_map_grid(part, "d_interactions_per_win"), np.median, n_boot, seed=seed)
-        rows.append({"variant": variant, "GAN seeds": won.shape[0], "maps": won.shape[1],
-                     "won fraction difference": est.estimate, "CI low": est.low, "CI high": est.high,
-                     "seed effects: sd": per_seed.std(ddof=1) if len(per_seed) > 1 else np.nan,
-                     "seed effects: min": per_seed.min(), "seed effects: max": per_seed.max(),
-                     "interactions per win, median difference": cost.estimate,
-                     "interactions CI low": cost.low, "interactions CI high": cost.high})
-    return pd.DataFrame(rows)
+        per_seed = seed_map_grid(part, "d_won_fraction").mean(axis=1)
+        spread = {"seed effects: sd": per_seed.std(ddof=1) if len(per_seed) > 1 else np.nan,
+                  "seed effects: min": per_seed.min(), "seed effects: max": per_seed.max()}
+        for metric, statistic in (("won_fraction", np.mean), ("interactions_per_win", np.median)):
+            grid = seed_map_grid(part, f"d_{metric}")
+            x, y = (part[f"{metric}_{arm}"].to_numpy(float) for arm in ("prior", "scratch"))
+            rows.append({"variant": variant, **dict.fromkeys(cmp.RECORD, np.nan), "family": "", "endpoint": "secondary",
+                         "outcome": METRICS[metric], "arm": "prior", "baseline": "scratch", "maps": grid.shape[1],
+                         "runs per map": 1, "arm mean": np.mean(x), "baseline mean": np.mean(y),
+                         **two_way_bootstrap(grid, statistic, n_boot, seed=seed)._asdict(), "test": cmp.TESTS["none"][1],
+                         "GAN seeds": grid.shape[0], **(spread if metric == "won_fraction" else {})})
+    return cmp.holm(finite_means(pd.DataFrame(rows)))
 
 
 def effects_frame(effects, pooled):
     """The per-seed and pooled effects in one table (``level`` says which), as saved by notebook 04."""
-    return pd.concat([effects.assign(level="GAN seed"), pooled.assign(level="pooled", gan_seed="all")],
-                     ignore_index=True)
+    frame = pd.concat([effects.assign(level="GAN seed"), pooled.assign(level="pooled", gan_seed="all")],
+                      ignore_index=True)
+    return frame[["variant", "gan_seed", "level", *[c for c in frame if c not in ("variant", "gan_seed", "level")]]]

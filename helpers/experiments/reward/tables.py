@@ -1,13 +1,13 @@
 """Tables and paired comparisons of the reward warm start (notebook 04), from its per-repeat table.
 
 A repeat (one target map, one run per arm) is the independent unit, so arms are compared pairwise
-over repeats (``helpers.stats``: inf - inf is a tie, bootstrap intervals, Wilcoxon, Holm).
+over repeats as records of ``helpers.comparison`` (inf - inf is a tie, bootstrap intervals, Wilcoxon, Holm).
 """
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from helpers import stats
+from helpers import comparison as cmp, stats
 from helpers.dissertation import TABLES_4_1_AND_4_2
 from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, PRIOR_OF, TABLE_LABELS, USER_TASK_ARMS
 
@@ -19,6 +19,12 @@ FAMILY = ([(metric, arm, "scratch") for arm in PHASE2_ARMS
            for metric in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")]
           + [(metric, "prior", base) for base in ("edge_prior", "goal_prior")
              for metric in ("won_fraction", "interactions_per_win")])
+# the primary endpoints, the dissertation's claims (tables 4.1 and 4.2), with the verdict each claims: the prior
+# wins more episodes and needs fewer interactions per win than scratch; the other rows of FAMILY are secondary
+PRIMARY = {("won_fraction", "prior", "scratch"): "higher", ("interactions_per_win", "prior", "scratch"): "lower"}
+PRINTED = {"4.1": "mean", "4.2": "50th percentile"}  # the row of each paper table the dissertation's claim rests on
+METRICS = {"won_fraction": "won fraction", "interactions_per_win": "interactions per win",
+           "charged_interactions_per_win": "interactions per win, phase 1 charged"}
 
 
 def label(arm):
@@ -61,6 +67,14 @@ def side_by_side(runs, metric):
     return pd.concat({"this repository": ours, "dissertation": theirs}, axis=1)
 
 
+def printed(paper):
+    """Per table of :func:`paper_tables` ("4.1", "4.2"), the statistic its claim rests on (PRINTED) and, in this
+    order, the dissertation's printed value for the prior and for scratch, then this repository's."""
+    return pd.DataFrame([{"table": t, "statistic": stat, **{f"{who}, {arm}": paper[t].loc[stat, (who, label(arm))]
+                          for who in ("dissertation", "this repository") for arm in ("prior", "scratch")}}
+                         for t, stat in PRINTED.items()]).set_index("table")
+
+
 def paper_tables(runs):
     """{"4.1": won fraction, "4.2": interactions per win}: this repository's numbers beside the dissertation's."""
     return {"4.1": side_by_side(runs, "won_fraction"), "4.2": side_by_side(runs, "interactions_per_win")}
@@ -90,33 +104,33 @@ def typical_repeat(runs, columns=("won_fraction_phase1_true", "won_fraction_scra
     return int(runs["repeat"].iloc[int(np.argmin(distance.to_numpy()))])
 
 
-def compare(runs, metric, arm, baseline="scratch", seed=0, n_boot=9999, higher_is_better=True,
-            baseline_metric=None):
-    """One paired comparison (a dict) of ``{metric}_{arm}`` - ``{baseline_metric or metric}_{baseline}`` over
-    repeats: bootstrap intervals of the mean (NaN if a difference is infinite) and median, Wilcoxon test."""
-    x = runs[f"{metric}_{arm}"].to_numpy(float)
-    y = runs[f"{baseline_metric or metric}_{baseline}"].to_numpy(float)
-    d = stats.differences(x, y)
-    finite = bool(np.isfinite(d).all())
-    mean = stats.bootstrap(d, np.mean, n_boot=n_boot, seed=seed) if finite else stats.Estimate(np.nan, np.nan, np.nan)
-    median = stats.bootstrap(d, np.median, n_boot=n_boot, seed=seed)
-    test = stats.wilcoxon(d)
-    better = (d > 0) if higher_is_better else (d < 0)
-    return {"metric": metric, "arm": arm, "baseline": baseline, "repeats": len(d),
-            "arm better": int(better.sum()), "ties": int((d == 0).sum()),
-            "mean difference": mean.estimate, "mean CI low": mean.low, "mean CI high": mean.high,
-            "median difference": median.estimate, "median CI low": median.low, "median CI high": median.high,
-            "Wilcoxon W": test.statistic, "p-value": test.pvalue}
-
-
 def comparisons(runs, seed=0, n_boot=9999, family=FAMILY):
-    """One :func:`compare` row per (metric, arm, baseline) of ``family`` (higher is better for the won
-    fraction only), with "Holm p" adjusted over every row of the table."""
-    table = pd.DataFrame([compare(runs, metric, arm, base, seed, n_boot, higher_is_better=metric == "won_fraction",
-                                  baseline_metric=metric.replace("charged_", "")) for metric, arm, base in family])
-    names = [f"{r.metric}: {r.arm} - {r.baseline}" for r in table.itertuples()]
-    table["Holm p"] = stats.adjust(dict(zip(names, table["p-value"])), names).to_numpy()
-    return table
+    """One comparison record per (metric, arm, baseline) of ``family`` over repeats (maps), Holm over every row:
+    ``{metric}_{arm}`` - ``{metric}_{baseline}`` (the charged metric against the baseline's interactions per win),
+    :func:`statistic` of the differences, Wilcoxon signed-rank test; endpoint "primary" for :data:`PRIMARY`."""
+    records = [cmp.paired(runs[f"{metric}_{arm}"], runs[f"{metric.replace('charged_', '')}_{base}"],
+                          outcome=METRICS[metric], arm=label(arm), baseline=label(base), family="reward warm start",
+                          endpoint="primary" if (metric, arm, base) in PRIMARY else "secondary",
+                          statistic=statistic(METRICS[metric]), test="wilcoxon", n_boot=n_boot, seed=seed)
+               for metric, arm, base in family]
+    return cmp.holm(finite_means(cmp.table(records)))
+
+
+def statistic(outcome):
+    """The statistic of the paired differences of ``outcome`` (a label of METRICS): the mean for the won
+    fraction, the median for a cost per win (infinite for a run that never won)."""
+    return np.mean if outcome == METRICS["won_fraction"] else np.median
+
+
+def claimed(row):
+    """The verdict the dissertation claims for a row of :func:`comparisons` (None outside :data:`PRIMARY`)."""
+    return next((word for (m, a, b), word in PRIMARY.items()
+                 if (METRICS[m], label(a), label(b)) == (row["outcome"], row["arm"], row["baseline"])), None)
+
+
+def finite_means(table):
+    """``table`` with the arm and baseline means that are not finite (of a cost per win) left empty (NaN)."""
+    return table.assign(**{c: table[c].where(np.isfinite(table[c].astype(float))) for c in ("arm mean", "baseline mean")})
 
 
 def pooled_ratio_difference(runs, arm, baseline="scratch", charged=False, n_boot=9999, seed=0, level=0.95):
