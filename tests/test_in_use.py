@@ -2,7 +2,8 @@
 answers: the records of one comparison (per-map restricted means, the ratio keeping each map's pair, the
 sign-flip and stratified log-rank tests, checked against an exact enumeration and statsmodels), the Holm
 families of the search comparisons, the warm-start tests and the regulariser tests (checked against
-statsmodels' multipletests over the stated family), the charged latent arm and the goal thresholds."""
+statsmodels' multipletests over the stated family), the charged latent arm and the goal thresholds; and
+the regulariser's donor maps and choice of lambda (helpers/experiments/regulariser.py)."""
 import itertools
 
 import numpy as np
@@ -12,7 +13,7 @@ from statsmodels.duration.survfunc import survdiff
 from statsmodels.stats.multitest import multipletests
 
 from helpers.comparison import RECORD
-from helpers.experiments import in_use as gu
+from helpers.experiments import in_use as gu, regulariser as dr
 
 CAP = 1000
 RM = gu.RESTRICTED_MEAN
@@ -233,12 +234,12 @@ def test_donor_maps_is_a_derangement_to_the_next_map_and_refuses_a_map_equal_to_
     from helpers.env.maps import generate_map
 
     maps = np.stack([generate_map("bottom", k) for k in range(5)])
-    donors = gu.donor_maps(maps)
+    donors = dr.donor_maps(maps)
     assert donors.tolist() == [1, 2, 3, 4, 0] and not (donors == np.arange(5)).any()
     with pytest.raises(ValueError, match=r"target maps \[1\] are identical to their donor"):
-        gu.donor_maps(np.stack([maps[0], maps[1], maps[1]]))   # map 1's donor is map 2, the same map
+        dr.donor_maps(np.stack([maps[0], maps[1], maps[1]]))   # map 1's donor is map 2, the same map
     with pytest.raises(ValueError, match="at least 2 target maps"):
-        gu.donor_maps(maps[:1])
+        dr.donor_maps(maps[:1])
 
 
 def test_chosen_lambdas_takes_the_lowest_restricted_mean_ties_to_the_smaller_lambda_with_map_intervals():
@@ -246,7 +247,7 @@ def test_chosen_lambdas_takes_the_lowest_restricted_mean_ties_to_the_smaller_lam
     base = {("c", 0.0): 900, ("c", 0.003): 400, ("c", 0.01): 500, ("u", 0.0): 900, ("u", 0.01): 600, ("u", 0.1): 600}
     sweep = pd.concat([runs_table({"x": np.full((3, 2), e) + [[0, 10], [20, 30], [40, 50]]}).drop(columns="arm").assign(
         setting="s", discriminator=d, **{"lambda": lam}) for (d, lam), e in base.items()])
-    chosen, table, per_map = gu.chosen_lambdas(sweep, CAP, n_boot=300, seed=0)
+    chosen, table, per_map = dr.chosen_lambdas(sweep, CAP, n_boot=300, seed=0)
     assert chosen.to_dict() == {("s", "c"): 0.003, ("s", "u"): 0.01}
     row = table.loc[("s", "c", 0.003)]
     assert (row["runs"], row["maps"], row["solved rate"]) == (6, 3, 1.0)

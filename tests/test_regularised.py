@@ -157,7 +157,7 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
     from types import SimpleNamespace
 
     from helpers.env.maps import generate_map
-    from helpers.experiments import in_use as gu
+    from helpers.experiments import in_use as gu, regulariser as dr
     from helpers.experiments.a2c.protocol import SETTINGS
     from helpers.experiments.conditional.data import task_planes
     from helpers.generators import conditional as C, gans
@@ -168,9 +168,9 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
     gans.seed_everything(3)
     uncond = gans.build_policy_discriminator()
     maps = np.stack([generate_map(edge, seed) for edge, seed in (("bottom", 11), ("right", 12), ("bottom", 13))])
-    donors = gu.donor_maps(maps)
+    donors = dr.donor_maps(maps)
     assert donors.tolist() == [1, 2, 0]
-    inputs = gu.discriminator_inputs(uncond, cond, maps, donors)
+    inputs = dr.discriminator_inputs(uncond, cond, maps, donors)
     assert set(inputs) == {"unconditional D", "conditional D", gu.WRONG_MAP}
     seen = {}
 
@@ -180,7 +180,7 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
         return SimpleNamespace(episodes=np.zeros(n, int), solved=np.zeros(n, bool), diverged=np.zeros(n, bool))
 
     monkeypatch.setattr(a2c_train, "train_a2c", fake_train)
-    gu.regularised_runs(maps, np.arange(6).reshape(3, 2), SETTINGS["plain_sgd"], inputs[gu.WRONG_MAP], 0.01, "s", gu.WRONG_MAP)
+    dr.regularised_runs(maps, np.arange(6).reshape(3, 2), SETTINGS["plain_sgd"], inputs[gu.WRONG_MAP], 0.01, "s", gu.WRONG_MAP)
     w, sizes, _ = inputs[gu.WRONG_MAP]
     pi = np.random.default_rng(0).dirichlet(np.ones(4), 64).astype(np.float32)
     planes = task_planes(maps)
