@@ -16,7 +16,7 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
 * ``[seed, 5]`` "target maps": :func:`helpers.env.maps.target_maps` (goal edges and map seeds);
 * ``[seed, 6]`` "run seeds": :func:`helpers.experiments.a2c.protocol.run_seeds`;
 * ``[seed, 7]`` "real policies": :func:`helpers.experiments.a2c.protocol.real_policies`;
-* ``[seed, 7]`` "conditional minibatches": :func:`helpers.generators.conditional.train`;
+* ``[seed, 7]`` "conditional minibatches": :func:`helpers.generators.conditional_training.fit`;
 * ``[seed, 8]`` "random policies": :func:`helpers.experiments.a2c.protocol.random_policies`;
 * ``[seed, 9]`` "choice check maps", ``[seed, 10]`` "held-out check maps":
   :func:`helpers.experiments.a2c.protocol.check_maps`, the settings check's two map sets;

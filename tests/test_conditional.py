@@ -7,7 +7,7 @@ import pytest
 
 from helpers.env.maps import EDGES, generate_map
 from helpers.experiments.conditional import data as cd, metrics as cm
-from helpers.generators import conditional as C
+from helpers.generators import conditional as C, conditional_training as CT
 from helpers.generators.gans import save_generator
 from helpers.tf_setup import keras
 
@@ -28,7 +28,7 @@ def arrays(maps, policies):
 
 def fit_small(kind, maps, policies, iterations, head="deterministic"):
     s = C.CondSettings(name=f"test_{kind}", kind=kind, head=head, iterations=iterations, **SMALL)
-    return C.fit(s, *arrays(maps, policies), seed=0)
+    return CT.fit(s, *arrays(maps, policies), seed=0)
 
 
 def test_two_maps_give_different_policies_for_the_same_latent(data):
@@ -83,7 +83,7 @@ def test_a_cgan_keeps_and_saves_the_discriminator_it_trained_and_no_older_model_
     loaded = keras.saving.load_model(tmp_path / "models" / "conditional" / "cgan_det_8_discriminator.keras", compile=False)
     x = [np.random.default_rng(0).random((3,) + tuple(i.shape[1:])).astype(np.float32) for i in d.inputs]
     np.testing.assert_allclose(loaded(x, training=False).numpy(), d(x, training=False).numpy(), rtol=1e-6)
-    fresh = C.build(fitted[("cgan_det", 8)].settings, seed=0)[0][1]     # the same network before training
+    fresh = CT.build(fitted[("cgan_det", 8)].settings, seed=0)[0][1]     # the same network before training
     assert not np.allclose(fresh(x, training=False).numpy(), d(x, training=False).numpy())
 
 
@@ -110,7 +110,7 @@ def test_conv_trunks_read_the_planes_as_an_image_and_reload_with_plain_keras(dat
         assert np.array_equal(image[..., c], (flat == plane).astype(np.float32))
     for kind, arch in (("cvae", "vin"), ("cgan", "fcn"), ("supervised", "vin")):
         s = C.CondSettings(name=f"t_{kind}_{arch}", kind=kind, arch=arch, iterations=3, **{**SMALL, **CONV})
-        gen = C.fit(s, *arrays(maps, policies), seed=0).generator
+        gen = CT.fit(s, *arrays(maps, policies), seed=0).generator
         assert [t.name.split(":")[0] for t in gen.inputs] == (["task"] if kind == "supervised" else ["z", "task"])
         loaded = keras.saving.load_model(save_generator(gen, tmp_path / f"{kind}_{arch}.keras"), compile=False)
         tasks = cd.task_planes(maps[:3])
@@ -146,7 +146,7 @@ def test_same_build_baseline_is_the_generator_without_latent_or_adversary():
         assert base.kind == "supervised" and base.arch == gen.arch and base.trunk == gen.trunk
         assert (base.learning_rate, base.beta_1, base.iterations, base.batch_size) == \
                (gen.learning_rate, gen.beta_1, gen.iterations, gen.batch_size)
-        g_net, b_net = C.build_policy_net(gen), C.build(base, 0)[0][0]
+        g_net, b_net = C.build_policy_net(gen), CT.build(base, 0)[0][0]
         assert "z" not in [t.name.split(":")[0] for t in b_net.inputs]
         g_layers = {layer.name for layer in g_net.layers} - {"z", "z_task", "z_tiled", "z_planes", "image_z"}
         assert g_layers == {layer.name for layer in b_net.layers}, key
@@ -165,8 +165,8 @@ def test_a_learned_priors_same_build_baseline_is_its_prior_trunk_feeding_its_pol
     maps, policies = data
     settings = cx.model_settings(dict(SMALL, **CONV), {"cvae": dict(iterations=3)}, trunks={"vin": dict(vin_k=2)})
     gen_s, base_s = settings[cx.model_key("cvae_prior", arch)], settings[cx.baseline_of(cx.model_key("cvae_prior", arch))]
-    (enc, dec, prior), _, _ = C.build(gen_s, 0)
-    (net,), _, _ = C.build(base_s, 0)
+    (enc, dec, prior), _, _ = CT.build(gen_s, 0)
+    (net,), _, _ = CT.build(base_s, 0)
     assert [t.name.split(":")[0] for t in net.inputs] == ["task"]
     names = lambda model: {layer.name for layer in model.layers}  # noqa: E731
     # the prior's trunk and mean, and the decoder (the last layer, nested)
@@ -183,7 +183,7 @@ def test_a_learned_priors_same_build_baseline_is_its_prior_trunk_feeding_its_pol
     sampler = C.with_prior(dec, prior)                                  # and the generator with z at the prior's mean
     assert np.array_equal(C.sample_policies(sampler, tasks, 3, seed=2, noise_scale=0.0),
                           np.repeat(C.sample_policies(net, tasks, 1, seed=2), 3, axis=1))
-    fitted = C.fit(base_s, *arrays(maps, policies), seed=0)          # it trains as a supervised net
+    fitted = CT.fit(base_s, *arrays(maps, policies), seed=0)          # it trains as a supervised net
     assert list(fitted.history.columns) == ["iteration", "recon_ce"] and np.isfinite(fitted.history["recon_ce"]).all()
 
 
@@ -273,10 +273,10 @@ def test_a_learned_prior_is_trained_through_kl_q_p_and_sampled_through():
     maps, policies = np.stack([generate_map(e, 300 + s) for e in EDGES for s in range(8)]), None
     policies = cd.optimal_policies(maps, seed=0)
     s = C.CondSettings(name="t_prior", kind="cvae", prior="learned", iterations=1, **SMALL)
-    (enc, dec, prior), step, columns = C.build(s, seed=4)
+    (enc, dec, prior), step, columns = CT.build(s, seed=4)
     tasks, real, mask = (np.asarray(a, np.float32) for a in arrays(maps, policies))
     rng = np.random.default_rng(0)
-    batch = C.step_inputs(s, rng, tasks, real, mask)
+    batch = CT.step_inputs(s, rng, tasks, real, mask)
     mq, lq = (x.numpy().astype(np.float64) for x in enc([batch[1], batch[0]], training=True))
     mp, lp = (x.numpy().astype(np.float64) for x in prior(batch[0], training=True))
     kl = np.mean(0.5 * np.sum(lp - lq + (np.exp(lq) + (mq - mp) ** 2) / np.exp(lp) - 1.0, axis=1))  # KL(q || p)

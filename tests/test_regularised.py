@@ -66,9 +66,10 @@ def test_unconditional_discriminator_gradient_matches_autodiff():
 
 def test_conditional_discriminator_gradient_matches_autodiff():
     from helpers.generators import conditional as C
+    from helpers.tf_setup import seed_everything
 
     settings = C.CondSettings(kind="cgan", disc_units=(64, 32))
-    C.seed_everything(4)
+    seed_everything(4)
     d = C.build_discriminator(settings)
     task = (np.random.default_rng(6).random(C.N_TASK) < 0.1).astype(np.float64)
     p = actor_weights(7)
@@ -162,8 +163,9 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
     from helpers.experiments.conditional.data import task_planes
     from helpers.generators import conditional as C, gans
     from helpers.learners.a2c import train as a2c_train
+    from helpers.tf_setup import seed_everything
 
-    C.seed_everything(4)
+    seed_everything(4)
     cond = C.build_discriminator(C.CondSettings(kind="cgan", disc_units=(32,)))
     gans.seed_everything(3)
     uncond = gans.build_policy_discriminator()

@@ -14,7 +14,7 @@ import pandas as pd
 from helpers import comparison as cmp
 from helpers.artifacts import load_csv
 from helpers.experiments.conditional import data as cd, metrics as cm
-from helpers.generators import conditional as C
+from helpers.generators import conditional as C, conditional_training as CT
 from helpers.generators.gans import load_generator, save_generator
 from helpers.markdown import claim, frame_markdown, record_table
 from helpers.paths import repo_path
@@ -90,7 +90,7 @@ def targets_of(data, tie_break):
 
 def train(settings, data, seed, progress=None, tie_break="random"):
     """Fit one model on one training set (shortest-path policies with ``tie_break`` as targets)."""
-    return C.fit(settings, cd.task_planes(data["maps"]), cd.one_hot(targets_of(data, tie_break)),
+    return CT.fit(settings, cd.task_planes(data["maps"]), cd.one_hot(targets_of(data, tie_break)),
                  cd.decision_states(data["maps"]), seed, progress)
 
 
@@ -115,7 +115,7 @@ def train_many(jobs, seed, workers=1, progress=None):
     units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
     with ProcessPoolExecutor(min(workers, len(units)), mp_context=multiprocessing.get_context("spawn")) as pool:
         results = dict(zip(names, pool.map(_train_unit, units)))
-    return {name: C.Fitted(_from_archive(archives["generator"]), jobs[name][0], history, seconds,
+    return {name: CT.Fitted(_from_archive(archives["generator"]), jobs[name][0], history, seconds,
                            _from_archive(archives["discriminator"]) if "discriminator" in archives else None, archives)
             for name, (archives, history, seconds) in ((name, results[name]) for name in jobs)}
 
