@@ -10,9 +10,6 @@ DECISIONS = ROOT / "docs" / "decisions.md"
 ISSUE = re.compile(r"\bissues? #?\d", re.IGNORECASE)   # "issue" or "issues", then a number
 HEADING = re.compile(r"^## (\d{4}-\d{2}-\d{2}) · \S", re.MULTILINE)
 POINTER = re.compile(r"docs/decisions\.md, (\d{4}-\d{2}-\d{2})")
-# notebooks whose findings cell (tagged "findings"; edited only with that cell's owner) still names an
-# issue: each is allowed there, and only there, until its cell is rewritten, then it must leave this set
-FINDINGS_PENDING = {"06_conditional_generators.ipynb"}
 
 
 def searched_files():
@@ -28,14 +25,13 @@ def cell_text(cell):
 
 
 def texts(path):
-    """(where, text) of each part of ``path`` that is searched: a notebook's cells one by one, with the
-    findings cells of FINDINGS_PENDING apart (``where`` ends in "findings"), any other file whole."""
+    """(where, text) of each part of ``path`` that is searched: a notebook's cells one by one, any other
+    file whole."""
     if path.suffix != ".ipynb":
         yield str(path.relative_to(ROOT)), path.read_text()
         return
     for i, cell in enumerate(json.loads(path.read_text())["cells"]):
-        pending = path.name in FINDINGS_PENDING and "findings" in cell.get("metadata", {}).get("tags", [])
-        yield f"{path.relative_to(ROOT)} cell {i}{' findings' if pending else ''}", cell_text(cell)
+        yield f"{path.relative_to(ROOT)} cell {i}", cell_text(cell)
 
 
 def references(text):
@@ -43,19 +39,9 @@ def references(text):
 
 
 def test_no_issue_number_in_code_notebooks_or_tests():
-    found = [f"{where}: {line}" for path in searched_files() for where, text in texts(path)
-             if not where.endswith("findings") for line in references(text)]
+    found = [f"{where}: {line}" for path in searched_files() for where, text in texts(path) for line in references(text)]
     assert not found, ("say what an issue number means, or point to its dated entry in docs/decisions.md:\n"
                        + "\n".join(found))
-
-
-def test_the_findings_cells_allowed_to_name_an_issue_still_do():
-    cells = {where: text for path in searched_files() for where, text in texts(path) if where.endswith("findings")}
-    for notebook in FINDINGS_PENDING:
-        mine = [where for where in cells if notebook in where]
-        assert mine, f"{notebook} has no findings cell"
-        for where in mine:
-            assert references(cells[where]), f"{where} names no issue any more: remove {notebook} from FINDINGS_PENDING"
 
 
 def dated_headings():

@@ -1,6 +1,7 @@
 import ast
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -213,23 +214,51 @@ def test_readme_is_what_the_committed_results_give():
         "README.md is stale: run .venv/bin/python -m helpers.run.readme and commit it"
 
 
-def test_readme_copies_each_statement_and_links_its_tables(tmp_path):
-    statement = "<!-- provenance -->\n- a sentence with 0.25 [0.1, 0.4]\n"
-    (tmp_path / "05_findings.md").write_text(statement)
+def test_readme_links_each_stage_findings_and_tables(tmp_path):
+    (tmp_path / "05_findings.md").write_text("<!-- provenance -->\n- a sentence\n")
     (tmp_path / "05_tables.md").write_text("<!-- provenance -->\n# tables\n")
-    text = report.findings_markdown(tmp_path)
-    assert "- a sentence with 0.25 [0.1, 0.4]" in text and "provenance" not in text
-    assert f"([tables]({tmp_path.name}/05_tables.md))" in text
-    assert text.count("not produced yet") == len(stages.NOTEBOOKS) - 1
-    assert f"[{tmp_path.name}/05_tables.md]" in report.results_markdown(tmp_path)
+    text = report.results_markdown(tmp_path)
+    assert f"[05_findings.md]({tmp_path.name}/05_findings.md) | [05_tables.md]({tmp_path.name}/05_tables.md)" in text
+    assert text.count("not produced yet") == 2 * (len(stages.NOTEBOOKS) - 1) + len(stages.NOTEBOOKS)
 
 
-def test_a_changed_findings_file_makes_the_readme_stale(tmp_path):
-    (tmp_path / "04_findings.md").write_text("- prior minus scratch -0.08\n")
-    readme = f"x\n{report.FINDINGS_START}\n{report.FINDINGS_END}\n{report.START}\n{report.END}\n"
-    fresh = report.assembled(readme, tmp_path)
-    (tmp_path / "04_findings.md").write_text("- prior minus scratch +0.08\n")
-    assert report.assembled(fresh, tmp_path) != fresh
+def front(tmp_path, template):
+    (tmp_path / "t.md").write_text(template)
+    pd.DataFrame({"setting": ["a", "b"], "arm": ["gan", "gan"], "estimate": [0.012, -0.057], "low": [-0.012, -0.091],
+                  "high": [0.037, -0.023], "verdict": ["undetected", "lower"]}).to_csv(tmp_path / "05_claims.csv", index=False)
+    return report.front_markdown(tmp_path, tmp_path / "t.md")
+
+
+def test_front_page_keys_are_filled_from_the_tables(tmp_path):
+    assert front(tmp_path, "gan {{05_claims | setting=b; arm=gan | ci | +.1fpts}} points, {{05_claims | setting=b | verdict | }}, "
+                 "±{{05_claims | setting=a | bound | .1fpts}}") == "gan -5.7 [-9.1, -2.3] points, lower, ±3.7"
+    assert front(tmp_path, "| {{05_claims \\| setting=a \\| estimate \\| .3f}} |") == "| 0.012 |"   # inside a table
+
+
+@pytest.mark.parametrize("key, message", [("05_claims | arm=gan | ci | .1f", "selects 2 rows"),
+                                          ("05_claims | seed=1 | ci | .1f", "no column 'seed'"),
+                                          ("05_claims | setting=a | p | .1f", "no column 'p'"),
+                                          ("05_claims | setting=a", "is not 'table | filters | column | format'")])
+def test_a_front_page_key_that_selects_no_single_value_is_a_one_line_error(tmp_path, key, message):
+    with pytest.raises(stages.PipelineError, match=re.escape(message)):
+        front(tmp_path, "{{" + key + "}}")
+
+
+def test_a_changed_table_makes_the_front_page_stale(tmp_path):
+    readme = f"x\n{report.FRONT_START}\n{report.FRONT_END}\n{report.START}\n{report.END}\n"
+    front(tmp_path, "{{05_claims | setting=b | estimate | .3f}}")
+    fresh = report.assembled(readme, tmp_path, tmp_path / "t.md")
+    assert "-0.057" in fresh
+    pd.read_csv(tmp_path / "05_claims.csv").assign(estimate=[0.012, -0.06]).to_csv(tmp_path / "05_claims.csv", index=False)
+    assert report.assembled(fresh, tmp_path, tmp_path / "t.md") != fresh
+
+
+def test_readme_front_page_is_short_and_shows_its_figures():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 250 and len(readme.split()) <= 3000
+    assert max(map(len, readme.splitlines())) <= 300
+    figures = re.findall(r"!\[[^]]*\]\(([^)]+\.png)\)", readme)
+    assert len(figures) >= 3 and all((ROOT / f).exists() for f in figures), figures
 
 
 def test_frame_markdown_flattens_two_level_columns():

@@ -1,51 +1,71 @@
-"""The README's findings and results sections, assembled from the files the notebooks write.
+"""The README's front page and results section, assembled from the files the notebooks write.
 
     python -m helpers.run.readme                 # README.md from results/ (make reproduce runs it last)
     python -m helpers.run.readme --check         # exit 1 if README.md is not what results/ gives
 
-Each notebook's cell tagged ``findings`` writes ``results/NN_findings.md`` (its closing statement)
-and ``results/NN_tables.md`` (its tables); this module only copies the statements between the
-README's ``<!-- findings:start -->`` / ``<!-- findings:end -->`` markers, and puts a link to each
-tables file and the wall time of each stage (``results/pipeline_timings.json``) between
-``<!-- results:start -->`` / ``<!-- results:end -->``, with, per stage, whether the executed copy in
-``results/`` ran the notebook's current code (:func:`executed_copy`): a copy made from an earlier
-version of the notebook says so there, instead of looking fresh. It computes nothing of its own.
+Between ``<!-- front:start -->`` and ``<!-- front:end -->`` goes ``docs/front_page.md`` (the abstract and
+the claims table) with every ``{{key}}`` replaced by a number of a results table (:func:`value`), so no
+number on the front page is typed by hand. Between ``<!-- results:start -->`` and ``<!-- results:end -->``
+goes, per stage, a link to its findings (``results/NN_findings.md``, written by the notebook's cell tagged
+``findings``) and tables, whether the executed copy in ``results/`` ran the notebook's current code
+(:func:`executed_copy`), and its wall time (``results/pipeline_timings.json``). It computes nothing else.
 """
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
-from helpers.artifacts import atomic_path
+from helpers.artifacts import atomic_path, load_csv
 from helpers.markdown import findings_paths
-from helpers.paths import repo_path
+from helpers.paths import ROOT, repo_path
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
-FINDINGS_START, FINDINGS_END = "<!-- findings:start -->", "<!-- findings:end -->"
+FRONT_START, FRONT_END = "<!-- front:start -->", "<!-- front:end -->"
+FRONT_PAGE = ROOT / "docs" / "front_page.md"
+KEY = re.compile(r"\{\{(.+?)\}\}")
 
 
-def _title(notebook):
-    number, name = Path(notebook).stem.split("_", 1)
-    return f"Notebook {number} ({name.replace('_', ' ')})"
+def _number(x, spec):
+    """``x`` by a format spec; a spec ending in "pts" prints ``100 x`` by the rest of it (a share as points)."""
+    return format(100 * x, spec[:-3]) if spec.endswith("pts") else format(x, spec)
 
 
-def _body(path):
-    """A findings or tables file without its provenance comment."""
-    return "\n".join(line for line in path.read_text().splitlines() if not line.startswith("<!--")).strip()
+def value(key, results_dir="results"):
+    """The text of one front-page key ``table | column=value; ... | column | format``: the one row of
+    ``results_dir/table.csv`` that the filters select, its ``column`` by ``format`` (a format spec, or one
+    ending in "pts": a share as points). Column ``ci`` prints "estimate [low, high]", ``bound`` max(|low|, |high|); the key
+    ``pipeline_timings | total`` the minutes of the last paper run."""
+    parts = [p.strip() for p in key.replace("\\|", "|").split("|")]   # "\\|" inside a markdown table
+    if parts[:2] == ["pipeline_timings", "total"]:
+        content = json.loads((repo_path(results_dir) / "pipeline_timings.json").read_text())
+        return f"{sum(content.get('seconds', content).values()) / 60:.0f}"
+    if len(parts) != 4:
+        raise PipelineError(f"front-page key {{{{{key}}}}} is not 'table | filters | column | format'")
+    table, filters, column, spec = parts
+    frame = load_csv(repo_path(results_dir) / f"{table}.csv")
+    for condition in filter(None, (f.strip() for f in filters.split(";"))):
+        name, _, wanted = (s.strip() for s in condition.partition("="))
+        if name not in frame:
+            raise PipelineError(f"front-page key {{{{{key}}}}}: {table}.csv has no column {name!r}")
+        frame = frame[frame[name].astype(str) == wanted]
+    if len(frame) != 1:
+        raise PipelineError(f"front-page key {{{{{key}}}}} selects {len(frame)} rows of {table}.csv: it must select one")
+    row = frame.iloc[0]
+    if column == "ci":
+        return f"{_number(row['estimate'], spec)} [{_number(row['low'], spec)}, {_number(row['high'], spec)}]"
+    if column == "bound":   # the largest difference the interval leaves possible
+        return _number(max(abs(row["low"]), abs(row["high"])), spec)
+    if column not in row:
+        raise PipelineError(f"front-page key {{{{{key}}}}}: {table}.csv has no column {column!r}")
+    return _number(row[column], spec) if spec else str(row[column])
 
 
-def findings_markdown(results_dir="results"):
-    """Each stage's statement under its title, or a line saying it has not been produced."""
-    results_dir, parts = repo_path(results_dir), []
-    for notebook in NOTEBOOKS:
-        statement, tables = findings_paths(results_dir, notebook)
-        link = f" ([tables]({results_dir.name}/{tables.name}))" if tables.exists() else ""
-        text = _body(statement) if statement.exists() else (
-            f"- not produced yet: run `make reproduce` (or `python -m helpers.run.findings --only {notebook[:2]}` "
-            f"on its saved tables)")
-        parts.append(f"**{_title(notebook)}**{link}\n\n{text}")
-    return "\n\n".join(parts)
+def front_markdown(results_dir="results", template=FRONT_PAGE):
+    """The front page (``template``) with every key filled from ``results_dir``."""
+    text = Path(template).read_text()
+    return KEY.sub(lambda m: value(m.group(1), results_dir), text).strip()
 
 
 def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
@@ -57,30 +77,27 @@ def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
     differ, total = changed_code_cells(executed, repo_path(notebook_dir) / notebook)
     if not differ:
         return "current"
-    return (f"**from an earlier version of the notebook** ({differ} of its {total} code cells differ); its tables are "
-            "that run's, its statement is recomputed from them by the current findings cell")
+    return f"**from an earlier version of the notebook** ({differ} of its {total} code cells differ)"
 
 
 def results_markdown(results_dir="results"):
-    """Links to each stage's tables, whether its executed copy is current, and the wall time of each stage
-    of the last paper run."""
+    """Per stage: links to its findings and tables, whether its executed copy is current, and its wall time
+    in the last paper run."""
     results_dir = repo_path(results_dir)
+    timings_file = results_dir / "pipeline_timings.json"
+    content = json.loads(timings_file.read_text()) if timings_file.exists() else {}
+    timings = content.get("seconds", content)
     rows = []
     for notebook in NOTEBOOKS:
-        tables = findings_paths(results_dir, notebook)[1]
-        shown = f"[{results_dir.name}/{tables.name}]({results_dir.name}/{tables.name})" if tables.exists() \
-            else "not produced yet"
-        rows.append(f"| `{notebook}` | {shown} | {executed_copy(notebook, results_dir)} |")
-    parts = ["| notebook | its tables | its executed copy in results/ |\n|---|---|---|\n" + "\n".join(rows)]
-    timings_file = results_dir / "pipeline_timings.json"
-    if timings_file.exists():
-        content = json.loads(timings_file.read_text())
-        timings = content.get("seconds", content)
-        lines = "\n".join(f"| `{nb}` | {sec:.0f} s |" for nb, sec in timings.items())
-        total = sum(timings.values()) / 60
-        parts.append(f"Wall time of each notebook in its last paper-profile run ({content.get('cpu_count', '?')}-core "
-                     f"machine):\n\n| notebook | wall time |\n|---|---|\n{lines}\n| **total** | **{total:.1f} min** |")
-    return "\n\n".join(parts)
+        links = [f"[{p.name}]({results_dir.name}/{p.name})" if p.exists() else "not produced yet"
+                 for p in findings_paths(results_dir, notebook)]
+        time = f"{timings[notebook]:.0f} s" if notebook in timings else "not run"
+        rows.append(f"| `{notebook}` | {links[0]} | {links[1]} | {time} | {executed_copy(notebook, results_dir)} |")
+    total = f"{sum(timings.values()) / 60:.1f} min on a {content.get('cpu_count', '?')}-core machine" if timings else "none"
+    return ("| notebook | findings | tables | last paper run | its executed copy in results/ |\n|---|---|---|---|---|\n"
+            + "\n".join(rows) + f"\n\nThe last paper runs of all stages add up to {total}. An executed copy from an earlier "
+            "version of its notebook holds that run's tables; its findings are recomputed from them by the current "
+            "findings cell (`tests/test_findings.py`).")
 
 
 def replace_between_markers(text, body, start=START, end=END):
@@ -91,10 +108,10 @@ def replace_between_markers(text, body, start=START, end=END):
     return f"{head}{start}\n{body}\n{end}{tail}"
 
 
-def assembled(text, results_dir="results"):
+def assembled(text, results_dir="results", template=FRONT_PAGE):
     """``text`` (a README) with both sections rebuilt from ``results_dir``."""
     text = replace_between_markers(text, results_markdown(results_dir))
-    return replace_between_markers(text, findings_markdown(results_dir), FINDINGS_START, FINDINGS_END)
+    return replace_between_markers(text, front_markdown(results_dir, template), FRONT_START, FRONT_END)
 
 
 def write(readme="README.md", results_dir="results"):
