@@ -288,3 +288,10 @@ def test_the_readme_incidence_figure_is_a_small_png_whose_bytes_depend_on_the_da
     assert width <= 8 and height <= 4.5 and Image.open(first).size == (width * README_FIGURE["dpi"], height * README_FIGURE["dpi"])
     other = write_incidence_figure(inc.assign(solved=inc.solved / 2), ["a", "b", "c"], 200, tmp_path / "3.png")
     assert other.read_bytes() != data
+
+
+def test_survival_is_the_share_of_runs_solved_by_each_episode_per_arm():
+    runs = pd.DataFrame({"arm": ["a", "a", "a", "b"], "solved": [True, True, False, True], "episodes": [1, 3, 3, 2]})
+    curves = an.survival(runs, 3)
+    assert list(curves.columns) == ["a", "b"] and list(curves.index) == [1, 2, 3]
+    assert curves["a"].tolist() == pytest.approx([1 / 3, 1 / 3, 2 / 3]) and curves["b"].tolist() == [0.0, 1.0, 1.0]

@@ -108,7 +108,7 @@ def mean_band(ax, x, curves, label, **style):
 
 def draw_survival(ax, solved_by_episode, labels=None, title=None):
     """Fraction of runs solved against episodes, one step curve per column of
-    ``solved_by_episode`` (a DataFrame indexed by episode), e.g. helpers.experiments.a2c.protocol.survival."""
+    ``solved_by_episode`` (a DataFrame indexed by episode), e.g. helpers.experiments.a2c.analysis.survival."""
     labels = labels or {}
     for column in solved_by_episode:
         ax.step(solved_by_episode.index, solved_by_episode[column], where="post", label=labels.get(column, column))

@@ -100,6 +100,13 @@ def map_outcomes(runs, cap):
                          for (m, arm), g in runs.groupby(["map", "arm"], sort=True)])[["map", "arm", *OUTCOMES]]
 
 
+def survival(runs, n_episodes):
+    """Share of runs solved by each episode 1..n_episodes, one column per arm (notebook 07's search curves)."""
+    grid = np.arange(1, n_episodes + 1)
+    return pd.DataFrame({arm: [(g.solved & (g.episodes <= e)).mean() for e in grid]
+                         for arm, g in runs.groupby("arm", sort=False)}, index=pd.Index(grid, name="episode"))
+
+
 def incidence(runs, cap):
     """Solving and diverging as competing risks: per (setting, arm, episode 1..cap), the cumulative incidence
     of each of ENDS (:func:`helpers.stats.cumulative_incidence`), the share of the arm's runs that had solved,
