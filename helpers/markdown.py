@@ -97,20 +97,6 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
             f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")
 
 
-def estimate_claim(row, what=None, scale=1.0, digits=".3g", unit="", sign=True, target=None):
-    """One sentence from a record that has an interval and no test (``test="none"``, a ratio): what is
-    compared, the two means, the estimate with its interval, the maps; with ``target``, its level verdict
-    (:func:`helpers.comparison.level_verdict`: the interval at or above ``target`` is "met")."""
-    value = lambda v: number(v, scale, digits, sign)  # noqa: E731
-    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
-    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
-    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
-    level = "" if target is None else \
-        f"; target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
-    return (f"{head}{means}: {value(row['estimate'])}{unit} [{value(row['low'])}, {value(row['high'])}] on "
-            f"{row['maps']} maps ({row['endpoint']}, interval only{level}).")
-
-
 def subject(row):
     """What a record compares, as the head of a sentence: its outcome, its group keys (the columns before
     the record's, e.g. setting) and its arm against its baseline."""
@@ -150,15 +136,19 @@ def record_table(rows, keys, scale=1.0, digits=".3g"):
     return frame_markdown(shown.set_index(keys[0]))
 
 
-def interval_claim(row, what=None, scale=1.0, digits=".3g", unit=""):
-    """One sentence from a record with an interval and no test (test "none"), in :func:`claim`'s order: where
-    the interval lies ("{arm} higher/lower (interval only)") or, when it holds 0, what it rules out."""
+def interval_claim(row, what=None, scale=1.0, digits=".3g", unit="", sign=True, target=None):
+    """One sentence from a record with an interval and no test (test "none": a median cost, a ratio), in
+    :func:`claim`'s order: where the interval lies ("{arm} higher/lower (interval only)") or, when it holds 0,
+    what it rules out; with ``target``, the level verdict instead (:func:`helpers.comparison.level_verdict`:
+    the interval at or above ``target`` is "met"). ``sign``: print the estimate with its sign (not for a ratio)."""
     mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
-    diff = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
+    diff = lambda v: number(v, scale, digits, sign=sign)  # noqa: E731
     head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
     means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
     side = "higher" if row["low"] > 0 else "lower" if row["high"] < 0 else None
     bound = number(max(abs(row["low"]), abs(row["high"])), scale, digits)
-    phrase = f"{row['arm']} {side} (interval only)" if side else f"no difference beyond ±{bound}{unit} detectable on {row['maps']} maps"
+    phrase = (f"target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
+              if target is not None else f"{row['arm']} {side} (interval only)" if side else
+              f"no difference beyond ±{bound}{unit} detectable on {row['maps']} maps")
     return (f"{head}{means}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, {diff(row['high'])}] on {row['maps']} maps "
             f"({row['endpoint']}, no test): {phrase}.")

@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from helpers import comparison as cmp
-from helpers.markdown import claim, estimate_claim, record_markdown, subject
+from helpers.markdown import claim, interval_claim, record_markdown, subject
 
 
 def per_map(values):
@@ -100,16 +100,17 @@ def test_an_interval_only_record_has_no_p_is_untested_and_is_refused_in_a_family
         cmp.holm(cmp.table([{**r, "family": "f"}]))
 
 
-def test_estimate_claim_renders_the_interval_and_the_level_against_a_target():
+def test_interval_claim_renders_the_level_against_a_target():
     ratio = {**template, "endpoint": "secondary", "estimate": 2.08, "low": 1.85, "high": 2.4, "arm mean": 413.0,
              "baseline mean": 861.0, "p": np.nan}
-    assert estimate_claim(ratio, sign=False, target=3) == (
-        "solved, a against b (413 against 861): 2.08 [1.85, 2.4] on 10 maps (secondary, interval only; "
-        "target 3 or more: not met).")
-    assert estimate_claim({**ratio, "low": 3.0}, sign=False, target=3).endswith("target 3 or more: met).")
+    assert interval_claim(ratio, sign=False, target=3) == (
+        "solved, a against b (413 against 861): 2.08 [1.85, 2.4] on 10 maps (secondary, no test): "
+        "target 3 or more: not met.")
+    assert interval_claim({**ratio, "low": 3.0}, sign=False, target=3).endswith("target 3 or more: met.")
+    assert interval_claim({**ratio, "low": 2.5, "high": 3.5}, sign=False, target=3).endswith("target 3 or more: undecided.")
     rate = {**template, "estimate": 0.31, "low": 0.25, "high": 0.37, "arm mean": 0.398, "baseline mean": 0.088}
-    assert estimate_claim(rate, what="solved", scale=100, unit=" points") == (
-        "solved (39.8% against 8.8%): +31 points [+25, +37] on 10 maps (primary, interval only).")
+    assert interval_claim(rate, what="solved", scale=100, unit=" points") == (
+        "solved (39.8% against 8.8%): +31 points [+25, +37] on 10 maps (primary, no test): a higher (interval only).")
 
 
 def test_subject_names_the_group_keys_and_record_markdown_leaves_what_a_record_has_not_empty():
