@@ -51,7 +51,7 @@ def test_reference_is_complete_portable_and_has_figures(notebook):
     nb = reference(notebook)
     assert execute.unfinished_cells(nb) == [], "every cell of a reference ran"
     text = json.dumps(nb)
-    for machine_path in (str(ROOT), "/tmp/", "/home/"):
+    for machine_path in (str(ROOT), "/tmp/", "/home/", "PosixPath('/"):   # the last: a printed absolute path anywhere
         assert machine_path not in text, f"{notebook} carries the machine path {machine_path}"
     assert not [o for c in nb.cells for o in c.get("outputs", []) if o.get("name") == "stderr"]
     assert any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
