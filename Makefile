@@ -48,7 +48,7 @@ notebook-tests: venv
 	$(MAKE) quick-pipeline
 	$(MAKE) nbval
 
-# every test, slow ones included (tests/test_layers.py runs lint-imports)
+# every test, slow ones included (tests/leaves/test_import_layers.py runs lint-imports)
 unit-tests: venv
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/python -m pytest tests --durations=15

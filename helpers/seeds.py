@@ -3,7 +3,7 @@
 :data:`STREAMS` maps a name to how its stream is made from the seed: ``("key", k)`` gives the entropy
 list ``[seed, k]`` (or ``[*seed, k]`` when ``seed`` is a sequence, e.g. (optimiser seed, map)), to pass to
 ``np.random.default_rng`` or ``SeedSequence``; ``("add", k)`` gives the integer ``seed + k``. The values
-are exactly those the code wrote as literal offsets before this table (``tests/test_seeds.py``), so no
+are exactly those the code wrote as literal offsets before this table (``tests/leaves/test_seeds.py``), so no
 result changed. A name says what the stream draws; its number says nothing and must never change.
 
 Where each is used (a stream derived from another, e.g. the cVAE's warm policies of a confirmation,

@@ -9,7 +9,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 def pytest_ignore_collect(collection_path, config):
     """Under `-m "not slow"` (make check), a module marked slow as a whole (`pytestmark = pytest.mark.slow`,
-    or a list that starts with it) is not even imported: test_conditional would load TensorFlow only to
+    or a list that starts with it) is not even imported: test_conditional_generators would load TensorFlow only to
     have every test deselected."""
     if config.getoption("markexpr") != "not slow" or collection_path.suffix != ".py":
         return None

@@ -341,7 +341,7 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     unfinished = unfinished_cells(nb) if nb is not None else []
     if error is None and nb is not None and not unfinished:
         nb.metadata.setdefault("papermill", {}).update(input_path=relative(source), output_path=relative(final))
-        # the artifacts this run read and wrote, so a later change of either shows (tests/test_pipeline.py)
+        # the artifacts this run read and wrote, so a later change of either shows (tests/run/test_pipeline.py)
         nb.metadata["pipeline"] = dict(status="completed", inputs=inputs,
                                        outputs=fingerprints(notebook, values, "outputs"))
         _write_notebook(nb, final)

@@ -97,7 +97,7 @@ def results_markdown(results_dir="results"):
     return ("| notebook | findings | tables | last paper run | its executed copy in results/ |\n|---|---|---|---|---|\n"
             + "\n".join(rows) + f"\n\nThe last paper runs of all stages add up to {total}. An executed copy from an earlier "
             "version of its notebook holds that run's tables; its findings are recomputed from them by the current "
-            "findings cell (`tests/test_findings.py`).")
+            "findings cell (`tests/run/test_findings.py`).")
 
 
 def replace_between_markers(text, body, start=START, end=END):

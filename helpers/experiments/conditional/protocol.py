@@ -100,7 +100,7 @@ def train_many(jobs, seed, workers=1, progress=None):
     ``workers`` > 1 trains that many models at once, each job in the main thread of its own spawned process
     (a model travels back as its reproducible .keras archive). A model's weights depend only on its
     settings, data and seed, not on what else its process trained, so the models are the same bit for bit
-    whatever ``workers`` is (tests/test_conditional.py); only the progress bars need ``workers`` = 1.
+    whatever ``workers`` is (tests/generators/test_conditional_generators.py); only the progress bars need ``workers`` = 1.
     Not Dask: Keras draws the seeds of its initialisers from Python's global ``random``, which a Dask
     worker's event-loop thread also draws from while the task thread builds the model, so a Dask worker
     gives weights that vary from run to run (measured: 3 different initial weights in 4 runs).

@@ -144,7 +144,7 @@ def test_every_real_control_policy_has_its_maps_goal_edge_and_the_draw_is_seeded
 
 # ----------------------------------------------------------------------------- a diverged run is not solved
 def test_the_runs_table_shows_a_diverged_run_unsolved_and_censored_at_the_cap():
-    # a huge learning rate makes the weights overflow within a few episodes (tests/test_a2c.py)
+    # a huge learning rate makes the weights overflow within a few episodes (tests/learners/test_a2c_kernel.py)
     maps = np.stack([generate_map("bottom", s, n_holes=0) for s in range(4)])
     settings = A2CSettings(n_episodes=50, lr=1e6)
     seeds, tables = np.arange(4).reshape(4, 1), tables_from_maps(maps)
@@ -164,7 +164,7 @@ def test_the_runs_table_shows_a_diverged_run_unsolved_and_censored_at_the_cap():
 
 
 def test_a_diverged_run_whose_broken_greedy_walk_reaches_g_is_unsolved_in_the_runs_table():
-    # the learner-level case of tests/test_a2c.py, carried through protocol.arm_runs
+    # the learner-level case of tests/learners/test_a2c_kernel.py, carried through protocol.arm_runs
     from diverged_run import nan_weight_run
 
     tables, settings, _, result = nan_weight_run(30)
