@@ -24,6 +24,7 @@ ENDPOINTS = ("primary", "secondary", "exploratory")
 RECORD = ["family", "endpoint", "outcome", "arm", "baseline", "maps", "runs per map", "arm mean", "baseline mean",
           "estimate", "low", "high", "test", "p", "p floor", "Holm p", "verdict"]
 VERDICTS = ("higher", "lower", "identical", "undetected", "untested")
+LOGRANK = "log-rank stratified by map (z)"   # a test whose record has no interval: its estimate is the z
 
 
 def _sign_flip(d, n_resamples, seed):
@@ -96,7 +97,8 @@ def table(records):
 
 def holm(frame, alpha=ALPHA):
     """``frame`` (from :func:`table`) with Holm's adjusted p within each value of its ``family`` column (rows
-    of family "" stay unadjusted) and the verdict of every row; a family that holds one test twice is refused."""
+    of family "" stay unadjusted) and the verdict of every row (:func:`verdict` of its interval, or of its
+    estimate where it has none, and :func:`decisive_p`); a family that holds one test twice is refused."""
     out = frame.copy()
     keys = [c for c in out.columns if c not in RECORD] + ["outcome", "arm", "baseline"]
     out["Holm p"] = np.nan
@@ -106,9 +108,21 @@ def holm(frame, alpha=ALPHA):
             raise ValueError(f"family {name!r} holds the test {twice[keys].iloc[0].to_dict()} twice: "
                              "give each test of a family its own group keys")
         out.loc[rows.index, "Holm p"] = stats.adjust(dict(zip(rows.index, rows.p)), list(rows.index)).to_numpy()
-    out["verdict"] = [verdict(r.low, r.high, r.p if pd.isna(r["Holm p"]) else r["Holm p"], alpha)
-                      for _, r in out.iterrows()]
+    out["verdict"] = [verdict(*_interval(r), decisive_p(r), alpha) for _, r in out.iterrows()]
     return out
+
+
+def decisive_p(row):
+    """The p a verdict reads: the Holm p of a row in a family, else its own p."""
+    return row["p"] if pd.isna(row["Holm p"]) else row["Holm p"]
+
+
+def _interval(row):
+    """(low, high) of a row; a record without an interval (a log-rank test's z) takes its direction from
+    its estimate."""
+    if pd.isna(row["low"]) and pd.isna(row["high"]):
+        return row["estimate"], row["estimate"]
+    return row["low"], row["high"]
 
 
 def verdict(low, high, p, alpha=ALPHA, margin=0.0):

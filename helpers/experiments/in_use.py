@@ -88,7 +88,6 @@ RESTRICTED_MEAN, SOLVED = "restricted mean episodes", "solved rate"   # the per-
 HAZARD = "solving hazard"          # the log-rank record's outcome: its z > 0 when the arm solves sooner
 RATIO = "restricted mean ratio, baseline / arm"
 FEWER = "share of maps with fewer episodes"   # arm mean: the arm's share of the maps, baseline mean: the baseline's
-LOGRANK = "log-rank stratified by map (z)"
 INTERVAL = cmp.TESTS["none"][1]
 DETECTED = ("higher", "lower")     # the verdicts of a test that detects a difference
 TABLES = {  # the saved tables 07_tables.md shows, primary first -> (title, the outcomes shown of a table of records)
@@ -164,25 +163,16 @@ def records(runs, arm, baseline, *, family, endpoint, n_boot, seed, by="arm", so
         return {**test, "family": "", "endpoint": side, "outcome": outcome, "estimate": estimate, "low": low,
                 "high": high, "test": INTERVAL, "p": np.nan, "p floor": np.nan, **fields}
 
-    out = [test, described(HAZARD, lr.statistic, family=f"{family} (log-rank)", test=LOGRANK, p=lr.pvalue),
+    out = [test, described(HAZARD, lr.statistic, family=f"{family} (log-rank)", test=cmp.LOGRANK, p=lr.pvalue),
            described(RATIO, *ratio), described(FEWER, fewer[0] - fewer[1], **{"arm mean": fewer[0], "baseline mean": fewer[1]})]
     if solved:
         out.append(cmp.compare(per, arm, baseline, SOLVED, family="", endpoint=side, test="none", **options))
     return out
 
 
-def verdicts(table):
-    """``table`` with each record's verdict from its interval and (Holm) p (:func:`helpers.comparison.verdict`);
-    a log-rank record has no interval, so the sign of its z gives the direction."""
-    def word(r):
-        low, high = (r.estimate, r.estimate) if r.test == LOGRANK else (r.low, r.high)
-        return cmp.verdict(low, high, r.p if pd.isna(r["Holm p"]) else r["Holm p"])
-    return table.assign(verdict=[word(r) for _, r in table.iterrows()])
-
-
 def judged(recs):
     """Records as one table, Holm-adjusted within each family, with every record's verdict."""
-    return verdicts(cmp.holm(cmp.table(recs)))
+    return cmp.holm(cmp.table(recs))
 
 
 def record(table, outcome, **keys):

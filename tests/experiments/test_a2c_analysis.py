@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
+from helpers import comparison as cmp
 from helpers.comparison import RECORD
 from helpers.experiments.a2c import analysis as an
 from helpers.experiments.a2c.protocol import warm_start_diagnostics
@@ -122,7 +123,7 @@ def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
     # three maps differ, all the same way: of the 2^3 sign patterns only 2 are as extreme
     assert rate.p == pytest.approx(2 / 8) and rate["p floor"] == 2 / 2 ** 6
     surv = record(table, an.SURVIVAL)
-    assert surv.estimate > 0 and surv.test == an.LOGRANK and np.isnan(surv.low)  # gan solves sooner
+    assert surv.estimate > 0 and surv.test == cmp.LOGRANK and np.isnan(surv.low)  # gan solves sooner
     rmst = record(table, "rmst")
     assert rmst.estimate == pytest.approx(-0.5 * 900 / 2)
 

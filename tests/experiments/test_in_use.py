@@ -12,6 +12,7 @@ import pytest
 from statsmodels.duration.survfunc import survdiff
 from statsmodels.stats.multitest import multipletests
 
+from helpers import comparison as cmp
 from helpers.comparison import RECORD
 from helpers.experiments import in_use as gu, regulariser as dr
 
@@ -68,7 +69,7 @@ def test_records_keep_each_maps_pair_and_drop_maps_one_arm_did_not_run():
     pair = runs[runs["map"] < 4]
     chisq, p = survdiff(pair.episodes.to_numpy(float), pair.solved.to_numpy(int), (pair.arm == "a").to_numpy(int),
                         strata=pair["map"].to_numpy())
-    assert (lr["test"], lr["family"]) == (gu.LOGRANK, "f (log-rank)")
+    assert (lr["test"], lr["family"]) == (cmp.LOGRANK, "f (log-rank)")
     assert lr["p"] == pytest.approx(p) and lr["estimate"] ** 2 == pytest.approx(chisq)
     assert lr["estimate"] > 0    # arm a solves first: more events than expected
 
@@ -92,8 +93,8 @@ def test_beside_a_primary_test_the_other_records_are_secondary():
 def test_a_log_rank_record_takes_its_direction_from_its_z(z, p, word):
     runs = runs_table({"a": [[10, 20], [20, 40], [30, 30]], "b": [[45, 45], [90, 90], [60, 120]]})
     table = gu.judged(gu.records(runs, "a", "b", family="f", endpoint="secondary", n_boot=100, seed=0))
-    table.loc[table.test == gu.LOGRANK, ["estimate", "Holm p"]] = z, p
-    assert gu.verdicts(table).set_index("outcome").verdict[gu.HAZARD] == word
+    table.loc[table.test == cmp.LOGRANK, ["estimate", "p"]] = z, p   # alone in its family: its Holm p is p
+    assert cmp.holm(table).set_index("outcome").verdict[gu.HAZARD] == word
 
 
 def test_record_finds_the_one_record_of_an_outcome_and_refuses_none_or_two():

@@ -180,3 +180,10 @@ def test_an_interval_without_a_test_is_in_no_family_untested_and_says_where_its_
     assert interval_claim({**wide, "low": -0.02, "high": -0.01}).endswith(": a lower (interval only).")
     with pytest.raises(ValueError, match="NaN"):  # a test without a p cannot be in a Holm family
         cmp.holm(cmp.table([{**r, "family": "f"}, {**r, "family": "f", "arm": "c"}]))
+
+
+@pytest.mark.parametrize("z, p, word", [(3.0, 0.001, "higher"), (-3.0, 0.001, "lower"), (3.0, 0.2, "undetected"),
+                                        (0.0, 1.0, "identical")])
+def test_a_record_without_an_interval_takes_its_direction_from_its_estimate(z, p, word):
+    row = {**template, "test": cmp.LOGRANK, "estimate": z, "low": np.nan, "high": np.nan, "p": p, "p floor": np.nan}
+    assert cmp.holm(cmp.table([row])).verdict.iloc[0] == word

@@ -26,7 +26,6 @@ OUTCOMES = {
 PRIMARY_OUTCOME = "solved"   # the outcome of the primary endpoints (per primary setting and warm-start arm)
 ENDS = ("solved", "diverged")  # how a run can end before the cap: the competing risks of incidence()
 SURVIVAL = "speed of solving (log-rank z)"  # z > 0: the arm solves sooner
-LOGRANK = "log-rank stratified by map (z)"
 
 
 def warm_arms(runs):
@@ -140,11 +139,7 @@ def comparisons(runs, cap=None, n_boot=2000, seed=0, primary_settings=()):
                                            endpoint="primary" if primary else "secondary", runs_per_map=reps,
                                            setting=setting))
             records.append(logrank_record(sub[sub.arm.isin([arm, AGAINST])], arm, reps, setting=setting))
-    table = cmp.holm(cmp.table(records))
-    rank = table.test == LOGRANK
-    table.loc[rank, "verdict"] = [cmp.verdict(r.estimate, r.estimate, r.p if pd.isna(r["Holm p"]) else r["Holm p"])
-                                  for _, r in table[rank].iterrows()]  # the sign of z is the direction
-    return table
+    return cmp.holm(cmp.table(records))
 
 
 def logrank_record(pair, arm, runs_per_map, **keys):
@@ -154,7 +149,7 @@ def logrank_record(pair, arm, runs_per_map, **keys):
     z = stats.stratified_logrank(pair.episodes, pair.solved, pair.arm == arm, pair["map"])
     return {**keys, **dict.fromkeys(cmp.RECORD, np.nan), "family": "secondary" if pair.solved.any() else "",
             "endpoint": "secondary", "outcome": SURVIVAL, "arm": arm, "baseline": AGAINST, "maps": pair["map"].nunique(),
-            "runs per map": runs_per_map, "estimate": z.statistic, "test": LOGRANK, "p": z.pvalue, "verdict": ""}
+            "runs per map": runs_per_map, "estimate": z.statistic, "test": cmp.LOGRANK, "p": z.pvalue, "verdict": ""}
 
 
 # ----------------------------------------------------------------------------- why warm starts diverge
