@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from helpers.artifacts import atomic_path
-from helpers.comparison import RECORD, level_verdict
+from helpers.comparison import RECORD, bound, decisive_p, level_verdict
 from helpers.stats import p_text
 
 COUNT_ROWS = ("count", "observations", "runs without a win")  # rows of counts, printed as integers
@@ -83,18 +83,30 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
     """One sentence from one comparison record (a row of ``helpers.comparison.holm``), in a fixed order:
     what is compared, the two means, the difference with its interval, the maps, the test's (Holm) p, the
     verdict. ``scale`` and ``unit`` print rates as points (``scale=100, unit=" points"``, means in %)."""
-    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
     diff = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
-    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
-    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
     interval = "" if pd.isna(row["low"]) else f" [{diff(row['low'])}, {diff(row['high'])}]"
-    p, which = (row["p"], "p") if pd.isna(row["Holm p"]) else (row["Holm p"], "Holm p")
-    floor = None if pd.isna(row["p floor"]) else row["p floor"]
-    phrase = (f"no difference beyond ±{number(max(abs(row['low']), abs(row['high'])), scale, digits)}{unit} "
-              f"detectable on {row['maps']} maps") if row["verdict"] == "undetected" else \
+    which = "p" if pd.isna(row["Holm p"]) else "Holm p"
+    phrase = _ruled_out(row, scale, digits, unit) if row["verdict"] == "undetected" else \
         PHRASES[row["verdict"]].format(arm=row["arm"])
-    return (f"{head}{means}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps ({row['endpoint']}, "
-            f"{row['test']}, {which} {p_text(p, raw=row['p'], floor=floor, relation=True)}): {phrase}.")
+    return (f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps "
+            f"({row['endpoint']}, {row['test']}, {which} {shown_p(row, relation=True)}): {phrase}.")
+
+
+def _head(row, what, scale, digits, unit):
+    """A claim's head: what is compared (default: outcome, arm against baseline), then the two means."""
+    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
+    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
+    return head + ("" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})")
+
+
+def _ruled_out(row, scale, digits, unit):
+    return f"no difference beyond ±{number(bound(row), scale, digits)}{unit} detectable on {row['maps']} maps"
+
+
+def shown_p(row, relation=False):
+    """The p a verdict reads (:func:`helpers.comparison.decisive_p`) as a sentence prints it, "≤" at its floor."""
+    floor = None if pd.isna(row["p floor"]) else row["p floor"]
+    return p_text(decisive_p(row), raw=row["p"], floor=floor, relation=relation)
 
 
 def subject(row):
@@ -127,8 +139,7 @@ def record_table(rows, keys, scale=1.0, digits=".3g"):
     """Comparison records (rows of ``helpers.comparison.holm``) as a markdown table: the columns ``keys``, then the
     difference with its interval, the maps, the test's (Holm) p and the verdict."""
     signed = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
-    p = [p_text(r["p"] if pd.isna(r["Holm p"]) else r["Holm p"], raw=r["p"],
-                floor=None if pd.isna(r["p floor"]) else r["p floor"]) for _, r in rows.iterrows()]
+    p = [shown_p(r) for _, r in rows.iterrows()]
     shown = rows[list(keys)].assign(**{
         "difference [95% interval]": [f"{signed(r['estimate'])} [{signed(r['low'])}, {signed(r['high'])}]"
                                       for _, r in rows.iterrows()],
@@ -141,14 +152,10 @@ def interval_claim(row, what=None, scale=1.0, digits=".3g", unit="", sign=True, 
     :func:`claim`'s order: where the interval lies ("{arm} higher/lower (interval only)") or, when it holds 0,
     what it rules out; with ``target``, the level verdict instead (:func:`helpers.comparison.level_verdict`:
     the interval at or above ``target`` is "met"). ``sign``: print the estimate with its sign (not for a ratio)."""
-    mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
     diff = lambda v: number(v, scale, digits, sign=sign)  # noqa: E731
-    head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
-    means = "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
     side = "higher" if row["low"] > 0 else "lower" if row["high"] < 0 else None
-    bound = number(max(abs(row["low"]), abs(row["high"])), scale, digits)
     phrase = (f"target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
               if target is not None else f"{row['arm']} {side} (interval only)" if side else
-              f"no difference beyond ±{bound}{unit} detectable on {row['maps']} maps")
-    return (f"{head}{means}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, {diff(row['high'])}] on {row['maps']} maps "
-            f"({row['endpoint']}, no test): {phrase}.")
+              _ruled_out(row, scale, digits, unit))
+    return (f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, "
+            f"{diff(row['high'])}] on {row['maps']} maps ({row['endpoint']}, no test): {phrase}.")

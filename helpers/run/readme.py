@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from helpers.artifacts import atomic_path, load_csv
+from helpers.comparison import bound
 from helpers.markdown import findings_paths
 from helpers.paths import ROOT, repo_path
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells
@@ -56,7 +57,7 @@ def value(key, results_dir="results"):
     if column == "ci":
         return f"{_number(row['estimate'], spec)} [{_number(row['low'], spec)}, {_number(row['high'], spec)}]"
     if column == "bound":   # the largest difference the interval leaves possible
-        return _number(max(abs(row["low"]), abs(row["high"])), spec)
+        return _number(bound(row), spec)
     if column not in row:
         raise PipelineError(f"front-page key {{{{{key}}}}}: {table}.csv has no column {column!r}")
     return _number(row[column], spec) if spec else str(row[column])
