@@ -140,6 +140,19 @@ def verdict(low, high, p, alpha=ALPHA, margin=0.0):
     return "undetected"
 
 
+def met(ok):
+    """A goal's word: "met" or "not met"."""
+    return "met" if ok else "not met"
+
+
+def in_every(verdicts):
+    """A goal over settings from its verdict in each: "met" when met in every one, "not met" when not met in
+    some, else "undecided" (also with no setting)."""
+    verdicts = list(verdicts)
+    return ("met" if verdicts and all(v == "met" for v in verdicts) else
+            "not met" if "not met" in verdicts else "undecided")
+
+
 def bound(row):
     """The largest difference the interval of ``row`` leaves possible: max(|low|, |high|)."""
     return max(abs(row["low"]), abs(row["high"]))

@@ -297,14 +297,9 @@ def as_outcome(runs):
     return runs.assign(episodes=runs.episodes_total, solved=runs.solved_total)
 
 
-def every_setting(held):
-    """A goal's verdict: "met" when it holds under every setting (``held``: one bool per setting)."""
-    return "met" if all(held) else "not met"
-
-
 def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, speed_goal, p_goal, beat_p=0.05):
     """The four declared goals of each generator arm, from the warm-start runs and the two test tables
-    (:func:`warm_tests`), each judged under every setting of ``settings_names`` (:func:`every_setting`)."""
+    (:func:`warm_tests`), each judged under every setting of ``settings_names`` (:func:`helpers.comparison.in_every`)."""
     out = []
     for arm in GENERATOR_ARMS:
         rate = {s: runs[(runs.setting == s) & (runs.arm == arm)].solved_total.mean() for s in settings_names}
@@ -315,17 +310,17 @@ def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, spe
         label = WARM_LABELS[arm]
         out.append(dict(arm=label, goal=f"solved within the cap >= {solve_goal:.0%} of runs, every setting",
                          measured="; ".join(f"{s} {rate[s]:.1%}" for s in settings_names),
-                         verdict=every_setting(rate[s] >= solve_goal for s in settings_names)))
+                         verdict=cmp.in_every(cmp.met(rate[s] >= solve_goal) for s in settings_names)))
         out.append(dict(arm=label, goal=f"restricted mean <= 1/{speed_goal:g} of standard A2C's, every setting",
                          measured="; ".join(f"{s} {1 / fold[s]:.2f} of standard" for s in settings_names),
-                         verdict=every_setting(fold[s] >= speed_goal for s in settings_names)))
+                         verdict=cmp.in_every(cmp.met(fold[s] >= speed_goal) for s in settings_names)))
         out.append(dict(arm=label, goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
                          measured="; ".join(f"{s} p = {std[s]['Holm p']:.2g}" for s in settings_names),
-                         verdict=every_setting(std[s]["Holm p"] < p_goal and fold[s] > 1 for s in settings_names)))
+                         verdict=cmp.in_every(cmp.met(std[s]["Holm p"] < p_goal and fold[s] > 1) for s in settings_names)))
         out.append(dict(arm=label, goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
                          measured="; ".join(f"{s} {sup[s]['arm mean']:.0f} vs {sup[s]['baseline mean']:.0f}, "
                                             f"p = {sup[s]['Holm p']:.2g}" for s in settings_names),
-                         verdict=every_setting(beat[s] > 1 and sup[s]["Holm p"] < beat_p for s in settings_names)))
+                         verdict=cmp.in_every(cmp.met(beat[s] > 1 and sup[s]["Holm p"] < beat_p) for s in settings_names)))
     return pd.DataFrame(out)
 
 

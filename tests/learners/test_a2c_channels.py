@@ -576,7 +576,7 @@ def test_the_decay_reached_counts_the_runs_that_play_past_the_chosen_decay_lengt
                                             (["met", "undecided"], "undecided"), ([], "undecided"),
                                             (["not met", "undecided"], "not met")])
 def test_a_goal_is_met_only_when_it_is_met_in_every_setting(verdicts, goal):
-    from helpers.experiments.a2c.channels import in_every
+    from helpers.comparison import in_every
 
     assert in_every(verdicts) == goal
 

@@ -22,7 +22,7 @@
   on the runs whose warm policy fails alone, the share the learner rescues against a baseline's same runs.
 * **Uptake** (:func:`uptake_curves`, :func:`kept`): the recorded KL(pi_warm || pi_theta) over
   episodes, and the share of runs whose warm policy solves alone that the learner solves.
-* **Goals** (:data:`GOALS`, :func:`in_every`, :func:`speed_goal`, :func:`generation_goal`): the declared
+* **Goals** (:data:`GOALS`, :func:`helpers.comparison.in_every`, :func:`speed_goal`, :func:`generation_goal`): the declared
   thresholds and the rule that a goal is met only when it is met in every setting.
 """
 import numpy as np
@@ -299,14 +299,6 @@ def decay_reached(runs, chosen):
 GOALS = {"solved": 0.95, "speedup": 10, "alpha": 0.01}   # solved share; restricted mean over standard's; its Holm p
 
 
-def in_every(verdicts):
-    """A goal over settings from its verdict in each: "met" when met in every one, "not met" when not met in
-    some, else "undecided"."""
-    verdicts = list(verdicts)
-    return ("met" if verdicts and all(v == "met" for v in verdicts) else
-            "not met" if "not met" in verdicts else "undecided")
-
-
 def best_cells(tests):
     """{setting: (solved-rate row, restricted-mean row)} of :func:`channel_tests`: the primary cell with the highest
     solved rate, ties to the lower restricted mean."""
@@ -321,13 +313,13 @@ def best_cells(tests):
 
 def solved_goal(row, target=GOALS["solved"]):
     """"met" when the solved-rate row of a cell has its arm solving at least ``target`` of its runs."""
-    return "met" if row["arm mean"] >= target else "not met"
+    return cmp.met(row["arm mean"] >= target)
 
 
 def speed_goal(row, speedup=GOALS["speedup"], alpha=GOALS["alpha"]):
     """"met" when a cell's restricted-mean row is at most 1/``speedup`` of standard's, lower with Holm p < alpha."""
     ok = row["arm mean"] * speedup <= row["baseline mean"] and row["Holm p"] < alpha and row["high"] < 0
-    return "met" if ok else "not met"
+    return cmp.met(ok)
 
 
 def generation_goal(confirmation, setting):
@@ -346,19 +338,19 @@ def generation_goal(confirmation, setting):
 
 
 def goals(best, confirmation):
-    """{goal: verdict over the settings (:func:`in_every`)} of the goals declared before the paper run, from
+    """{goal: verdict over the settings (:func:`helpers.comparison.in_every`)} of the goals declared before the paper run, from
     :func:`best_cells` and the confirmation table; generation beyond the supervised net as declared, and restated
     with the control for the maps' selection (:func:`generation_goal`)."""
     declared = confirmation[(confirmation.family == CONFIRMATION) & (confirmation["maps of"] == DECIDING)
                             & (confirmation.outcome == an.OUTCOMES["solved"])]
-    return {f"a primary cell solves at least {GOALS['solved']:.0%} of its runs": in_every(
+    return {f"a primary cell solves at least {GOALS['solved']:.0%} of its runs": cmp.in_every(
                 solved_goal(row) for row, _ in best.values()),
-            f"its restricted mean at most 1/{GOALS['speedup']} of standard's, Holm p < {GOALS['alpha']}": in_every(
+            f"its restricted mean at most 1/{GOALS['speedup']} of standard's, Holm p < {GOALS['alpha']}": cmp.in_every(
                 speed_goal(row) for _, row in best.values()),
-            f"generation beyond the supervised net as declared (on the maps of the {DECIDING})": in_every(
-                "met" if v == "higher" else "not met" for v in declared.verdict),
+            f"generation beyond the supervised net as declared (on the maps of the {DECIDING})": cmp.in_every(
+                cmp.met(v == "higher") for v in declared.verdict),
             "the same with the control for choosing those maps by the net's failure (a sibling supervised net)":
-                in_every(generation_goal(confirmation, s) for s in best)}
+                cmp.in_every(generation_goal(confirmation, s) for s in best)}
 
 
 def learning_table(runs, confirmation_runs, tests, confirmation, n_boot, seed):
