@@ -99,6 +99,13 @@ def map_outcomes(runs, cap):
                          for (m, arm), g in runs.groupby(["map", "arm"], sort=True)])[["map", "arm", *OUTCOMES]]
 
 
+def per_map(runs, cap):
+    """The per-map table of helpers.comparison: :func:`map_outcomes` under the labels of OUTCOMES, with each
+    (map, arm)'s number of runs."""
+    counts = runs.groupby(["map", "arm"], sort=True).size().to_numpy()
+    return map_outcomes(runs, cap).rename(columns=OUTCOMES).assign(runs=counts)
+
+
 def survival(runs, n_episodes):
     """Share of runs solved by each episode 1..n_episodes, one column per arm (notebook 07's search curves)."""
     grid = np.arange(1, n_episodes + 1)
@@ -128,8 +135,8 @@ def comparisons(runs, cap=None, n_boot=2000, seed=0, primary_settings=()):
     family "" (no test) where every per-map difference is zero; else "secondary"."""
     records = []
     for setting, sub in runs.groupby("setting", sort=False):
-        per = map_outcomes(sub, sub.episodes.max() if cap is None else cap).rename(columns=OUTCOMES)
-        reps = int(sub.groupby(["map", "arm"]).size().min())
+        per = per_map(sub, sub.episodes.max() if cap is None else cap)
+        reps = int(per.runs.min())
         for arm in warm_arms(sub):
             for key, outcome in OUTCOMES.items():
                 primary = setting in primary_settings and key == PRIMARY_OUTCOME

@@ -158,12 +158,6 @@ def chosen_channel_weights(chosen, setting, **fixed):
                 resample_beta=pick.loc["prior_resample", "beta"], patience=int(pick.loc["prior_resample", "patience"]))
 
 
-def per_map(runs, cap):
-    """One row per (map, arm) of ``runs``: analysis.map_outcomes under the labels of analysis.OUTCOMES, and ``runs``."""
-    return an.map_outcomes(runs, cap).rename(columns=an.OUTCOMES).assign(
-        runs=runs.groupby(["map", "arm"]).size().to_numpy())
-
-
 def _in_family(record, family):
     """``record`` in ``family``, or in none ("") when every per-map difference is zero: no test at all."""
     return {**record, "family": "" if record["low"] == record["high"] == 0 else family}
@@ -177,7 +171,7 @@ def channel_tests(runs, cap, outcomes, primary, n_boot, seed):
     data; every other test is secondary, or in no family when every per-map difference is zero; Holm within each."""
     records = []
     for setting, sub in runs.groupby("setting", sort=False):
-        per = per_map(sub, cap)
+        per = an.per_map(sub, cap)
         for arm in [a for a in sub.arm.unique() if a != an.AGAINST]:
             first = sub[sub.arm == arm].iloc[0]
             for key in outcomes:
@@ -237,7 +231,7 @@ def tests_on_map_sets(runs, sets, outcomes, cap, n_boot, seed, family, endpoint=
     records = []
     for label, maps, a, b in sets:
         for setting, sub in runs[runs["map"].isin(maps) & runs.arm.isin([a, b])].groupby("setting", sort=False):
-            per = per_map(sub[sub.rep <= sub.groupby("arm").rep.max().min()], cap)
+            per = an.per_map(sub[sub.rep <= sub.groupby("arm").rep.max().min()], cap)
             if (per.groupby("map").arm.nunique() == 2).sum() >= 2:
                 records += [_in_family(cmp.compare(per, a, b, an.OUTCOMES[k], family=family, endpoint=endpoint,
                                                    n_boot=n_boot, seed=seed, setting=setting, **{"maps of": label}),
