@@ -16,6 +16,7 @@ import time
 
 from helpers.artifacts import atomic_path, fingerprints
 from helpers.paths import FAILED_DIR, PROFILE_DIRS, RUNNING_DIR, relative, repo_path
+from helpers.run.reshape import forget
 from helpers.run.stages import NOTEBOOK_DIR, parameters_cell
 
 HEARTBEAT_SECONDS = 50   # a running stage prints a line when it has been silent this long
@@ -346,6 +347,8 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
                                        outputs=fingerprints(notebook, values, "outputs"))
         _write_notebook(nb, final)
         running.unlink()
+        if "results_dir" in values:   # this run wrote its tables in today's shape: no reshaping to follow back
+            forget(notebook, repo_path(values["results_dir"]))
         stem = notebook.removesuffix(".ipynb")   # an older failure of this stage is no longer the news
         for old in (failed_dir / f"{stem}.FAILED.ipynb", failed_dir / f"{stem}.FAILED.txt"):
             old.unlink(missing_ok=True)

@@ -5,7 +5,7 @@ A stage's executed copy records the sha256 of each table it wrote; a table resha
 it. :func:`reshape` rewrites the table and writes, in ``results/reshaped/NN.json``, the digest the run
 recorded, the digest now, the renames and why, so that ``tests/run/test_pipeline.py`` can follow the chain
 from what the run wrote to what is committed. A rerun of the stage (``make reproduce``) writes the new
-shape itself; :func:`forget` then drops the stage's entries.
+shape itself, and the pipeline drops the stage's entries when it finishes (:func:`forget`).
 """
 import json
 

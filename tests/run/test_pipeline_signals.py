@@ -158,6 +158,10 @@ def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
 
 def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     previous = make_notebook(tmp_path)
+    reshaped = tmp_path / "results_dir" / "reshaped"   # ledgers of tables renamed after an earlier run
+    reshaped.mkdir(parents=True)
+    for stage in ("01", "02"):
+        (reshaped / f"{stage}.json").write_text("{}\n")
     proc = start(tmp_path, "-p", "mode", "ok")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, (out, err)
@@ -166,6 +170,7 @@ def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     assert [o["text"] for o in nb.cells[-1].outputs] == ["finished\n"]
     assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())
     assert not (tmp_path / "failed_dir").exists()
+    assert sorted(p.name for p in reshaped.iterdir()) == ["02.json"]   # this stage wrote its tables anew
 
 
 def test_a_later_success_removes_the_stage_s_old_failure_record(tmp_path):
