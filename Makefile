@@ -36,6 +36,7 @@ test: venv
 # the fast tier, under a minute: lint, the layers contract, and the tests not marked slow
 check: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -m "not slow" -q tests
 
@@ -51,6 +52,7 @@ notebook-tests: venv
 # every test, slow ones included (tests/leaves/test_import_layers.py runs lint-imports)
 unit-tests: venv
 	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/python -m pytest tests --durations=15
 
 # the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?

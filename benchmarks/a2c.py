@@ -11,6 +11,7 @@ so its steps/s does not depend on how many runs it is given. Building the Keras 
 tracing their update) and compiling the kernels are not timed; ``--compile`` also reports
 the kernels' compile time (first and cached) in fresh processes.
 """
+
 import argparse
 import subprocess
 import sys
@@ -26,17 +27,21 @@ from helpers.env.frozenlake import make, tables_from_maps  # noqa: E402
 from helpers.env.maps import EDGES, generate_map  # noqa: E402
 from helpers.learners.a2c.train import A2CSettings, train_a2c  # noqa: E402
 
-FIRST_CALL = ("import time; t = time.perf_counter(); import numpy as np; "
-              "from helpers.learners.a2c.train import A2CSettings, train_a2c; "
-              "from helpers.env.frozenlake import tables_from_maps; from helpers.env.maps import generate_map; "
-              "train_a2c(tables_from_maps(generate_map('top', 1)[None]), [1], A2CSettings(n_episodes=2)); "
-              "print(time.perf_counter() - t)")
+FIRST_CALL = (
+    "import time; t = time.perf_counter(); import numpy as np; "
+    "from helpers.learners.a2c.train import A2CSettings, train_a2c; "
+    "from helpers.env.frozenlake import tables_from_maps; from helpers.env.maps import generate_map; "
+    "train_a2c(tables_from_maps(generate_map('top', 1)[None]), [1], A2CSettings(n_episodes=2)); "
+    "print(time.perf_counter() - t)"
+)
 
 
 def workload(n_runs, seed):
     """Seeded maps (n, 8, 8) with random goal edges, and run seeds."""
     rng = np.random.default_rng(seed)
-    maps = np.stack([generate_map(e, int(s)) for e, s in zip(rng.choice(EDGES, n_runs), rng.integers(2**31, size=n_runs))])
+    maps = np.stack(
+        [generate_map(e, int(s)) for e, s in zip(rng.choice(EDGES, n_runs), rng.integers(2**31, size=n_runs))]
+    )
     return maps, rng.integers(2**31, size=n_runs)
 
 
@@ -64,8 +69,10 @@ def compile_times():
     cache = Path(helpers.__file__).parent / "__pycache__"
     for f in cache.glob("*.nb[ci]"):
         f.unlink()
-    return [float(subprocess.run([sys.executable, "-c", FIRST_CALL], capture_output=True, text=True,
-                                 check=True).stdout) for _ in range(2)]
+    return [
+        float(subprocess.run([sys.executable, "-c", FIRST_CALL], capture_output=True, text=True, check=True).stdout)
+        for _ in range(2)
+    ]
 
 
 def main(argv=None):
@@ -79,21 +86,27 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.compile:
         first, cached = compile_times()
-        print(f"first training call in a fresh process: {first:.1f} s with an empty kernel cache, "
-              f"{cached:.1f} s with the cache")
+        print(
+            f"first training call in a fresh process: {first:.1f} s with an empty kernel cache, "
+            f"{cached:.1f} s with the cache"
+        )
     settings = A2CSettings(n_episodes=args.episodes)
     maps, seeds = workload(args.runs, args.seed)
     time_compiled(maps[:2], seeds[:2], settings, 1)  # compile (or load) the kernels outside the timing
     compiled = {w: time_compiled(maps, seeds, settings, w) for w in args.workers}
-    k_steps, k_time = time_keras(maps[:args.keras_runs], seeds[:args.keras_runs], settings)
+    k_steps, k_time = time_keras(maps[: args.keras_runs], seeds[: args.keras_runs], settings)
     k_rate = k_steps / k_time
     print(f"workload: {args.runs} runs x {args.episodes} episodes, dissertation settings")
-    print(f"per-step Keras learner           : {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
-          f"(first {args.keras_runs} runs)")
+    print(
+        f"per-step Keras learner           : {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
+        f"(first {args.keras_runs} runs)"
+    )
     for w, (c_steps, c_time) in compiled.items():
         c_rate = c_steps / c_time
-        print(f"compiled learner, {w} worker{'s' if w > 1 else ' '}      : {c_steps:8d} env steps in {c_time:7.2f} s = "
-              f"{c_rate:10.0f} steps/s, ratio {c_rate / k_rate:.0f}x")
+        print(
+            f"compiled learner, {w} worker{'s' if w > 1 else ' '}      : {c_steps:8d} env steps in {c_time:7.2f} s = "
+            f"{c_rate:10.0f} steps/s, ratio {c_rate / k_rate:.0f}x"
+        )
 
 
 if __name__ == "__main__":

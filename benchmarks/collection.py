@@ -9,6 +9,7 @@ the gymnasium environment (tests/qlearning_reference.py) on ``--reference-tasks`
 maps, and the ratio. Targets (issues 2 and 13): the 800-task collection in at most 10 s,
 and at least 100x the reference throughput.
 """
+
 import argparse
 import sys
 import time
@@ -58,15 +59,23 @@ def main():
     small_rate = res.steps.sum() / (time.perf_counter() - start)
     ref_rate, ref_steps = reference_throughput(maps, settings)
 
-    print(f"full collection: {4 * args.tasks_per_edge} tasks kept of {n_candidates} candidates, "
-          f"{full_time:.1f} s wall (target <= 10 s for 800 tasks)")
-    print(f"compiled collection, {n_candidates} tasks: {full_rate:,.0f} env-steps/s "
-          f"({data['candidate_steps'].sum():,} steps, regression and policies included)")
+    print(
+        f"full collection: {4 * args.tasks_per_edge} tasks kept of {n_candidates} candidates, "
+        f"{full_time:.1f} s wall (target <= 10 s for 800 tasks)"
+    )
+    print(
+        f"compiled collection, {n_candidates} tasks: {full_rate:,.0f} env-steps/s "
+        f"({data['candidate_steps'].sum():,} steps, regression and policies included)"
+    )
     print(f"compiled Q-learning, {args.reference_tasks} tasks: {small_rate:,.0f} env-steps/s")
-    print(f"reference loop (gymnasium, per task), same {args.reference_tasks} tasks: {ref_rate:,.0f} env-steps/s "
-          f"({ref_steps:,} steps)")
-    print(f"ratio compiled({n_candidates}) / reference: {full_rate / ref_rate:,.1f}x (target >= 100x); "
-          f"compiled({args.reference_tasks}) / reference: {small_rate / ref_rate:,.1f}x")
+    print(
+        f"reference loop (gymnasium, per task), same {args.reference_tasks} tasks: {ref_rate:,.0f} env-steps/s "
+        f"({ref_steps:,} steps)"
+    )
+    print(
+        f"ratio compiled({n_candidates}) / reference: {full_rate / ref_rate:,.1f}x (target >= 100x); "
+        f"compiled({args.reference_tasks}) / reference: {small_rate / ref_rate:,.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ once (one batched generator call and one compiled evaluation per generation). Th
 pairs of the first ``--reference-maps`` maps one after another, calling the generator once per
 candidate. A search depends only on its own seeds, so both give the same per-search table (checked).
 """
+
 import argparse
 import sys
 import time
@@ -34,7 +35,7 @@ class PerCandidate:
         self.space, self.dim = space, space.dim
 
     def probs(self, x, map_index):
-        return np.concatenate([self.space.probs(x[i:i + 1], map_index[i:i + 1]) for i in range(len(x))])
+        return np.concatenate([self.space.probs(x[i : i + 1], map_index[i : i + 1]) for i in range(len(x))])
 
 
 def main():
@@ -49,21 +50,28 @@ def main():
     tables = tables_from_maps(maps)
     space = ls.GeneratorSpace(load_generator("data/models/policy_generator.keras"))
     settings, seeds = ls.SearchSettings(budget=args.budget), np.arange(1, args.seeds + 1)
-    ls.cma_search(space, tables, [0], [1], ls.SearchSettings(budget=8))   # compile / load the kernels
+    ls.cma_search(space, tables, [0], [1], ls.SearchSettings(budget=8))  # compile / load the kernels
     start = time.perf_counter()
     batched = ls.cma_search(space, tables, np.arange(args.maps), seeds, settings).table
     t_batched = time.perf_counter() - start
     start = time.perf_counter()
-    rows = [ls.cma_search(PerCandidate(space), tables, [m], [s], settings).table
-            for m in range(args.reference_maps) for s in seeds]
+    rows = [
+        ls.cma_search(PerCandidate(space), tables, [m], [s], settings).table
+        for m in range(args.reference_maps)
+        for s in seeds
+    ]
     t_ref = time.perf_counter() - start
     one = pd.concat(rows, ignore_index=True)
-    same = one.equals(batched.iloc[:len(one)].reset_index(drop=True))
+    same = one.equals(batched.iloc[: len(one)].reset_index(drop=True))
     rate, ref_rate = len(batched) / t_batched, len(one) / t_ref
-    print(f"lock-step: {len(batched)} searches in {t_batched:.1f} s ({rate:.1f} searches/s, "
-          f"{batched.episodes.sum() / t_batched:,.0f} episodes/s)")
-    print(f"reference (one search at a time, one generator call per candidate): {len(one)} searches in {t_ref:.1f} s "
-          f"({ref_rate:.2f} searches/s)")
+    print(
+        f"lock-step: {len(batched)} searches in {t_batched:.1f} s ({rate:.1f} searches/s, "
+        f"{batched.episodes.sum() / t_batched:,.0f} episodes/s)"
+    )
+    print(
+        f"reference (one search at a time, one generator call per candidate): {len(one)} searches in {t_ref:.1f} s "
+        f"({ref_rate:.2f} searches/s)"
+    )
     print(f"speed-up: {rate / ref_rate:.0f}x; same per-search results: {same}")
     if not same:
         sys.exit(1)

@@ -18,6 +18,7 @@
    cluster: wall time per task, against a plain function call in this process (the reference); and the
    time to start (and close) a 2-worker LocalCluster.
 """
+
 import argparse
 import json
 import tempfile
@@ -55,14 +56,22 @@ def timed_sweep(n_workers, grid, fixed):
 
 def scaling(args):
     grid = sweeps.grid(setting=list(SETTINGS), seed=list(range(1, args.seeds + 1)))
-    fixed = dict(input_dir=args.input_dir, n_maps=args.maps, runs_per_arm=args.runs,
-                 base=dict(n_episodes=args.episodes, warm_start=min(200, args.episodes)))
+    fixed = dict(
+        input_dir=args.input_dir,
+        n_maps=args.maps,
+        runs_per_arm=args.runs,
+        base=dict(n_episodes=args.episodes, warm_start=min(200, args.episodes)),
+    )
     (wall1, cpu1, t1), (wall2, cpu2, t2) = (timed_sweep(k, grid, fixed) for k in (1, 2))
     same = t1.drop(columns="seconds").equals(t2.drop(columns="seconds"))
-    print(f"scaling, {len(grid)} A2C units ({args.maps} maps x 4 arms x {args.runs} runs, <= {args.episodes} episodes):")
+    print(
+        f"scaling, {len(grid)} A2C units ({args.maps} maps x 4 arms x {args.runs} runs, <= {args.episodes} episodes):"
+    )
     print(f"  1 worker  {wall1:7.1f} s wall, {cpu1:7.1f} s CPU")
-    print(f"  2 workers {wall2:7.1f} s wall, {cpu2:7.1f} s CPU   speed-up 1 -> 2 workers: {wall1 / wall2:.2f}x "
-          f"(ideal 2.00x); tables identical: {same}")
+    print(
+        f"  2 workers {wall2:7.1f} s wall, {cpu2:7.1f} s CPU   speed-up 1 -> 2 workers: {wall1 / wall2:.2f}x "
+        f"(ideal 2.00x); tables identical: {same}"
+    )
 
 
 def reward_unit_cost(args):
@@ -77,8 +86,10 @@ def reward_unit_cost(args):
     ss.reward_unit(**unit, input_dir=args.input_dir, n_repeats=2, settings=QSettings(n_episodes=10), avoid_seeds=avoid)
     start, cpu = time.perf_counter(), time.process_time()
     ss.reward_unit(**unit, input_dir=args.input_dir, n_repeats=100, settings=QSettings(), avoid_seeds=avoid)
-    print(f"reward unit ({unit['variant']}, GAN seed {unit['gan_seed']}): 100 repeats x 8 runs x 2000 episodes in "
-          f"{time.perf_counter() - start:.1f} s ({time.process_time() - cpu:.1f} s CPU)")
+    print(
+        f"reward unit ({unit['variant']}, GAN seed {unit['gan_seed']}): 100 repeats x 8 runs x 2000 episodes in "
+        f"{time.perf_counter() - start:.1f} s ({time.process_time() - cpu:.1f} s CPU)"
+    )
 
 
 def unit_cost(args):
@@ -90,9 +101,11 @@ def unit_cost(args):
         rows = ss.a2c_unit(setting, 1, args.input_dir, args.unit_maps, 10, dict(n_episodes=1000, warm_start=200))
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         size = len(json.dumps(rows.to_dict("records"))) * scale  # a full unit has 100 maps x 4 arms rows
-        print(f"A2C unit, {setting}: {args.unit_maps} maps x 4 arms x 10 runs in {wall:.1f} s ({cpu:.1f} s CPU); "
-              f"scaled to the full protocol (100 maps, 4000 runs): {wall * scale:.0f} s = {wall * scale / 60:.1f} min "
-              f"per unit; its result about {size / 1e3:.0f} kB")
+        print(
+            f"A2C unit, {setting}: {args.unit_maps} maps x 4 arms x 10 runs in {wall:.1f} s ({cpu:.1f} s CPU); "
+            f"scaled to the full protocol (100 maps, 4000 runs): {wall * scale:.0f} s = {wall * scale / 60:.1f} min "
+            f"per unit; its result about {size / 1e3:.0f} kB"
+        )
 
 
 def overhead(args):
@@ -112,9 +125,11 @@ def overhead(args):
     for i in range(args.tasks):
         trivial(i)
     local = (time.perf_counter() - start) / args.tasks
-    print(f"Dask overhead: {per_task * 1e3:.2f} ms per task ({args.tasks} trivial tasks, 2 workers) against "
-          f"{local * 1e6:.2f} us for a plain call here: {per_task / local:,.0f}x; a 2-worker LocalCluster starts in "
-          f"{started:.1f} s and closes in {closed:.1f} s")
+    print(
+        f"Dask overhead: {per_task * 1e3:.2f} ms per task ({args.tasks} trivial tasks, 2 workers) against "
+        f"{local * 1e6:.2f} us for a plain call here: {per_task / local:,.0f}x; a 2-worker LocalCluster starts in "
+        f"{started:.1f} s and closes in {closed:.1f} s"
+    )
 
 
 def main(argv=None):

@@ -17,6 +17,7 @@ reusing it for 10 updates at beta 1 kills the actor's first layer, see the repor
 Every episode is counted; distillation costs no episode, its updates and seconds are printed. Prints
 one row per channel.
 """
+
 import argparse
 import sys
 import time
@@ -40,8 +41,8 @@ from helpers.learners.a2c.train import train_a2c  # noqa: E402
 from helpers.markdown import frame_markdown  # noqa: E402
 from helpers.paths import repo_path  # noqa: E402
 
-SEED, N_MAPS_05, REPS_05 = 2018, 100, 10   # notebook 05's parameters
-CHANNELS = {   # name: (changes to the dissertation setting, uses the warm policy)
+SEED, N_MAPS_05, REPS_05 = 2018, 100, 10  # notebook 05's parameters
+CHANNELS = {  # name: (changes to the dissertation setting, uses the warm policy)
     "behaviour": (dict(), True),
     "behaviour + V-trace": (dict(offpolicy=True), True),
     "initialisation": (dict(warm_start=0, distil_steps=300, distil_lr=0.3), True),
@@ -62,18 +63,26 @@ def main():
         sys.exit(f"--maps must be 1..{N_MAPS_05} and --reps 1..{REPS_05} (notebook 05's maps and run seeds)")
     data = repo_path("data")
     tasks = load_npz(data / "tasks.npz", keys=("maps", "goal_edge", "seed", "policy"))
-    maps = target_maps(N_MAPS_05, SEED, avoid_seeds=tasks["seed"])[0][:args.maps]
-    seeds = ax.run_seeds(N_MAPS_05, REPS_05, SEED)[:args.maps, :args.reps].ravel()
-    sources = {"gan": ax.gan_policies(load_generator(data / "models" / "policy_generator.keras"), N_MAPS_05,
-                                      REPS_05, SEED)[:args.maps, :args.reps].reshape(-1, N_STATES),
-               "oracle": np.repeat(optimal_policies(maps, SEED).astype(np.int64), args.reps, axis=0)}
+    maps = target_maps(N_MAPS_05, SEED, avoid_seeds=tasks["seed"])[0][: args.maps]
+    seeds = ax.run_seeds(N_MAPS_05, REPS_05, SEED)[: args.maps, : args.reps].ravel()
+    sources = {
+        "gan": ax.gan_policies(load_generator(data / "models" / "policy_generator.keras"), N_MAPS_05, REPS_05, SEED)[
+            : args.maps, : args.reps
+        ].reshape(-1, N_STATES),
+        "oracle": np.repeat(optimal_policies(maps, SEED).astype(np.int64), args.reps, axis=0),
+    }
     tables = tables_from_maps(np.repeat(maps, args.reps, axis=0))
     disc = learner_inputs(load_generator(data / "models" / "policy_discriminator.keras"))
     base = ax.SETTINGS["dissertation"]
-    arms = [("standard", "-", base, None, None), ("discriminator prior", "-",
-                                                  replace(base, warm_start=0, disc_lambda=0.01), None, disc)]
-    arms += [(name, source, replace(base, **changes), sources[source], None)
-             for source in args.sources for name, (changes, _) in CHANNELS.items()]
+    arms = [
+        ("standard", "-", base, None, None),
+        ("discriminator prior", "-", replace(base, warm_start=0, disc_lambda=0.01), None, disc),
+    ]
+    arms += [
+        (name, source, replace(base, **changes), sources[source], None)
+        for source in args.sources
+        for name, (changes, _) in CHANNELS.items()
+    ]
     known = {a[0] for a in arms}
     if args.only and not set(args.only) <= known:
         sys.exit(f"--only: unknown channels {sorted(set(args.only) - known)}; the channels are {sorted(known)}")
@@ -83,17 +92,42 @@ def main():
         t0 = time.perf_counter()
         res = train_a2c(tables, seeds, settings, warm, discriminator=d)
         seconds = time.perf_counter() - t0
-        warm_solves = reaches_goal(warm, tables, settings.max_eval_steps) if warm is not None else np.zeros(len(seeds), bool)
-        runs.append(pd.DataFrame({"channel": name, "source": source, "run": np.arange(len(seeds)),
-                                  "solved": res.solved, "diverged": res.diverged, "episodes": res.episodes,
-                                  "warm_solves": warm_solves}))
-        row = {"channel": name, "source": source, "runs": len(seeds), "solved": res.solved.mean(),
-               "diverged": res.diverged.mean(), "median episodes": float(np.median(res.episodes)),
-               "solved where warm solves": res.solved[warm_solves].mean() if warm_solves.any() else np.nan,
-               "warm alone solves": warm_solves.mean() if warm is not None else np.nan, "seconds": seconds}
+        warm_solves = (
+            reaches_goal(warm, tables, settings.max_eval_steps) if warm is not None else np.zeros(len(seeds), bool)
+        )
+        runs.append(
+            pd.DataFrame(
+                {
+                    "channel": name,
+                    "source": source,
+                    "run": np.arange(len(seeds)),
+                    "solved": res.solved,
+                    "diverged": res.diverged,
+                    "episodes": res.episodes,
+                    "warm_solves": warm_solves,
+                }
+            )
+        )
+        row = {
+            "channel": name,
+            "source": source,
+            "runs": len(seeds),
+            "solved": res.solved.mean(),
+            "diverged": res.diverged.mean(),
+            "median episodes": float(np.median(res.episodes)),
+            "solved where warm solves": res.solved[warm_solves].mean() if warm_solves.any() else np.nan,
+            "warm alone solves": warm_solves.mean() if warm is not None else np.nan,
+            "seconds": seconds,
+        }
         if settings.distil_steps > 0:
-            row.update({"distil updates per run": settings.distil_steps, "distil fit": np.nanmean(res.distil_fit),
-                        "distil min fit": np.nanmin(res.distil_fit), "distil seconds": res.distil_seconds.sum()})
+            row.update(
+                {
+                    "distil updates per run": settings.distil_steps,
+                    "distil fit": np.nanmean(res.distil_fit),
+                    "distil min fit": np.nanmin(res.distil_fit),
+                    "distil seconds": res.distil_seconds.sum(),
+                }
+            )
         rows.append(row)
         print(pd.DataFrame([row]).to_string(index=False, header=len(rows) == 1, float_format="%.4g"), flush=True)
     table = pd.DataFrame(rows)

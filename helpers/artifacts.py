@@ -1,5 +1,6 @@
 """Artifact I/O: atomic writes with ordinary file modes, and loads whose one-line errors name
 the notebook that makes a missing or corrupt artifact and the command that rebuilds it."""
+
 import fnmatch
 import os
 import re
@@ -16,35 +17,82 @@ from helpers.paths import profile_of, relative, repo_path
 # file names depend on the notebook's parameters)
 OUTPUTS = {
     "01_data_collection.ipynb": (("data_dir", "tasks.npz"),),
-    "02_reward_gan.ipynb": (("data_dir", "models/reward_generator.keras"), ("data_dir", "models/reward_gan_history.csv"),
-                            ("data_dir", "models/reward_generators.csv"),
-                            ("results_dir", "02_reward_gan_metrics.csv"), ("results_dir", "02_reward_gan_seeds.csv")),
-    "03_policy_gan.ipynb": (("data_dir", "models/policy_generator.keras"), ("data_dir", "models/policy_discriminator.keras"),
-                            ("data_dir", "models/policy_gan_history.csv"),
-                            ("results_dir", "03_policy_gan_metrics.csv"),
-                            ("results_dir", "03_policy_gan_through_training.csv")),
-    "04_reward_warm_start.ipynb": (("results_dir", "reward_runs.csv"), ("results_dir", "reward_seed_runs.csv"),
-                                   ("results_dir", "04_reward_effects.csv")),
+    "02_reward_gan.ipynb": (
+        ("data_dir", "models/reward_generator.keras"),
+        ("data_dir", "models/reward_gan_history.csv"),
+        ("data_dir", "models/reward_generators.csv"),
+        ("results_dir", "02_reward_gan_metrics.csv"),
+        ("results_dir", "02_reward_gan_seeds.csv"),
+    ),
+    "03_policy_gan.ipynb": (
+        ("data_dir", "models/policy_generator.keras"),
+        ("data_dir", "models/policy_discriminator.keras"),
+        ("data_dir", "models/policy_gan_history.csv"),
+        ("results_dir", "03_policy_gan_metrics.csv"),
+        ("results_dir", "03_policy_gan_through_training.csv"),
+    ),
+    "04_reward_warm_start.ipynb": (
+        ("results_dir", "reward_runs.csv"),
+        ("results_dir", "reward_seed_runs.csv"),
+        ("results_dir", "04_reward_effects.csv"),
+    ),
     "05_a2c_warm_start.ipynb": (("results_dir", "a2c_runs.csv"), ("results_dir", "05_settings_check.csv")),
-    "06_conditional_generators.ipynb": (("data_dir", "models/conditional/*.keras"),
-                                        ("data_dir", "models/conditional/in_use_*.csv"),
-                                        ("data_dir", "models/conditional_data/tasks_*.npz"),
-                                        ("results_dir", "06_conditional_metrics.csv"),
-                                        ("results_dir", "06_conditional_goals.csv"),
-                                        ("results_dir", "06_conditional_data_curve.csv"),
-                                        ("results_dir", "06_conditional_timings.csv"),
-                                        *(("results_dir", f"06_conditional_{name}.csv") for name in (
-                                            "comparisons", "failures", "labels", "sizing", "overlap", "confirmation"))),
-    "07_generators_in_use.ipynb": tuple(("results_dir", f"07_{name}.csv") for name in (
-        "search_runs", "search_summary", "search_comparisons", "warm_runs", "warm_summary", "warm_tests", "goals",
-        "regulariser_sweep", "regulariser_sweep_maps", "regulariser_runs", "regulariser_tests",
-        "regulariser_map_tests", "regulariser_confirmation_runs", "regulariser_confirmation", "timings")),
-    "08_sweeps.ipynb": (("results_dir", "08_reward_sweep.csv"), ("results_dir", "08_reward_effects.csv"),
-                        ("results_dir", "08_a2c_sweep.csv"), ("results_dir", "08_a2c_effects.csv"),
-                        ("results_dir", "08_a2c_incidence.csv")),
-    "09_warm_start_channels.ipynb": tuple(("results_dir", f"09_{name}.csv") for name in (
-        "sources", "weight_sweep", "channel_runs", "tests", "uptake", "kept", "generation", "confirmation_runs",
-        "confirmation", "resampling", "timings")),
+    "06_conditional_generators.ipynb": (
+        ("data_dir", "models/conditional/*.keras"),
+        ("data_dir", "models/conditional/in_use_*.csv"),
+        ("data_dir", "models/conditional_data/tasks_*.npz"),
+        ("results_dir", "06_conditional_metrics.csv"),
+        ("results_dir", "06_conditional_goals.csv"),
+        ("results_dir", "06_conditional_data_curve.csv"),
+        ("results_dir", "06_conditional_timings.csv"),
+        *(
+            ("results_dir", f"06_conditional_{name}.csv")
+            for name in ("comparisons", "failures", "labels", "sizing", "overlap", "confirmation")
+        ),
+    ),
+    "07_generators_in_use.ipynb": tuple(
+        ("results_dir", f"07_{name}.csv")
+        for name in (
+            "search_runs",
+            "search_summary",
+            "search_comparisons",
+            "warm_runs",
+            "warm_summary",
+            "warm_tests",
+            "goals",
+            "regulariser_sweep",
+            "regulariser_sweep_maps",
+            "regulariser_runs",
+            "regulariser_tests",
+            "regulariser_map_tests",
+            "regulariser_confirmation_runs",
+            "regulariser_confirmation",
+            "timings",
+        )
+    ),
+    "08_sweeps.ipynb": (
+        ("results_dir", "08_reward_sweep.csv"),
+        ("results_dir", "08_reward_effects.csv"),
+        ("results_dir", "08_a2c_sweep.csv"),
+        ("results_dir", "08_a2c_effects.csv"),
+        ("results_dir", "08_a2c_incidence.csv"),
+    ),
+    "09_warm_start_channels.ipynb": tuple(
+        ("results_dir", f"09_{name}.csv")
+        for name in (
+            "sources",
+            "weight_sweep",
+            "channel_runs",
+            "tests",
+            "uptake",
+            "kept",
+            "generation",
+            "confirmation_runs",
+            "confirmation",
+            "resampling",
+            "timings",
+        )
+    ),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}
@@ -53,20 +101,31 @@ PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OU
 # where the names depend on the notebook's parameters: at least one file must match). A ``{name}`` in a
 # pattern is that parameter's value (any value where it is not known): 07 and 09 read only the models of
 # notebook 06 trained on ``conditional_size`` tasks, so a retrained data curve does not make them stale.
-_CONDITIONAL_IN_USE = ("models/conditional/*_{conditional_size}.keras",                # generators and baselines
-                       "models/conditional/*_{conditional_size}_discriminator.keras",  # the cGANs' discriminators
-                       "models/conditional/in_use_{conditional_size}.csv", "models/conditional_data/tasks_{conditional_size}.npz")
+_CONDITIONAL_IN_USE = (
+    "models/conditional/*_{conditional_size}.keras",  # generators and baselines
+    "models/conditional/*_{conditional_size}_discriminator.keras",  # the cGANs' discriminators
+    "models/conditional/in_use_{conditional_size}.csv",
+    "models/conditional_data/tasks_{conditional_size}.npz",
+)
 INPUTS = {
     "02_reward_gan.ipynb": ("tasks.npz",),
     "03_policy_gan.ipynb": ("tasks.npz",),
     "04_reward_warm_start.ipynb": ("tasks.npz", "models/reward_generator.keras", "models/reward_generators.csv"),
     "05_a2c_warm_start.ipynb": ("tasks.npz", "models/policy_generator.keras"),
     "06_conditional_generators.ipynb": ("tasks.npz", "models/policy_generator.keras"),
-    "07_generators_in_use.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                   *_CONDITIONAL_IN_USE),
+    "07_generators_in_use.ipynb": (
+        "tasks.npz",
+        "models/policy_generator.keras",
+        "models/policy_discriminator.keras",
+        *_CONDITIONAL_IN_USE,
+    ),
     "08_sweeps.ipynb": ("tasks.npz", "models/reward_generators.csv", "models/policy_generator.keras"),
-    "09_warm_start_channels.ipynb": ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                                     *_CONDITIONAL_IN_USE),
+    "09_warm_start_channels.ipynb": (
+        "tasks.npz",
+        "models/policy_generator.keras",
+        "models/policy_discriminator.keras",
+        *_CONDITIONAL_IN_USE,
+    ),
 }
 
 
@@ -75,8 +134,10 @@ def producer_of(path):
     path = Path(path)
     if path.name in PRODUCERS:
         return PRODUCERS[path.name]
-    return next((nb for pattern, nb in PRODUCERS.items()
-                 if "*" in pattern and fnmatch.fnmatch(path.as_posix(), f"*{pattern}")), None)
+    return next(
+        (nb for pattern, nb in PRODUCERS.items() if "*" in pattern and fnmatch.fnmatch(path.as_posix(), f"*{pattern}")),
+        None,
+    )
 
 
 def digest(path):
@@ -100,7 +161,11 @@ def input_names(notebook, values=None):
 def fingerprints(notebook, values, which):
     """{repository-relative path: sha256} of the ``which`` ("inputs" or "outputs") of ``notebook``
     under its parameters ``values`` (the folders, and those the input names hold), for the files that exist."""
-    files = [("input_dir", name) for name in input_names(notebook, values)] if which == "inputs" else OUTPUTS.get(notebook, ())
+    files = (
+        [("input_dir", name) for name in input_names(notebook, values)]
+        if which == "inputs"
+        else OUTPUTS.get(notebook, ())
+    )
     paths = [p for key, name in files if key in values for p in _matches(values[key], name)]
     return {relative(p): digest(p) for p in paths if repo_path(p).exists()}
 
@@ -120,8 +185,10 @@ class ArtifactError(RuntimeError):
 def rebuild_command(notebook, profile):
     """The command that remakes ``notebook``'s artifacts under ``profile``."""
     if profile == "interactive":
-        return (f"run notebooks/{notebook} by hand (it writes build/interactive/), "
-                'or set input_dir = "data" to read the committed artifacts')
+        return (
+            f"run notebooks/{notebook} by hand (it writes build/interactive/), "
+            'or set input_dir = "data" to read the committed artifacts'
+        )
     if profile in (None, "paper"):
         return f"make reproduce (or .venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook})"
     return f".venv/bin/python -m helpers.run.pipeline --profile {profile} --only {notebook}"
@@ -184,8 +251,9 @@ def check_inputs(notebook, input_dir, skip=(), values=None):
         if producer_of(name) in skip:
             continue
         if "*" in name and not _matches(input_dir, name):
-            raise ArtifactError(f"missing artifacts {relative(repo_path(input_dir) / name)}: "
-                                f"{producer_hint(Path(input_dir) / name)}")
+            raise ArtifactError(
+                f"missing artifacts {relative(repo_path(input_dir) / name)}: {producer_hint(Path(input_dir) / name)}"
+            )
         for path in _matches(input_dir, name):
             require(path)
 

@@ -14,6 +14,7 @@ The data shape (rliable's lesson: one shape, one entry point, the statistic as a
 A row may carry group columns before the record's (``setting``, ``source``, ...): they name the test
 together with outcome, arm and baseline, and a family may hold each test once.
 """
+
 import numpy as np
 import pandas as pd
 
@@ -21,14 +22,33 @@ from helpers import stats
 
 ALPHA = 0.05
 ENDPOINTS = ("primary", "secondary", "exploratory")
-RECORD = ["family", "endpoint", "outcome", "arm", "baseline", "maps", "runs per map", "arm mean", "baseline mean",
-          "estimate", "low", "high", "test", "p", "p floor", "Holm p", "verdict"]
+RECORD = [
+    "family",
+    "endpoint",
+    "outcome",
+    "arm",
+    "baseline",
+    "maps",
+    "runs per map",
+    "arm mean",
+    "baseline mean",
+    "estimate",
+    "low",
+    "high",
+    "test",
+    "p",
+    "p floor",
+    "Holm p",
+    "verdict",
+]
 VERDICTS = ("higher", "lower", "identical", "undetected", "untested")
-LOGRANK = "log-rank stratified by map (z)"   # a test whose record has no interval: its estimate is the z
+LOGRANK = "log-rank stratified by map (z)"  # a test whose record has no interval: its estimate is the z
 
 
 def _sign_flip(d, n_resamples, seed):
-    return stats.sign_flip_test(d, n_resamples=n_resamples, seed=seed).pvalue, stats.sign_flip_floor(len(d), n_resamples)
+    return stats.sign_flip_test(d, n_resamples=n_resamples, seed=seed).pvalue, stats.sign_flip_floor(
+        len(d), n_resamples
+    )
 
 
 TESTS = {  # name -> (test of the paired differences d: (p, the smallest p it can return)), and its label
@@ -40,8 +60,23 @@ TESTS = {  # name -> (test of the paired differences d: (p, the smallest p it ca
 }
 
 
-def paired(x, y, *, outcome, arm, baseline, family, endpoint="secondary", statistic=np.mean, test="sign-flip",
-           n_boot=9999, seed=0, n_resamples=99_999, runs_per_map=1, **keys):
+def paired(
+    x,
+    y,
+    *,
+    outcome,
+    arm,
+    baseline,
+    family,
+    endpoint="secondary",
+    statistic=np.mean,
+    test="sign-flip",
+    n_boot=9999,
+    seed=0,
+    n_resamples=99_999,
+    runs_per_map=1,
+    **keys,
+):
     """The record of ``arm`` against ``baseline`` from their paired per-map values.
 
     Args:
@@ -68,10 +103,26 @@ def paired(x, y, *, outcome, arm, baseline, family, endpoint="secondary", statis
     est = stats.bootstrap(d, statistic, n_boot=n_boot, seed=seed)
     run_test, label = TESTS[test]
     p, floor = run_test(d, n_resamples, seed)
-    return {**keys, "family": family, "endpoint": endpoint, "outcome": outcome, "arm": arm, "baseline": baseline,
-            "maps": len(d), "runs per map": int(runs_per_map), "arm mean": float(np.mean(np.asarray(x, float))),
-            "baseline mean": float(np.mean(np.asarray(y, float))), "estimate": est.estimate, "low": est.low,
-            "high": est.high, "test": label, "p": p, "p floor": floor, "Holm p": np.nan, "verdict": ""}
+    return {
+        **keys,
+        "family": family,
+        "endpoint": endpoint,
+        "outcome": outcome,
+        "arm": arm,
+        "baseline": baseline,
+        "maps": len(d),
+        "runs per map": int(runs_per_map),
+        "arm mean": float(np.mean(np.asarray(x, float))),
+        "baseline mean": float(np.mean(np.asarray(y, float))),
+        "estimate": est.estimate,
+        "low": est.low,
+        "high": est.high,
+        "test": label,
+        "p": p,
+        "p floor": floor,
+        "Holm p": np.nan,
+        "verdict": "",
+    }
 
 
 def compare(per_map, arm, baseline, outcome, *, by="arm", **options):
@@ -90,8 +141,9 @@ def compare(per_map, arm, baseline, outcome, *, by="arm", **options):
 
 def table(records):
     """Records (dicts of :func:`paired`, or frames of them) as one frame: group columns first, then RECORD."""
-    frame = pd.concat([pd.DataFrame(r) if isinstance(r, pd.DataFrame) else pd.DataFrame([r]) for r in records],
-                      ignore_index=True)
+    frame = pd.concat(
+        [pd.DataFrame(r) if isinstance(r, pd.DataFrame) else pd.DataFrame([r]) for r in records], ignore_index=True
+    )
     return frame[[c for c in frame.columns if c not in RECORD] + RECORD]
 
 
@@ -105,8 +157,10 @@ def holm(frame, alpha=ALPHA):
     for name, rows in out[out.family != ""].groupby("family", sort=False):
         twice = rows[rows.duplicated(keys, keep=False)]
         if len(twice):
-            raise ValueError(f"family {name!r} holds the test {twice[keys].iloc[0].to_dict()} twice: "
-                             "give each test of a family its own group keys")
+            raise ValueError(
+                f"family {name!r} holds the test {twice[keys].iloc[0].to_dict()} twice: "
+                "give each test of a family its own group keys"
+            )
         out.loc[rows.index, "Holm p"] = stats.adjust(dict(zip(rows.index, rows.p)), list(rows.index)).to_numpy()
     out["verdict"] = [verdict(*_interval(r), decisive_p(r), alpha) for _, r in out.iterrows()]
     return out
@@ -149,8 +203,9 @@ def in_every(verdicts):
     """A goal over settings from its verdict in each: "met" when met in every one, "not met" when not met in
     some, else "undecided" (also with no setting)."""
     verdicts = list(verdicts)
-    return ("met" if verdicts and all(v == "met" for v in verdicts) else
-            "not met" if "not met" in verdicts else "undecided")
+    return (
+        "met" if verdicts and all(v == "met" for v in verdicts) else "not met" if "not met" in verdicts else "undecided"
+    )
 
 
 def bound(row):

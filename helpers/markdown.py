@@ -6,6 +6,7 @@ Each notebook's last cell (tagged ``findings``) computes its
 statement from its own saved tables and calls :func:`write_findings`; the README only
 assembles those files (``helpers.run.readme``).
 """
+
 from pathlib import Path
 
 import pandas as pd
@@ -30,8 +31,10 @@ def frame_markdown(frame, floatfmt=".2f"):
             return str(int(v))
         return format(v, floatfmt) if isinstance(v, float) else str(v)
 
-    rows = ["| " + str(idx) + " | " + " | ".join(cell(v, idx in COUNT_ROWS) for v in row) + " |"
-            for idx, row in frame.iterrows()]
+    rows = [
+        "| " + str(idx) + " | " + " | ".join(cell(v, idx in COUNT_ROWS) for v in row) + " |"
+        for idx, row in frame.iterrows()
+    ]
     return "\n".join([header, rule, *rows])
 
 
@@ -70,8 +73,12 @@ def write_findings(results_dir, notebook, statement, tables=(), claims=None):
     return findings, table_file
 
 
-PHRASES = {"higher": "{arm} higher", "lower": "{arm} lower", "identical": "identical on every map",
-           "untested": "not tested"}
+PHRASES = {
+    "higher": "{arm} higher",
+    "lower": "{arm} lower",
+    "identical": "identical on every map",
+    "untested": "not tested",
+}
 
 
 def number(value, scale=1.0, digits=".3g", sign=False):
@@ -86,17 +93,24 @@ def claim(row, what=None, scale=1.0, digits=".3g", unit=""):
     diff = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
     interval = "" if pd.isna(row["low"]) else f" [{diff(row['low'])}, {diff(row['high'])}]"
     which = "p" if pd.isna(row["Holm p"]) else "Holm p"
-    phrase = _ruled_out(row, scale, digits, unit) if row["verdict"] == "undetected" else \
-        PHRASES[row["verdict"]].format(arm=row["arm"])
-    return (f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps "
-            f"({row['endpoint']}, {row['test']}, {which} {shown_p(row, relation=True)}): {phrase}.")
+    phrase = (
+        _ruled_out(row, scale, digits, unit)
+        if row["verdict"] == "undetected"
+        else PHRASES[row["verdict"]].format(arm=row["arm"])
+    )
+    return (
+        f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit}{interval} on {row['maps']} maps "
+        f"({row['endpoint']}, {row['test']}, {which} {shown_p(row, relation=True)}): {phrase}."
+    )
 
 
 def _head(row, what, scale, digits, unit):
     """A claim's head: what is compared (default: outcome, arm against baseline), then the two means."""
     mean = lambda v: number(v, scale, digits) + ("%" if unit == " points" else "")  # noqa: E731
     head = what or f"{row['outcome']}, {row['arm']} against {row['baseline']}"
-    return head + ("" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})")
+    return head + (
+        "" if pd.isna(row["arm mean"]) else f" ({mean(row['arm mean'])} against {mean(row['baseline mean'])})"
+    )
 
 
 def _ruled_out(row, scale, digits, unit):
@@ -112,8 +126,9 @@ def shown_p(row, relation=False):
 def subject(row):
     """What a record compares, as the head of a sentence: its outcome, its group keys (the columns before
     the record's, e.g. setting) and its arm against its baseline."""
-    keys = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
-                     for k, v in row.items() if k not in RECORD and pd.notna(v))
+    keys = ", ".join(
+        f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items() if k not in RECORD and pd.notna(v)
+    )
     head = f"{row['outcome']}{f' ({keys})' if keys else ''}, {row['arm']} against {row['baseline']}"
     return head[:1].upper() + head[1:]
 
@@ -140,10 +155,16 @@ def record_table(rows, keys, scale=1.0, digits=".3g"):
     difference with its interval, the maps, the test's (Holm) p and the verdict."""
     signed = lambda v: number(v, scale, digits, sign=True)  # noqa: E731
     p = [shown_p(r) for _, r in rows.iterrows()]
-    shown = rows[list(keys)].assign(**{
-        "difference [95% interval]": [f"{signed(r['estimate'])} [{signed(r['low'])}, {signed(r['high'])}]"
-                                      for _, r in rows.iterrows()],
-        "maps": rows["maps"], "(Holm) p": p, "verdict": rows["verdict"]})
+    shown = rows[list(keys)].assign(
+        **{
+            "difference [95% interval]": [
+                f"{signed(r['estimate'])} [{signed(r['low'])}, {signed(r['high'])}]" for _, r in rows.iterrows()
+            ],
+            "maps": rows["maps"],
+            "(Holm) p": p,
+            "verdict": rows["verdict"],
+        }
+    )
     return frame_markdown(shown.set_index(keys[0]))
 
 
@@ -154,8 +175,14 @@ def interval_claim(row, what=None, scale=1.0, digits=".3g", unit="", sign=True, 
     the interval at or above ``target`` is "met"). ``sign``: print the estimate with its sign (not for a ratio)."""
     diff = lambda v: number(v, scale, digits, sign=sign)  # noqa: E731
     side = "higher" if row["low"] > 0 else "lower" if row["high"] < 0 else None
-    phrase = (f"target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
-              if target is not None else f"{row['arm']} {side} (interval only)" if side else
-              _ruled_out(row, scale, digits, unit))
-    return (f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, "
-            f"{diff(row['high'])}] on {row['maps']} maps ({row['endpoint']}, no test): {phrase}.")
+    phrase = (
+        f"target {number(target, scale, digits)}{unit} or more: {level_verdict(row['low'], row['high'], target)}"
+        if target is not None
+        else f"{row['arm']} {side} (interval only)"
+        if side
+        else _ruled_out(row, scale, digits, unit)
+    )
+    return (
+        f"{_head(row, what, scale, digits, unit)}: {diff(row['estimate'])}{unit} [{diff(row['low'])}, "
+        f"{diff(row['high'])}] on {row['maps']} maps ({row['endpoint']}, no test): {phrase}."
+    )

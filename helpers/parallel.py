@@ -9,6 +9,7 @@ process per core, one thread each). :func:`map_units` computes ``fn(item)`` for 
 (no files; exceptions propagate); ``helpers.learners.a2c.train.train_a2c`` deals its chunks of
 runs through it, and ``helpers.run.sweeps`` builds resumable sweeps on it.
 """
+
 import atexit
 import logging
 import os
@@ -16,7 +17,7 @@ import uuid
 import warnings
 
 SCHEDULER_ENV = "GAN_RL_SCHEDULER"
-DASHBOARD_ADDRESS = ":8787"    # Dask's usual port; another free one if it is taken
+DASHBOARD_ADDRESS = ":8787"  # Dask's usual port; another free one if it is taken
 
 
 class SchedulerError(RuntimeError):
@@ -60,13 +61,19 @@ def connect(scheduler=None, n_workers=None, timeout=10, announce=True):
             raise SchedulerError(
                 f"cannot reach the Dask scheduler {address!r} (named by {source}): {why}. Start one there "
                 f"(`dask scheduler`, then `dask worker {address}` on each machine), fix the address, "
-                f"or leave both unset for a local cluster") from None
+                f"or leave both unset for a local cluster"
+            ) from None
     else:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Port .* is already in use")
-            client = Client(n_workers=n_workers or machine_workers(), threads_per_worker=1, processes=True,
-                            dashboard_address=DASHBOARD_ADDRESS, set_as_default=False,
-                            silence_logs=logging.CRITICAL)  # closing can log harmless heartbeat errors
+            client = Client(
+                n_workers=n_workers or machine_workers(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=DASHBOARD_ADDRESS,
+                set_as_default=False,
+                silence_logs=logging.CRITICAL,
+            )  # closing can log harmless heartbeat errors
     if announce:
         workers = len(client.scheduler_info().get("workers", {}))
         where = f"scheduler {address}" if address else "a local cluster"

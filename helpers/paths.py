@@ -9,6 +9,7 @@ Three ways of running a notebook, three sets of locations (all repository-relati
 * **quick** (``make test``) and **scratch** (papermill reruns with changed parameters): read and
   write their own folder under ``build/``.
 """
+
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,15 +20,23 @@ INTERACTIVE = dict(input_dir="data", data_dir="build/interactive/data", results_
 # profile -> locations. input_dir: upstream artifacts read; data_dir: artifacts written;
 # results_dir: result tables; notebook_dir: executed notebooks; readme: where the report goes
 PROFILE_DIRS = {
-    "paper": dict(input_dir="data", data_dir="data", results_dir="results", notebook_dir="results",
-                  readme="README.md"),
-    "quick": dict(input_dir="build/quick/data", data_dir="build/quick/data", results_dir="build/quick/results",
-                  notebook_dir="build/quick/notebooks", readme="build/quick/README_results.md"),
-    "scratch": dict(input_dir="build/scratch/data", data_dir="build/scratch/data",
-                    results_dir="build/scratch/results", notebook_dir="build/scratch/notebooks",
-                    readme="build/scratch/README_results.md"),
+    "paper": dict(input_dir="data", data_dir="data", results_dir="results", notebook_dir="results", readme="README.md"),
+    "quick": dict(
+        input_dir="build/quick/data",
+        data_dir="build/quick/data",
+        results_dir="build/quick/results",
+        notebook_dir="build/quick/notebooks",
+        readme="build/quick/README_results.md",
+    ),
+    "scratch": dict(
+        input_dir="build/scratch/data",
+        data_dir="build/scratch/data",
+        results_dir="build/scratch/results",
+        notebook_dir="build/scratch/notebooks",
+        readme="build/scratch/README_results.md",
+    ),
 }
-FAILED_DIR = "build/failed"    # <profile>/<notebook>.FAILED.ipynb: partial notebooks of failed stages
+FAILED_DIR = "build/failed"  # <profile>/<notebook>.FAILED.ipynb: partial notebooks of failed stages
 RUNNING_DIR = "build/running"  # <profile>/<notebook>: executed notebooks while they run
 
 

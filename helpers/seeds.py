@@ -95,7 +95,9 @@ def stream(seed, name):
     """The seed of stream ``name`` of :data:`STREAMS` derived from ``seed`` (an integer, or for a keyed
     stream a sequence of integers): ``[seed, k]`` / ``[*seed, k]`` or ``seed + k``."""
     if name not in STREAMS:
-        raise KeyError(f"no seed stream named {name!r}: add it to helpers.seeds.STREAMS (the names are {list(STREAMS)})")
+        raise KeyError(
+            f"no seed stream named {name!r}: add it to helpers.seeds.STREAMS (the names are {list(STREAMS)})"
+        )
     form, k = STREAMS[name]
     if form == "add":
         return seed + k

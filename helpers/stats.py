@@ -20,6 +20,7 @@ Conventions, stated once:
   by each cause by each time; without censoring before the last time it is the plain share.
 * **Multiplicity.** :func:`adjust` takes the family of tests explicitly, by name.
 """
+
 from collections.abc import Callable, Hashable, Iterable, Mapping
 from typing import NamedTuple
 
@@ -49,6 +50,7 @@ NO_EVIDENCE = Test(0.0, 1.0)  # what every test returns when all differences are
 
 # ----------------------------------------------------------------------------- summaries
 
+
 def quantile(values: ArrayLike, q: float) -> float:
     """Linear-interpolation quantile (pandas' default) that keeps +inf values meaningful:
     between a finite value and inf it is inf, between two infs it is inf (not NaN)."""
@@ -71,8 +73,18 @@ def describe(values: ArrayLike) -> pd.Series:
     all_finite = len(finite) == len(x)
     mean = x.mean() if all_finite else np.inf
     std = (x.std(ddof=1) if len(x) > 1 else np.nan) if all_finite else np.inf
-    rows = [len(x), len(x) - len(finite), mean, finite.mean() if len(finite) else np.nan, std, x.min(),
-            quantile(x, 0.25), quantile(x, 0.5), quantile(x, 0.75), x.max()]
+    rows = [
+        len(x),
+        len(x) - len(finite),
+        mean,
+        finite.mean() if len(finite) else np.nan,
+        std,
+        x.min(),
+        quantile(x, 0.25),
+        quantile(x, 0.5),
+        quantile(x, 0.75),
+        x.max(),
+    ]
     return pd.Series(rows, index=DESCRIBE_ROWS, dtype=float)
 
 
@@ -94,6 +106,7 @@ def per_cluster(statistic: Callable[..., float], clusters: ArrayLike, *columns: 
 
 # ----------------------------------------------------------------------------- bootstrap
 
+
 def cluster_table(values: ArrayLike, clusters: ArrayLike) -> np.ndarray:
     """(n_clusters, largest cluster) array of the values, one row per cluster, NaN-padded."""
     values = np.asarray(values, dtype=float)
@@ -106,8 +119,15 @@ def cluster_table(values: ArrayLike, clusters: ArrayLike) -> np.ndarray:
     return table
 
 
-def bootstrap(values: ArrayLike, statistic: Callable[..., np.ndarray] = np.mean, clusters: ArrayLike | None = None,
-              n_boot: int = 9999, level: float = 0.95, seed: int = 0, method: str = "percentile") -> Estimate:
+def bootstrap(
+    values: ArrayLike,
+    statistic: Callable[..., np.ndarray] = np.mean,
+    clusters: ArrayLike | None = None,
+    n_boot: int = 9999,
+    level: float = 0.95,
+    seed: int = 0,
+    method: str = "percentile",
+) -> Estimate:
     """Estimate(statistic(values), low, high) with a bootstrap interval.
 
     iid mode (``clusters=None``) resamples values; cluster mode resamples whole clusters
@@ -139,12 +159,20 @@ def bootstrap(values: ArrayLike, statistic: Callable[..., np.ndarray] = np.mean,
 
     batch = max(1, 4_000_000 // table.size)
     with np.errstate(invalid="ignore"):
-        res = stats.bootstrap((np.arange(len(table)),), resampled, n_resamples=n_boot, batch=batch,
-                              confidence_level=level, method=method, rng=np.random.default_rng(seed))
+        res = stats.bootstrap(
+            (np.arange(len(table)),),
+            resampled,
+            n_resamples=n_boot,
+            batch=batch,
+            confidence_level=level,
+            method=method,
+            rng=np.random.default_rng(seed),
+        )
     return Estimate(point, float(res.confidence_interval.low), float(res.confidence_interval.high))
 
 
 # ----------------------------------------------------------------------------- paired data
+
 
 def differences(x: ArrayLike, y: ArrayLike) -> np.ndarray:
     """x - y per pair, with inf - inf counted as a tie (0). Series are aligned on their index
@@ -167,8 +195,14 @@ def differences(x: ArrayLike, y: ArrayLike) -> np.ndarray:
     return np.where(np.isinf(x) & (x == y), 0.0, d)
 
 
-def paired_difference(x: ArrayLike, y: ArrayLike, statistic: Callable[..., np.ndarray] = np.mean,
-                      n_boot: int = 9999, level: float = 0.95, seed: int = 0) -> Estimate:
+def paired_difference(
+    x: ArrayLike,
+    y: ArrayLike,
+    statistic: Callable[..., np.ndarray] = np.mean,
+    n_boot: int = 9999,
+    level: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
     """Estimate(statistic(x - y), low, high), resampling pairs. With one value per map and
     arm (see :func:`per_cluster`) this is the map-level (cluster) bootstrap of the difference.
 
@@ -182,8 +216,9 @@ def paired_difference(x: ArrayLike, y: ArrayLike, statistic: Callable[..., np.nd
     return bootstrap(differences(x, y), statistic, n_boot=n_boot, level=level, seed=seed)
 
 
-def sign_flip_test(x: ArrayLike, y: ArrayLike | None = None, n_resamples: int = 99_999, seed: int = 0,
-                   alternative: str = "two-sided") -> Test:
+def sign_flip_test(
+    x: ArrayLike, y: ArrayLike | None = None, n_resamples: int = 99_999, seed: int = 0, alternative: str = "two-sided"
+) -> Test:
     """Test(mean difference, p): paired sign-flip permutation test of mean(x - y) = 0
     (:func:`scipy.stats.permutation_test`, exact when 2^n <= n_resamples). Differences
     must be finite.
@@ -203,9 +238,15 @@ def sign_flip_test(x: ArrayLike, y: ArrayLike | None = None, n_resamples: int = 
         raise ValueError("sign-flip test needs finite differences (use wilcoxon for inf costs)")
     if not np.any(d):
         return NO_EVIDENCE
-    res = stats.permutation_test((d,), _mean, permutation_type="samples", vectorized=True,
-                                 n_resamples=n_resamples, alternative=alternative,
-                                 rng=np.random.default_rng(seed))
+    res = stats.permutation_test(
+        (d,),
+        _mean,
+        permutation_type="samples",
+        vectorized=True,
+        n_resamples=n_resamples,
+        alternative=alternative,
+        rng=np.random.default_rng(seed),
+    )
     return Test(float(res.statistic), float(res.pvalue))
 
 
@@ -215,7 +256,7 @@ def sign_flip_floor(n: int, n_resamples: int = 99_999) -> float:
     the ties (zero differences) too: the test flips them as well, so it resamples whenever 2^n exceeds
     ``n_resamples``, however few differences are nonzero."""
     n = int(n)  # a numpy integer would overflow in 2 ** n
-    return 2 / 2 ** n if 2 ** n <= n_resamples else 2 / (n_resamples + 1)
+    return 2 / 2**n if 2**n <= n_resamples else 2 / (n_resamples + 1)
 
 
 def p_text(p: float, raw: float | None = None, floor: float | None = None, relation: bool = False) -> str:
@@ -260,6 +301,7 @@ def sign_test(x: ArrayLike, y: ArrayLike | None = None) -> Test:
 
 # ----------------------------------------------------------------------------- survival
 
+
 def restricted_mean(time: ArrayLike, event: ArrayLike, cap: float) -> float:
     """Restricted mean time to event: the area under the Kaplan-Meier survival curve
     (:func:`scipy.stats.ecdf`) from 0 to ``cap``. Without censoring before the cap it is
@@ -282,7 +324,7 @@ def restricted_mean(time: ArrayLike, event: ArrayLike, cap: float) -> float:
     steps = np.r_[0.0, sf.quantiles]
     surv = np.r_[1.0, sf.probabilities]
     width = np.diff(np.r_[steps, cap])
-    return float(np.sum(width * surv[:len(width)]))
+    return float(np.sum(width * surv[: len(width)]))
 
 
 def logrank(time: ArrayLike, event: ArrayLike, group: ArrayLike) -> Test:
@@ -354,7 +396,7 @@ def stratified_logrank(time: ArrayLike, event: ArrayLike, group: ArrayLike, stra
     n, d = at_risk_x + at_risk_y, events_x + events_y
     with np.errstate(divide="ignore", invalid="ignore"):
         expected = np.where(n > 0, at_risk_x * d / n, 0.0)
-        var = np.where(n > 1, at_risk_x * at_risk_y * d * (n - d) / (n ** 2 * (n - 1)), 0.0)
+        var = np.where(n > 1, at_risk_x * at_risk_y * d * (n - d) / (n**2 * (n - 1)), 0.0)
     o_minus_e, v = float(np.sum(events_x - expected)), float(np.sum(var))
     if v == 0:
         return NO_EVIDENCE
@@ -375,6 +417,7 @@ def _risk_table(time, event, strata, times, mask):
 
 
 # ----------------------------------------------------------------------------- multiplicity
+
 
 def adjust(pvalues: Mapping[Hashable, float], family: Iterable[Hashable], method: str = "holm") -> pd.Series:
     """Adjusted p-values over exactly the tests named in ``family`` (each must be a key of

@@ -9,6 +9,7 @@ models are small (batches of 30), so splitting an op across threads costs more t
 gives. Measured on the 2-core machine (policy GAN, 300 iterations, same losses): 16 ms per
 iteration on one thread against 22-24 ms with TensorFlow's default thread pools.
 """
+
 import os
 
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")

@@ -2,6 +2,7 @@
 call per env step, a gymnasium env). The compiled learner of ``helpers.learners.a2c.train`` is tested
 against it; ``benchmarks/a2c.py`` times it. It follows the recipe in the docstring of
 ``helpers/learners/a2c/train.py`` and uses the same draws (``uniforms``) and initial weights (``init_nets``)."""
+
 import numpy as np
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
@@ -21,8 +22,11 @@ def build_keras_nets(dtype="float32"):
         layers = [keras.Input((sizes[0],), dtype=dtype)]
         for i, n_out in enumerate(sizes[1:]):
             last = i == len(sizes) - 2
-            layers.append(keras.layers.Dense(n_out, activation=None if last else "relu",
-                                             kernel_initializer="lecun_uniform", dtype=dtype))
+            layers.append(
+                keras.layers.Dense(
+                    n_out, activation=None if last else "relu", kernel_initializer="lecun_uniform", dtype=dtype
+                )
+            )
         return keras.Sequential(layers, name=name)
 
     return dense_stack(ACTOR_SIZES, "actor"), dense_stack(CRITIC_SIZES, "critic")
@@ -39,15 +43,23 @@ class KerasA2C:
         self.set_nets(init_nets([seed], settings.dtype))
 
         def make_opt():
-            return keras.optimizers.SGD(learning_rate=settings.lr, momentum=settings.momentum,
-                                        nesterov=settings.nesterov)
+            return keras.optimizers.SGD(
+                learning_rate=settings.lr, momentum=settings.momentum, nesterov=settings.nesterov
+            )
 
         self.actor_opt, self.critic_opt = make_opt(), make_opt()
         self.eye = np.eye(N_STATES, dtype=settings.dtype)
         rows = lambda dtype, shape=(None,): tf.TensorSpec(shape, dtype)  # noqa: E731
-        self._update = tf.function(self._update_step, input_signature=[
-            rows(settings.dtype, (None, N_STATES)), rows(tf.int64), rows(settings.dtype),
-            rows(settings.dtype, (None, N_STATES)), rows(settings.dtype)])
+        self._update = tf.function(
+            self._update_step,
+            input_signature=[
+                rows(settings.dtype, (None, N_STATES)),
+                rows(tf.int64),
+                rows(settings.dtype),
+                rows(settings.dtype, (None, N_STATES)),
+                rows(settings.dtype),
+            ],
+        )
         self._update.get_concrete_function()  # trace now, so that timing a run excludes tracing
 
     def set_nets(self, nets, i=0):
@@ -72,17 +84,18 @@ class KerasA2C:
             advantage = tf.stop_gradient(target - v)
             neg_logp = tf.nn.sparse_softmax_cross_entropy_with_logits(labels=a, logits=self.actor(s, training=True))
             actor_loss = tf.reduce_mean(advantage * neg_logp)
-        self.critic_opt.apply_gradients(zip(tape.gradient(critic_loss, self.critic.trainable_variables),
-                                            self.critic.trainable_variables))
-        self.actor_opt.apply_gradients(zip(tape.gradient(actor_loss, self.actor.trainable_variables),
-                                           self.actor.trainable_variables))
+        self.critic_opt.apply_gradients(
+            zip(tape.gradient(critic_loss, self.critic.trainable_variables), self.critic.trainable_variables)
+        )
+        self.actor_opt.apply_gradients(
+            zip(tape.gradient(actor_loss, self.actor.trainable_variables), self.actor.trainable_variables)
+        )
         return critic_loss, actor_loss
 
     def update(self, s, a, r, s2, done):
         """One A2C update on a batch of transitions (1-d arrays)."""
         dt = self.settings.dtype
-        return self._update(self.eye[s], np.asarray(a, np.int64), np.asarray(r, dt),
-                            self.eye[s2], np.asarray(done, dt))
+        return self._update(self.eye[s], np.asarray(a, np.int64), np.asarray(r, dt), self.eye[s2], np.asarray(done, dt))
 
     def greedy_policy(self):
         return self.actor(self.eye, training=False).numpy().argmax(axis=1)
@@ -134,7 +147,7 @@ def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy
             n_stored += 1
             env_steps += 1
             if n_stored >= size:
-                pick = np.argsort(u[3:3 + size])[:settings.batch_size]
+                pick = np.argsort(u[3 : 3 + size])[: settings.batch_size]
                 learner.update(*(np.array(col) for col in zip(*(buffer[i] for i in pick))))
             s = s2
             if terminated or truncated:

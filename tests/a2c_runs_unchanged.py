@@ -9,6 +9,7 @@ over settings and arms, train_a2c per arm, protocol.arm_runs) and through protoc
 (notebooks 07 and 08). --compare fails, naming the first differing column, unless every column of
 the old table is equal in both new ones (new columns are allowed); --write writes the first.
 """
+
 import argparse
 import sys
 from dataclasses import replace
@@ -35,9 +36,12 @@ def small_runs(through_protocol=False):
     generator = load_generator(repo_path("data") / "models" / "policy_generator.keras")
     maps, edges, map_seeds = target_maps(N_MAPS, SEED, avoid_seeds=tasks["seed"])
     seeds = ax.run_seeds(N_MAPS, REPS, SEED)
-    warm = {"gan": ax.gan_policies(generator, N_MAPS, REPS, SEED), "standard": None,
-            "real": ax.real_policies(edges, tasks["policy"], tasks["goal_edge"], REPS, SEED),
-            "random": ax.random_policies(N_MAPS, REPS, SEED)}
+    warm = {
+        "gan": ax.gan_policies(generator, N_MAPS, REPS, SEED),
+        "standard": None,
+        "real": ax.real_policies(edges, tasks["policy"], tasks["goal_edge"], REPS, SEED),
+        "random": ax.random_policies(N_MAPS, REPS, SEED),
+    }
     tables, frames = tables_from_maps(maps.repeat(REPS, axis=0)), []
     for name in ("dissertation", "plain_sgd_sampled"):
         settings = replace(ax.SETTINGS[name], n_episodes=150, warm_start=40)
@@ -45,8 +49,12 @@ def small_runs(through_protocol=False):
             frames.append(ax.run_protocol(maps, edges, map_seeds, warm, seeds, settings, name)[0])
             continue
         for arm, policy in warm.items():
-            result = train_a2c(tables, seeds.ravel(), settings, None if policy is None else policy.reshape(-1, N_STATES))
-            frames.append(ax.arm_runs(result, tables, policy, seeds, edges, map_seeds, name, arm, settings.max_eval_steps))
+            result = train_a2c(
+                tables, seeds.ravel(), settings, None if policy is None else policy.reshape(-1, N_STATES)
+            )
+            frames.append(
+                ax.arm_runs(result, tables, policy, seeds, edges, map_seeds, name, arm, settings.max_eval_steps)
+            )
     return pd.concat(frames, ignore_index=True)
 
 
@@ -66,8 +74,10 @@ def main():
         column, new = first_difference(old, table)
         if column is not None:
             sys.exit(f"runs differ in column {column!r} ({how})")
-        print(f"equal ({how}): {len(old)} runs, all {len(old.columns)} columns of the old table "
-              f"(new columns: {[c for c in new.columns if c not in old.columns]})")
+        print(
+            f"equal ({how}): {len(old)} runs, all {len(old.columns)} columns of the old table "
+            f"(new columns: {[c for c in new.columns if c not in old.columns]})"
+        )
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 Its weights are NaN, so the greedy argmax picks action 0 (LEFT) everywhere; with G just left of S
 that broken walk "reaches the goal", which is exactly the case the guard must still call diverged."""
+
 import numpy as np
 
 from helpers.env.frozenlake import tables_from_maps

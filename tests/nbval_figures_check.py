@@ -3,6 +3,7 @@ freshly executed quick-profile notebooks (nbval itself does not compare images).
 
 Run by the Makefile (`pytest tests/nbval_figures_check.py`); not part of the unit tests.
 """
+
 import nbformat
 import pytest
 
@@ -16,8 +17,11 @@ IMAGE_TYPES = ("image/png", "image/svg+xml", "image/jpeg")
 
 def figures(nb):
     """(cell source, number of image outputs) of every code cell."""
-    return [(c.source, sum(1 for o in c.get("outputs", []) for k in o.get("data", {}) if k in IMAGE_TYPES))
-            for c in nb.cells if c.cell_type == "code"]
+    return [
+        (c.source, sum(1 for o in c.get("outputs", []) for k in o.get("data", {}) if k in IMAGE_TYPES))
+        for c in nb.cells
+        if c.cell_type == "code"
+    ]
 
 
 @pytest.mark.parametrize("notebook", list(NOTEBOOKS))
@@ -26,8 +30,9 @@ def test_every_reference_figure_is_drawn(notebook):
     assert executed.exists(), f"{executed} is missing: run `make quick-pipeline` first"
     ref = figures(nbformat.read(str(REFERENCE / notebook), as_version=4))
     new = figures(nbformat.read(str(executed), as_version=4))
-    assert [s for s, _ in ref] == [s for s, _ in new], \
+    assert [s for s, _ in ref] == [s for s, _ in new], (
         f"{notebook}: the reference's cells differ from the notebook's; refresh it with `make refresh-references`"
+    )
     missing = [(i, want, got) for i, ((_, want), (_, got)) in enumerate(zip(ref, new)) if got < want]
     assert not missing, f"{notebook}: code cells (index, figures expected, drawn) lack figures: {missing}"
     assert sum(n for _, n in new) > 0

@@ -1,6 +1,7 @@
 """The reference Q-learner: one task, per step on the gymnasium environment, written plainly.
 ``helpers.learners.qlearning.q_learning`` is tested against it draw for draw; ``benchmarks/collection.py``
 times it."""
+
 import numpy as np
 
 from helpers.learners.qlearning import N_DRAWS, QSettings

@@ -8,6 +8,7 @@ CSV columns named like a timing (seconds, time, minutes, wall, duration), pipeli
 an npz's ``meta`` array (notebook 06's collection time in milliseconds) and the executed notebooks (which
 nbval compares). Exits 1 naming every other difference.
 """
+
 import re
 import sys
 from pathlib import Path
@@ -20,8 +21,10 @@ TIMING = re.compile(r"(seconds|time|minutes|wall|duration)", re.I)
 
 def differences(before, after):
     """Lines naming each difference between the two build folders (sweep unit files are not compared)."""
-    files = [{p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file() and "/units/" not in p.as_posix()}
-             for root in (before, after)]
+    files = [
+        {p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file() and "/units/" not in p.as_posix()}
+        for root in (before, after)
+    ]
     out = [f"only in {before}: {name}" for name in sorted(files[0] - files[1])]
     for name in sorted(files[0] & files[1]):
         a, b = before / name, after / name
@@ -34,8 +37,10 @@ def differences(before, after):
                 continue
         elif name.endswith(".npz"):
             x, y = np.load(a), np.load(b)
-            if x.files == y.files and all(np.array_equal(np.delete(x[k], 2) if k == "meta" else x[k],
-                                                         np.delete(y[k], 2) if k == "meta" else y[k]) for k in x.files):
+            if x.files == y.files and all(
+                np.array_equal(np.delete(x[k], 2) if k == "meta" else x[k], np.delete(y[k], 2) if k == "meta" else y[k])
+                for k in x.files
+            ):
                 continue
         out.append(f"differs: {name}")
     return out

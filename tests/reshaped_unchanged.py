@@ -7,6 +7,7 @@ For each reshaped table it reads the version of ``REV`` (default: the commit bef
 the new table lacks, and whether every finite number of the old table is still in the new one (as a
 multiset: a number that stood twice must stand at least twice). Exit 1 if any number is lost.
 """
+
 import argparse
 import io
 import subprocess
@@ -33,16 +34,19 @@ def main():
     args = parser.parse_args()
     lost_any = False
     for path, entry in sorted(ledger().items()):
-        text = subprocess.run(["git", "show", f"{args.base}:{path}"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout
+        text = subprocess.run(
+            ["git", "show", f"{args.base}:{path}"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout
         old = pd.read_csv(io.StringIO(text)) if text.strip() else pd.DataFrame()
         new = pd.read_csv(ROOT / path) if (ROOT / path).stat().st_size else pd.DataFrame()
         renamed = old.rename(columns=entry["renamed"])
         gone = [c for c in renamed.columns if c not in new.columns]
         lost = numbers(renamed) - numbers(new)
         lost_any |= bool(lost)
-        print(f"{path}: rows {len(old)} -> {len(new)}; renamed {len(entry['renamed'])} columns; "
-              f"old columns not kept: {gone or 'none'}; numbers lost: {sum(lost.values())}")
+        print(
+            f"{path}: rows {len(old)} -> {len(new)}; renamed {len(entry['renamed'])} columns; "
+            f"old columns not kept: {gone or 'none'}; numbers lost: {sum(lost.values())}"
+        )
     sys.exit(1 if lost_any else 0)
 
 

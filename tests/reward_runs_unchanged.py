@@ -17,6 +17,7 @@ equal in the new one (new columns are allowed). It checked the split of helpers/
 seeded map draw still in place. The switch to helpers.env.maps.target_maps in the same commit then
 changes the maps, as intended, so tables written before that commit no longer compare equal.
 """
+
 import argparse
 import sys
 from pathlib import Path
@@ -83,9 +84,11 @@ def gan_metrics():
 
     tasks = load_npz(repo_path("data") / "tasks.npz", keys=("policy", "maps", "reward"))
     heldout = gm.held_out_maps(10, exclude_maps=tasks["maps"])
-    policies = {"training": tasks["policy"][:200],
-                "independent": gm.independent_columns(tasks["policy"], 200, seed=1),
-                "gan": sample_policies(load_generator(repo_path("data/models/policy_generator.keras")), 200, seed=3)}
+    policies = {
+        "training": tasks["policy"][:200],
+        "independent": gm.independent_columns(tasks["policy"], 200, seed=1),
+        "gan": sample_policies(load_generator(repo_path("data/models/policy_generator.keras")), 200, seed=3),
+    }
     table = {k: gm.policy_summary(p, tasks["policy"], tasks["maps"], heldout) for k, p in policies.items()}
     rewards = sample_rewards(load_generator(repo_path("data/models/reward_generator.keras")), 300, seed=4)
     table["reward gan"] = gm.reward_summary(rewards)
@@ -113,8 +116,10 @@ def main():
         column, new = first_difference(old, frame)
         if column is not None:
             sys.exit(f"{name}: tables differ in column {column!r}")
-        print(f"{name}: equal, {len(old)} rows, all {len(old.columns)} columns of the old table "
-              f"(new columns: {[c for c in new.columns if c not in old.columns]})")
+        print(
+            f"{name}: equal, {len(old)} rows, all {len(old.columns)} columns of the old table "
+            f"(new columns: {[c for c in new.columns if c not in old.columns]})"
+        )
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
 """A stand-in for the reward generator, for the tests of the reward experiment (not the GAN)."""
+
 import numpy as np
 
 from helpers.env.frozenlake import N_STATES

@@ -1,4 +1,5 @@
 """What the ``*_unchanged.py`` refactoring checks share: a new table compared with an old one, column by column."""
+
 import io
 
 import pandas as pd

@@ -5,6 +5,7 @@ on entering G, episodes end at H and G) on a map from :func:`helpers.env.maps.ge
 ``TaskTables`` holds the same dynamics for N maps as arrays, so that many tasks can
 be stepped at once with numpy.
 """
+
 from dataclasses import dataclass
 
 import gymnasium
@@ -43,8 +44,7 @@ def register():
 
 def make(desc=None, goal_edge="bottom", map_seed=0, render_mode=None):
     register()
-    return gymnasium.make(ENV_ID, desc=desc, goal_edge=goal_edge, map_seed=map_seed,
-                          render_mode=render_mode)
+    return gymnasium.make(ENV_ID, desc=desc, goal_edge=goal_edge, map_seed=map_seed, render_mode=render_mode)
 
 
 def move(state, action, size=SIZE):
@@ -64,23 +64,21 @@ class TaskTables:
     """Dynamics of N deterministic tasks; episodes end on entering a ``terminal`` state."""
 
     next_state: np.ndarray  # (N, S, A) int64
-    reward: np.ndarray      # (N, S, A) float64, reward for taking a in s
-    terminal: np.ndarray    # (N, S) bool: holes and goal
-    goal: np.ndarray        # (N, S) bool: entering one of these counts as a win
-    start: np.ndarray       # (N,) int64
+    reward: np.ndarray  # (N, S, A) float64, reward for taking a in s
+    terminal: np.ndarray  # (N, S) bool: holes and goal
+    goal: np.ndarray  # (N, S) bool: entering one of these counts as a win
+    start: np.ndarray  # (N,) int64
 
     @property
     def n_tasks(self):
         return len(self.start)
 
     def subset(self, idx):
-        return TaskTables(self.next_state[idx], self.reward[idx], self.terminal[idx],
-                          self.goal[idx], self.start[idx])
+        return TaskTables(self.next_state[idx], self.reward[idx], self.terminal[idx], self.goal[idx], self.start[idx])
 
     def with_reward(self, reward):
         """The same dynamics with another (N, S, A) reward table."""
-        return TaskTables(self.next_state, np.asarray(reward, dtype=np.float64), self.terminal,
-                          self.goal, self.start)
+        return TaskTables(self.next_state, np.asarray(reward, dtype=np.float64), self.terminal, self.goal, self.start)
 
     def step(self, state, action):
         """Step every task at once: returns (next_state, reward, terminated)."""

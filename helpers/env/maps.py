@@ -4,6 +4,7 @@ A map is an (size, size) array of one-character strings: S (start), F (frozen),
 H (hole) and G (goal). The goal lies on ``goal_edge``, the start on the opposite
 edge, holes anywhere else; maps without an S->G path are rejected and redrawn.
 """
+
 from collections import deque
 
 import numpy as np
@@ -137,7 +138,7 @@ def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES):
     edges = rng.choice(EDGES, size=n_maps)
     avoid, seeds = set(int(s) for s in avoid_seeds), []
     while len(seeds) < n_maps:
-        s = int(rng.integers(2 ** 32))
+        s = int(rng.integers(2**32))
         if s not in avoid and s not in seeds:
             seeds.append(s)
     maps = np.stack([generate_map(e, s, n_holes) for e, s in zip(edges, seeds)])

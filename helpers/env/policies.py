@@ -1,4 +1,5 @@
 """Following deterministic policies on a task's dynamics: one compiled walk, used everywhere."""
+
 import numpy as np
 
 from helpers.jit import njit
@@ -30,8 +31,9 @@ def follow(policy, start, next_state, terminal, max_steps=64):
 def reaches_goal(policies, tables, max_steps=64):
     """(N,) bool: policy i, followed from task i's start, enters task i's goal within
     ``max_steps`` moves (a walk ends at the first terminal state it enters)."""
-    return _reaches_goal(np.asarray(policies, np.int64), tables.start, tables.next_state, tables.terminal,
-                         tables.goal, max_steps)
+    return _reaches_goal(
+        np.asarray(policies, np.int64), tables.start, tables.next_state, tables.terminal, tables.goal, max_steps
+    )
 
 
 @njit(cache=True)
@@ -65,8 +67,9 @@ def _reaches(policies, starts, next_state, stop, max_steps):
 def solves(policies, tables, max_steps=64):
     """(n, m) bool: policy i, followed from task j's start, enters task j's goal within
     ``max_steps`` moves (every policy on every task; :func:`reaches_goal` pairs them one to one)."""
-    return _solves(np.asarray(policies, np.int64), tables.start, tables.next_state, tables.terminal,
-                   tables.goal, max_steps)
+    return _solves(
+        np.asarray(policies, np.int64), tables.start, tables.next_state, tables.terminal, tables.goal, max_steps
+    )
 
 
 @njit(cache=True)

@@ -11,6 +11,7 @@ minimises  LAMBDA² (‖w_s‖² + ‖w_a‖²) + ‖w_s'‖²: a unique choice,
 arrival cell wherever the data allow (FrozenLake pays for arriving in G) and leaves
 never-seen columns at 0.
 """
+
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -61,6 +62,7 @@ def fit_task_rewards(visited, next_state, reward, threads=2):
 
     The fits are small and independent: they run on ``threads`` threads (LAPACK releases the
     GIL), each with one BLAS thread, so the result is the same for any number of threads."""
+
     def fit(task):
         return fit_reward(*observed_transitions(*task))
 

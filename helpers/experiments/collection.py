@@ -1,5 +1,6 @@
 """Data collection (section 3.3): generate tasks, solve them with Q-learning, keep
 Q*, the greedy policy and the regressed reward function of each."""
+
 import numpy as np
 import pandas as pd
 
@@ -10,14 +11,29 @@ from helpers.env.rewards import fit_task_rewards, observed_transitions, predict
 from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.seeds import stream
 
-TASK_KEYS = ("maps", "goal_edge", "seed", "q", "policy", "reward", "wins", "steps", "episode_won", "solved",
-             "visited", "candidate_goal_edge", "candidate_solved", "candidate_steps")
+TASK_KEYS = (
+    "maps",
+    "goal_edge",
+    "seed",
+    "q",
+    "policy",
+    "reward",
+    "wins",
+    "steps",
+    "episode_won",
+    "solved",
+    "visited",
+    "candidate_goal_edge",
+    "candidate_solved",
+    "candidate_steps",
+)
 
 
 def task_seeds(seed, n):
     """``n`` distinct 32-bit map seeds derived from one experiment seed."""
-    return np.array([np.random.SeedSequence(seed, spawn_key=(i,)).generate_state(1)[0] for i in range(n)],
-                    dtype=np.int64)
+    return np.array(
+        [np.random.SeedSequence(seed, spawn_key=(i,)).generate_state(1)[0] for i in range(n)], dtype=np.int64
+    )
 
 
 def make_maps(goal_edges, seeds):
@@ -58,7 +74,7 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
     parts = []
     for batch in range(100):
         new_edge = np.repeat(np.array(EDGES), per_batch)
-        new_seeds = task_seeds(seed, len(seeds) + len(new_edge))[len(seeds):]
+        new_seeds = task_seeds(seed, len(seeds) + len(new_edge))[len(seeds) :]
         new_maps = make_maps(new_edge, new_seeds)
         parts.append(learn(tables_from_maps(new_maps), settings, seed + batch, progress))
         goal_edge, seeds = np.concatenate([goal_edge, new_edge]), np.concatenate([seeds, new_seeds])
@@ -68,8 +84,10 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
         if keep is not None:
             break
     else:
-        raise RuntimeError(f"Q-learning with {settings} solved too few of {len(solved)} candidate tasks to keep "
-                           f"{tasks_per_edge} per goal edge; give it more episodes (n_episodes)")
+        raise RuntimeError(
+            f"Q-learning with {settings} solved too few of {len(solved)} candidate tasks to keep "
+            f"{tasks_per_edge} per goal edge; give it more episodes (n_episodes)"
+        )
     result = {k: np.concatenate([getattr(p[0], k) for p in parts]) for k in ("q", "won", "steps", "visited")}
     candidate_steps = result["steps"].sum(axis=1)
     result = {k: v[keep] for k, v in result.items()}
@@ -77,11 +95,20 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
     tables = tables_from_maps(maps[keep])
     reward = fit_task_rewards(result["visited"], tables.next_state, tables.reward)
     return dict(
-        maps=maps[keep], goal_edge=goal_edge[keep], seed=seeds[keep],
-        q=result["q"].astype(np.float32), policy=policy, reward=reward.astype(np.float32),
-        wins=result["won"].sum(axis=1), steps=result["steps"].sum(axis=1), episode_won=result["won"],
-        solved=solved[keep], visited=result["visited"],
-        candidate_goal_edge=goal_edge, candidate_solved=solved, candidate_steps=candidate_steps,
+        maps=maps[keep],
+        goal_edge=goal_edge[keep],
+        seed=seeds[keep],
+        q=result["q"].astype(np.float32),
+        policy=policy,
+        reward=reward.astype(np.float32),
+        wins=result["won"].sum(axis=1),
+        steps=result["steps"].sum(axis=1),
+        episode_won=result["won"],
+        solved=solved[keep],
+        visited=result["visited"],
+        candidate_goal_edge=goal_edge,
+        candidate_solved=solved,
+        candidate_steps=candidate_steps,
     )
 
 
@@ -107,24 +134,28 @@ def summary_by_edge(d):
     rows, valued = [], valued_share(d)
     for edge in EDGES:
         cand, mine = d["candidate_goal_edge"] == edge, d["goal_edge"] == edge
-        rows.append({
-            "goal edge": edge,
-            "tasks": int(mine.sum()),
-            "candidates": int(cand.sum()),
-            "candidates solved": d["candidate_solved"][cand].mean(),
-            "stored policies reaching G": d["solved"][mine].mean(),
-            "won episodes (mean)": d["wins"][mine].mean(),
-            "won episodes (min)": int(d["wins"][mine].min()),
-            "steps per episode (mean)": d["steps"][mine].mean() / d["episode_won"].shape[1],
-            "non-terminal states valued (V*>0)": valued[mine].mean(),
-        })
+        rows.append(
+            {
+                "goal edge": edge,
+                "tasks": int(mine.sum()),
+                "candidates": int(cand.sum()),
+                "candidates solved": d["candidate_solved"][cand].mean(),
+                "stored policies reaching G": d["solved"][mine].mean(),
+                "won episodes (mean)": d["wins"][mine].mean(),
+                "won episodes (min)": int(d["wins"][mine].min()),
+                "steps per episode (mean)": d["steps"][mine].mean() / d["episode_won"].shape[1],
+                "non-terminal states valued (V*>0)": valued[mine].mean(),
+            }
+        )
     return pd.DataFrame(rows).set_index("goal edge")
 
 
 def learning_curves(d, window=50):
     """Won fraction per episode, averaged over the tasks of each goal edge, smoothed."""
     kernel = np.ones(window) / window
-    return pd.DataFrame({
-        edge: np.convolve(d["episode_won"][d["goal_edge"] == edge].mean(axis=0), kernel, mode="valid")
-        for edge in EDGES
-    })
+    return pd.DataFrame(
+        {
+            edge: np.convolve(d["episode_won"][d["goal_edge"] == edge].mean(axis=0), kernel, mode="valid")
+            for edge in EDGES
+        }
+    )

@@ -17,6 +17,7 @@ Baselines: ``resample_rows`` (training rows) and ``independent_columns`` (each c
 training values: for policies, each state's action from its training frequencies). A GAN is judged
 against each baseline on each metric by a word computed from the numbers (:func:`comparison_table`).
 """
+
 import numpy as np
 import pandas as pd
 
@@ -26,13 +27,14 @@ from helpers.env.maps import EDGES, OPPOSITE, SIZE, edge_states, generate_map, n
 from helpers.env.policies import follow, reaches, solves
 from helpers.env.rewards import arrival_reward
 
-ROUTE_STEPS = SIZE * SIZE   # 64
+ROUTE_STEPS = SIZE * SIZE  # 64
 PEAK_LEVEL = 0.5
 NO_DIRECTION = "none"
 DIRECTIONS = EDGES + (NO_DIRECTION,)
 
 
 # ----------------------------------------------------------------------------- baselines
+
 
 def resample_rows(data, n, seed):
     """n rows drawn with replacement from ``data`` (the resampling baseline)."""
@@ -52,6 +54,7 @@ def independent_columns(data, n, seed):
 
 
 # ----------------------------------------------------------------------------- policies
+
 
 def edge_mask(edge, size=SIZE):
     """(size*size,) bool: the states of ``edge``."""
@@ -142,8 +145,8 @@ def novelty(policies, train_policies, train_maps, chunk=100):
     counts = mask.sum(axis=1)
     out = np.empty(len(policies))
     for i in range(0, len(policies), chunk):
-        differ = (policies[i:i + chunk, None, :] != train[None]) & mask[None]
-        out[i:i + chunk] = (differ.sum(axis=2) / counts).min(axis=1)
+        differ = (policies[i : i + chunk, None, :] != train[None]) & mask[None]
+        out[i : i + chunk] = (differ.sum(axis=2) / counts).min(axis=1)
     return out
 
 
@@ -194,6 +197,7 @@ def policy_summary(policies, train_policies, train_maps, maps_by_edge):
 
 # ----------------------------------------------------------------------------- rewards
 
+
 def edge_masks(size=SIZE):
     """(4, size*size) bool: :func:`edge_mask` of each edge, in the order of EDGES."""
     return np.stack([edge_mask(e, size) for e in EDGES])
@@ -201,7 +205,7 @@ def edge_masks(size=SIZE):
 
 def goal_edge_shares(goals, size=SIZE):
     """Share of goal states per edge (corners count half to each of their edges) and interior."""
-    on_edge = edge_masks(size)[:, np.asarray(goals, dtype=np.int64)]   # (4, n)
+    on_edge = edge_masks(size)[:, np.asarray(goals, dtype=np.int64)]  # (4, n)
     n_edges = on_edge.sum(axis=0)
     weights = dict(zip(EDGES, (on_edge / np.maximum(n_edges, 1)).sum(axis=1)))
     weights["interior"] = float((n_edges == 0).sum())
@@ -215,14 +219,16 @@ def reward_scores(rewards):
     peak = ordered[:, -1]
     goals = arrival.argmax(axis=1)
     on_border = edge_masks().any(axis=0)
-    return pd.DataFrame({
-        "peaks": (arrival >= PEAK_LEVEL).sum(axis=1),
-        "goal": goals,
-        "goal_on_edge": on_border[goals],
-        "peak": peak,
-        "sharpness": peak - (arrival.sum(axis=1) - peak) / (arrival.shape[1] - 1),
-        "margin": peak - ordered[:, -2],
-    })
+    return pd.DataFrame(
+        {
+            "peaks": (arrival >= PEAK_LEVEL).sum(axis=1),
+            "goal": goals,
+            "goal_on_edge": on_border[goals],
+            "peak": peak,
+            "sharpness": peak - (arrival.sum(axis=1) - peak) / (arrival.shape[1] - 1),
+            "margin": peak - ordered[:, -2],
+        }
+    )
 
 
 def reward_summary(rewards):
@@ -269,7 +275,7 @@ def policy_examples(policies):
 
 BASELINES = ("resample", "independent")
 REFERENCE = "training data"
-WORDS = ("better", "worse", "tie")   # a GAN against one baseline on one metric, given which way is better
+WORDS = ("better", "worse", "tie")  # a GAN against one baseline on one metric, given which way is better
 
 
 def against(row, better, gan, baseline, reference=REFERENCE):
@@ -277,8 +283,10 @@ def against(row, better, gan, baseline, reference=REFERENCE):
     ``better``: "higher", "lower", "closer" (to the ``reference`` column); "" without a direction or a GAN value."""
     if not better or pd.isna(row[gan]):
         return ""
-    score = {k: -abs(row[k] - row[reference]) if better == "closer" else (1.0 if better == "higher" else -1.0) * row[k]
-             for k in (gan, baseline)}
+    score = {
+        k: -abs(row[k] - row[reference]) if better == "closer" else (1.0 if better == "higher" else -1.0) * row[k]
+        for k in (gan, baseline)
+    }
     lead = score[gan] - score[baseline]
     return WORDS[0] if lead > 1e-12 else WORDS[1] if lead < -1e-12 else WORDS[2]
 
@@ -303,11 +311,24 @@ def seed_comparison(x, y):
     from scipy import stats as sst
 
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    perm = sst.permutation_test((x, y), lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
-                                permutation_type="independent", n_resamples=np.inf)
+    perm = sst.permutation_test(
+        (x, y),
+        lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
+        permutation_type="independent",
+        n_resamples=np.inf,
+    )
     ci = sst.ttest_ind(x, y, equal_var=False).confidence_interval()
-    return {"x runs": len(x), "y runs": len(y), "x mean": x.mean(), "y mean": y.mean(), "estimate": float(perm.statistic),
-            "low": float(ci.low), "high": float(ci.high), "p": float(perm.pvalue), "verdict": verdict(ci.low, ci.high, perm.pvalue)}
+    return {
+        "x runs": len(x),
+        "y runs": len(y),
+        "x mean": x.mean(),
+        "y mean": y.mean(),
+        "estimate": float(perm.statistic),
+        "low": float(ci.low),
+        "high": float(ci.high),
+        "p": float(perm.pvalue),
+        "verdict": verdict(ci.low, ci.high, perm.pvalue),
+    }
 
 
 COLLAPSE_GOALS, COLLAPSE_ACCURACY = 0.5, 0.9

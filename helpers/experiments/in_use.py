@@ -16,6 +16,7 @@ Conventions, stated once:
   stratified by map, and interval-only descriptions (the ratio of restricted means, the shares of
   maps each arm is faster on, the solved-rate difference). Holm corrects within each named family.
 """
+
 import numpy as np
 import pandas as pd
 
@@ -28,23 +29,34 @@ from helpers.seeds import stream
 # the cgan, cvae and supervised files are notebook 06's choice, read from models/conditional/in_use_<size>.csv
 # (helpers.experiments.conditional.protocol.in_use_keys: the best trunk of each family on 06's validation maps,
 # and the same-build baseline of the chosen cVAE as the supervised net)
-MODEL_FILES = {"gan": ("models/policy_generator.keras", "notebooks/03_policy_gan.ipynb"),
-               "cgan": ("models/conditional/{cgan}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
-               "cvae": ("models/conditional/{cvae}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
-               "supervised": ("models/conditional/{supervised}_{size}.keras",
-                              "notebooks/06_conditional_generators.ipynb")}
+MODEL_FILES = {
+    "gan": ("models/policy_generator.keras", "notebooks/03_policy_gan.ipynb"),
+    "cgan": ("models/conditional/{cgan}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+    "cvae": ("models/conditional/{cvae}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+    "supervised": ("models/conditional/{supervised}_{size}.keras", "notebooks/06_conditional_generators.ipynb"),
+}
 IN_USE_FILE = "models/conditional/in_use_{size}.csv"
 GENERATORS = ("gan", "cgan", "cvae")
-SPACE_LABELS = {"gan": "unconditional GAN z (notebook 03)", "cgan": "conditional GAN z (notebook 06)",
-                "cvae": "conditional VAE z (notebook 06)", "raw": "raw policy (64 x 4 logits)"}
-STANDARD = "standard"       # the arm without a warm start (and without the regulariser)
-WARM_LABELS = {STANDARD: "A2C (standard)", "cgan": "WS from the conditional GAN", "cvae": "WS from the conditional VAE",
-               "latent": "WS from latent search (cVAE z), search charged", "supervised": "WS from the supervised net",
-               "nearest": "WS from the nearest training task", "real": "WS from a real policy of the goal edge",
-               "random": "WS from a random policy"}
+SPACE_LABELS = {
+    "gan": "unconditional GAN z (notebook 03)",
+    "cgan": "conditional GAN z (notebook 06)",
+    "cvae": "conditional VAE z (notebook 06)",
+    "raw": "raw policy (64 x 4 logits)",
+}
+STANDARD = "standard"  # the arm without a warm start (and without the regulariser)
+WARM_LABELS = {
+    STANDARD: "A2C (standard)",
+    "cgan": "WS from the conditional GAN",
+    "cvae": "WS from the conditional VAE",
+    "latent": "WS from latent search (cVAE z), search charged",
+    "supervised": "WS from the supervised net",
+    "nearest": "WS from the nearest training task",
+    "real": "WS from a real policy of the goal edge",
+    "random": "WS from a random policy",
+}
 GENERATOR_ARMS = ("cgan", "cvae", "latent")
-WRONG_MAP = "wrong-map D"   # the control: the conditional D given another target map's planes
-                            # (helpers.experiments.regulariser.donor_maps)
+WRONG_MAP = "wrong-map D"  # the control: the conditional D given another target map's planes
+# (helpers.experiments.regulariser.donor_maps)
 
 
 def method_name(optimiser, space):
@@ -61,7 +73,9 @@ def load_models(input_dir, size):
     for name, (file, producer) in MODEL_FILES.items():
         path = f"{input_dir}/{file.format(size=size, **keys)}"
         if not repo_path(path).exists():
-            raise FileNotFoundError(f"missing artifact {path}: it is made by {producer} (run it with data_dir = {input_dir!r})")
+            raise FileNotFoundError(
+                f"missing artifact {path}: it is made by {producer} (run it with data_dir = {input_dir!r})"
+            )
         out[name] = load_generator(require(path))
     return out
 
@@ -84,25 +98,35 @@ def search_spaces(models, maps):
 
 
 # ----------------------------------------------------------------------------- map-level statistics
-RESTRICTED_MEAN, SOLVED = "restricted mean episodes", "solved rate"   # the per-map outcomes (per_map)
-HAZARD = "solving hazard"          # the log-rank record's outcome: its z > 0 when the arm solves sooner
+RESTRICTED_MEAN, SOLVED = "restricted mean episodes", "solved rate"  # the per-map outcomes (per_map)
+HAZARD = "solving hazard"  # the log-rank record's outcome: its z > 0 when the arm solves sooner
 RATIO = "restricted mean ratio, baseline / arm"
-FEWER = "share of maps with fewer episodes"   # arm mean: the arm's share of the maps, baseline mean: the baseline's
+FEWER = "share of maps with fewer episodes"  # arm mean: the arm's share of the maps, baseline mean: the baseline's
 INTERVAL = cmp.TESTS["none"][1]
-DETECTED = ("higher", "lower")     # the verdicts of a test that detects a difference
+DETECTED = ("higher", "lower")  # the verdicts of a test that detects a difference
 TABLES = {  # the saved tables 07_tables.md shows, primary first -> (title, the outcomes shown of a table of records)
-    "regulariser_confirmation": ("Primary: the regulariser's confirmation on fresh maps, against standard A2C",
-                                 (RESTRICTED_MEAN, SOLVED, RATIO, HAZARD)),
-    "regulariser_tests": ("The regulariser on the target maps (lambda chosen on disjoint maps), against standard A2C",
-                          (RESTRICTED_MEAN, SOLVED, RATIO)),
-    "regulariser_map_tests": ("Map information: the conditional D given its own map, against given another map's planes",
-                              (RESTRICTED_MEAN, SOLVED)),
+    "regulariser_confirmation": (
+        "Primary: the regulariser's confirmation on fresh maps, against standard A2C",
+        (RESTRICTED_MEAN, SOLVED, RATIO, HAZARD),
+    ),
+    "regulariser_tests": (
+        "The regulariser on the target maps (lambda chosen on disjoint maps), against standard A2C",
+        (RESTRICTED_MEAN, SOLVED, RATIO),
+    ),
+    "regulariser_map_tests": (
+        "Map information: the conditional D given its own map, against given another map's planes",
+        (RESTRICTED_MEAN, SOLVED),
+    ),
     "regulariser_sweep": ("The lambda sweep on the choice maps (map-bootstrap 95% intervals)", ()),
-    "search_summary": ("Search for a solving policy (episodes to the first solving policy, censored at the budget)", ()),
+    "search_summary": (
+        "Search for a solving policy (episodes to the first solving policy, censored at the budget)",
+        (),
+    ),
     "search_comparisons": ("Search comparisons", (RESTRICTED_MEAN, RATIO)),
     "warm_summary": ("Warm starts in the A2C protocol (search episodes charged)", ()),
     "warm_tests": ("Warm-start tests, against standard A2C and against the supervised warm start", (RESTRICTED_MEAN,)),
-    "goals": ("The declared goals of the generator warm starts", ())}
+    "goals": ("The declared goals of the generator warm starts", ()),
+}
 RECORD_TABLES = [name for name, (_, shown) in TABLES.items() if shown]
 
 
@@ -111,27 +135,40 @@ def summary(runs, cap, n_boot, seed, group="method"):
     95% intervals), median episodes. ``runs`` has columns map, episodes, solved."""
     rows = {}
     for name, g in runs.groupby(group, sort=False):
-        rate = stats.bootstrap(g.solved.to_numpy(float), np.mean, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)
+        rate = stats.bootstrap(
+            g.solved.to_numpy(float), np.mean, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed
+        )
         rmst = stats.restricted_mean(g.episodes, g.solved, cap)
-        rm = stats.bootstrap(g.episodes.to_numpy(float), np.mean, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)
-        rows[name] = {"runs": len(g), "maps": g["map"].nunique(), "solved rate": rate.estimate,
-                      "solved 95% CI": f"{rate.low:.2f}-{rate.high:.2f}", "restricted mean episodes": rmst,
-                      "restricted mean 95% CI": f"{rm.low:.0f}-{rm.high:.0f}", "median episodes": g.episodes.median()}
+        rm = stats.bootstrap(
+            g.episodes.to_numpy(float), np.mean, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed
+        )
+        rows[name] = {
+            "runs": len(g),
+            "maps": g["map"].nunique(),
+            "solved rate": rate.estimate,
+            "solved 95% CI": f"{rate.low:.2f}-{rate.high:.2f}",
+            "restricted mean episodes": rmst,
+            "restricted mean 95% CI": f"{rm.low:.0f}-{rm.high:.0f}",
+            "median episodes": g.episodes.median(),
+        }
     return pd.DataFrame(rows).T
 
 
 def per_map(runs, by="arm"):
     """One row per (map, value of ``by``) of ``runs`` (columns map, episodes, solved): its runs, its
     restricted mean episodes (the mean of its runs' censored episodes) and its solved rate."""
-    return runs.groupby(["map", by], sort=False).agg(runs=("episodes", "size"), **{
-        RESTRICTED_MEAN: ("episodes", "mean"), SOLVED: ("solved", "mean")}).reset_index()
+    return (
+        runs.groupby(["map", by], sort=False)
+        .agg(runs=("episodes", "size"), **{RESTRICTED_MEAN: ("episodes", "mean"), SOLVED: ("solved", "mean")})
+        .reset_index()
+    )
 
 
 def ratio_of_means(slow, fast, n_boot, seed):
     """Estimate of mean(slow) / mean(fast) over maps (paired per-map values), with a map-bootstrap
     interval: :func:`helpers.stats.bootstrap` resamples maps with both their values."""
     slow, fast = np.asarray(slow, float), np.asarray(fast, float)
-    values = np.column_stack([slow, fast]).reshape(-1)           # per map: (slow, fast)
+    values = np.column_stack([slow, fast]).reshape(-1)  # per map: (slow, fast)
     clusters = np.repeat(np.arange(len(slow)), 2)
 
     def ratio(x, axis=-1):
@@ -160,11 +197,26 @@ def records(runs, arm, baseline, *, family, endpoint, n_boot, seed, by="arm", so
     fewer = float((d < 0).mean()), float((d > 0).mean())
 
     def described(outcome, estimate, low=np.nan, high=np.nan, **fields):
-        return {**test, "family": "", "endpoint": side, "outcome": outcome, "estimate": estimate, "low": low,
-                "high": high, "test": INTERVAL, "p": np.nan, "p floor": np.nan, **fields}
+        return {
+            **test,
+            "family": "",
+            "endpoint": side,
+            "outcome": outcome,
+            "estimate": estimate,
+            "low": low,
+            "high": high,
+            "test": INTERVAL,
+            "p": np.nan,
+            "p floor": np.nan,
+            **fields,
+        }
 
-    out = [test, described(HAZARD, lr.statistic, family=f"{family} (log-rank)", test=cmp.LOGRANK, p=lr.pvalue),
-           described(RATIO, *ratio), described(FEWER, fewer[0] - fewer[1], **{"arm mean": fewer[0], "baseline mean": fewer[1]})]
+    out = [
+        test,
+        described(HAZARD, lr.statistic, family=f"{family} (log-rank)", test=cmp.LOGRANK, p=lr.pvalue),
+        described(RATIO, *ratio),
+        described(FEWER, fewer[0] - fewer[1], **{"arm mean": fewer[0], "baseline mean": fewer[1]}),
+    ]
     if solved:
         out.append(cmp.compare(per, arm, baseline, SOLVED, family="", endpoint=side, test="none", **options))
     return out
@@ -196,46 +248,103 @@ def tables_markdown(saved):
     from helpers.markdown import frame_markdown, record_markdown
 
     frames = {name: load_csv(saved(name)) for name in TABLES if saved(name).exists()}
-    return [(TABLES[name][0], record_markdown(f, TABLES[name][1]) if TABLES[name][1] else
-             frame_markdown(f.set_index(f.columns[0]), ".4g")) for name, f in frames.items()]
+    return [
+        (
+            TABLES[name][0],
+            record_markdown(f, TABLES[name][1])
+            if TABLES[name][1]
+            else frame_markdown(f.set_index(f.columns[0]), ".4g"),
+        )
+        for name, f in frames.items()
+    ]
 
 
 def comparisons(runs, pairs, n_boot, seed, label="method", family="search", endpoint="secondary"):
     """:func:`records` of each (a, b) of ``pairs`` (values of ``runs[label]``), Holm within ``family``:
     ``pairs`` is the family."""
-    return judged([r for a, b in pairs for r in records(runs, a, b, family=family, endpoint=endpoint, n_boot=n_boot,
-                                                         seed=seed, by=label)])
+    return judged(
+        [
+            r
+            for a, b in pairs
+            for r in records(runs, a, b, family=family, endpoint=endpoint, n_boot=n_boot, seed=seed, by=label)
+        ]
+    )
 
 
 def warm_tests(outcome, arms, against, n_boot, seed, endpoint="secondary"):
     """One Holm family, "warm starts against <against>": every arm of ``arms`` but ``against`` against it
     (:func:`records` on column ``arm``) under every setting of ``outcome`` ({setting: runs with the charged
     outcome, :func:`as_outcome`}); the column ``setting`` first."""
-    return judged([r for s, runs in outcome.items() for arm in arms if arm != against
-                   for r in records(runs, arm, against, family=f"warm starts against {against}", endpoint=endpoint,
-                                    n_boot=n_boot, seed=seed, setting=s)])
+    return judged(
+        [
+            r
+            for s, runs in outcome.items()
+            for arm in arms
+            if arm != against
+            for r in records(
+                runs,
+                arm,
+                against,
+                family=f"warm starts against {against}",
+                endpoint=endpoint,
+                n_boot=n_boot,
+                seed=seed,
+                setting=s,
+            )
+        ]
+    )
 
 
-def regulariser_tests(evaluation, standard, n_boot, seed, family="regulariser", endpoint="exploratory",
-                      baseline=STANDARD):
+def regulariser_tests(
+    evaluation, standard, n_boot, seed, family="regulariser", endpoint="exploratory", baseline=STANDARD
+):
     """One Holm family: each (setting, discriminator) of ``evaluation`` (its runs at the chosen lambda)
     against the ``standard`` runs of the same setting (arm ``baseline``), on the maps both ran, with the
     per-map solved-rate difference (:func:`records`); the columns setting and lambda first."""
-    return judged([r for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)
-                   for r in records(pd.concat([g.assign(arm=d), standard[standard.setting == s].assign(arm=baseline)]),
-                                    d, baseline, family=family, endpoint=endpoint, n_boot=n_boot, seed=seed, solved=True,
-                                    setting=s, **{"lambda": g["lambda"].iloc[0]})])
+    return judged(
+        [
+            r
+            for (s, d), g in evaluation.groupby(["setting", "discriminator"], sort=False)
+            for r in records(
+                pd.concat([g.assign(arm=d), standard[standard.setting == s].assign(arm=baseline)]),
+                d,
+                baseline,
+                family=family,
+                endpoint=endpoint,
+                n_boot=n_boot,
+                seed=seed,
+                solved=True,
+                setting=s,
+                **{"lambda": g["lambda"].iloc[0]},
+            )
+        ]
+    )
 
 
 def map_information_tests(evaluation, n_boot, seed, own="conditional D", other=WRONG_MAP, endpoint="exploratory"):
     """One Holm family, "map information": under each setting, the conditional D given the run's own map
     (``own``) against the same D given another map's planes (``other``), same lambda, maps and run seeds,
     with the per-map solved-rate difference (:func:`records`); the column setting first."""
-    recs = [r for s, g in evaluation.groupby("setting", sort=False) if {own, other} <= set(g.discriminator)
-            for r in records(g.assign(arm=g.discriminator), own, other, family="map information", endpoint=endpoint,
-                             n_boot=n_boot, seed=seed, solved=True, setting=s)]
+    recs = [
+        r
+        for s, g in evaluation.groupby("setting", sort=False)
+        if {own, other} <= set(g.discriminator)
+        for r in records(
+            g.assign(arm=g.discriminator),
+            own,
+            other,
+            family="map information",
+            endpoint=endpoint,
+            n_boot=n_boot,
+            seed=seed,
+            solved=True,
+            setting=s,
+        )
+    ]
     if not recs:
-        raise ValueError(f"no setting has runs of both {own!r} and {other!r}: run the wrong-map control beside the conditional D")
+        raise ValueError(
+            f"no setting has runs of both {own!r} and {other!r}: run the wrong-map control beside the conditional D"
+        )
     return judged(recs)
 
 
@@ -257,8 +366,12 @@ def warm_policies(models, maps, goal_edges, train, reference, runs_per_arm, seed
     one = lambda p: np.repeat(np.asarray(p, np.int64)[:, :1], runs_per_arm, axis=1)  # noqa: E731
     return {
         STANDARD: None,
-        "cgan": C.sample_policies(models["cgan"], tasks, runs_per_arm, stream(seed, "cGAN warm policies")).astype(np.int64),
-        "cvae": C.sample_policies(models["cvae"], tasks, runs_per_arm, stream(seed, "cVAE warm policies")).astype(np.int64),
+        "cgan": C.sample_policies(models["cgan"], tasks, runs_per_arm, stream(seed, "cGAN warm policies")).astype(
+            np.int64
+        ),
+        "cvae": C.sample_policies(models["cvae"], tasks, runs_per_arm, stream(seed, "cVAE warm policies")).astype(
+            np.int64
+        ),
         "supervised": one(C.sample_policies(models["supervised"], tasks, 1, stream(seed, "supervised warm policy"))),
         "nearest": one(nearest_neighbour_policies(maps, train["maps"], train["policy"], 1)),
         "real": ax.real_policies(goal_edges, reference["policy"], reference["goal_edge"], runs_per_arm, seed),
@@ -273,8 +386,11 @@ def latent_warm_policies(space, tables, runs_per_arm, settings):
 
     res = cma_search(space, tables, np.arange(tables.n_tasks), np.arange(runs_per_arm), settings)
     shape = (tables.n_tasks, runs_per_arm)
-    return (res.best_policy.reshape(shape + (N_STATES,)), res.table.episodes.to_numpy().reshape(shape),
-            res.table.solved.to_numpy().reshape(shape))
+    return (
+        res.best_policy.reshape(shape + (N_STATES,)),
+        res.table.episodes.to_numpy().reshape(shape),
+        res.table.solved.to_numpy().reshape(shape),
+    )
 
 
 def charge(frame, search_episodes, search_solved, arm, n_episodes):
@@ -308,19 +424,41 @@ def goal_table(runs, vs_standard, vs_supervised, settings_names, solve_goal, spe
         fold = {s: record(vs_standard, RATIO, setting=s, arm=arm).estimate for s in settings_names}
         beat = {s: record(vs_supervised, RATIO, setting=s, arm=arm).estimate for s in settings_names}
         label = WARM_LABELS[arm]
-        out.append(dict(arm=label, goal=f"solved within the cap >= {solve_goal:.0%} of runs, every setting",
-                         measured="; ".join(f"{s} {rate[s]:.1%}" for s in settings_names),
-                         verdict=cmp.in_every(cmp.met(rate[s] >= solve_goal) for s in settings_names)))
-        out.append(dict(arm=label, goal=f"restricted mean <= 1/{speed_goal:g} of standard A2C's, every setting",
-                         measured="; ".join(f"{s} {1 / fold[s]:.2f} of standard" for s in settings_names),
-                         verdict=cmp.in_every(cmp.met(fold[s] >= speed_goal) for s in settings_names)))
-        out.append(dict(arm=label, goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
-                         measured="; ".join(f"{s} p = {std[s]['Holm p']:.2g}" for s in settings_names),
-                         verdict=cmp.in_every(cmp.met(std[s]["Holm p"] < p_goal and fold[s] > 1) for s in settings_names)))
-        out.append(dict(arm=label, goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
-                         measured="; ".join(f"{s} {sup[s]['arm mean']:.0f} vs {sup[s]['baseline mean']:.0f}, "
-                                            f"p = {sup[s]['Holm p']:.2g}" for s in settings_names),
-                         verdict=cmp.in_every(cmp.met(beat[s] > 1 and sup[s]["Holm p"] < beat_p) for s in settings_names)))
+        out.append(
+            dict(
+                arm=label,
+                goal=f"solved within the cap >= {solve_goal:.0%} of runs, every setting",
+                measured="; ".join(f"{s} {rate[s]:.1%}" for s in settings_names),
+                verdict=cmp.in_every(cmp.met(rate[s] >= solve_goal) for s in settings_names),
+            )
+        )
+        out.append(
+            dict(
+                arm=label,
+                goal=f"restricted mean <= 1/{speed_goal:g} of standard A2C's, every setting",
+                measured="; ".join(f"{s} {1 / fold[s]:.2f} of standard" for s in settings_names),
+                verdict=cmp.in_every(cmp.met(fold[s] >= speed_goal) for s in settings_names),
+            )
+        )
+        out.append(
+            dict(
+                arm=label,
+                goal=f"Holm map-level p < {p_goal:g} against standard, every setting",
+                measured="; ".join(f"{s} p = {std[s]['Holm p']:.2g}" for s in settings_names),
+                verdict=cmp.in_every(cmp.met(std[s]["Holm p"] < p_goal and fold[s] > 1) for s in settings_names),
+            )
+        )
+        out.append(
+            dict(
+                arm=label,
+                goal=f"beats the supervised warm start (lower restricted mean, Holm p < {beat_p:g}), every setting",
+                measured="; ".join(
+                    f"{s} {sup[s]['arm mean']:.0f} vs {sup[s]['baseline mean']:.0f}, p = {sup[s]['Holm p']:.2g}"
+                    for s in settings_names
+                ),
+                verdict=cmp.in_every(cmp.met(beat[s] > 1 and sup[s]["Holm p"] < beat_p) for s in settings_names),
+            )
+        )
     return pd.DataFrame(out)
 
 
@@ -330,7 +468,9 @@ def uptake(runs, warm_start, by=("setting", "arm")):
     how many end with one action everywhere, how many diverge."""
     sub = runs[runs.warm_policy_solves]
     return sub.groupby(list(by), sort=False).agg(
-        runs=("solved", "size"), solved_during_warm_start=("episodes", lambda e: float(np.mean(
-            (e <= warm_start) & sub.loc[e.index, "solved"]))), solved_within_cap=("solved", "mean"),
+        runs=("solved", "size"),
+        solved_during_warm_start=("episodes", lambda e: float(np.mean((e <= warm_start) & sub.loc[e.index, "solved"]))),
+        solved_within_cap=("solved", "mean"),
         one_action_everywhere=("distinct_actions", lambda d: float((d == 1).mean())),
-        diverged=("diverged", "mean"))
+        diverged=("diverged", "mean"),
+    )

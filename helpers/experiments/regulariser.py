@@ -4,6 +4,7 @@ conditional D of notebook 06, and the wrong-map control (the conditional D given
 planes, :func:`donor_maps`). It holds the readiness check, the discriminators as learner inputs, the
 regularised runs and the choice of lambda on the sweep maps; their map-level tests are
 :func:`helpers.experiments.in_use.regulariser_tests` and :func:`~helpers.experiments.in_use.map_information_tests`."""
+
 import numpy as np
 import pandas as pd
 
@@ -12,9 +13,13 @@ from helpers.artifacts import require
 from helpers.experiments.in_use import WRONG_MAP
 from helpers.paths import repo_path
 
-DISCRIMINATOR_FILES = {"unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
-                       "conditional D": ("models/conditional/cgan_det_{size}_discriminator.keras",
-                                         "notebooks/06_conditional_generators.ipynb")}
+DISCRIMINATOR_FILES = {
+    "unconditional D": ("models/policy_discriminator.keras", "notebooks/03_policy_gan.ipynb"),
+    "conditional D": (
+        "models/conditional/cgan_det_{size}_discriminator.keras",
+        "notebooks/06_conditional_generators.ipynb",
+    ),
+}
 
 
 def regulariser_ready(input_dir, size):
@@ -40,8 +45,10 @@ def donor_maps(maps):
     donors = (np.arange(len(maps)) + 1) % len(maps)
     same = np.flatnonzero((maps.reshape(len(maps), -1) == maps[donors].reshape(len(maps), -1)).all(axis=1))
     if len(same):
-        raise ValueError(f"target maps {same.tolist()} are identical to their donor map (i + 1) mod n: "
-                         f"the wrong-map control would see its own map; change seed or n_maps")
+        raise ValueError(
+            f"target maps {same.tolist()} are identical to their donor map (i + 1) mod n: "
+            f"the wrong-map control would see its own map; change seed or n_maps"
+        )
     return donors
 
 
@@ -64,8 +71,9 @@ def load_discriminators(input_dir, size, maps, donors=None):
     from helpers.generators.gans import load_generator
 
     files = {k: f"{input_dir}/{p.format(size=size)}" for k, (p, _) in DISCRIMINATOR_FILES.items()}
-    return discriminator_inputs(load_generator(require(files["unconditional D"])),
-                                load_generator(require(files["conditional D"])), maps, donors)
+    return discriminator_inputs(
+        load_generator(require(files["unconditional D"])), load_generator(require(files["conditional D"])), maps, donors
+    )
 
 
 def regularised_runs(maps, seeds, settings, discriminator, lam, setting_name, disc_name, workers=1):
@@ -79,10 +87,25 @@ def regularised_runs(maps, seeds, settings, discriminator, lam, setting_name, di
     n_maps, reps = seeds.shape
     map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
     w, sizes, biases = discriminator
-    res = train_a2c(tables_from_maps(maps[map_idx]), seeds[map_idx, rep_idx], replace(settings, disc_lambda=float(lam)),
-                    discriminator=(w, sizes, biases[map_idx] if len(biases) == n_maps else biases), workers=workers)
-    return pd.DataFrame({"setting": setting_name, "discriminator": disc_name, "lambda": lam, "map": map_idx,
-                         "rep": rep_idx, "episodes": res.episodes, "solved": res.solved, "diverged": res.diverged})
+    res = train_a2c(
+        tables_from_maps(maps[map_idx]),
+        seeds[map_idx, rep_idx],
+        replace(settings, disc_lambda=float(lam)),
+        discriminator=(w, sizes, biases[map_idx] if len(biases) == n_maps else biases),
+        workers=workers,
+    )
+    return pd.DataFrame(
+        {
+            "setting": setting_name,
+            "discriminator": disc_name,
+            "lambda": lam,
+            "map": map_idx,
+            "rep": rep_idx,
+            "episodes": res.episodes,
+            "solved": res.solved,
+            "diverged": res.diverged,
+        }
+    )
 
 
 def chosen_lambdas(sweep, cap, n_boot, seed):
@@ -91,18 +114,34 @@ def chosen_lambdas(sweep, cap, n_boot, seed):
     discriminator, lambda) with map-bootstrap 95% intervals of the solved rate and the restricted
     mean; and its per-map table (runs, solved rate, restricted mean of each map)."""
     keys = ["setting", "discriminator", "lambda"]
-    per_map = sweep.groupby(keys + ["map"]).agg(runs=("solved", "size"), **{
-        "solved rate": ("solved", "mean"), "restricted mean episodes": ("episodes", "mean")}).reset_index()
+    per_map = (
+        sweep.groupby(keys + ["map"])
+        .agg(
+            runs=("solved", "size"),
+            **{"solved rate": ("solved", "mean"), "restricted mean episodes": ("episodes", "mean")},
+        )
+        .reset_index()
+    )
     rows = {}
     for key, g in sweep.groupby(keys):
         clusters = g["map"].to_numpy()
         rate = stats.bootstrap(g.solved.to_numpy(float), np.mean, clusters=clusters, n_boot=n_boot, seed=seed)
         rm = stats.bootstrap(g.episodes.to_numpy(float), np.mean, clusters=clusters, n_boot=n_boot, seed=seed)
-        rows[key] = {"runs": len(g), "maps": g["map"].nunique(), "solved rate": g.solved.mean(),
-                     "solved low": rate.low, "solved high": rate.high,
-                     "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap),
-                     "restricted mean low": rm.low, "restricted mean high": rm.high}
+        rows[key] = {
+            "runs": len(g),
+            "maps": g["map"].nunique(),
+            "solved rate": g.solved.mean(),
+            "solved low": rate.low,
+            "solved high": rate.high,
+            "restricted mean episodes": stats.restricted_mean(g.episodes, g.solved, cap),
+            "restricted mean low": rm.low,
+            "restricted mean high": rm.high,
+        }
     table = pd.DataFrame(rows).T.rename_axis(keys).astype(float)
-    best = table.reset_index().sort_values(["restricted mean episodes", "lambda"]).groupby(
-        ["setting", "discriminator"]).first()["lambda"]
+    best = (
+        table.reset_index()
+        .sort_values(["restricted mean episodes", "lambda"])
+        .groupby(["setting", "discriminator"])
+        .first()["lambda"]
+    )
     return best, table, per_map

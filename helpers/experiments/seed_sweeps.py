@@ -17,6 +17,7 @@ over seeds, the reward effect uses the crossed GAN-seeds x maps bootstrap of
 difference the maps of all protocol seeds (each draws its own). Each comparison is one record of
 :mod:`helpers.comparison`, Holm within each family.
 """
+
 import warnings
 from contextlib import contextmanager
 
@@ -26,21 +27,31 @@ from scipy.stats import DegenerateDataWarning
 
 from helpers import comparison as cmp, stats
 
-REWARD_COLUMNS = ("repeat", "map_seed", "won_fraction_scratch", "won_fraction_prior", "d_won_fraction",
-                  "interactions_per_win_scratch", "interactions_per_win_prior", "d_interactions_per_win")
+REWARD_COLUMNS = (
+    "repeat",
+    "map_seed",
+    "won_fraction_scratch",
+    "won_fraction_prior",
+    "d_won_fraction",
+    "interactions_per_win_scratch",
+    "interactions_per_win_prior",
+    "d_interactions_per_win",
+)
 REWARD_KEYS = ("variant", "gan_seed", "experiment_seed")
 A2C_RUN_COLUMNS = ("map", "map_seed", "arm", "rep", "solved", "episodes", "diverged", "stopped_at", "env_steps")
 
 
 # ----------------------------------------------------------------------------- the units (run on workers)
 
+
 def reward_unit(variant, gan_seed, experiment_seed, input_dir, n_repeats, settings, avoid_seeds=()):
     """Notebook 04's protocol with notebook 02's generator of ``variant`` trained at ``gan_seed``, at
     ``experiment_seed``: one row per repeat (map), with the prior - scratch differences."""
     from helpers.experiments.reward.seeds import effect_for, generator_file
 
-    runs = effect_for(f"{input_dir}/{generator_file(variant, gan_seed)}", experiment_seed, n_repeats, settings,
-                      avoid_seeds)
+    runs = effect_for(
+        f"{input_dir}/{generator_file(variant, gan_seed)}", experiment_seed, n_repeats, settings, avoid_seeds
+    )
     return runs[list(REWARD_COLUMNS)]
 
 
@@ -51,9 +62,12 @@ def protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed):
     from helpers.experiments.a2c import protocol as ax
 
     maps, goal_edges, map_seeds = target_maps(n_maps, seed, avoid_seeds=tasks["seed"])
-    warm = {"gan": ax.gan_policies(generator, n_maps, runs_per_arm, seed), "standard": None,
-            "real": ax.real_policies(goal_edges, tasks["policy"], tasks["goal_edge"], runs_per_arm, seed),
-            "random": ax.random_policies(n_maps, runs_per_arm, seed)}
+    warm = {
+        "gan": ax.gan_policies(generator, n_maps, runs_per_arm, seed),
+        "standard": None,
+        "real": ax.real_policies(goal_edges, tasks["policy"], tasks["goal_edge"], runs_per_arm, seed),
+        "random": ax.random_policies(n_maps, runs_per_arm, seed),
+    }
     return maps, goal_edges, map_seeds, ax.run_seeds(n_maps, runs_per_arm, seed), warm
 
 
@@ -68,8 +82,9 @@ def a2c_unit(setting, seed, input_dir, n_maps, runs_per_arm, base):
     tasks = load_npz(f"{input_dir}/tasks.npz", keys=("seed", "policy", "goal_edge"))
     generator = load_generator(require(f"{input_dir}/models/policy_generator.keras"))
     maps, goal_edges, map_seeds, seeds, warm = protocol_inputs(tasks, generator, n_maps, runs_per_arm, seed)
-    runs, _ = ax.run_protocol(maps, goal_edges, map_seeds, warm, seeds, ax.named_settings([setting], **base)[setting],
-                              setting)
+    runs, _ = ax.run_protocol(
+        maps, goal_edges, map_seeds, warm, seeds, ax.named_settings([setting], **base)[setting], setting
+    )
     return runs[list(A2C_RUN_COLUMNS)]
 
 
@@ -78,12 +93,21 @@ def a2c_per_map(runs):
     per setting, protocol seed, map and arm, in the order they come: runs, solved rate, mean
     episodes, diverged runs and environment steps."""
     keys = ["setting", "seed", "map", "map_seed", "arm"]
-    return runs.groupby(keys, sort=False).agg(
-        runs=("solved", "size"), solved=("solved", "mean"), episodes=("episodes", "mean"),
-        diverged=("diverged", "sum"), env_steps=("env_steps", "sum")).reset_index()
+    return (
+        runs.groupby(keys, sort=False)
+        .agg(
+            runs=("solved", "size"),
+            solved=("solved", "mean"),
+            episodes=("episodes", "mean"),
+            diverged=("diverged", "sum"),
+            env_steps=("env_steps", "sum"),
+        )
+        .reset_index()
+    )
 
 
 # ----------------------------------------------------------------------------- reward sweep: views
+
 
 @contextmanager
 def _degenerate_ok():
@@ -109,12 +133,18 @@ def reward_pooled(table, n_boot=9999, seed=0):
     of them (``experiment_seed`` "all"): :func:`helpers.experiments.reward.seeds.pooled_effects`."""
     from helpers.experiments.reward.seeds import pooled_effects
 
-    out = pd.concat([pooled_effects(part, n_boot, seed).assign(experiment_seed=k)
-                     for k, part in [*table.groupby("experiment_seed", sort=True), ("all", table)]], ignore_index=True)
+    out = pd.concat(
+        [
+            pooled_effects(part, n_boot, seed).assign(experiment_seed=k)
+            for k, part in [*table.groupby("experiment_seed", sort=True), ("all", table)]
+        ],
+        ignore_index=True,
+    )
     return out[["variant", "experiment_seed"] + [c for c in out.columns if c not in ("variant", "experiment_seed")]]
 
 
 # ----------------------------------------------------------------------------- A2C sweep: views
+
 
 def per_map(table, arm):
     """Per (setting, seed, map): ``arm``'s solved rate, as a Series."""
@@ -128,9 +158,19 @@ def a2c_rates(table, n_boot=9999, seed=0):
     rows = []
     for (setting, k, arm), part in table.groupby(["setting", "seed", "arm"], sort=False):
         est = stats.bootstrap(part["solved"], np.mean, n_boot=n_boot, seed=seed)
-        rows.append({"setting": setting, "seed": k, "arm": arm, "maps": len(part), "runs": int(part["runs"].sum()),
-                     "solved rate": est.estimate, "low": est.low, "high": est.high,
-                     "diverged runs": int(part["diverged"].sum())})
+        rows.append(
+            {
+                "setting": setting,
+                "seed": k,
+                "arm": arm,
+                "maps": len(part),
+                "runs": int(part["runs"].sum()),
+                "solved rate": est.estimate,
+                "low": est.low,
+                "high": est.high,
+                "diverged runs": int(part["diverged"].sum()),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -144,19 +184,36 @@ def a2c_effects(table, against="standard", n_boot=9999, seed=0):
     for family, pooled in (("per protocol seed", False), ("pooled over seeds", True)):
         for setting in table.setting.unique():
             part = table[table.setting == setting]
-            for k in (["all"] if pooled else sorted(part.seed.unique())):
+            for k in ["all"] if pooled else sorted(part.seed.unique()):
                 for arm in arms:
                     x, y = per_map(table, arm).loc[setting], base.loc[setting]
                     x, y = (x, y) if pooled else (x.loc[k], y.loc[k])
                     d, sub = stats.differences(x, y), part if pooled else part[part.seed == k]
                     runs = int(sub[sub.arm.isin([arm, against])].runs.min())
-                    rows.append({"setting": setting, "seed": k, **cmp.paired(
-                        x, y, outcome="solved rate", arm=arm, baseline=against, family=family, n_boot=n_boot,
-                        seed=seed, runs_per_map=runs), "arm higher": int((d > 0).sum()), "baseline higher": int((d < 0).sum())})
+                    rows.append(
+                        {
+                            "setting": setting,
+                            "seed": k,
+                            **cmp.paired(
+                                x,
+                                y,
+                                outcome="solved rate",
+                                arm=arm,
+                                baseline=against,
+                                family=family,
+                                n_boot=n_boot,
+                                seed=seed,
+                                runs_per_map=runs,
+                            ),
+                            "arm higher": int((d > 0).sum()),
+                            "baseline higher": int((d < 0).sum()),
+                        }
+                    )
     return cmp.holm(pd.DataFrame(rows))
 
 
 # ----------------------------------------------------------------------------- summaries over seeds
+
 
 def reward_across_seeds(effects, pooled, outcome="won fraction"):
     """``pooled``'s rows of ``outcome`` (:func:`reward_pooled`; per variant and experiment seed, and "all"),
@@ -167,8 +224,14 @@ def reward_across_seeds(effects, pooled, outcome="won fraction"):
         units = effects[(effects.variant == r["variant"]) & (effects.outcome == outcome)]
         if r["experiment_seed"] != "all":
             units = units[units.experiment_seed.astype(str) == str(r["experiment_seed"])]
-        rows.append({**r.to_dict(), "units": len(units), "unit CI below 0": int((units["high"] < 0).sum()),
-                     "unit CI above 0": int((units["low"] > 0).sum())})
+        rows.append(
+            {
+                **r.to_dict(),
+                "units": len(units),
+                "unit CI below 0": int((units["high"] < 0).sum()),
+                "unit CI above 0": int((units["low"] > 0).sum()),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -180,6 +243,12 @@ def a2c_across_seeds(effects):
     rows = []
     for _, r in effects[pooled].iterrows():
         seeds = effects[~pooled & (effects.setting == r["setting"]) & (effects.arm == r["arm"])]
-        rows.append({**r.drop("seed").to_dict(), "seeds": len(seeds), "seeds below 0": int((seeds.estimate < 0).sum()),
-                     **{f"seeds {word}": int((seeds.verdict == word).sum()) for word in ("lower", "higher")}})
+        rows.append(
+            {
+                **r.drop("seed").to_dict(),
+                "seeds": len(seeds),
+                "seeds below 0": int((seeds.estimate < 0).sum()),
+                **{f"seeds {word}": int((seeds.verdict == word).sum()) for word in ("lower", "higher")},
+            }
+        )
     return pd.DataFrame(rows)

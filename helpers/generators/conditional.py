@@ -15,6 +15,7 @@ Shared conventions:
   **stochastic** head keeps the softmax, and a sampled policy draws each state's action
   from it (:func:`sample_policies`).
 """
+
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -35,10 +36,10 @@ class CondSettings:
     """Hyper-parameters of one model (see the notebook's parameters cell)."""
 
     name: str = "cgan"
-    kind: str = "cgan"            # "cgan", "cvae", "vae" (unconditional) or "supervised" (no z, no adversary)
-    arch: str = "mlp"             # policy net trunk: "mlp" (the dissertation's), "relu_mlp" (supervised only:
-                                  # 2 x 1024 ReLU), "fcn" or "vin" (helpers.generators.trunks)
-    head: str = "deterministic"   # GAN only: which head the generator trains through
+    kind: str = "cgan"  # "cgan", "cvae", "vae" (unconditional) or "supervised" (no z, no adversary)
+    arch: str = "mlp"  # policy net trunk: "mlp" (the dissertation's), "relu_mlp" (supervised only:
+    # 2 x 1024 ReLU), "fcn" or "vin" (helpers.generators.trunks)
+    head: str = "deterministic"  # GAN only: which head the generator trains through
     latent_dim: int = 16
     trunk: tuple = (256, 512, 1024)
     leak: float = 0.2
@@ -49,16 +50,16 @@ class CondSettings:
     beta_1: float = 0.5
     batch_size: int = 256
     iterations: int = 2000
-    recon_weight: float = 1.0     # cGAN: weight of the masked cross-entropy to the real policy (Isola et al.)
+    recon_weight: float = 1.0  # cGAN: weight of the masked cross-entropy to the real policy (Isola et al.)
     mismatch_weight: float = 0.5  # cGAN: D also learns (real policy, wrong map) = fake (Reed et al.)
-    gumbel_tau: float = 0.5       # cGAN, stochastic head: temperature of the straight-through Gumbel draw
-    kl_weight: float = 1.0        # VAE: weight of KL(q(z|x) || prior)
-    prior: str = "standard"       # cVAE: "standard" N(0, I), or "learned" p(z | task) (Sohn et al. 2015); a
-                                  # supervised net with "learned": the prior's trunk on the task feeds z
-    conv_channels: int = 64       # fcn: channels per layer; vin: channels of the feature layer
-    conv_layers: int = 8          # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
-    vin_k: int = 20               # vin: value-iteration steps
-    vin_q: int = 8                # vin: Q channels
+    gumbel_tau: float = 0.5  # cGAN, stochastic head: temperature of the straight-through Gumbel draw
+    kl_weight: float = 1.0  # VAE: weight of KL(q(z|x) || prior)
+    prior: str = "standard"  # cVAE: "standard" N(0, I), or "learned" p(z | task) (Sohn et al. 2015); a
+    # supervised net with "learned": the prior's trunk on the task feeds z
+    conv_channels: int = 64  # fcn: channels per layer; vin: channels of the feature layer
+    conv_layers: int = 8  # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
+    vin_k: int = 20  # vin: value-iteration steps
+    vin_q: int = 8  # vin: Q channels
 
     def __post_init__(self):
         if self.arch not in ARCHS:
@@ -66,8 +67,10 @@ class CondSettings:
         if self.arch == "relu_mlp" and self.kind != "supervised":
             raise ValueError(f"arch 'relu_mlp' is the supervised network's; {self.kind} uses 'mlp', 'fcn' or 'vin'")
         if self.prior not in PRIORS or (self.prior == "learned" and self.kind not in ("cvae", "supervised")):
-            raise ValueError(f"prior {self.prior!r} with kind {self.kind!r}: use one of {PRIORS}; 'learned' is a cVAE's"
-                             " (or its same-build supervised net's)")
+            raise ValueError(
+                f"prior {self.prior!r} with kind {self.kind!r}: use one of {PRIORS}; 'learned' is a cVAE's"
+                " (or its same-build supervised net's)"
+            )
 
     @property
     def conditional(self):
@@ -80,6 +83,7 @@ def settings_table(*settings):
 
 
 # ----------------------------------------------------------------------------- networks
+
 
 def trunk_block(x, units, s, k, prefix):
     """Dense(units) -> LeakyReLU -> BatchNorm -> Dropout (the dissertation's generator block)."""
@@ -188,10 +192,11 @@ def with_prior(decoder, prior):
     noise = keras.Input((prior.outputs[0].shape[-1],), name="z")
     task = keras.Input((N_TASK,), name="task")
     mean, log_var = prior(task)
-    z = keras.layers.Add(name="z_from_prior")([mean, keras.layers.Multiply(name="z_scaled")(
-        [keras.ops.exp(0.5 * log_var), noise])])
-    probs = keras.layers.Identity(name="action_probs")(decoder([z, task]))   # every generator names its softmax so
-    return keras.Model([noise, task], probs, name=f"{decoder.name}_sampler")   # (helpers.learners.latent_search)
+    z = keras.layers.Add(name="z_from_prior")(
+        [mean, keras.layers.Multiply(name="z_scaled")([keras.ops.exp(0.5 * log_var), noise])]
+    )
+    probs = keras.layers.Identity(name="action_probs")(decoder([z, task]))  # every generator names its softmax so
+    return keras.Model([noise, task], probs, name=f"{decoder.name}_sampler")  # (helpers.learners.latent_search)
 
 
 def build_prior_supervised(s):
@@ -215,6 +220,7 @@ def build_supervised(s, hidden=(1024, 1024)):
 
 # ----------------------------------------------------------------------------- sampling
 
+
 def model_outputs(model, tasks, z, chunk=4096):
     """Batched inference-mode outputs (n, 64, 4) for tasks (n, 192) (ignored if the model
     has no task input) and latents z (n, latent) (ignored if it has no z input)."""
@@ -223,7 +229,7 @@ def model_outputs(model, tasks, z, chunk=4096):
     out = []
     n = len(tasks) if tasks is not None else len(z)
     for i in range(0, n, chunk):
-        args = [np.asarray(feeds[k][i:i + chunk], dtype=np.float32) for k in names]
+        args = [np.asarray(feeds[k][i : i + chunk], dtype=np.float32) for k in names]
         out.append(model(args if len(args) > 1 else args[0], training=False).numpy())
     return np.concatenate(out)
 

@@ -10,6 +10,7 @@ Conventions:
 * every training step is one compiled ``tf.function`` (no frozen-discriminator
   pattern); minibatches are drawn with replacement from a seeded numpy generator.
 """
+
 import time
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ from helpers.tf_setup import keras, seed_everything, tf
 
 # ----------------------------------------------------------------------------- train steps
 
+
 def adam(s):
     return keras.optimizers.Adam(s.learning_rate, beta_1=s.beta_1)
 
@@ -48,7 +50,11 @@ def gan_step(s, g, d):
 
     def fake(z, task, gumbel):
         probs = g([z, task], training=True)
-        out = straight_through_one_hot(probs) if s.head == "deterministic" else gumbel_one_hot(probs, gumbel, s.gumbel_tau)
+        out = (
+            straight_through_one_hot(probs)
+            if s.head == "deterministic"
+            else gumbel_one_hot(probs, gumbel, s.gumbel_tau)
+        )
         return probs, out
 
     @tf.function(autograph=False)
@@ -88,11 +94,15 @@ def vae_step(s, enc, dec, prior=None):
             probs = dec(([z] + cond) if cond else z, training=True)
             rec = masked_cross_entropy(real, probs, mask)
             if prior is None:
-                kl = tf.reduce_mean(0.5 * tf.reduce_sum(tf.exp(log_var) + mean ** 2 - 1.0 - log_var, axis=1))
-            else:   # KL between two diagonal Gaussians, q against p(z | task)
+                kl = tf.reduce_mean(0.5 * tf.reduce_sum(tf.exp(log_var) + mean**2 - 1.0 - log_var, axis=1))
+            else:  # KL between two diagonal Gaussians, q against p(z | task)
                 p_mean, p_log_var = prior(task, training=True)
-                kl = tf.reduce_mean(0.5 * tf.reduce_sum(
-                    p_log_var - log_var + (tf.exp(log_var) + (mean - p_mean) ** 2) / tf.exp(p_log_var) - 1.0, axis=1))
+                kl = tf.reduce_mean(
+                    0.5
+                    * tf.reduce_sum(
+                        p_log_var - log_var + (tf.exp(log_var) + (mean - p_mean) ** 2) / tf.exp(p_log_var) - 1.0, axis=1
+                    )
+                )
             loss = rec + s.kl_weight * kl / N_STATES  # both per decision state
         opt.apply_gradients(zip(tape.gradient(loss, variables), variables))
         return tf.stack([loss, rec, kl])
@@ -116,6 +126,7 @@ def supervised_step(s, net):
 
 
 # ----------------------------------------------------------------------------- fitting
+
 
 @dataclass
 class Fitted:
@@ -145,8 +156,13 @@ def build(s, seed):
         nets = (build_encoder(s), build_policy_net(s)) + ((build_prior(s),) if s.prior == "learned" else ())
         return nets, *vae_step(s, *nets)
     if s.kind == "supervised":
-        nets = (build_supervised(s) if s.arch == "relu_mlp" else build_prior_supervised(s) if s.prior == "learned"
-                else build_policy_net(s, latent=False),)
+        nets = (
+            build_supervised(s)
+            if s.arch == "relu_mlp"
+            else build_prior_supervised(s)
+            if s.prior == "learned"
+            else build_policy_net(s, latent=False),
+        )
         return nets, *supervised_step(s, *nets)
     raise ValueError(f"unknown model kind {s.kind!r}")
 
@@ -158,7 +174,11 @@ def step_inputs(s, rng, tasks, targets, masks):
     shape = (s.batch_size, s.latent_dim)
     if s.kind == "cgan":
         gumbel = rng.gumbel(size=(2, s.batch_size, N_STATES, N_ACTIONS)).astype(np.float32)
-        return batch + (rng.standard_normal(shape, dtype=np.float32), rng.standard_normal(shape, dtype=np.float32), gumbel)
+        return batch + (
+            rng.standard_normal(shape, dtype=np.float32),
+            rng.standard_normal(shape, dtype=np.float32),
+            gumbel,
+        )
     if s.kind in ("cvae", "vae"):
         return batch + (rng.standard_normal(shape, dtype=np.float32),)
     return batch
@@ -184,5 +204,5 @@ def fit(s, tasks, targets, masks, seed, progress=None):
     history = pd.DataFrame(rows, columns=columns)
     history.insert(0, "iteration", np.arange(1, s.iterations + 1))
     net = nets[0] if s.kind in ("cgan", "supervised") else nets[1] if s.prior == "standard" else with_prior(*nets[1:])
-    head = s.head if s.kind == "cgan" else "stochastic"   # a VAE's and the supervised net's heads act at sampling
+    head = s.head if s.kind == "cgan" else "stochastic"  # a VAE's and the supervised net's heads act at sampling
     return Fitted(with_head(net, head), s, history, seconds, nets[1] if s.kind == "cgan" else None)

@@ -33,6 +33,7 @@ Conventions, stated once:
   default; a named setting switches them on (``REWARD_WORKING``, used by notebook 02
   because the dissertation's setting mode-collapses there).
 """
+
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -95,13 +96,17 @@ def field_descriptions(cls=None):
     body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
     out = {}
     for node, after in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr)
-                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
             out[node.target.id] = after.value.value.strip()
     return out
 
 
-REWARD_SETTINGS = GANSettings(iterations=5000)   # section 3.4.1
+REWARD_SETTINGS = GANSettings(iterations=5000)  # section 3.4.1
 POLICY_SETTINGS = GANSettings(iterations=10000)  # section 3.4.2: "as 3.4.1, except 10000 epochs"
 
 # At the dissertation's settings the reward GAN mode-collapses on its near one-hot data (notebook 02);
@@ -122,6 +127,7 @@ class GAN:
 
 # ----------------------------------------------------------------------------- data units
 
+
 def scale_rewards(w):
     """Reward vectors in [0, 1] -> float32 in [REWARD_LOW, REWARD_HIGH], reachable by a sigmoid.
 
@@ -130,8 +136,10 @@ def scale_rewards(w):
     """
     y = REWARD_LOW + (REWARD_HIGH - REWARD_LOW) * np.asarray(w, dtype=np.float64)
     if y.min() <= 0.0 or y.max() >= 1.0:
-        raise ValueError(f"reward values {np.min(w):.3g}..{np.max(w):.3g} fall outside what the "
-                         "sigmoid can reach after scaling; rescale the data first")
+        raise ValueError(
+            f"reward values {np.min(w):.3g}..{np.max(w):.3g} fall outside what the "
+            "sigmoid can reach after scaling; rescale the data first"
+        )
     return y.astype(np.float32)
 
 
@@ -146,6 +154,7 @@ def policies_one_hot(policy):
 
 
 # ----------------------------------------------------------------------------- models
+
 
 def dense_block(x, units, settings, k):
     """FC(units), LeakyReLU, BatchNorm, Dropout: block ``k`` of the generator trunk."""
@@ -251,8 +260,10 @@ def build_policy_gan(settings=POLICY_SETTINGS, seed=0):
 
 def layer_table(model):
     """The model's layers as a table: name, type, output shape, parameter count."""
-    rows = [(layer.name, type(layer).__name__, str(tuple(layer.output.shape)), layer.count_params())
-            for layer in model.layers]
+    rows = [
+        (layer.name, type(layer).__name__, str(tuple(layer.output.shape)), layer.count_params())
+        for layer in model.layers
+    ]
     return pd.DataFrame(rows, columns=["layer", "type", "output shape", "parameters"])
 
 
@@ -263,6 +274,7 @@ def settings_table(*settings):
 
 
 # ----------------------------------------------------------------------------- training
+
 
 def make_train_step(gan):
     """A compiled (tf.function) iteration: one discriminator update, then one generator update.
@@ -303,8 +315,7 @@ def latent_noise(n, seed, latent_dim):
 
 def generate(generator, z, chunk=1000):
     """Generator outputs for latent vectors ``z``, in inference mode, as a numpy array."""
-    return np.concatenate([generator(z[i:i + chunk], training=False).numpy()
-                           for i in range(0, len(z), chunk)])
+    return np.concatenate([generator(z[i : i + chunk], training=False).numpy() for i in range(0, len(z), chunk)])
 
 
 def noise_std(settings, k, iterations):
@@ -338,8 +349,11 @@ def train_gan(gan, data, iterations, seed, snapshot_at=(), snapshot_z=None, prog
         real = data[rng.integers(0, len(data), s.batch_size)]
         z_d = rng.standard_normal((s.batch_size, s.latent_dim), dtype=np.float32)
         z_g = rng.standard_normal((s.batch_size, s.latent_dim), dtype=np.float32)
-        noise = noise_std(s, k, iterations) * rng.standard_normal((3, *real.shape), dtype=np.float32) \
-            if s.instance_noise else np.zeros((3, *real.shape), dtype=np.float32)
+        noise = (
+            noise_std(s, k, iterations) * rng.standard_normal((3, *real.shape), dtype=np.float32)
+            if s.instance_noise
+            else np.zeros((3, *real.shape), dtype=np.float32)
+        )
         rows[k] = step(real, z_d, z_g, noise).numpy()
     if iterations in snapshot_at:
         snapshots[iterations] = generate(gan.generator, snapshot_z)
@@ -359,6 +373,7 @@ def fit_gan(kind, settings, data, seed, **train_kwargs):
 
 # ----------------------------------------------------------------------------- sampling
 
+
 def sample_rewards(generator, n, seed):
     """n reward vectors (n, 132) in reward units (scaling undone), from z seeded by ``seed``."""
     return unscale_rewards(generate(generator, latent_noise(n, seed, generator.input_shape[-1])))
@@ -375,6 +390,7 @@ def policies_from_outputs(outputs):
 
 
 # ----------------------------------------------------------------------------- save / load
+
 
 def save_generator(generator, path):
     """Write a generator (any Keras model) to ``path`` atomically, as a reproducible archive: the same

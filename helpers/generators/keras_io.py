@@ -1,6 +1,7 @@
 """Reproducible .keras archives (the same weights give the same bytes): Keras stamps the save time into
 ``metadata.json`` and the zip entries and numbers shared objects in ``config.json`` by memory address;
 :func:`deterministic_keras_archive` removes all three."""
+
 import json
 import zipfile
 
@@ -29,5 +30,7 @@ def renumber_shared_objects(node, ids):
         return [renumber_shared_objects(v, ids) for v in node]
     if not isinstance(node, dict):
         return node
-    return {k: ids.setdefault(v, len(ids) + 1) if k == "shared_object_id" else renumber_shared_objects(v, ids)
-            for k, v in node.items()}
+    return {
+        k: ids.setdefault(v, len(ids) + 1) if k == "shared_object_id" else renumber_shared_objects(v, ids)
+        for k, v in node.items()
+    }

@@ -1,6 +1,7 @@
 """The losses of notebook 06's conditional generators (their train steps:
 helpers.generators.conditional_training): the masked cross-entropy over decision states, the
 straight-through Gumbel draw and the binary cross-entropy of a discriminator's logits."""
+
 from helpers.env.frozenlake import N_ACTIONS
 from helpers.tf_setup import tf
 

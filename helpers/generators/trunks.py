@@ -10,6 +10,7 @@
 A latent z is broadcast to every cell as extra input planes. Only built-in Keras layers and
 ``keras.ops`` are used, so saved models load with plain Keras.
 """
+
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.tf_setup import keras
 

@@ -32,6 +32,7 @@ all of their episodes in one compiled call. CMA-ES is the ``cma`` package's (ask
 instance per search, each with its own seeded normal draws; a stopped instance (e.g. flat
 fitness) restarts from its initial mean and step size with the next seed.
 """
+
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -104,9 +105,9 @@ class GeneratorSpace:
         x = np.asarray(x, np.float32)
         out = []
         for i in range(0, len(x), self.chunk):
-            feeds = {"z": x[i:i + self.chunk]}
+            feeds = {"z": x[i : i + self.chunk]}
             if self.conditional:
-                feeds["task"] = self.tasks[np.asarray(map_index[i:i + self.chunk])]
+                feeds["task"] = self.tasks[np.asarray(map_index[i : i + self.chunk])]
             args = [feeds[k] for k in self.order]
             out.append(self.net(args, training=False).numpy())
         return np.concatenate(out).astype(np.float64) if out else np.zeros((0, N_STATES, N_ACTIONS))
@@ -168,9 +169,19 @@ def shaped(state: int, goal_state: int, at_goal: bool) -> float:
 
 
 @njit(cache=True)
-def evaluate(probs: np.ndarray, task: np.ndarray, next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
-             start: np.ndarray, goal_state: np.ndarray, u: np.ndarray, n_sampled: int, max_steps: int,
-             max_eval_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def evaluate(
+    probs: np.ndarray,
+    task: np.ndarray,
+    next_state: np.ndarray,
+    terminal: np.ndarray,
+    goal: np.ndarray,
+    start: np.ndarray,
+    goal_state: np.ndarray,
+    u: np.ndarray,
+    n_sampled: int,
+    max_steps: int,
+    max_eval_steps: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Score candidates: for candidate i on map ``task[i]``, (solves, J, policy).
 
     probs (n, 64, 4); next_state/terminal/goal/start/goal_state: the maps' dynamics (as
@@ -217,15 +228,29 @@ class Maps:
     """The target maps' dynamics in the arrays the compiled evaluation takes."""
 
     def __init__(self, tables):
-        self.next_state, self.terminal, self.goal, self.start = (tables.next_state, tables.terminal, tables.goal,
-                                                                  tables.start)
+        self.next_state, self.terminal, self.goal, self.start = (
+            tables.next_state,
+            tables.terminal,
+            tables.goal,
+            tables.start,
+        )
         self.goal_state = np.argmax(tables.goal, axis=1)
         self.n = len(tables.start)
 
     def evaluate(self, probs, task, u, settings, n_sampled):
-        return evaluate(np.ascontiguousarray(probs), np.asarray(task, np.int64), self.next_state, self.terminal,
-                        self.goal, self.start, self.goal_state, u, n_sampled, settings.max_steps,
-                        settings.max_eval_steps)
+        return evaluate(
+            np.ascontiguousarray(probs),
+            np.asarray(task, np.int64),
+            self.next_state,
+            self.terminal,
+            self.goal,
+            self.start,
+            self.goal_state,
+            u,
+            n_sampled,
+            settings.max_steps,
+            settings.max_eval_steps,
+        )
 
 
 @dataclass
@@ -250,7 +275,7 @@ def _charge(used, solves, cost, budget):
     """Walk one search's candidates in order: (episodes used after them, index of the first that
     solves within the budget or -1, number evaluated)."""
     for j in range(len(solves)):
-        if used + 1 > budget:          # not even its solve check fits
+        if used + 1 > budget:  # not even its solve check fits
             return used, -1, j
         if solves[j]:
             return used + 1, j, j + 1
@@ -258,8 +283,14 @@ def _charge(used, solves, cost, budget):
     return used, -1, len(solves)
 
 
-def cma_search(space: GeneratorSpace | RawSpace, tables: TaskTables, map_ids: Iterable[int], seeds: Iterable[int],
-               settings: SearchSettings = SearchSettings(), progress=None) -> SearchResult:
+def cma_search(
+    space: GeneratorSpace | RawSpace,
+    tables: TaskTables,
+    map_ids: Iterable[int],
+    seeds: Iterable[int],
+    settings: SearchSettings = SearchSettings(),
+    progress=None,
+) -> SearchResult:
     """CMA-ES on every (map, seed) pair in lock-step; returns a :class:`SearchResult`.
 
     map_ids: rows of ``tables`` searched (each once per seed); seeds: optimiser seeds.
@@ -306,8 +337,9 @@ def _cma_search(cma, space, maps, map_ids, seeds, settings, progress):
         owner = np.repeat(np.arange(len(active)), [len(a) for a in asked])
         task = np.array([pairs[active[k]][0] for k in owner])
         probs = space.probs(x, task)
-        u = np.concatenate([episode_rngs[i].random((len(a), settings.n_sampled, settings.max_steps))
-                            for i, a in zip(active, asked)])
+        u = np.concatenate(
+            [episode_rngs[i].random((len(a), settings.n_sampled, settings.max_steps)) for i, a in zip(active, asked)]
+        )
         solves, score, policies = maps.evaluate(probs, task, u, settings, settings.n_sampled)
         cost = _cost(solves, settings.n_sampled)
         before = used[active].copy()
@@ -336,8 +368,15 @@ def _cma_search(cma, space, maps, map_ids, seeds, settings, progress):
     return SearchResult(table, best_policy, means, best_x)
 
 
-def random_search(space: GeneratorSpace | RawSpace, tables: TaskTables, map_ids: Iterable[int], seeds: Iterable[int],
-                  settings: SearchSettings = SearchSettings(), scale: float = 1.0, progress=None) -> SearchResult:
+def random_search(
+    space: GeneratorSpace | RawSpace,
+    tables: TaskTables,
+    map_ids: Iterable[int],
+    seeds: Iterable[int],
+    settings: SearchSettings = SearchSettings(),
+    scale: float = 1.0,
+    progress=None,
+) -> SearchResult:
     """Random search on every (map, seed) pair in lock-step: candidates x ~ N(0, scale^2 I) (the
     generators' prior; for raw logits every argmax policy is then equally likely), 1 episode each.
 
@@ -378,6 +417,13 @@ def random_search(space: GeneratorSpace | RawSpace, tables: TaskTables, map_ids:
 
 
 def _table(pairs, used, solved, candidates, best_score, budget):
-    return pd.DataFrame({"map": [m for m, _ in pairs], "seed": [s for _, s in pairs],
-                         "episodes": np.where(solved, used, budget), "solved": solved,
-                         "candidates": candidates, "best_J": best_score})
+    return pd.DataFrame(
+        {
+            "map": [m for m, _ in pairs],
+            "seed": [s for _, s in pairs],
+            "episodes": np.where(solved, used, budget),
+            "solved": solved,
+            "candidates": candidates,
+            "best_J": best_score,
+        }
+    )

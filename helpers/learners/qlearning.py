@@ -13,6 +13,7 @@ results do not depend on which other tasks share the batch. The kernel consumes 
 chunks of steps. The per-task gymnasium learner it is tested against, draw for draw, lives in
 ``tests/qlearning_reference.py``.
 """
+
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -44,8 +45,9 @@ class QSettings:
             if getattr(self, name) < 1:
                 raise ValueError(f"QSettings.{name} must be at least 1, not {getattr(self, name)!r}")
         if not 0 < self.alpha <= 1 or not 0 <= self.gamma <= 1:
-            raise ValueError(f"QSettings needs 0 < alpha <= 1 and 0 <= gamma <= 1, not alpha={self.alpha!r}, "
-                             f"gamma={self.gamma!r}")
+            raise ValueError(
+                f"QSettings needs 0 < alpha <= 1 and 0 <= gamma <= 1, not alpha={self.alpha!r}, gamma={self.gamma!r}"
+            )
 
     def epsilon(self, episode: int | np.ndarray) -> np.ndarray:
         """ε for 0-based ``episode``: ε_start − episode / n_episodes, floored at 0.
@@ -61,9 +63,9 @@ class QSettings:
 
 @dataclass
 class QResult:
-    q: np.ndarray        # (N, S, A) final Q tables
-    won: np.ndarray      # (N, n_episodes) bool, episode ended in a goal state
-    steps: np.ndarray    # (N, n_episodes) int, env steps of each episode
+    q: np.ndarray  # (N, S, A) final Q tables
+    won: np.ndarray  # (N, n_episodes) bool, episode ended in a goal state
+    steps: np.ndarray  # (N, n_episodes) int, env steps of each episode
     visited: np.ndarray  # (N, S, A) bool, (s, a) pairs taken at least once
 
 
@@ -113,10 +115,26 @@ def greedy_policy(q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 @njit(cache=True)
-def q_learning_steps(q: np.ndarray, u: np.ndarray, state: np.ndarray, episode: np.ndarray, t: np.ndarray,
-                     won: np.ndarray, steps: np.ndarray, visited: np.ndarray, next_state: np.ndarray,
-                     reward: np.ndarray, terminal: np.ndarray, goal: np.ndarray, start: np.ndarray, alpha: float,
-                     gamma: float, eps_start: float, n_episodes: int, max_steps: int) -> int:
+def q_learning_steps(
+    q: np.ndarray,
+    u: np.ndarray,
+    state: np.ndarray,
+    episode: np.ndarray,
+    t: np.ndarray,
+    won: np.ndarray,
+    steps: np.ndarray,
+    visited: np.ndarray,
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    terminal: np.ndarray,
+    goal: np.ndarray,
+    start: np.ndarray,
+    alpha: float,
+    gamma: float,
+    eps_start: float,
+    n_episodes: int,
+    max_steps: int,
+) -> int:
     """Advance every unfinished task i by the lock-steps of the draws ``u`` (K, N_DRAWS, N).
 
     In place: Q tables q (N, S, A), the tasks' state, episode and step counters, and the
@@ -162,9 +180,15 @@ def q_learning_steps(q: np.ndarray, u: np.ndarray, state: np.ndarray, episode: n
     return finished
 
 
-def q_learning(tables: TaskTables, settings: QSettings = QSettings(), rng: np.random.Generator | None = None,
-               q_init: np.ndarray | None = None, draw: Callable[[], np.ndarray] | None = None, progress=None,
-               chunk: int = 16) -> QResult:
+def q_learning(
+    tables: TaskTables,
+    settings: QSettings = QSettings(),
+    rng: np.random.Generator | None = None,
+    q_init: np.ndarray | None = None,
+    draw: Callable[[], np.ndarray] | None = None,
+    progress=None,
+    chunk: int = 16,
+) -> QResult:
     """Q-learning on every task of ``tables`` at once (see the module docstring).
 
     rng: numpy Generator (default: seed 0), drawn as ``rng.random((N_DRAWS, N))`` per
@@ -203,9 +227,26 @@ def q_learning(tables: TaskTables, settings: QSettings = QSettings(), rng: np.ra
     visited = np.zeros(q.shape, dtype=bool)
     state, episode, t = tables.start.copy(), np.zeros(n, np.int64), np.zeros(n, np.int64)
     while episode.min() < settings.n_episodes:
-        done = q_learning_steps(q, next_draws(), state, episode, t, won, steps, visited, tables.next_state,
-                                tables.reward, tables.terminal, tables.goal, tables.start, settings.alpha,
-                                settings.gamma, settings.eps_start, settings.n_episodes, settings.max_steps)
+        done = q_learning_steps(
+            q,
+            next_draws(),
+            state,
+            episode,
+            t,
+            won,
+            steps,
+            visited,
+            tables.next_state,
+            tables.reward,
+            tables.terminal,
+            tables.goal,
+            tables.start,
+            settings.alpha,
+            settings.gamma,
+            settings.eps_start,
+            settings.n_episodes,
+            settings.max_steps,
+        )
         if progress is not None and done:
             progress.update(done)
     return QResult(q, won, steps, visited)

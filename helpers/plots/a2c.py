@@ -1,4 +1,5 @@
 """Figures of notebook 05: competing risks by setting (and the README's copy), arm differences, an example map."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -16,10 +17,11 @@ def plot_cumulative_incidence(incidence, names, warm_start, labels=None, columns
 
     columns = columns or len(names)
     rows = -(-len(names) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=figsize or (4.6 * columns, 4.0 * rows), squeeze=False,
-                             sharey=True, sharex=True)
+    fig, axes = plt.subplots(
+        rows, columns, figsize=figsize or (4.6 * columns, 4.0 * rows), squeeze=False, sharey=True, sharex=True
+    )
     arms = list(dict.fromkeys(incidence.arm))
-    for ax in axes.flat[len(names):]:
+    for ax in axes.flat[len(names) :]:
         ax.set_visible(False)
     for ax, name in zip(axes.flat, names):
         sub = incidence[incidence.setting == name]
@@ -33,10 +35,18 @@ def plot_cumulative_incidence(incidence, names, warm_start, labels=None, columns
     for (i, j), ax in np.ndenumerate(axes):  # labels on the outer panels only
         ax.set(xlabel="episode" if i == rows - 1 else "", ylabel="share of all runs" if j == 0 else "")
     handles = [Line2D([], [], color=f"C{k}", label=(labels or {}).get(a, a)) for k, a in enumerate(arms)]
-    handles += [Line2D([], [], color="black", label="solved"), Line2D([], [], color="black", ls="--", label="diverged"),
-                Line2D([], [], color="grey", ls=":", label="end of warm start")]
-    fig.legend(handles=handles, loc="lower center", ncol=-(-len(handles) // 2) if rows > 1 else len(handles),
-               fontsize=7 if rows > 1 else 8, frameon=False)
+    handles += [
+        Line2D([], [], color="black", label="solved"),
+        Line2D([], [], color="black", ls="--", label="diverged"),
+        Line2D([], [], color="grey", ls=":", label="end of warm start"),
+    ]
+    fig.legend(
+        handles=handles,
+        loc="lower center",
+        ncol=-(-len(handles) // 2) if rows > 1 else len(handles),
+        fontsize=7 if rows > 1 else 8,
+        frameon=False,
+    )
     fig.tight_layout(rect=(0, 0.1 if rows > 1 else 0.08, 1, 1))
     return fig
 
@@ -45,8 +55,9 @@ def write_incidence_figure(incidence, names, warm_start, path, labels=None):
     """The README's copy of :func:`plot_cumulative_incidence`: every setting of ``names`` in two columns,
     saved as PNG at ``path`` (rendered by Agg whatever the backend; README_FIGURE's size and dpi, no software
     stamp: the bytes depend on the data only) and closed, so a notebook does not show it; returns ``path``."""
-    fig = plot_cumulative_incidence(incidence, names, warm_start, labels, columns=min(2, len(names)),
-                                    figsize=README_FIGURE["figsize"])
+    fig = plot_cumulative_incidence(
+        incidence, names, warm_start, labels, columns=min(2, len(names)), figsize=README_FIGURE["figsize"]
+    )
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=README_FIGURE["dpi"], metadata={"Software": None})
     plt.close(fig)
@@ -57,15 +68,27 @@ def plot_arm_differences(table, outcomes):
     """Forest plot of the map-level differences (arm minus standard) with their 95% intervals,
     one panel per outcome, one row per setting and warm-start arm (``table``: comparison records,
     helpers.comparison); filled markers where the verdict is "higher" or "lower"."""
-    fig, axes = plt.subplots(1, len(outcomes), figsize=(4.6 * len(outcomes), 0.35 * table.setting.nunique()
-                                                         * table.arm.nunique() + 1.6), squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        len(outcomes),
+        figsize=(4.6 * len(outcomes), 0.35 * table.setting.nunique() * table.arm.nunique() + 1.6),
+        squeeze=False,
+    )
     for ax, outcome in zip(axes[0], outcomes):
         rows = table[table.outcome == outcome].iloc[::-1]
         y = np.arange(len(rows))
-        ax.errorbar(rows.estimate, y, xerr=[rows.estimate - rows.low, rows.high - rows.estimate],
-                    fmt="none", ecolor="grey", lw=1)
+        ax.errorbar(
+            rows.estimate,
+            y,
+            xerr=[rows.estimate - rows.low, rows.high - rows.estimate],
+            fmt="none",
+            ecolor="grey",
+            lw=1,
+        )
         significant = rows.verdict.isin(["higher", "lower"]).to_numpy()
-        ax.scatter(rows.estimate[significant], y[significant], color="crimson", zorder=3, label="higher or lower (Holm)")
+        ax.scatter(
+            rows.estimate[significant], y[significant], color="crimson", zorder=3, label="higher or lower (Holm)"
+        )
         ax.scatter(rows.estimate[~significant], y[~significant], facecolor="white", edgecolor="crimson", zorder=3)
         ax.axvline(0, color="black", lw=0.8)
         ax.set_yticks(y)

@@ -1,5 +1,6 @@
 """Figures of notebook 09: the weights chosen on the sweep maps, the uptake of the warm policy, and every channel
 x source against standard A2C (the README's figure)."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -17,11 +18,16 @@ def plot_weight_choice(table, cap):
         priors = sub[sub.channel.isin(["prior", "prior_decay"])]
         for (channel, decay), g in priors.groupby(["channel", "decay_episodes"], sort=False):
             label = "prior (constant beta)" if channel == "prior" else f"prior_decay over {decay:g} episodes"
-            line, = ax.plot(g.beta, g["restricted mean episodes"], marker="o", label=label)
+            (line,) = ax.plot(g.beta, g["restricted mean episodes"], marker="o", label=label)
             pick = g[g.chosen]
             ax.scatter(pick.beta, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor=line.get_color())
-        ax.set(xscale="log", xlabel="beta", ylabel="restricted mean episodes (sweep maps)", title=f"setting: {name}",
-               ylim=(0, cap * 1.05))
+        ax.set(
+            xscale="log",
+            xlabel="beta",
+            ylabel="restricted mean episodes (sweep maps)",
+            title=f"setting: {name}",
+            ylim=(0, cap * 1.05),
+        )
         ax.legend(fontsize=7)
         ax = axes[1][col]
         g = sub[sub.channel == "discriminator prior"]
@@ -33,14 +39,23 @@ def plot_weight_choice(table, cap):
         ax = axes[2][col]
         g = sub[sub.channel == "prior_resample"]
         beta = ", ".join(f"{b:g}" for b in g.beta.unique())
-        ax.plot(g.patience, g["restricted mean episodes"], marker="o", color="C4", label=f"prior_resample (beta {beta})")
+        ax.plot(
+            g.patience, g["restricted mean episodes"], marker="o", color="C4", label=f"prior_resample (beta {beta})"
+        )
         pick = g[g.chosen]
         ax.scatter(pick.patience, pick["restricted mean episodes"], s=160, facecolor="none", edgecolor="C4")
-        ax.set(xscale="log", xlabel="patience (episodes without progress)", ylabel="restricted mean episodes (sweep maps)",
-               ylim=(0, cap * 1.05))
+        ax.set(
+            xscale="log",
+            xlabel="patience (episodes without progress)",
+            ylabel="restricted mean episodes (sweep maps)",
+            ylim=(0, cap * 1.05),
+        )
         ax.legend(fontsize=7)
-    fig.suptitle("weights chosen on maps disjoint from the target maps (circled: lowest restricted mean, "
-                 "ties to the smaller weight)", fontsize=9)
+    fig.suptitle(
+        "weights chosen on maps disjoint from the target maps (circled: lowest restricted mean, "
+        "ties to the smaller weight)",
+        fontsize=9,
+    )
     fig.tight_layout()
     return fig
 
@@ -77,8 +92,9 @@ def plot_channel_effects(tests, outcome):
         for k, source in enumerate(sources):
             g = rows[(rows.setting == name) & (rows.source == source)]
             y = np.array([channels.index(c) for c in g.channel]) + (k - (len(sources) - 1) / 2) * 0.8 / len(sources)
-            ax.errorbar(g.estimate, y, xerr=[g.estimate - g.low, g.high - g.estimate], fmt="none", ecolor=f"C{k}",
-                        lw=0.8)
+            ax.errorbar(
+                g.estimate, y, xerr=[g.estimate - g.low, g.high - g.estimate], fmt="none", ecolor=f"C{k}", lw=0.8
+            )
             shown = g.verdict.isin(["higher", "lower"]).to_numpy()
             ax.scatter(g.estimate, y, s=14, color=f"C{k}", facecolor=np.where(shown, f"C{k}", "white"), zorder=3)
         ax.axvline(0, color="black", lw=0.8)
@@ -86,8 +102,16 @@ def plot_channel_effects(tests, outcome):
     axes[0].set_yticks(range(len(channels)), channels, fontsize=8)
     axes[0].invert_yaxis()
     marks = [Line2D([], [], marker="o", ls="none", color=f"C{k}", ms=4) for k in range(len(sources))]
-    fig.legend(marks, sources, loc="lower center", ncol=len(sources), fontsize=7, frameon=False,
-               title="source (filled: a difference detected after Holm; open: none detected)", title_fontsize=7)
+    fig.legend(
+        marks,
+        sources,
+        loc="lower center",
+        ncol=len(sources),
+        fontsize=7,
+        frameon=False,
+        title="source (filled: a difference detected after Holm; open: none detected)",
+        title_fontsize=7,
+    )
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     return fig
 

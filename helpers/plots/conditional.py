@@ -1,4 +1,5 @@
 """Figures of notebook 06: sampled policies on held-out maps, and metrics against data size."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
@@ -23,8 +24,14 @@ def draw_samples_on_maps(maps, samples, solved, map_ids, n_samples=2, max_steps=
             policy = samples[name][i, j]
             path = follow(policy, tables.start[i], tables.next_state[i], tables.terminal[i], max_steps)
             ok = bool(solved[name][i, j])
-            draw_policy(axes[r, c], policy, desc=maps[i], path=path, colour="crimson" if ok else "grey",
-                        title=f"{name}\nmap {i}, sample {j}: {'solves' if ok else 'fails'}")
+            draw_policy(
+                axes[r, c],
+                policy,
+                desc=maps[i],
+                path=path,
+                colour="crimson" if ok else "grey",
+                title=f"{name}\nmap {i}, sample {j}: {'solves' if ok else 'fails'}",
+            )
             axes[r, c].title.set_fontsize(7)
             axes[r, c].tick_params(labelsize=5)
     fig.tight_layout()

@@ -1,5 +1,6 @@
 """Figures every notebook shares: maps, value heatmaps, policy arrow grids (figures 3.2-3.4 style), smoothed
 curves, survival curves."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 import seaborn as sns
@@ -38,8 +39,9 @@ def draw_values(ax, values, desc=None, title=None, cmap="viridis", annot=True, f
     values = np.asarray(values, dtype=float)
     size = int(round(np.sqrt(values.size)))
     values = values.reshape(size, size)
-    sns.heatmap(values, ax=ax, cmap=cmap, annot=annot, fmt=fmt, square=True, cbar=cbar,
-                annot_kws={"fontsize": 7}, **kwargs)
+    sns.heatmap(
+        values, ax=ax, cmap=cmap, annot=annot, fmt=fmt, square=True, cbar=cbar, annot_kws={"fontsize": 7}, **kwargs
+    )
     if desc is not None:
         for (r, c), ch in np.ndenumerate(np.asarray(desc)):
             if ch in "SHG":
@@ -68,8 +70,12 @@ def draw_policy(ax, policy, desc=None, path=None, paths=(), title=None, colour="
             ax.text(c, r, cells[r, c], ha="center", va="center", color="white" if cells[r, c] == "H" else "black")
             continue
         dx, dy = ARROW_VECTORS[int(a)]
-        ax.annotate("", xy=(c + 0.3 * dx, r + 0.3 * dy), xytext=(c - 0.3 * dx, r - 0.3 * dy),
-                    arrowprops=dict(arrowstyle="->", lw=1.2, color="black"))
+        ax.annotate(
+            "",
+            xy=(c + 0.3 * dx, r + 0.3 * dy),
+            xytext=(c - 0.3 * dx, r - 0.3 * dy),
+            arrowprops=dict(arrowstyle="->", lw=1.2, color="black"),
+        )
     for p in ([path] if path is not None else []) + list(paths):
         rows, cols = np.divmod(np.asarray(p), size)
         ax.plot(cols, rows, color=colour, lw=2.5, alpha=0.8)

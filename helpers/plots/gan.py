@@ -1,4 +1,5 @@
 """Figures of notebooks 02 and 03: GAN training histories, sampled rewards and policies."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -18,8 +19,12 @@ def plot_gan_history(history, window=100, title=None):
     ax_loss.legend()
     for col, label, colour in (("d_acc_real", "on real", "tab:green"), ("d_acc_fake", "on fake", "tab:red")):
         ax_acc.plot(smooth.index, smooth[col], color=colour, label=label)
-    ax_acc.set(xlabel="iteration", ylabel="accuracy", ylim=(-0.02, 1.02),
-               title=f"discriminator accuracy (running mean of {window})")
+    ax_acc.set(
+        xlabel="iteration",
+        ylabel="accuracy",
+        ylim=(-0.02, 1.02),
+        title=f"discriminator accuracy (running mean of {window})",
+    )
     ax_acc.legend()
     if title:
         fig.suptitle(title)
@@ -35,7 +40,7 @@ def draw_reward_samples(rewards, titles, ncols=4, annot=False):
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 3.1 * nrows), squeeze=False)
     for ax, w, title in zip(axes.flat, rewards, titles):
         draw_values(ax, arrival_reward(w), title=title, annot=annot, vmin=0, vmax=1)
-    for ax in axes.flat[len(rewards):]:
+    for ax in axes.flat[len(rewards) :]:
         ax.axis("off")
     fig.tight_layout()
     return fig
@@ -52,7 +57,7 @@ def draw_generated_policies(policies, titles, ncols=4):
     for ax, policy, direction, title in zip(axes.flat, policies, directions, titles):
         paths = route_paths(policy, direction) if direction != NO_DIRECTION else []
         draw_policy(ax, policy, paths=paths, title=f"{title}\nroutes to {direction}: {len(paths)}/8")
-    for ax in axes.flat[len(policies):]:
+    for ax in axes.flat[len(policies) :]:
         ax.axis("off")
     fig.tight_layout()
     return fig

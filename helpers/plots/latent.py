@@ -1,5 +1,6 @@
 """Notebook 07's figures: survival curves per method, a found policy on its map, and the path of a
 CMA-ES search in z projected to 2-D."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -66,8 +67,10 @@ def lambda_sweep_panels(table, chosen, labels=None):
     table = table.reset_index()
     settings = list(dict.fromkeys(table.setting))
     fig, axes = plt.subplots(2, len(settings), figsize=(6.2 * len(settings), 7.2), squeeze=False, sharex=True)
-    rows = (("solved rate", "solved low", "solved high", "runs solved (fraction)"),
-            ("restricted mean episodes", "restricted mean low", "restricted mean high", "restricted mean episodes"))
+    rows = (
+        ("solved rate", "solved low", "solved high", "runs solved (fraction)"),
+        ("restricted mean episodes", "restricted mean low", "restricted mean high", "restricted mean episodes"),
+    )
     for col, s in enumerate(settings):
         sub = table[table.setting == s]
         zero = sub[sub["lambda"] == 0].iloc[0]
@@ -78,16 +81,37 @@ def lambda_sweep_panels(table, chosen, labels=None):
             for k, (d, g) in enumerate(sub[sub["lambda"] > 0].groupby("discriminator", sort=False)):
                 g = g.sort_values("lambda")
                 colour = f"C{k}"
-                ax.errorbar(g["lambda"], g[y], yerr=[g[y] - g[lo], g[hi] - g[y]], fmt="-o", ms=4, capsize=3,
-                            color=colour, label=(labels or {}).get(d, d))
+                ax.errorbar(
+                    g["lambda"],
+                    g[y],
+                    yerr=[g[y] - g[lo], g[hi] - g[y]],
+                    fmt="-o",
+                    ms=4,
+                    capsize=3,
+                    color=colour,
+                    label=(labels or {}).get(d, d),
+                )
                 lam = chosen.get((s, d))
                 if lam is not None and lam > 0:
                     pick = g[g["lambda"] == lam].iloc[0]
-                    ax.scatter([lam], [pick[y]], marker="*", s=220, color=colour, edgecolor="black", zorder=4,
-                               label=f"chosen for {(labels or {}).get(d, d)}: lambda {lam:g}")
+                    ax.scatter(
+                        [lam],
+                        [pick[y]],
+                        marker="*",
+                        s=220,
+                        color=colour,
+                        edgecolor="black",
+                        zorder=4,
+                        label=f"chosen for {(labels or {}).get(d, d)}: lambda {lam:g}",
+                    )
                 elif lam == 0:
-                    ax.annotate(f"{(labels or {}).get(d, d)}: chosen lambda 0", xy=(0.02, 0.92 - 0.07 * k),
-                                xycoords="axes fraction", fontsize=8, color=colour)
+                    ax.annotate(
+                        f"{(labels or {}).get(d, d)}: chosen lambda 0",
+                        xy=(0.02, 0.92 - 0.07 * k),
+                        xycoords="axes fraction",
+                        fontsize=8,
+                        color=colour,
+                    )
             ax.set_xscale("log")
             ax.set_ylabel(name)
             if row == 0:

@@ -1,4 +1,5 @@
 """Figures of notebook 04: one repeat of the reward warm start, learning curves, distributions, effects."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -11,15 +12,22 @@ def plot_example(exp, i=0):
     """Figures 4.19 to 4.24 for repeat ``i``, with the sampled reward and control a."""
     p1, p2 = exp.maps["phase1_gan"][i], exp.maps["prior"][i]
     fig, axes = plt.subplots(2, 4, figsize=(22, 10))
-    draw_values(axes[0, 0], arrival_reward(exp.sampled.reward[i]), desc=p1, fmt=".1f",
-                title="sampled reward: arrival reward R(., ., s')")
+    draw_values(
+        axes[0, 0],
+        arrival_reward(exp.sampled.reward[i]),
+        desc=p1,
+        fmt=".1f",
+        title="sampled reward: arrival reward R(., ., s')",
+    )
     draw_map(axes[0, 1], p1, title="4.19: target map, G from the sampled reward")
-    for ax, arm, desc, title in ((axes[0, 2], "phase1_true", p1, "4.21: V, true reward"),
-                                 (axes[0, 3], "phase1_gan", p1, "4.22: V, sampled reward"),
-                                 (axes[1, 0], None, p2, "4.20: same holes, the user's S and G"),
-                                 (axes[1, 1], "prior", p2, "4.23: V after phase 2, prior Q"),
-                                 (axes[1, 2], "scratch", p2, "4.24: V after phase 2, from scratch"),
-                                 (axes[1, 3], "edge_prior", p2, "control a: V after phase 2, uniform-edge prior")):
+    for ax, arm, desc, title in (
+        (axes[0, 2], "phase1_true", p1, "4.21: V, true reward"),
+        (axes[0, 3], "phase1_gan", p1, "4.22: V, sampled reward"),
+        (axes[1, 0], None, p2, "4.20: same holes, the user's S and G"),
+        (axes[1, 1], "prior", p2, "4.23: V after phase 2, prior Q"),
+        (axes[1, 2], "scratch", p2, "4.24: V after phase 2, from scratch"),
+        (axes[1, 3], "edge_prior", p2, "control a: V after phase 2, uniform-edge prior"),
+    ):
         if arm is None:
             draw_map(ax, desc, title=title)
         else:  # V(s) = max_a Q(s, a)
@@ -44,8 +52,11 @@ def plot_learning_curves(exp, window=50):
         axes[2].plot(spent, np.cumsum(exp.won[arm], axis=1).mean(axis=0), label=ARM_LABELS[arm])
     for ax, title in zip(axes, ("phase 1: won fraction (own goal)", "phase 2: won fraction (user's goal)")):
         ax.set(title=title, xlabel="episode", ylabel=f"won fraction ({window}-episode mean)")
-    axes[2].set(title="user-task wins against all interactions (phase 1 charged)",
-                xlabel="environment interactions (mean over repeats)", ylabel="user-task wins (mean)")
+    axes[2].set(
+        title="user-task wins against all interactions (phase 1 charged)",
+        xlabel="environment interactions (mean over repeats)",
+        ylabel="user-task wins (mean)",
+    )
     for ax in axes:
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -82,11 +93,18 @@ def plot_effects(effects, pooled, outcome="won fraction"):
     for ax, variant in zip(axes[0], variants):
         rows = effects[effects["variant"] == variant].reset_index(drop=True)
         y = np.arange(len(rows))[::-1] + 1
-        ax.errorbar(rows.estimate, y, xerr=[rows.estimate - rows.low, rows.high - rows.estimate], fmt="o",
-                    color="tab:blue", capsize=3)
+        ax.errorbar(
+            rows.estimate,
+            y,
+            xerr=[rows.estimate - rows.low, rows.high - rows.estimate],
+            fmt="o",
+            color="tab:blue",
+            capsize=3,
+        )
         p = pooled[pooled["variant"] == variant].iloc[0]
-        ax.errorbar([p.estimate], [0], xerr=[[p.estimate - p.low], [p.high - p.estimate]], fmt="D",
-                    color="black", capsize=4)
+        ax.errorbar(
+            [p.estimate], [0], xerr=[[p.estimate - p.low], [p.high - p.estimate]], fmt="D", color="black", capsize=4
+        )
         ax.axvline(0, color="grey", lw=1)
         ax.set_yticks([0, *y], ["pooled", *[f"seed {k}" for k in rows["gan_seed"]]])
         ax.set(title=f"generator {variant}", xlabel=f"prior - scratch, {outcome}")

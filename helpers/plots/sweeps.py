@@ -1,5 +1,6 @@
 """Notebook 08: figures of an effect across seeds (one marker per unit, its interval over maps, and
 the pooled effect with its interval), against zero."""
+
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -28,8 +29,16 @@ def plot_reward_sweep(effects, pooled, outcome="won fraction"):
         for j, k in enumerate(exp_seeds):
             rows = part[part["experiment_seed"] == k]
             x = np.searchsorted(gan_seeds, rows["gan_seed"]) + (j - (len(exp_seeds) - 1) / 2) * 0.15
-            _errorbar(ax, x, rows.estimate, rows.low, rows.high, marker="o", color=COLOURS[j % 10],
-                      label=f"experiment seed {k}")
+            _errorbar(
+                ax,
+                x,
+                rows.estimate,
+                rows.low,
+                rows.high,
+                marker="o",
+                color=COLOURS[j % 10],
+                label=f"experiment seed {k}",
+            )
         ax.axhline(0, color="black", lw=0.8)
         ax.set_xticks(range(len(gan_seeds)), [str(k) for k in gan_seeds])
         ax.set(title=f"reward generator {variant}", xlabel="GAN training seed", ylabel=f"prior - scratch, {outcome}")
@@ -50,8 +59,16 @@ def plot_a2c_sweep(effects):
         for j, arm in enumerate(arms):
             rows = part[part["arm"] == arm].set_index("seed").loc[seeds]
             x = np.arange(len(seeds)) + (j - (len(arms) - 1) / 2) * 0.15
-            _errorbar(ax, x, rows.estimate, rows.low, rows.high, marker="o", color=COLOURS[j % 10],
-                      label=f"{arm} - {rows.baseline.iloc[0]}")
+            _errorbar(
+                ax,
+                x,
+                rows.estimate,
+                rows.low,
+                rows.high,
+                marker="o",
+                color=COLOURS[j % 10],
+                label=f"{arm} - {rows.baseline.iloc[0]}",
+            )
         ax.axhline(0, color="black", lw=0.8)
         ax.axvline(len(seeds) - 1.5, color="grey", lw=0.8, ls="--")
         ax.set_xticks(range(len(seeds)), [f"seed {k}" if k != "all" else "pooled" for k in seeds])

@@ -7,6 +7,7 @@ under ``build/failed/<profile>/`` and raises :class:`StageFailed` naming the sta
 and every process it started. The order of stages and their parameters are
 :mod:`helpers.run.pipeline`'s.
 """
+
 import os
 import signal
 import subprocess
@@ -19,8 +20,8 @@ from helpers.paths import FAILED_DIR, PROFILE_DIRS, RUNNING_DIR, relative, repo_
 from helpers.run.reshape import forget
 from helpers.run.stages import NOTEBOOK_DIR, parameters_cell
 
-HEARTBEAT_SECONDS = 50   # a running stage prints a line when it has been silent this long
-GRACE_SECONDS = 20       # after SIGINT/SIGTERM, how long the running cell gets to stop by itself
+HEARTBEAT_SECONDS = 50  # a running stage prints a line when it has been silent this long
+GRACE_SECONDS = 20  # after SIGINT/SIGTERM, how long the running cell gets to stop by itself
 KERNEL_NAME = "gan-rl-venv"
 KERNEL_DISPLAY_NAME = "Python (gan-rl venv)"
 
@@ -34,6 +35,7 @@ class StageFailed(RuntimeError):
 
 
 # ----------------------------------------------------------------------------- kernel
+
 
 def ensure_kernel():
     """Install (inside this interpreter's prefix) a kernelspec that runs *this* Python.
@@ -55,6 +57,7 @@ def ensure_kernel():
 
 
 # ----------------------------------------------------------------------------- processes
+
 
 def descendants():
     """Every living process started (directly or not) by this one."""
@@ -125,8 +128,9 @@ class Stopper:
             self.end_all()
             return
         self.signum = signum
-        print(f"\npipeline: got {signal.Signals(signum).name}; interrupting the running cell", file=sys.stderr,
-              flush=True)
+        print(
+            f"\npipeline: got {signal.Signals(signum).name}; interrupting the running cell", file=sys.stderr, flush=True
+        )
         for p in list(self.known.values()):
             try:
                 if "ipykernel" in " ".join(p.cmdline()):
@@ -150,6 +154,7 @@ class Stopper:
 
 
 # ----------------------------------------------------------------------------- one stage
+
 
 class _Output:
     """Passes the kernel's printed output to the terminal and remembers when it last spoke."""
@@ -184,8 +189,11 @@ class _Clock:
             if now - self.last >= every:
                 cell = "starting the kernel" if self.cell is None else f"cell {self.cell + 1}/{self.n_cells}"
                 with self.lock:
-                    print(f"\n{self.label}: {cell} running for {_minutes(now - self.cell_start)} "
-                          f"(stage {_minutes(now - self.start)})", flush=True)
+                    print(
+                        f"\n{self.label}: {cell} running for {_minutes(now - self.cell_start)} "
+                        f"(stage {_minutes(now - self.start)})",
+                        flush=True,
+                    )
                     self.last = now
 
 
@@ -287,8 +295,9 @@ def _ipc_kernel_manager():
         async def _async_launch_kernel(self, kernel_cmd, **kw):
             # the kernel's own stderr passes through a filter (kernel_stderr) instead of straight to ours
             await super()._async_launch_kernel(kernel_cmd, **{**kw, "stderr": subprocess.PIPE})
-            threading.Thread(target=kernel_stderr, args=(self.provisioner.process.stderr, sys.stderr),
-                             daemon=True).start()
+            threading.Thread(
+                target=kernel_stderr, args=(self.provisioner.process.stderr, sys.stderr), daemon=True
+            ).start()
 
         async def _async_interrupt_kernel(self):
             # jupyter_client sends SIGINT before every shutdown request. The stage has ended by then (or
@@ -300,8 +309,7 @@ def _ipc_kernel_manager():
     return IPCKernelManager
 
 
-def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, dirs=None,
-              heartbeat=HEARTBEAT_SECONDS):
+def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, dirs=None, heartbeat=HEARTBEAT_SECONDS):
     """Execute one notebook; returns its wall time, or raises StageFailed (partial notebook kept
     under build/failed/<profile>/, the previous executed notebook untouched)."""
     import nbformat
@@ -328,9 +336,17 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     start = time.perf_counter()
     try:
         papermill.execute_notebook(
-            str(source), str(running), parameters=injected, kernel_name=kernel, engine_name=engine_name,
-            cwd=str(source.parent), progress_bar=False, stdout_file=_Output(sys.stdout, clock),
-            stderr_file=_Output(sys.stderr, clock), kernel_manager_class=_ipc_kernel_manager())
+            str(source),
+            str(running),
+            parameters=injected,
+            kernel_name=kernel,
+            engine_name=engine_name,
+            cwd=str(source.parent),
+            progress_bar=False,
+            stdout_file=_Output(sys.stdout, clock),
+            stderr_file=_Output(sys.stderr, clock),
+            kernel_manager_class=_ipc_kernel_manager(),
+        )
     except BaseException as err:  # noqa: BLE001 - every way of stopping is reported the same way
         error = err
     finally:
@@ -343,13 +359,14 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     if error is None and nb is not None and not unfinished:
         nb.metadata.setdefault("papermill", {}).update(input_path=relative(source), output_path=relative(final))
         # the artifacts this run read and wrote, so a later change of either shows (tests/run/test_pipeline.py)
-        nb.metadata["pipeline"] = dict(status="completed", inputs=inputs,
-                                       outputs=fingerprints(notebook, values, "outputs"))
+        nb.metadata["pipeline"] = dict(
+            status="completed", inputs=inputs, outputs=fingerprints(notebook, values, "outputs")
+        )
         _write_notebook(nb, final)
         running.unlink()
-        if "results_dir" in values:   # this run wrote its tables in today's shape: no reshaping to follow back
+        if "results_dir" in values:  # this run wrote its tables in today's shape: no reshaping to follow back
             forget(notebook, repo_path(values["results_dir"]))
-        stem = notebook.removesuffix(".ipynb")   # an older failure of this stage is no longer the news
+        stem = notebook.removesuffix(".ipynb")  # an older failure of this stage is no longer the news
         for old in (failed_dir / f"{stem}.FAILED.ipynb", failed_dir / f"{stem}.FAILED.txt"):
             old.unlink(missing_ok=True)
         return seconds
@@ -385,7 +402,9 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
         running.unlink(missing_ok=True)
     with atomic_path(report) as tmp:
         tmp.write_text(message + "\n\n" + (str(error) if error is not None else "") + "\n")
-    untouched = (f"{relative(final)} is untouched" if final.exists() else f"no {relative(final)} was written")
+    untouched = f"{relative(final)} is untouched" if final.exists() else f"no {relative(final)} was written"
     kept_text = f"partial notebook: {relative(kept)}" if nb is not None else "no partial notebook"
-    raise StageFailed(f"{message}\n  {kept_text}; papermill's error: {relative(report)}; {untouched}",
-                      exit_code=stopper.exit_code or 1)
+    raise StageFailed(
+        f"{message}\n  {kept_text}; papermill's error: {relative(report)}; {untouched}",
+        exit_code=stopper.exit_code or 1,
+    )

@@ -8,6 +8,7 @@ A notebook's last cell, tagged ``findings``, reads only what the notebook saved 
 this process after the notebook's parameters cell and the profile's locations, exactly as the
 pipeline would run it, so a changed statement needs no rerun of the experiment.
 """
+
 import argparse
 
 from helpers.run.pipeline import parameters, select
@@ -25,8 +26,9 @@ def recompute(notebook, profile="paper", **folders):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m helpers.run.findings", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m helpers.run.findings", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--profile", default="paper", choices=("paper", "quick", "scratch"))
     parser.add_argument("--only", nargs="+", help="stages by number or name (default: all)")
     args = parser.parse_args(argv)

@@ -7,190 +7,244 @@ allowed::
 
     ParameterError: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: n_episodes must be a whole number >= 1
 """
+
 import ast
 import difflib
-import numbers
 from functools import partial
 
-
-class ParameterError(ValueError):
-    """A notebook parameter has a value the notebook cannot use, or is not a parameter at all."""
-
-    def _render_traceback_(self):  # IPython (JupyterLab, papermill) shows this one line, not a traceback
-        return [f"{type(self).__name__}: {self}"]
-
-
-class Rule:
-    """What a parameter may be: ``allowed`` says it in words, ``test(value)`` checks it.
-
-    ``allowed`` may be a function that returns the words, so that a rule whose choices live in a
-    module that imports TensorFlow costs that import only when its message is shown."""
-
-    def __init__(self, allowed, test):
-        self._allowed, self.test = allowed, test
-
-    @property
-    def allowed(self):
-        return self._allowed() if callable(self._allowed) else self._allowed
-
-    def ok(self, value):
-        try:
-            return bool(self.test(value))
-        except (TypeError, ValueError):
-            return False
-
-
-def _int(v):
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _real(v):
-    return isinstance(v, numbers.Real) and not isinstance(v, bool)
-
-
-COUNT = Rule("a whole number >= 1", lambda v: _int(v) and v >= 1)
-NON_NEGATIVE_INT = Rule("a whole number >= 0", lambda v: _int(v) and v >= 0)
-SEED = Rule("a whole number >= 0 (a seed)", lambda v: _int(v) and v >= 0)
-POSITIVE = Rule("a number > 0", lambda v: _real(v) and v > 0)
-NON_NEGATIVE = Rule("a number >= 0", lambda v: _real(v) and v >= 0)
-UNIT_OPEN_CLOSED = Rule("a number in (0, 1]", lambda v: _real(v) and 0 < v <= 1)
-UNIT_CLOSED = Rule("a number in [0, 1]", lambda v: _real(v) and 0 <= v <= 1)
-UNIT_HALF_OPEN = Rule("a number in [0, 1)", lambda v: _real(v) and 0 <= v < 1)
-FLAG = Rule("True or False", lambda v: isinstance(v, bool))
-FOLDER = Rule("a non-empty folder path (a string, relative to the repository root)",
-              lambda v: isinstance(v, str) and v.strip() != "")
-ITERATION_LIST = Rule("a list of whole numbers >= 0",
-                      lambda v: isinstance(v, (list, tuple)) and all(_int(k) and k >= 0 for k in v))
-SEED_LIST = Rule("a non-empty list of distinct whole numbers >= 0 (seeds)",
-                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
-                 and all(_int(k) and k >= 0 for k in v))
-SIZE_LIST = Rule("a non-empty list of distinct whole numbers >= 4, each a multiple of 4 (a quarter per goal edge)",
-                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
-                 and all(_int(k) and k >= 4 and k % 4 == 0 for k in v))
-QUARTERS = Rule("a whole number >= 4 and a multiple of 4 (a quarter per goal edge)",
-                lambda v: _int(v) and v >= 4 and v % 4 == 0)
-LAYER_LIST = Rule("a non-empty list of whole numbers >= 1 (layer widths)",
-                  lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(k) and k >= 1 for k in v))
-PAIR_LIST = Rule("a non-empty list of [whole number >= 1, whole number >= 1] pairs (candidate sizes)",
-                 lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(
-                     isinstance(p, (list, tuple)) and len(p) == 2 and all(_int(k) and k >= 1 for k in p) for p in v))
-OPTIONAL_INDEX = Rule("None or a whole number >= 0", lambda v: v is None or (_int(v) and v >= 0))
-OPTIONAL_COUNT = Rule("None or a whole number >= 1", lambda v: v is None or (_int(v) and v >= 1))
-SCHEDULER = Rule("None or a Dask scheduler address (a non-empty string such as 'tcp://10.0.0.5:8786')",
-                 lambda v: v is None or (isinstance(v, str) and v.strip() != ""))
-
-
-def names_from(choices_of, what):
-    """A non-empty list of distinct names, each one of ``choices_of()``."""
-    def test(v):
-        choices = choices_of()
-        return (isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v)
-                and all(isinstance(x, str) and x in choices for x in v))
-    return Rule(lambda: f"a non-empty list of distinct {what} from {sorted(choices_of())}", test)
-
-
-def _a2c_settings():
-    """The names of the named A2C settings: the rows of helpers.experiments.a2c.protocol.NAMED_SETTINGS."""
-    from helpers.experiments.a2c.protocol import NAMED_SETTINGS
-
-    return {name for name, _, _ in NAMED_SETTINGS}
-
-
-def _conditional_families():
-    """The conditional generator families (helpers.experiments.conditional.protocol.CONDITIONAL)."""
-    from helpers.experiments.conditional.protocol import CONDITIONAL
-
-    return set(CONDITIONAL)
-
-
-def _channel_names(which):
-    """The names of notebook 09's warm-policy sources or channels (helpers.experiments.a2c.channels)."""
-    from helpers.experiments.a2c import channels
-
-    return set(getattr(channels, which))
-
-
-_Q_LEARNING = dict(n_episodes=COUNT, alpha=UNIT_OPEN_CLOSED, gamma=UNIT_OPEN_CLOSED, max_steps=COUNT,
-                   eps_start=UNIT_CLOSED)
-_GAN = dict(seed=SEED, iterations=COUNT, n_samples=COUNT, learning_rate=POSITIVE, beta_1=UNIT_HALF_OPEN,
-            beta_2=UNIT_HALF_OPEN, batch_size=COUNT)
-
-_A2C = dict(eps_start=UNIT_CLOSED, lr=POSITIVE, gamma=UNIT_OPEN_CLOSED, momentum=UNIT_HALF_OPEN, nesterov=FLAG,
-            buffer_size=COUNT, batch_size=COUNT, max_train_steps=COUNT, max_eval_steps=COUNT)
-
-LAMBDA_LIST = Rule("a non-empty list of numbers >= 0 that includes 0 (standard A2C)",
-                   lambda v: isinstance(v, (list, tuple)) and 0 in v and all(_real(x) and x >= 0 for x in v))
+from helpers.run.rules import (
+    A2C,
+    COUNT,
+    FOLDER,
+    GAN,
+    ITERATION_LIST,
+    LAMBDA_LIST,
+    LAYER_LIST,
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    OPTIONAL_COUNT,
+    OPTIONAL_INDEX,
+    PAIR_LIST,
+    POSITIVE,
+    Q_LEARNING,
+    QUARTERS,
+    SCHEDULER,
+    SEED,
+    SEED_LIST,
+    SIZE_LIST,
+    UNIT_CLOSED,
+    UNIT_HALF_OPEN,
+    ParameterError,
+    Rule,
+    a2c_settings,
+    channel_names,
+    conditional_families,
+    is_int,
+    is_real,
+    names_from,
+)
 
 # notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
 RULES = {
-    "01_data_collection.ipynb": dict(data_dir=FOLDER, results_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED,
-                                     spare=NON_NEGATIVE, **_Q_LEARNING),
-    "02_reward_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, instance_noise=NON_NEGATIVE,
-                                gan_seeds=SEED_LIST, **_GAN),
-    "03_policy_gan.ipynb": dict(input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER,
-                                figure_iterations=ITERATION_LIST, n_heldout_per_edge=COUNT, **_GAN),
-    "04_reward_warm_start.ipynb": dict(input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_repeats=COUNT,
-                                       n_boot=COUNT, smooth_window=COUNT, example_repeat=OPTIONAL_INDEX,
-                                       **_Q_LEARNING),
+    "01_data_collection.ipynb": dict(
+        data_dir=FOLDER, results_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE, **Q_LEARNING
+    ),
+    "02_reward_gan.ipynb": dict(
+        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, instance_noise=NON_NEGATIVE, gan_seeds=SEED_LIST, **GAN
+    ),
+    "03_policy_gan.ipynb": dict(
+        input_dir=FOLDER,
+        data_dir=FOLDER,
+        results_dir=FOLDER,
+        figure_iterations=ITERATION_LIST,
+        n_heldout_per_edge=COUNT,
+        **GAN,
+    ),
+    "04_reward_warm_start.ipynb": dict(
+        input_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        n_repeats=COUNT,
+        n_boot=COUNT,
+        smooth_window=COUNT,
+        example_repeat=OPTIONAL_INDEX,
+        **Q_LEARNING,
+    ),
     "05_a2c_warm_start.ipynb": dict(
-        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, n_maps=COUNT, runs_per_arm=COUNT, n_episodes=COUNT,
-        warm_start=NON_NEGATIVE_INT, settings_names=names_from(_a2c_settings, "setting names"),
-        primary_settings=names_from(_a2c_settings, "setting names"), **_A2C, n_boot=COUNT, check_maps=COUNT,
-        check_episodes=COUNT, heldout_maps=COUNT, workers=COUNT),
+        input_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        n_maps=COUNT,
+        runs_per_arm=COUNT,
+        n_episodes=COUNT,
+        warm_start=NON_NEGATIVE_INT,
+        settings_names=names_from(a2c_settings, "setting names"),
+        primary_settings=names_from(a2c_settings, "setting names"),
+        **A2C,
+        n_boot=COUNT,
+        check_maps=COUNT,
+        check_episodes=COUNT,
+        heldout_maps=COUNT,
+        workers=COUNT,
+    ),
     "06_conditional_generators.ipynb": dict(
-        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, seed=SEED, train_sizes=SIZE_LIST,
-        collect_seed=SEED, q_episodes=COUNT, n_heldout=QUARTERS, n_validation=QUARTERS,
-        heldout_seed_base=SEED, n_confirm=QUARTERS, confirm_seed_base=SEED, k_samples=COUNT, n_boot=COUNT,
-        latent_dim=COUNT, trunk=LAYER_LIST,
-        dropout_rate=UNIT_HALF_OPEN, leak=NON_NEGATIVE, bn_momentum=UNIT_HALF_OPEN, batch_size=COUNT,
-        disc_units=LAYER_LIST, gan_learning_rate=POSITIVE, gan_iterations=COUNT, recon_weight=NON_NEGATIVE,
-        mismatch_weight=UNIT_CLOSED, gumbel_tau=POSITIVE, vae_learning_rate=POSITIVE, vae_iterations=COUNT,
-        kl_weight=NON_NEGATIVE, supervised_learning_rate=POSITIVE, supervised_iterations=COUNT,
-        roster_size=QUARTERS, n_resamples=COUNT, tie_breaks=names_from(lambda: {"random", "first"}, "tie-break rules"),
-        label_families=names_from(lambda: {"cgan_det", "cgan_stoch", "cvae", "vae", "supervised", "same_build_cgan",
-                                           "same_build_cvae"}, "MLP model names"),
-        conv_trunks=Rule("a list of distinct conv trunks from ['fcn', 'vin'] (may be empty)", lambda v: isinstance(
-            v, (list, tuple)) and len(set(v)) == len(v) and set(v) <= {"fcn", "vin"}),
-        fcn_families=names_from(_conditional_families, "conditional families"),
-        vin_families=names_from(_conditional_families, "conditional families"),
-        fcn_sizes=PAIR_LIST, vin_sizes=PAIR_LIST, vin_q=COUNT, sizing_iterations=COUNT, conv_iterations=COUNT,
-        conv_learning_rate=POSITIVE, curve_passes=COUNT, workers=COUNT),
+        input_dir=FOLDER,
+        data_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        train_sizes=SIZE_LIST,
+        collect_seed=SEED,
+        q_episodes=COUNT,
+        n_heldout=QUARTERS,
+        n_validation=QUARTERS,
+        heldout_seed_base=SEED,
+        n_confirm=QUARTERS,
+        confirm_seed_base=SEED,
+        k_samples=COUNT,
+        n_boot=COUNT,
+        latent_dim=COUNT,
+        trunk=LAYER_LIST,
+        dropout_rate=UNIT_HALF_OPEN,
+        leak=NON_NEGATIVE,
+        bn_momentum=UNIT_HALF_OPEN,
+        batch_size=COUNT,
+        disc_units=LAYER_LIST,
+        gan_learning_rate=POSITIVE,
+        gan_iterations=COUNT,
+        recon_weight=NON_NEGATIVE,
+        mismatch_weight=UNIT_CLOSED,
+        gumbel_tau=POSITIVE,
+        vae_learning_rate=POSITIVE,
+        vae_iterations=COUNT,
+        kl_weight=NON_NEGATIVE,
+        supervised_learning_rate=POSITIVE,
+        supervised_iterations=COUNT,
+        roster_size=QUARTERS,
+        n_resamples=COUNT,
+        tie_breaks=names_from(lambda: {"random", "first"}, "tie-break rules"),
+        label_families=names_from(
+            lambda: {"cgan_det", "cgan_stoch", "cvae", "vae", "supervised", "same_build_cgan", "same_build_cvae"},
+            "MLP model names",
+        ),
+        conv_trunks=Rule(
+            "a list of distinct conv trunks from ['fcn', 'vin'] (may be empty)",
+            lambda v: isinstance(v, (list, tuple)) and len(set(v)) == len(v) and set(v) <= {"fcn", "vin"},
+        ),
+        fcn_families=names_from(conditional_families, "conditional families"),
+        vin_families=names_from(conditional_families, "conditional families"),
+        fcn_sizes=PAIR_LIST,
+        vin_sizes=PAIR_LIST,
+        vin_q=COUNT,
+        sizing_iterations=COUNT,
+        conv_iterations=COUNT,
+        conv_learning_rate=POSITIVE,
+        curve_passes=COUNT,
+        workers=COUNT,
+    ),
     "07_generators_in_use.ipynb": dict(
-        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT,
-        search_seeds=COUNT, budget=COUNT, n_sampled=NON_NEGATIVE_INT, sigma0=POSITIVE, random_batch=COUNT,
-        several=POSITIVE, runs_per_arm=COUNT, latent_budget=COUNT, lambdas=LAMBDA_LIST, n_sweep_maps=COUNT,
-        sweep_runs=COUNT, disc_every=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
-        settings_names=names_from(_a2c_settings, "setting names"), goal_settings=names_from(_a2c_settings, "setting names"),
-        n_episodes=COUNT, warm_start=NON_NEGATIVE_INT, **_A2C, n_boot=COUNT, workers=COUNT),
+        input_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        conditional_size=COUNT,
+        n_maps=COUNT,
+        search_seeds=COUNT,
+        budget=COUNT,
+        n_sampled=NON_NEGATIVE_INT,
+        sigma0=POSITIVE,
+        random_batch=COUNT,
+        several=POSITIVE,
+        runs_per_arm=COUNT,
+        latent_budget=COUNT,
+        lambdas=LAMBDA_LIST,
+        n_sweep_maps=COUNT,
+        sweep_runs=COUNT,
+        disc_every=COUNT,
+        confirm_maps=COUNT,
+        confirm_runs=COUNT,
+        settings_names=names_from(a2c_settings, "setting names"),
+        goal_settings=names_from(a2c_settings, "setting names"),
+        n_episodes=COUNT,
+        warm_start=NON_NEGATIVE_INT,
+        **A2C,
+        n_boot=COUNT,
+        workers=COUNT,
+    ),
     "08_sweeps.ipynb": dict(
-        input_dir=FOLDER, data_dir=FOLDER, results_dir=FOLDER, scheduler=SCHEDULER, n_workers=OPTIONAL_COUNT,
-        experiment_seeds=SEED_LIST, n_repeats=COUNT, q_episodes=COUNT,
-        a2c_settings=names_from(_a2c_settings, "setting names"), a2c_seeds=SEED_LIST, n_maps=COUNT,
-        runs_per_arm=COUNT, a2c_episodes=COUNT, warm_start=NON_NEGATIVE_INT, n_boot=COUNT, seed=SEED),
+        input_dir=FOLDER,
+        data_dir=FOLDER,
+        results_dir=FOLDER,
+        scheduler=SCHEDULER,
+        n_workers=OPTIONAL_COUNT,
+        experiment_seeds=SEED_LIST,
+        n_repeats=COUNT,
+        q_episodes=COUNT,
+        a2c_settings=names_from(a2c_settings, "setting names"),
+        a2c_seeds=SEED_LIST,
+        n_maps=COUNT,
+        runs_per_arm=COUNT,
+        a2c_episodes=COUNT,
+        warm_start=NON_NEGATIVE_INT,
+        n_boot=COUNT,
+        seed=SEED,
+    ),
     "09_warm_start_channels.ipynb": dict(
-        input_dir=FOLDER, results_dir=FOLDER, seed=SEED, conditional_size=COUNT, n_maps=COUNT, runs_per_arm=COUNT,
-        secondary_maps=COUNT, secondary_runs=COUNT, settings_names=names_from(_a2c_settings, "setting names"),
-        sources=names_from(partial(_channel_names, "SOURCES"), "warm-policy sources"),
-        primary_sources=names_from(partial(_channel_names, "SOURCES"), "warm-policy sources"),
-        channels=names_from(partial(_channel_names, "CHANNELS"), "channels"),
-        primary_channels=names_from(partial(_channel_names, "CHANNELS"), "channels"),
-        pool_size=Rule("a whole number >= 2 (generator samples per run)", lambda v: _int(v) and v >= 2),
-        patiences=Rule("a non-empty list of whole numbers >= 1 (episodes)",
-                       lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(x) and x >= 1 for x in v)),
-        primary_outcomes=names_from(lambda: {"solved", "rmst"}, "outcomes"), rho_bar=POSITIVE, c_bar=POSITIVE,
-        distil_steps=COUNT, distil_lr=POSITIVE, prior_every=COUNT, n_sweep_maps=COUNT, sweep_runs=COUNT,
-        betas=Rule("a non-empty list of numbers > 0 (prior weights)",
-                   lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
-        decay_lengths=Rule("a non-empty list of whole numbers >= 1 (episodes)",
-                           lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_int(x) and x >= 1 for x in v)),
-        lambdas=Rule("a non-empty list of numbers > 0 (discriminator weights)",
-                     lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(_real(x) and x > 0 for x in v)),
-        disc_every=COUNT, confirm_candidates=COUNT, confirm_maps=COUNT, confirm_runs=COUNT,
-        confirm2_candidates=COUNT, confirm2_maps=COUNT, n_episodes=COUNT, warm_start=COUNT, **_A2C, kl_every=COUNT,
-        n_boot=COUNT, workers=COUNT,
-        sibling_supervised=Rule("a model name of notebook 06 (models/conditional/<name>_<conditional_size>.keras)",
-                                lambda v: isinstance(v, str) and v.strip() != "" and "/" not in v)),
+        input_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        conditional_size=COUNT,
+        n_maps=COUNT,
+        runs_per_arm=COUNT,
+        secondary_maps=COUNT,
+        secondary_runs=COUNT,
+        settings_names=names_from(a2c_settings, "setting names"),
+        sources=names_from(partial(channel_names, "SOURCES"), "warm-policy sources"),
+        primary_sources=names_from(partial(channel_names, "SOURCES"), "warm-policy sources"),
+        channels=names_from(partial(channel_names, "CHANNELS"), "channels"),
+        primary_channels=names_from(partial(channel_names, "CHANNELS"), "channels"),
+        pool_size=Rule("a whole number >= 2 (generator samples per run)", lambda v: is_int(v) and v >= 2),
+        patiences=Rule(
+            "a non-empty list of whole numbers >= 1 (episodes)",
+            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_int(x) and x >= 1 for x in v),
+        ),
+        primary_outcomes=names_from(lambda: {"solved", "rmst"}, "outcomes"),
+        rho_bar=POSITIVE,
+        c_bar=POSITIVE,
+        distil_steps=COUNT,
+        distil_lr=POSITIVE,
+        prior_every=COUNT,
+        n_sweep_maps=COUNT,
+        sweep_runs=COUNT,
+        betas=Rule(
+            "a non-empty list of numbers > 0 (prior weights)",
+            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_real(x) and x > 0 for x in v),
+        ),
+        decay_lengths=Rule(
+            "a non-empty list of whole numbers >= 1 (episodes)",
+            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_int(x) and x >= 1 for x in v),
+        ),
+        lambdas=Rule(
+            "a non-empty list of numbers > 0 (discriminator weights)",
+            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_real(x) and x > 0 for x in v),
+        ),
+        disc_every=COUNT,
+        confirm_candidates=COUNT,
+        confirm_maps=COUNT,
+        confirm_runs=COUNT,
+        confirm2_candidates=COUNT,
+        confirm2_maps=COUNT,
+        n_episodes=COUNT,
+        warm_start=COUNT,
+        **A2C,
+        kl_every=COUNT,
+        n_boot=COUNT,
+        workers=COUNT,
+        sibling_supervised=Rule(
+            "a model name of notebook 06 (models/conditional/<name>_<conditional_size>.keras)",
+            lambda v: isinstance(v, str) and v.strip() != "" and "/" not in v,
+        ),
+    ),
 }
+
 
 def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
     """The relations of the A2C warm-start protocol (notebooks 05, 07, 08): the warm start fits in
@@ -198,46 +252,104 @@ def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
     in the replay."""
     relations = [
         (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
-        (notebook, ("runs_per_arm",), lambda r: r <= 200,
-         "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one "
-         "goal edge)"),
+        (
+            notebook,
+            ("runs_per_arm",),
+            lambda r: r <= 200,
+            "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one "
+            "goal edge)",
+        ),
     ]
     if replay:
-        relations.append((notebook, ("batch_size", "buffer_size"), lambda b, s: b <= s,
-                          "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)"))
+        relations.append(
+            (
+                notebook,
+                ("batch_size", "buffer_size"),
+                lambda b, s: b <= s,
+                "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)",
+            )
+        )
     return relations
 
 
 # checks that involve two parameters: (notebook, names, test, what must hold)
 RELATIONS = [
-    ("04_reward_warm_start.ipynb", ("example_repeat", "n_repeats"),
-     lambda r, n: r is None or r < n, "example_repeat must be None or smaller than n_repeats"),
+    (
+        "04_reward_warm_start.ipynb",
+        ("example_repeat", "n_repeats"),
+        lambda r, n: r is None or r < n,
+        "example_repeat must be None or smaller than n_repeats",
+    ),
     *_warm_start_relations("05_a2c_warm_start.ipynb"),
-    ("05_a2c_warm_start.ipynb", ("primary_settings", "settings_names"), lambda p, s: set(p) <= set(s),
-     "every name in primary_settings must also be in settings_names"),
+    (
+        "05_a2c_warm_start.ipynb",
+        ("primary_settings", "settings_names"),
+        lambda p, s: set(p) <= set(s),
+        "every name in primary_settings must also be in settings_names",
+    ),
     *_warm_start_relations("07_generators_in_use.ipynb"),
-    ("07_generators_in_use.ipynb", ("latent_budget", "n_episodes"), lambda b, n: b < n,
-     "latent_budget must be smaller than n_episodes (its episodes are charged to the run)"),
-    ("07_generators_in_use.ipynb", ("goal_settings", "settings_names"), lambda g, s: set(g) <= set(s),
-     "every name in goal_settings must also be in settings_names"),
+    (
+        "07_generators_in_use.ipynb",
+        ("latent_budget", "n_episodes"),
+        lambda b, n: b < n,
+        "latent_budget must be smaller than n_episodes (its episodes are charged to the run)",
+    ),
+    (
+        "07_generators_in_use.ipynb",
+        ("goal_settings", "settings_names"),
+        lambda g, s: set(g) <= set(s),
+        "every name in goal_settings must also be in settings_names",
+    ),
     *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
     *_warm_start_relations("09_warm_start_channels.ipynb"),
-    ("09_warm_start_channels.ipynb", ("secondary_runs", "runs_per_arm"), lambda s, r: s <= r,
-     "secondary_runs must not exceed runs_per_arm (the secondary cells run the first reps of the same seeds)"),
-    ("09_warm_start_channels.ipynb", ("secondary_maps", "n_maps"), lambda s, n: s <= n,
-     "secondary_maps must not exceed n_maps (the secondary cells run the first target maps)"),
-    ("09_warm_start_channels.ipynb", ("primary_sources", "sources"), lambda p, s: set(p) <= set(s),
-     "every name in primary_sources must also be in sources"),
-    ("09_warm_start_channels.ipynb", ("primary_channels", "channels"), lambda p, c: set(p) <= set(c),
-     "every name in primary_channels must also be in channels"),
-    ("09_warm_start_channels.ipynb", ("primary_channels", "primary_sources"), lambda c, s: len(c) > 0 and len(s) > 0,
-     "primary_channels and primary_sources must each name at least one (the primary endpoints)"),
-    ("09_warm_start_channels.ipynb", ("confirm_maps", "confirm_candidates"), lambda m, c: m <= c,
-     "confirm_maps must not exceed confirm_candidates (they are chosen among the candidates)"),
-    ("09_warm_start_channels.ipynb", ("confirm2_maps", "confirm2_candidates"), lambda m, c: m <= c,
-     "confirm2_maps must not exceed confirm2_candidates (they are chosen among the candidates)"),
-    ("06_conditional_generators.ipynb", ("roster_size", "train_sizes"), lambda r, t: r in t,
-     "roster_size must be one of train_sizes (its models are a point of the data curve)"),
+    (
+        "09_warm_start_channels.ipynb",
+        ("secondary_runs", "runs_per_arm"),
+        lambda s, r: s <= r,
+        "secondary_runs must not exceed runs_per_arm (the secondary cells run the first reps of the same seeds)",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("secondary_maps", "n_maps"),
+        lambda s, n: s <= n,
+        "secondary_maps must not exceed n_maps (the secondary cells run the first target maps)",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("primary_sources", "sources"),
+        lambda p, s: set(p) <= set(s),
+        "every name in primary_sources must also be in sources",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("primary_channels", "channels"),
+        lambda p, c: set(p) <= set(c),
+        "every name in primary_channels must also be in channels",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("primary_channels", "primary_sources"),
+        lambda c, s: len(c) > 0 and len(s) > 0,
+        "primary_channels and primary_sources must each name at least one (the primary endpoints)",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("confirm_maps", "confirm_candidates"),
+        lambda m, c: m <= c,
+        "confirm_maps must not exceed confirm_candidates (they are chosen among the candidates)",
+    ),
+    (
+        "09_warm_start_channels.ipynb",
+        ("confirm2_maps", "confirm2_candidates"),
+        lambda m, c: m <= c,
+        "confirm2_maps must not exceed confirm2_candidates (they are chosen among the candidates)",
+    ),
+    (
+        "06_conditional_generators.ipynb",
+        ("roster_size", "train_sizes"),
+        lambda r, t: r in t,
+        "roster_size must be one of train_sizes (its models are a point of the data curve)",
+    ),
 ]
 
 
@@ -254,8 +366,9 @@ def check(notebook, values):
         if name not in rules:
             raise ParameterError(f"{notebook} has no parameter {name!r}; its parameters are {', '.join(rules)}")
         if not rules[name].ok(value):
-            raise ParameterError(f"{name} = {value!r} is not allowed in {notebook}: "
-                                 f"{name} must be {rules[name].allowed}")
+            raise ParameterError(
+                f"{name} = {value!r} is not allowed in {notebook}: {name} must be {rules[name].allowed}"
+            )
     for nb, names, test, what in RELATIONS:
         if nb == notebook and all(n in values for n in names):
             args = [values[n] for n in names]
@@ -276,7 +389,9 @@ def validate(notebook, namespace):
     for name in sorted(injected_names(namespace) - set(RULES[notebook])):
         close = difflib.get_close_matches(name, RULES[notebook], n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError(f"{notebook} has no parameter {name!r}{hint}; its parameters are {', '.join(RULES[notebook])}")
+        raise ParameterError(
+            f"{notebook} has no parameter {name!r}{hint}; its parameters are {', '.join(RULES[notebook])}"
+        )
     missing = [name for name in RULES[notebook] if name not in namespace]
     if missing:
         raise ParameterError(f"{notebook}: parameters {missing} are not defined; run the parameters cell first")
@@ -298,6 +413,7 @@ def injected_names(namespace):
                 body = ast.parse(source).body
             except SyntaxError:
                 continue
-            names.update(t.id for node in body if isinstance(node, ast.Assign) for t in node.targets
-                         if isinstance(t, ast.Name))
+            names.update(
+                t.id for node in body if isinstance(node, ast.Assign) for t in node.targets if isinstance(t, ast.Name)
+            )
     return names

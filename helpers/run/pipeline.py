@@ -27,6 +27,7 @@ Adding a notebook: put ``notebooks/NN_name.ipynb`` (first cell tagged ``paramete
 to :data:`NOTEBOOKS` (stages run in the order of this dict), add its parameter rules to
 ``helpers.run.params.RULES`` and its artifacts to ``helpers.artifacts.PRODUCERS``.
 """
+
 import argparse
 import ast
 import difflib
@@ -48,8 +49,8 @@ from helpers.run.execute import (
 )
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells, parameters_cell
 
-OUTPUT_PARAMETERS = ("data_dir", "results_dir")            # all the paper profile may inject
-LOCATION_PARAMETERS = ("input_dir",) + OUTPUT_PARAMETERS    # what the other profiles inject as folders
+OUTPUT_PARAMETERS = ("data_dir", "results_dir")  # all the paper profile may inject
+LOCATION_PARAMETERS = ("input_dir",) + OUTPUT_PARAMETERS  # what the other profiles inject as folders
 # profiles whose partial runs refuse an upstream artifact that its stage's last run there does not vouch for
 # (check_upstream): not paper, whose committed data/ is older than some notebooks by design (the README says
 # which), nor scratch, whose stages each run with the -p values of the user's choosing
@@ -57,6 +58,7 @@ CHECKED_UPSTREAM = ("quick",)
 
 
 # ----------------------------------------------------------------------------- parameters
+
 
 def parameters(notebook, profile, overrides=None, notebook_dir=None, registry=None, dirs=None):
     """The parameters the pipeline injects into ``notebook`` under ``profile``.
@@ -124,9 +126,11 @@ def check_upstream(notebook, values, profile, skip=(), notebook_dir=None, regist
         why = None if producer in skip else _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs)
         if why:
             number = producer.split("_", 1)[0]
-            raise ArtifactError(f"stale artifact {path}: {why}; rerun that stage first: .venv/bin/python -m "
-                                f"helpers.run.pipeline --profile {profile} --from {number} "
-                                f"(or make refresh-references STAGE={number})")
+            raise ArtifactError(
+                f"stale artifact {path}: {why}; rerun that stage first: .venv/bin/python -m "
+                f"helpers.run.pipeline --profile {profile} --from {number} "
+                f"(or make refresh-references STAGE={number})"
+            )
 
 
 def _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs):
@@ -139,8 +143,9 @@ def _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs):
     if changed:
         return f"made by an earlier version of {relative(source)} ({changed} of its {total} code cells differ)"
     metadata = json.loads(executed.read_text())["metadata"]
-    if metadata.get("papermill", {}).get("parameters") != parameters(producer, profile, None, notebook_dir,
-                                                                     registry, dirs):
+    if metadata.get("papermill", {}).get("parameters") != parameters(
+        producer, profile, None, notebook_dir, registry, dirs
+    ):
         return f"made by {relative(source)} with other parameters than --profile {profile} gives it now"
     if metadata.get("pipeline", {}).get("outputs", {}).get(path) != sha:
         return f"not the file {relative(executed)} records writing"
@@ -164,18 +169,23 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
     overrides = overrides or {}
     stages = select(only, registry)
     if overrides and profile == "paper":
-        raise PipelineError("-p is not allowed with --profile paper: its outputs are the committed data/ and "
-                            "results/, made from the notebooks' own values; edit the parameters cell, or use "
-                            "--profile scratch (writes build/scratch/)")
+        raise PipelineError(
+            "-p is not allowed with --profile paper: its outputs are the committed data/ and "
+            "results/, made from the notebooks' own values; edit the parameters cell, or use "
+            "--profile scratch (writes build/scratch/)"
+        )
     if overrides and profile == "quick":
-        raise PipelineError("-p is not allowed with --profile quick: make test and nbval compare its outputs with "
-                            "the committed references; use --profile scratch (writes build/scratch/)")
+        raise PipelineError(
+            "-p is not allowed with --profile quick: make test and nbval compare its outputs with "
+            "the committed references; use --profile scratch (writes build/scratch/)"
+        )
     known = {nb: parameters_cell(notebook_dir / nb) for nb in stages}
     for name in overrides:
         if not any(name in names for names in known.values()):
             offered = sorted(set().union(*known.values()))
-            raise PipelineError(f"-p {name}: no selected notebook has a parameter {name!r}; "
-                                f"their parameters are {', '.join(offered)}")
+            raise PipelineError(
+                f"-p {name}: no selected notebook has a parameter {name!r}; their parameters are {', '.join(offered)}"
+            )
     out = []
     for k, nb in enumerate(stages):
         injected = parameters(nb, profile, overrides, notebook_dir, registry, dirs)
@@ -195,6 +205,7 @@ def plan(profile, only=None, overrides=None, notebook_dir=None, registry=None, d
 
 # ----------------------------------------------------------------------------- the run
 
+
 def write_timings(profile, timings, dirs=None):
     dirs = PROFILE_DIRS[profile] if dirs is None else dirs
     timing_file = repo_path(dirs["results_dir"]) / "pipeline_timings.json"
@@ -208,8 +219,16 @@ def write_timings(profile, timings, dirs=None):
     return timing_file
 
 
-def run(profile, only=None, overrides=None, notebook_dir=None, registry=None, dirs=None, grace=GRACE_SECONDS,
-        heartbeat=HEARTBEAT_SECONDS):
+def run(
+    profile,
+    only=None,
+    overrides=None,
+    notebook_dir=None,
+    registry=None,
+    dirs=None,
+    grace=GRACE_SECONDS,
+    heartbeat=HEARTBEAT_SECONDS,
+):
     """Execute the selected notebooks in order; returns their wall times in seconds.
 
     Raises PipelineError (bad input, before anything runs) or StageFailed."""
@@ -221,17 +240,20 @@ def run(profile, only=None, overrides=None, notebook_dir=None, registry=None, di
     with Stopper(grace) as stopper:
         for notebook, injected in stages:
             if stopper.signum:
-                raise StageFailed(f"stopped by {signal.Signals(stopper.signum).name} before stage {notebook}",
-                                  exit_code=stopper.exit_code)
+                raise StageFailed(
+                    f"stopped by {signal.Signals(stopper.signum).name} before stage {notebook}",
+                    exit_code=stopper.exit_code,
+                )
             shown = ", ".join(f"{k}={v!r}" for k, v in injected.items())
             print(f"[{profile}] {notebook} ({shown})", flush=True)
             seconds = run_stage(notebook, profile, injected, kernel, stopper, notebook_dir, dirs, heartbeat)
             timings[notebook] = round(seconds, 1)
             print(f"[{profile}] {notebook} done in {timings[notebook]} s", flush=True)
-            write_timings(profile, {notebook: timings[notebook]}, dirs)   # kept if a later stage fails
+            write_timings(profile, {notebook: timings[notebook]}, dirs)  # kept if a later stage fails
         if stopper.signum:
-            raise StageFailed(f"stopped by {signal.Signals(stopper.signum).name} after the last stage",
-                              exit_code=stopper.exit_code)
+            raise StageFailed(
+                f"stopped by {signal.Signals(stopper.signum).name} after the last stage", exit_code=stopper.exit_code
+            )
     return timings
 
 
@@ -241,25 +263,44 @@ def describe_stages(registry=None, notebook_dir=None):
     for nb in registry:
         values = parameters_cell((NOTEBOOK_DIR if notebook_dir is None else notebook_dir) / nb)
         quick = registry[nb].get("quick", {})
-        lines.append(f"{nb}\n  parameters: " + ", ".join(f"{k}={v!r}" for k, v in values.items())
-                     + ("\n  quick profile: " + ", ".join(f"{k}={v!r}" for k, v in quick.items()) if quick else ""))
+        lines.append(
+            f"{nb}\n  parameters: "
+            + ", ".join(f"{k}={v!r}" for k, v in values.items())
+            + ("\n  quick profile: " + ", ".join(f"{k}={v!r}" for k, v in quick.items()) if quick else "")
+        )
     return "\n".join(lines)
 
 
 def main(argv=None, notebook_dir=None, registry=None, dirs=None, grace=GRACE_SECONDS, heartbeat=HEARTBEAT_SECONDS):
-    parser = argparse.ArgumentParser(prog="python -m helpers.run.pipeline", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m helpers.run.pipeline", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--profile", choices=sorted(PROFILE_DIRS), default="paper")
-    parser.add_argument("--only", nargs="*", metavar="NOTEBOOK",
-                        help="notebooks to run, e.g. 02_reward_gan (default: all, in order)")
-    parser.add_argument("-p", "--parameter", nargs=2, action="append", metavar=("NAME", "VALUE"), default=[],
-                        help="set a notebook parameter (not with --profile paper); VALUE is a Python literal")
-    parser.add_argument("--from", dest="start", metavar="NOTEBOOK",
-                        help="run this notebook and every stage that reads what it writes, in order")
+    parser.add_argument(
+        "--only", nargs="*", metavar="NOTEBOOK", help="notebooks to run, e.g. 02_reward_gan (default: all, in order)"
+    )
+    parser.add_argument(
+        "-p",
+        "--parameter",
+        nargs=2,
+        action="append",
+        metavar=("NAME", "VALUE"),
+        default=[],
+        help="set a notebook parameter (not with --profile paper); VALUE is a Python literal",
+    )
+    parser.add_argument(
+        "--from",
+        dest="start",
+        metavar="NOTEBOOK",
+        help="run this notebook and every stage that reads what it writes, in order",
+    )
     parser.add_argument("--list", action="store_true", help="list the stages and their parameters, then stop")
     parser.add_argument("--names", action="store_true", help="print the selected stages' names, then stop")
-    parser.add_argument("--register-kernel", action="store_true",
-                        help=f"register the {KERNEL_NAME!r} kernel in this environment, then stop")
+    parser.add_argument(
+        "--register-kernel",
+        action="store_true",
+        help=f"register the {KERNEL_NAME!r} kernel in this environment, then stop",
+    )
     args = parser.parse_args(argv)
     if args.register_kernel:
         print(f"kernel {ensure_kernel()!r} runs {sys.executable}")

@@ -10,6 +10,7 @@ goes, per stage, a link to its findings (``results/NN_findings.md``, written by 
 ``findings``) and tables, whether the executed copy in ``results/`` ran the notebook's current code
 (:func:`executed_copy`), and its wall time (``results/pipeline_timings.json``). It computes nothing else.
 """
+
 import argparse
 import json
 import re
@@ -38,7 +39,7 @@ def value(key, results_dir="results"):
     ``results_dir/table.csv`` that the filters select, its ``column`` by ``format`` (a format spec, or one
     ending in "pts": a share as points). Column ``ci`` prints "estimate [low, high]", ``bound`` max(|low|, |high|); the key
     ``pipeline_timings | total`` the minutes of the last paper run."""
-    parts = [p.strip() for p in key.replace("\\|", "|").split("|")]   # "\\|" inside a markdown table
+    parts = [p.strip() for p in key.replace("\\|", "|").split("|")]  # "\\|" inside a markdown table
     if parts[:2] == ["pipeline_timings", "total"]:
         content = json.loads((repo_path(results_dir) / "pipeline_timings.json").read_text())
         return f"{sum(content.get('seconds', content).values()) / 60:.0f}"
@@ -52,11 +53,13 @@ def value(key, results_dir="results"):
             raise PipelineError(f"front-page key {{{{{key}}}}}: {table}.csv has no column {name!r}")
         frame = frame[frame[name].astype(str) == wanted]
     if len(frame) != 1:
-        raise PipelineError(f"front-page key {{{{{key}}}}} selects {len(frame)} rows of {table}.csv: it must select one")
+        raise PipelineError(
+            f"front-page key {{{{{key}}}}} selects {len(frame)} rows of {table}.csv: it must select one"
+        )
     row = frame.iloc[0]
     if column == "ci":
         return f"{_number(row['estimate'], spec)} [{_number(row['low'], spec)}, {_number(row['high'], spec)}]"
-    if column == "bound":   # the largest difference the interval leaves possible
+    if column == "bound":  # the largest difference the interval leaves possible
         return _number(bound(row), spec)
     if column not in row:
         raise PipelineError(f"front-page key {{{{{key}}}}}: {table}.csv has no column {column!r}")
@@ -90,15 +93,22 @@ def results_markdown(results_dir="results"):
     timings = content.get("seconds", content)
     rows = []
     for notebook in NOTEBOOKS:
-        links = [f"[{p.name}]({results_dir.name}/{p.name})" if p.exists() else "not produced yet"
-                 for p in findings_paths(results_dir, notebook)]
+        links = [
+            f"[{p.name}]({results_dir.name}/{p.name})" if p.exists() else "not produced yet"
+            for p in findings_paths(results_dir, notebook)
+        ]
         time = f"{timings[notebook]:.0f} s" if notebook in timings else "not run"
         rows.append(f"| `{notebook}` | {links[0]} | {links[1]} | {time} | {executed_copy(notebook, results_dir)} |")
-    total = f"{sum(timings.values()) / 60:.1f} min on a {content.get('cpu_count', '?')}-core machine" if timings else "none"
-    return ("| notebook | findings | tables | last paper run | its executed copy in results/ |\n|---|---|---|---|---|\n"
-            + "\n".join(rows) + f"\n\nThe last paper runs of all stages add up to {total}. An executed copy from an earlier "
-            "version of its notebook holds that run's tables; its findings are recomputed from them by the current "
-            "findings cell (`tests/run/test_findings.py`).")
+    total = (
+        f"{sum(timings.values()) / 60:.1f} min on a {content.get('cpu_count', '?')}-core machine" if timings else "none"
+    )
+    return (
+        "| notebook | findings | tables | last paper run | its executed copy in results/ |\n|---|---|---|---|---|\n"
+        + "\n".join(rows)
+        + f"\n\nThe last paper runs of all stages add up to {total}. An executed copy from an earlier "
+        "version of its notebook holds that run's tables; its findings are recomputed from them by the current "
+        "findings cell (`tests/run/test_findings.py`)."
+    )
 
 
 def replace_between_markers(text, body, start=START, end=END):
@@ -124,8 +134,9 @@ def write(readme="README.md", results_dir="results"):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m helpers.run.readme", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m helpers.run.readme", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--readme", default="README.md")
     parser.add_argument("--results-dir", default="results")
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 if the README is stale")

@@ -7,6 +7,7 @@ recorded, the digest now, the renames and why, so that ``tests/run/test_pipeline
 from what the run wrote to what is committed. A rerun of the stage (``make reproduce``) writes the new
 shape itself, and the pipeline drops the stage's entries when it finishes (:func:`forget`).
 """
+
 import json
 
 import nbformat
@@ -41,8 +42,10 @@ def reshape(notebook, path, renames, why, transform=None, results=ROOT / "result
     entries = json.loads(book.read_text()) if book.exists() else {}
     first = entries.get(key, {"recorded": recorded_digest(notebook, path, results), "renamed": {}, "why": []})
     if digest(path) != first.get("now", first["recorded"]):
-        raise ValueError(f"{key} is neither what results/{notebook} recorded nor what the ledger says it became: "
-                         "restore it from git before reshaping it")
+        raise ValueError(
+            f"{key} is neither what results/{notebook} recorded nor what the ledger says it became: "
+            "restore it from git before reshaping it"
+        )
     frame = load_csv(path, allow_empty=True).rename(columns=renames)
     frame = transform(frame) if transform else frame
     save_csv(path, frame)

@@ -3,6 +3,7 @@
 Every other value comes from the notebook's own cell tagged ``parameters``
 (:func:`parameters_cell` reads it without running anything).
 """
+
 import ast
 import json
 
@@ -17,28 +18,95 @@ NOTEBOOKS = {
     "02_reward_gan.ipynb": {"quick": dict(iterations=300, gan_seeds=[2018, 2019])},
     "03_policy_gan.ipynb": {"quick": dict(iterations=300)},
     "04_reward_warm_start.ipynb": {"quick": dict(n_repeats=6, n_episodes=300, n_boot=500)},
-    "05_a2c_warm_start.ipynb": {"quick": dict(n_maps=4, runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
-                                              check_maps=4, check_episodes=20, heldout_maps=4)},
-    "06_conditional_generators.ipynb": {"quick": dict(train_sizes=[80, 160], roster_size=160, q_episodes=300,
-                                                      n_heldout=100, n_validation=40, n_confirm=100, n_boot=200,
-                                                      n_resamples=999, gan_iterations=40, vae_iterations=40,
-                                                      supervised_iterations=40,
-                                                      label_families=["cvae"], conv_trunks=["vin"],
-                                                      vin_families=["cvae", "cvae_prior"], vin_sizes=[[3, 8]], vin_q=4,
-                                                      sizing_iterations=20, conv_iterations=40)},
-    "07_generators_in_use.ipynb": {"quick": dict(conditional_size=160, n_maps=4, search_seeds=2, budget=100,
-                                                 runs_per_arm=2, n_episodes=40, warm_start=15, n_boot=200,
-                                                 latent_budget=10, n_sweep_maps=2, sweep_runs=1, confirm_maps=3,
-                                                 confirm_runs=1)},
-    "08_sweeps.ipynb": {"quick": dict(n_workers=2, experiment_seeds=[1, 2], n_repeats=4, q_episodes=200,
-                                      a2c_seeds=[1, 2], n_maps=2, runs_per_arm=1, a2c_episodes=20, warm_start=5,
-                                      n_boot=200)},
-    "09_warm_start_channels.ipynb": {"quick": dict(conditional_size=160, n_maps=2, runs_per_arm=1, secondary_maps=2,
-                                                   n_episodes=30, warm_start=10, distil_steps=50, n_sweep_maps=2,
-                                                   sweep_runs=1, decay_lengths=[10], patiences=[3], pool_size=3,
-                                                   kl_every=5, confirm_candidates=40, confirm_maps=3, confirm_runs=2,
-                                                   confirm2_candidates=40, confirm2_maps=3,
-                                                   n_boot=200, workers=1)},
+    "05_a2c_warm_start.ipynb": {
+        "quick": dict(
+            n_maps=4,
+            runs_per_arm=2,
+            n_episodes=40,
+            warm_start=15,
+            n_boot=200,
+            check_maps=4,
+            check_episodes=20,
+            heldout_maps=4,
+        )
+    },
+    "06_conditional_generators.ipynb": {
+        "quick": dict(
+            train_sizes=[80, 160],
+            roster_size=160,
+            q_episodes=300,
+            n_heldout=100,
+            n_validation=40,
+            n_confirm=100,
+            n_boot=200,
+            n_resamples=999,
+            gan_iterations=40,
+            vae_iterations=40,
+            supervised_iterations=40,
+            label_families=["cvae"],
+            conv_trunks=["vin"],
+            vin_families=["cvae", "cvae_prior"],
+            vin_sizes=[[3, 8]],
+            vin_q=4,
+            sizing_iterations=20,
+            conv_iterations=40,
+        )
+    },
+    "07_generators_in_use.ipynb": {
+        "quick": dict(
+            conditional_size=160,
+            n_maps=4,
+            search_seeds=2,
+            budget=100,
+            runs_per_arm=2,
+            n_episodes=40,
+            warm_start=15,
+            n_boot=200,
+            latent_budget=10,
+            n_sweep_maps=2,
+            sweep_runs=1,
+            confirm_maps=3,
+            confirm_runs=1,
+        )
+    },
+    "08_sweeps.ipynb": {
+        "quick": dict(
+            n_workers=2,
+            experiment_seeds=[1, 2],
+            n_repeats=4,
+            q_episodes=200,
+            a2c_seeds=[1, 2],
+            n_maps=2,
+            runs_per_arm=1,
+            a2c_episodes=20,
+            warm_start=5,
+            n_boot=200,
+        )
+    },
+    "09_warm_start_channels.ipynb": {
+        "quick": dict(
+            conditional_size=160,
+            n_maps=2,
+            runs_per_arm=1,
+            secondary_maps=2,
+            n_episodes=30,
+            warm_start=10,
+            distil_steps=50,
+            n_sweep_maps=2,
+            sweep_runs=1,
+            decay_lengths=[10],
+            patiences=[3],
+            pool_size=3,
+            kl_every=5,
+            confirm_candidates=40,
+            confirm_maps=3,
+            confirm_runs=2,
+            confirm2_candidates=40,
+            confirm2_maps=3,
+            n_boot=200,
+            workers=1,
+        )
+    },
 }
 
 
@@ -72,8 +140,11 @@ def code_cells(path):
     tree: a comment or a line break does not change what a cell runs (a cell that is not plain Python is
     compared as text)."""
     cells = json.loads(repo_path(path).read_text())["cells"]
-    return [_code("".join(c["source"])) for c in cells
-            if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+    return [
+        _code("".join(c["source"]))
+        for c in cells
+        if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])
+    ]
 
 
 def _code(source):

@@ -27,6 +27,7 @@
 :func:`map_units` is the lower level (no files, exceptions propagate): ``helpers.learners.a2c.train.train_a2c``
 deals its chunks of runs through it.
 """
+
 import dataclasses
 import hashlib
 import itertools
@@ -49,6 +50,7 @@ RESERVED = ("error", "seconds")
 
 # ----------------------------------------------------------------------------- grid
 
+
 def _plain(value, what):
     """A grid value or result as a plain Python scalar (numpy scalars included)."""
     if isinstance(value, np.generic):
@@ -68,7 +70,9 @@ def grid(**axes):
     empty = [name for name, values in lists.items() if not values]
     if empty:
         raise ValueError(f"grid axes {empty} have no values")
-    return [dict(zip(lists, (_plain(v, n) for n, v in zip(lists, combo)))) for combo in itertools.product(*lists.values())]
+    return [
+        dict(zip(lists, (_plain(v, n) for n, v in zip(lists, combo)))) for combo in itertools.product(*lists.values())
+    ]
 
 
 def _describe(value):
@@ -103,13 +107,22 @@ def unit_key(fn, params, fixed=None, version=None, inputs=None):
     code ``version`` (default :func:`code_version`) and ``inputs`` ({path: sha256} of the files the
     units read, :func:`input_digests`). Changing any of them makes a new unit, so a stale file is
     never mistaken for it: a retrained model upstream reruns every unit that reads it."""
-    text = json.dumps({"function": f"{fn.__module__}.{fn.__qualname__}", "fixed": fixed or {}, "params": params,
-                       **({"inputs": inputs} if inputs else {}),
-                       "code": code_version() if version is None else version}, sort_keys=True, default=_describe)
+    text = json.dumps(
+        {
+            "function": f"{fn.__module__}.{fn.__qualname__}",
+            "fixed": fixed or {},
+            "params": params,
+            **({"inputs": inputs} if inputs else {}),
+            "code": code_version() if version is None else version,
+        },
+        sort_keys=True,
+        default=_describe,
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
 # ----------------------------------------------------------------------------- one unit
+
 
 def _rows(result):
     """A unit's return value as a list of {column: plain value}."""
@@ -160,8 +173,20 @@ def _save(folder, key, record):
 
 # ----------------------------------------------------------------------------- the sweep
 
-def run_sweep(fn, units, folder, client=None, fixed=None, scheduler=None, n_workers=None, progress=True,
-              desc=None, version=None, inputs=()):
+
+def run_sweep(
+    fn,
+    units,
+    folder,
+    client=None,
+    fixed=None,
+    scheduler=None,
+    n_workers=None,
+    progress=True,
+    desc=None,
+    version=None,
+    inputs=(),
+):
     """Run ``fn(**fixed, **params)`` for every ``params`` in ``units`` (see :func:`grid`) and
     return the table (module docstring). Units with a result in ``folder`` are not run again
     (those that raised are). ``client``: a Client to use (else the :func:`shared_client` for
@@ -254,6 +279,8 @@ def check_complete(table, what="sweep"):
     if len(bad):
         first = bad.iloc[0]
         params = first.drop(list(RESERVED)).dropna().to_dict()  # a failed unit's row holds only its parameters
-        raise RuntimeError(f"{len(bad)} units of the {what} raised, e.g. {params}: {first['error']} (their "
-                           "tracebacks are in the table's error column; fix the cause and run the sweep again: "
-                           "finished units are kept)")
+        raise RuntimeError(
+            f"{len(bad)} units of the {what} raised, e.g. {params}: {first['error']} (their "
+            "tracebacks are in the table's error column; fix the cause and run the sweep again: "
+            "finished units are kept)"
+        )

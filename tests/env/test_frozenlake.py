@@ -34,12 +34,12 @@ def test_moves_rewards_and_termination():
     env = make(desc=desc)
     s, _ = env.reset(seed=0)
     assert s == 0
-    assert env.step(UP)[:3] == (0, 0, False)      # wall: stays put
+    assert env.step(UP)[:3] == (0, 0, False)  # wall: stays put
     assert env.step(LEFT)[:3] == (0, 0, False)
     assert env.step(RIGHT)[:3] == (1, 0, False)
     assert env.step(RIGHT)[:3] == (2, 1.0, True)  # entering G
     env.reset(seed=0)
-    assert env.step(DOWN)[:3] == (8, 0, True)     # entering H
+    assert env.step(DOWN)[:3] == (8, 0, True)  # entering H
 
 
 def test_time_limit_truncates_at_100_steps():

@@ -45,11 +45,14 @@ def test_has_path_detects_a_wall():
     assert not has_path(desc)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(goal_edge="north", seed=0), "unknown edge 'north'"),
-    (dict(goal_edge="top", seed=0, n_holes=max_holes() + 1), "cannot fit"),
-    (dict(goal_edge="top", seed=0, n_holes=-1), "cannot fit"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(goal_edge="north", seed=0), "unknown edge 'north'"),
+        (dict(goal_edge="top", seed=0, n_holes=max_holes() + 1), "cannot fit"),
+        (dict(goal_edge="top", seed=0, n_holes=-1), "cannot fit"),
+    ],
+)
 def test_bad_arguments_raise_clear_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
         generate_map(**kwargs)

@@ -1,4 +1,5 @@
 """Following policies (helpers/env/policies.py) on hand-made grids with known answers."""
+
 import numpy as np
 import pytest
 
@@ -30,8 +31,10 @@ def test_reaches_counts_moves_and_each_start():
     assert reaches([down], starts, GRID, bottom_edge(), max_steps=7).tolist() == [[True, True, True]]
     trap = down.copy()
     trap[4 * 8 + 3] = UP
-    assert reaches([down, trap], np.array([[3, 4], [3, 4]]), GRID, bottom_edge()).tolist() == [[True, True],
-                                                                                           [False, True]]
+    assert reaches([down, trap], np.array([[3, 4], [3, 4]]), GRID, bottom_edge()).tolist() == [
+        [True, True],
+        [False, True],
+    ]
 
 
 def test_reaches_a_start_in_stop_only_by_coming_back():
@@ -64,12 +67,12 @@ def test_reaches_goal_only_for_the_goal_not_for_a_hole_a_loop_or_the_step_limit(
     tables = tables_from_maps(np.stack([grid] * 4))
     down = np.full(64, DOWN)
     into_hole = down.copy()
-    into_hole[0] = 2                        # RIGHT from S, then DOWN into the hole at (1, 1)
+    into_hole[0] = 2  # RIGHT from S, then DOWN into the hole at (1, 1)
     loop = down.copy()
-    loop[8] = UP                            # (0, 0) <-> (1, 0) forever
+    loop[8] = UP  # (0, 0) <-> (1, 0) forever
     got = reaches_goal([down, into_hole, loop, down], tables, max_steps=64)
     assert got.tolist() == [True, False, False, True]
-    assert reaches_goal([down], tables_from_maps(grid[None]), max_steps=6).tolist() == [False]   # 7 moves needed
+    assert reaches_goal([down], tables_from_maps(grid[None]), max_steps=6).tolist() == [False]  # 7 moves needed
     assert reaches_goal([down], tables_from_maps(grid[None]), max_steps=7).tolist() == [True]
     # the walk that ends in the hole really ends there (a hole is terminal, just not the goal)
     assert walk(into_hole, 0, tables.next_state[1], tables.terminal[1], 64).tolist() == [0, 1, 9]

@@ -88,11 +88,14 @@ def test_reward_table_applies_the_map_dynamics():
     maps, tables, _ = learned_tasks(2)
     w = np.zeros((2, 132))
     w[:, NEXT_BLOCK.start + 5] = 1.0
-    w[:, 2] = 0.25          # being in state 2
+    w[:, 2] = 0.25  # being in state 2
     w[:, A_BLOCK.start + 3] = -0.5  # action Up
     table = reward_table(w, tables.next_state)
     assert table.shape == (2, 64, 4)
-    expected = (tables.next_state == 5) * 1.0 + (np.arange(64) == 2)[None, :, None] * 0.25 + \
-        (np.arange(4) == 3)[None, None, :] * -0.5
+    expected = (
+        (tables.next_state == 5) * 1.0
+        + (np.arange(64) == 2)[None, :, None] * 0.25
+        + (np.arange(4) == 3)[None, None, :] * -0.5
+    )
     np.testing.assert_allclose(table, expected)
     assert arrival_reward(w).shape == (2, 8, 8) and arrival_reward(w)[0, 0, 5] == 1.0

@@ -1,4 +1,5 @@
 """The A2C analysis: the paper's tables, and map-level inference on runs with known answers."""
+
 import itertools
 
 import numpy as np
@@ -15,12 +16,28 @@ from helpers.experiments.a2c.protocol import warm_start_diagnostics
 def toy_runs():
     """Two maps, 3 reps; standard rep 0 needs 100 on map 0 and is censored (1000) on map 1."""
     rows = []
-    episodes = {("standard", 0): [100, 1000], ("standard", 1): [50, 1000], ("standard", 2): [70, 1000],
-                ("gan", 0): [90, 1000], ("gan", 1): [100, 400], ("gan", 2): [300, 1000]}
+    episodes = {
+        ("standard", 0): [100, 1000],
+        ("standard", 1): [50, 1000],
+        ("standard", 2): [70, 1000],
+        ("gan", 0): [90, 1000],
+        ("gan", 1): [100, 400],
+        ("gan", 2): [300, 1000],
+    }
     for (arm, rep), per_map in episodes.items():
         for m, e in enumerate(per_map):
-            rows.append(dict(setting="dissertation", map=m, arm=arm, rep=rep, episodes=e, solved=e < 1000,
-                             diverged=False, warm_policy_solves=False))
+            rows.append(
+                dict(
+                    setting="dissertation",
+                    map=m,
+                    arm=arm,
+                    rep=rep,
+                    episodes=e,
+                    solved=e < 1000,
+                    diverged=False,
+                    warm_policy_solves=False,
+                )
+            )
     return pd.DataFrame(rows)
 
 
@@ -34,8 +51,18 @@ def paired_runs(n_maps=6, reps=4, gain=0.5, setting="s"):
             std = m % 2 == 1
             gan = std or rep < gain * reps
             for arm, solved in (("standard", std), ("gan", gan)):
-                rows.append(dict(setting=setting, map=m, arm=arm, rep=rep, solved=solved,
-                                 episodes=100 if solved else 1000, diverged=False, warm_policy_solves=False))
+                rows.append(
+                    dict(
+                        setting=setting,
+                        map=m,
+                        arm=arm,
+                        rep=rep,
+                        solved=solved,
+                        episodes=100 if solved else 1000,
+                        diverged=False,
+                        warm_policy_solves=False,
+                    )
+                )
     return pd.DataFrame(rows)
 
 
@@ -74,9 +101,18 @@ def test_arm_summary_rates_count_every_run():
 
 # ----------------------------------------------------------------------------- competing risks
 def test_incidence_is_the_share_of_all_runs_ended_by_each_cause():
-    runs = pd.DataFrame(dict(setting="s", arm="gan", map=0, rep=range(4),
-                             solved=[True, False, False, False], diverged=[False, True, True, False],
-                             episodes=[30, 1000, 1000, 1000], stopped_at=[30, 10, 50, 1000]))
+    runs = pd.DataFrame(
+        dict(
+            setting="s",
+            arm="gan",
+            map=0,
+            rep=range(4),
+            solved=[True, False, False, False],
+            diverged=[False, True, True, False],
+            episodes=[30, 1000, 1000, 1000],
+            stopped_at=[30, 10, 50, 1000],
+        )
+    )
     inc = an.incidence(runs, cap=60).set_index("episode")
     assert inc.loc[9, "diverged"] == 0 and inc.loc[10, "diverged"] == 0.25 and inc.loc[50, "diverged"] == 0.5
     assert inc.loc[29, "solved"] == 0 and inc.loc[30, "solved"] == 0.25 and inc.loc[60, "solved"] == 0.25
@@ -89,7 +125,9 @@ def test_cumulative_incidence_leaves_censored_runs_out_of_the_risk_set():
     from helpers.stats import cumulative_incidence
 
     # 4 runs: one censored at 2, then one solves at 3 among the 3 still at risk, one diverges at 4
-    inc = cumulative_incidence([1, 2, 3, 4], ["solved", None, "solved", "diverged"], ("solved", "diverged"), [1, 2, 3, 4])
+    inc = cumulative_incidence(
+        [1, 2, 3, 4], ["solved", None, "solved", "diverged"], ("solved", "diverged"), [1, 2, 3, 4]
+    )
     np.testing.assert_allclose(inc["solved"], [0.25, 0.25, 0.25 + 0.75 / 2, 0.625])
     np.testing.assert_allclose(inc["diverged"], [0, 0, 0, 0.375])
     with pytest.raises(ValueError, match="cause"):
@@ -121,7 +159,7 @@ def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
     assert rate.maps == 6 and rate.estimate == pytest.approx(0.25)  # +0.5 on the 3 even maps, 0 on the odd
     assert rate.low <= 0.25 <= rate.high and rate["runs per map"] == 4 and rate.baseline == an.AGAINST
     # three maps differ, all the same way: of the 2^3 sign patterns only 2 are as extreme
-    assert rate.p == pytest.approx(2 / 8) and rate["p floor"] == 2 / 2 ** 6
+    assert rate.p == pytest.approx(2 / 8) and rate["p floor"] == 2 / 2**6
     surv = record(table, an.SURVIVAL)
     assert surv.estimate > 0 and surv.test == cmp.LOGRANK and np.isnan(surv.low)  # gan solves sooner
     rmst = record(table, "rmst")
@@ -130,12 +168,20 @@ def test_comparisons_are_over_maps_with_an_exact_sign_flip_p():
 
 def test_a_log_rank_verdict_follows_the_sign_of_z():
     # gan solves every run of every map at episode 100, standard none: gan sooner, z > 0, "higher"
-    table = an.comparisons(all_or_nothing_runs(n_maps=8, reps=10).assign(
-        solved=lambda r: (r.arm == "gan"), episodes=lambda r: np.where(r.arm == "gan", 100, 1000)), n_boot=100)
+    table = an.comparisons(
+        all_or_nothing_runs(n_maps=8, reps=10).assign(
+            solved=lambda r: r.arm == "gan", episodes=lambda r: np.where(r.arm == "gan", 100, 1000)
+        ),
+        n_boot=100,
+    )
     fast = record(table, an.SURVIVAL)
     assert fast.estimate > 0 and fast["Holm p"] < 0.05 and fast.verdict == "higher"
-    swapped = an.comparisons(all_or_nothing_runs(n_maps=8, reps=10).assign(
-        solved=lambda r: (r.arm == "standard"), episodes=lambda r: np.where(r.arm == "standard", 100, 1000)), n_boot=100)
+    swapped = an.comparisons(
+        all_or_nothing_runs(n_maps=8, reps=10).assign(
+            solved=lambda r: r.arm == "standard", episodes=lambda r: np.where(r.arm == "standard", 100, 1000)
+        ),
+        n_boot=100,
+    )
     assert record(swapped, an.SURVIVAL).verdict == "lower" and record(swapped, "solved").verdict == "lower"
 
 
@@ -146,8 +192,18 @@ def test_the_map_level_test_is_a_sign_flip_of_the_mean_difference():
     for m, (gan, std) in enumerate([(0, 3)] + [(1, 0)] * 5):
         for rep in range(4):
             for arm, k in (("gan", gan), ("standard", std)):
-                rows.append(dict(setting="s", map=m, arm=arm, rep=rep, solved=rep < k, episodes=100 if rep < k else 1000,
-                                 diverged=False, warm_policy_solves=False))
+                rows.append(
+                    dict(
+                        setting="s",
+                        map=m,
+                        arm=arm,
+                        rep=rep,
+                        solved=rep < k,
+                        episodes=100 if rep < k else 1000,
+                        diverged=False,
+                        warm_policy_solves=False,
+                    )
+                )
     d = np.array([-0.75] + [0.25] * 5)
     signs = np.array(list(itertools.product([1, -1], repeat=6)))
     expected = np.mean(np.abs((signs * d).mean(axis=1)) >= abs(d.mean()) - 1e-12)  # all 64 sign patterns
@@ -171,11 +227,15 @@ def test_holm_runs_over_the_declared_primary_endpoints_and_separately_over_the_s
     runs = pd.concat([paired_runs(setting="a"), paired_runs(gain=0.25, setting="b")])
     held = an.comparisons(runs, n_boot=100, primary_settings=["a"]).set_index(["setting", "outcome"])
     family = held.family.to_dict()
-    assert family == {**{name: "secondary" for name in held.index},
-                      ("a", "solved rate"): "primary",
-                      ("a", "divergence rate"): "",   # no run diverged in either arm: no test, in no family
-                      ("b", "divergence rate"): ""}, family
-    assert held.endpoint.to_dict() == {name: "primary" if name == ("a", "solved rate") else "secondary" for name in held.index}
+    assert family == {
+        **{name: "secondary" for name in held.index},
+        ("a", "solved rate"): "primary",
+        ("a", "divergence rate"): "",  # no run diverged in either arm: no test, in no family
+        ("b", "divergence rate"): "",
+    }, family
+    assert held.endpoint.to_dict() == {
+        name: "primary" if name == ("a", "solved rate") else "secondary" for name in held.index
+    }
     for kind in ("primary", "secondary"):
         part = held[held.family == kind]
         np.testing.assert_allclose(part["Holm p"], multipletests(part.p, method="holm")[1])
@@ -183,25 +243,38 @@ def test_holm_runs_over_the_declared_primary_endpoints_and_separately_over_the_s
     assert none["Holm p"].isna().all() and (none.verdict == "identical").all()
     # one primary test: Holm leaves it as it is; over every row it would be multiplied
     primary = held.loc[("a", "solved rate")]
-    assert primary["Holm p"] == primary.p < multipletests(held.p, method="holm")[1][list(held.index).index(primary.name)]
+    assert (
+        primary["Holm p"] == primary.p < multipletests(held.p, method="holm")[1][list(held.index).index(primary.name)]
+    )
 
 
 def test_incidence_at_the_end_of_the_warm_start_and_the_share_diverged_early():
-    runs = pd.DataFrame(dict(setting="s", arm=["gan"] * 4 + ["standard"] * 4, map=0, rep=list(range(4)) * 2,
-                             solved=False, diverged=[True, True, True, False] + [False] * 4, episodes=1000,
-                             stopped_at=[10, 20, 50, 1000] + [1000] * 4))
+    runs = pd.DataFrame(
+        dict(
+            setting="s",
+            arm=["gan"] * 4 + ["standard"] * 4,
+            map=0,
+            rep=list(range(4)) * 2,
+            solved=False,
+            diverged=[True, True, True, False] + [False] * 4,
+            episodes=1000,
+            stopped_at=[10, 20, 50, 1000] + [1000] * 4,
+        )
+    )
     inc = an.incidence(runs, cap=60)
     assert an.warm_end(inc, 30) == 30 and an.warm_end(inc, 200) == 60
     table = an.incidence_at(inc, 30)
     assert list(table.columns) == [f"{end} by episode {e}" for end in an.ENDS for e in (30, 60)]  # half the cap: 30 too
-    assert table.loc[("s", "gan"), "diverged by episode 30"] == 0.5 and table.loc[("s", "gan"), "diverged by episode 60"] == 0.75
+    assert (
+        table.loc[("s", "gan"), "diverged by episode 30"] == 0.5
+        and table.loc[("s", "gan"), "diverged by episode 60"] == 0.75
+    )
     early = an.diverged_early(inc, 30)
     assert early["s", "gan"] == pytest.approx(2 / 3) and np.isnan(early["s", "standard"])  # none diverged: no share
 
 
 def test_warm_start_diagnostics_are_means_per_entry_and_per_update():
-    sums = np.array([[3.0, 0.0, 2.0, 3, 0, 4, 10.0, 5],
-                     [0.0, 1.0, 0.0, 0, 2, 0, 0.0, 0]])
+    sums = np.array([[3.0, 0.0, 2.0, 3, 0, 4, 10.0, 5], [0.0, 1.0, 0.0, 0, 2, 0, 0.0, 0]])
     cols = warm_start_diagnostics(sums)
     np.testing.assert_allclose(cols["push_random"], [1.0, np.nan])
     np.testing.assert_allclose(cols["push_warm"], [np.nan, 0.5])
@@ -219,8 +292,18 @@ def all_or_nothing_runs(n_maps=8, reps=10, setting="s"):
     for m in range(n_maps):
         for rep in range(reps):
             for arm, solved in (("standard", m % 2 == 1), ("gan", True)):
-                rows.append(dict(setting=setting, map=m, arm=arm, rep=rep, solved=solved,
-                                 episodes=100 if solved else 1000, diverged=False, warm_policy_solves=False))
+                rows.append(
+                    dict(
+                        setting=setting,
+                        map=m,
+                        arm=arm,
+                        rep=rep,
+                        solved=solved,
+                        episodes=100 if solved else 1000,
+                        diverged=False,
+                        warm_policy_solves=False,
+                    )
+                )
     return pd.DataFrame(rows)
 
 
@@ -286,7 +369,11 @@ def test_the_readme_incidence_figure_is_a_small_png_whose_bytes_depend_on_the_da
     data = first.read_bytes()
     assert data == again.read_bytes() and b"Software" not in data  # no version stamp
     width, height = README_FIGURE["figsize"]
-    assert width <= 8 and height <= 4.5 and Image.open(first).size == (width * README_FIGURE["dpi"], height * README_FIGURE["dpi"])
+    assert (
+        width <= 8
+        and height <= 4.5
+        and Image.open(first).size == (width * README_FIGURE["dpi"], height * README_FIGURE["dpi"])
+    )
     other = write_incidence_figure(inc.assign(solved=inc.solved / 2), ["a", "b", "c"], 200, tmp_path / "3.png")
     assert other.read_bytes() != data
 

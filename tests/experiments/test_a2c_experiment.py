@@ -1,4 +1,5 @@
 """Protocol bookkeeping of the A2C warm-start experiment: inputs, runs table, settings checks."""
+
 import numpy as np
 import pandas as pd
 
@@ -54,7 +55,7 @@ def test_notebook_loop_over_arms_gives_the_rows_of_run_protocol():
     for k, (arm, policy) in enumerate(warm.items()):
         result = train_a2c(tables, seeds.ravel(), settings, None if policy is None else policy.reshape(-1, 64))
         frames.append(ax.arm_runs(result, tables, policy, seeds, edges, map_seeds, "s", arm, settings.max_eval_steps))
-        np.testing.assert_array_equal(result.policy, policies[4 * k:4 * (k + 1)])
+        np.testing.assert_array_equal(result.policy, policies[4 * k : 4 * (k + 1)])
     pd.testing.assert_frame_equal(pd.concat(frames, ignore_index=True), runs)
 
 
@@ -63,8 +64,9 @@ def test_settings_check_rows_come_from_one_run_per_hole_free_map():
     np.testing.assert_array_equal(tables.terminal, tables.goal)  # the only terminal state of each map is its goal
     assert (tables.goal.sum(axis=1) == 1).all()
     named = ax.named_settings(["dissertation", "plain_sgd_sampled"], n_episodes=3)
-    check = pd.concat([ax.check_runs(train_a2c(tables, ax.run_seeds(3, 1, 0)[:, 0], s), name, "choice")
-                       for name, s in named.items()])
+    check = pd.concat(
+        [ax.check_runs(train_a2c(tables, ax.run_seeds(3, 1, 0)[:, 0], s), name, "choice") for name, s in named.items()]
+    )
     assert check.groupby("setting").size().to_dict() == {"dissertation": 3, "plain_sgd_sampled": 3}
     assert (check.episodes <= 3).all() and (check.maps == "choice").all() and list(check["map"]) == [0, 1, 2] * 2
 
@@ -84,7 +86,7 @@ def test_held_out_check_maps_are_hole_free_fresh_and_avoid_what_they_are_told():
 def test_choice_maps_are_the_maps_of_the_original_check():
     # the settings were chosen on these maps: the same draws as before the held-out check existed
     rng = np.random.default_rng([2018, 9])
-    edges, seeds = rng.choice(EDGES, size=20), rng.integers(2 ** 32, size=20)
+    edges, seeds = rng.choice(EDGES, size=20), rng.integers(2**32, size=20)
     original = np.stack([generate_map(e, int(s), n_holes=0) for e, s in zip(edges, seeds)])
     np.testing.assert_array_equal(ax.check_maps(20, 2018), original)
 
@@ -108,7 +110,7 @@ def test_the_named_settings_table_is_the_one_list_of_names():
 def test_the_a2c_parameter_rules_are_rules_of_settings_fields():
     from dataclasses import fields
 
-    assert set(params._A2C) <= {f.name for f in fields(A2CSettings)}  # a rule, never a second declaration of a value
+    assert set(params.A2C) <= {f.name for f in fields(A2CSettings)}  # a rule, never a second declaration of a value
 
 
 # ----------------------------------------------------------------------------- control a: a real policy of the map edge
@@ -168,7 +170,8 @@ def test_a_diverged_run_whose_broken_greedy_walk_reaches_g_is_unsolved_in_the_ru
     from diverged_run import nan_weight_run
 
     tables, settings, _, result = nan_weight_run(30)
-    row = ax.arm_runs(result, tables, None, np.array([[0]]), ["top"], [0], "s", "standard",
-                      settings.max_eval_steps).iloc[0]
+    row = ax.arm_runs(
+        result, tables, None, np.array([[0]]), ["top"], [0], "s", "standard", settings.max_eval_steps
+    ).iloc[0]
     assert row.diverged and not row.solved
     assert row.episodes == 30 and row.stopped_at == 1

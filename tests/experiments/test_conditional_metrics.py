@@ -1,4 +1,5 @@
 """Held-out metrics and data of notebook 06 on hand-made maps with known answers."""
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -32,7 +33,7 @@ def test_straight_route_solves_within_its_length_only():
 def test_route_validity_counts_non_hole_start_cells():
     # only column 3 of the top row reaches G; (0, 5) is a hole, so 7 start cells are usable
     maps = np.stack([column_map()])
-    assert cm.route_validity(all_down()[None, None], maps, ['bottom'])[0, 0] == pytest.approx(1 / 7)
+    assert cm.route_validity(all_down()[None, None], maps, ["bottom"])[0, 0] == pytest.approx(1 / 7)
 
 
 def test_safe_states_counts_steps_into_holes():
@@ -45,7 +46,7 @@ def test_diversity_and_novelty_count_decision_states():
     maps = np.stack([column_map()])
     a = all_down()
     b = a.copy()
-    b[[8, 9, 6 * 8 + 6]] = LEFT          # two decision states and one hole (6, 6) changed
+    b[[8, 9, 6 * 8 + 6]] = LEFT  # two decision states and one hole (6, 6) changed
     pair = np.stack([a, b])[None]
     assert cm.diversity(pair, maps)[0] == pytest.approx(2 / N_DECISION)
     nov = cm.novelty(pair, maps, train_policies=np.stack([a, np.full(64, RIGHT)]))
@@ -56,11 +57,11 @@ def test_distinct_routes_tell_routes_from_off_route_changes():
     maps = np.stack([column_map()])
     a = all_down()
     off_route = a.copy()
-    off_route[0] = RIGHT                 # (0, 0) is not on the route
+    off_route[0] = RIGHT  # (0, 0) is not on the route
     detour = a.copy()
-    detour[8 * 2 + 3] = LEFT             # at (2, 3) step left, then down column 2 ...
-    detour[8 * 7 + 2] = RIGHT            # ... and right into G at (7, 3)
-    stuck = np.full(64, LEFT, dtype=np.int8)   # walks left to the wall and stays: a walk, but no solving route
+    detour[8 * 2 + 3] = LEFT  # at (2, 3) step left, then down column 2 ...
+    detour[8 * 7 + 2] = RIGHT  # ... and right into G at (7, 3)
+    stuck = np.full(64, LEFT, dtype=np.int8)  # walks left to the wall and stays: a walk, but no solving route
     pols = np.stack([a, off_route, detour, stuck])[None]
     solved = cm.solve_alone(pols, maps)
     assert solved[0].tolist() == [True, True, True, False]
@@ -78,8 +79,8 @@ def test_samples_are_scored_on_their_own_map():
 def test_per_map_ranked_source_uses_first_policy_only():
     maps = np.stack([column_map()])
     pols = np.stack([all_down(), np.full(64, LEFT, dtype=np.int8)])[None]
-    assert cm.per_map(pols, maps, ['bottom'], ranked=True)["solve alone"][0] == 1.0
-    row = cm.per_map(pols, maps, ['bottom'])
+    assert cm.per_map(pols, maps, ["bottom"], ranked=True)["solve alone"][0] == 1.0
+    row = cm.per_map(pols, maps, ["bottom"])
     assert row["solve alone"][0] == 0.5 and row["any of k"][0] == 1.0
 
 
@@ -87,12 +88,12 @@ def test_goal_distances_and_optimal_policies():
     maps = np.stack([column_map(hole_in_column=True)])
     dist = cd.goal_distances(maps)[0]
     assert dist[7 * 8 + 3] == 0 and dist[7 * 8 + 0] == 3 and dist[4 * 8 + 3] == cd.UNREACHABLE
-    assert dist[0 * 8 + 3] == 9          # around the hole at (4, 3): 7 down + 2 sideways
+    assert dist[0 * 8 + 3] == 9  # around the hole at (4, 3): 7 down + 2 sideways
     pols = cd.optimal_policies(maps, seed=0, n_per_map=20)
     assert cm.solve_alone(pols, maps, max_steps=9).all()
     assert not cm.solve_alone(pols, maps, max_steps=8).any()
     assert cm.safe_states(pols, maps).min() == 1.0
-    assert len({p.tobytes() for p in pols[0]}) > 1   # ties broken at random
+    assert len({p.tobytes() for p in pols[0]}) > 1  # ties broken at random
 
 
 def test_task_planes_and_nearest_neighbour():
@@ -144,8 +145,11 @@ def test_baselines_registry_says_how_each_is_scored():
     from helpers.experiments.conditional import protocol as cx
 
     a, b = column_map(), column_map(hole_in_column=True)
-    train = {"maps": np.stack([b, a]), "policy": np.stack([np.full(64, LEFT, dtype=np.int8), all_down()]),
-             "goal_edge": np.array(["bottom", "bottom"])}
+    train = {
+        "maps": np.stack([b, a]),
+        "policy": np.stack([np.full(64, LEFT, dtype=np.int8), all_down()]),
+        "goal_edge": np.array(["bottom", "bottom"]),
+    }
     held, edges = np.stack([a]), np.array(["bottom"])
     assert cx.BASELINES["nearest neighbour"].ranked and not cx.BASELINES["real policy, same goal edge"].ranked
     nearest = cx.BASELINES["nearest neighbour"].policies(held, edges, train, 2, 0)
@@ -159,6 +163,7 @@ def test_baselines_registry_says_how_each_is_scored():
 def snake():
     """A hole-free walk that visits the cells row by row (right on even rows, left on odd ones)."""
     from helpers.env.frozenlake import LEFT as L, RIGHT as R
+
     p = np.empty(64, dtype=np.int8)
     for r in range(8):
         for c in range(8):
@@ -169,17 +174,18 @@ def snake():
 
 def test_walk_outcomes_tell_solves_holes_loops_and_running_out():
     from helpers.env.frozenlake import UP
+
     a, holed = column_map(), column_map(hole_in_column=True)
-    open_map = place([], (0, 0), (7, 0))   # the snake reaches G only after 63 moves
-    up = np.full(64, UP, dtype=np.int8)    # from the top row, up bumps the wall: a revisit
+    open_map = place([], (0, 0), (7, 0))  # the snake reaches G only after 63 moves
+    up = np.full(64, UP, dtype=np.int8)  # from the top row, up bumps the wall: a revisit
     bounce = all_down().copy()
-    bounce[2 * 8 + 3] = 0                   # LEFT at (2, 3), then RIGHT at (2, 2): a two-cell loop
+    bounce[2 * 8 + 3] = 0  # LEFT at (2, 3), then RIGHT at (2, 2): a two-cell loop
     bounce[2 * 8 + 2] = RIGHT
     maps = np.stack([a, holed, a, a, open_map])
     policies = np.stack([all_down(), all_down(), up, bounce, snake()])[:, None]
     got = cm.walk_outcomes(policies, maps)[:, 0]
     assert [cm.OUTCOMES[i] for i in got] == ["solves", "hole", "loop", "loop", "out of steps"]
-    assert cm.walk_outcomes(policies[4:], maps[4:], max_steps=63)[0, 0] == 0   # the snake solves given 63 moves
+    assert cm.walk_outcomes(policies[4:], maps[4:], max_steps=63)[0, 0] == 0  # the snake solves given 63 moves
     assert np.array_equal(got == 0, cm.solve_alone(policies, maps)[:, 0])
     modes = cm.failure_modes(cm.walk_outcomes(policies, maps))
     assert modes == {"failing samples": 4, "share hole": 0.25, "share loop": 0.5, "share out of steps": 0.25}
@@ -191,37 +197,60 @@ def test_compare_pairs_give_one_record_per_pair_with_its_family_endpoint_and_key
 
     rng = np.random.default_rng(0)
     base = (rng.random(400) < 0.8).astype(float)
-    better = np.maximum(base, (rng.random(400) < 0.5))   # solves every map base solves, and more
+    better = np.maximum(base, (rng.random(400) < 0.5))  # solves every map base solves, and more
     same = base.copy()
-    same[:10] = 1 - same[:10]                            # a few maps swapped either way
+    same[:10] = 1 - same[:10]  # a few maps swapped either way
     per_map = {(s, 80): pd.DataFrame({"solve alone": v}) for s, v in (("a", better), ("b", base), ("c", same))}
     pairs = [("ka", "a", "kb", "b"), ("kc", "c", "kb", "b"), ("kb", "b", "ka", "a")]
     family = "same-build, solve alone"
-    rows = cmp.holm(cmp.table(cx.compare_pairs(per_map, pairs, 80, "solve alone", family, n_boot=500, seed=0,
-                                               n_resamples=999, runs_per_map=10)))
+    rows = cmp.holm(
+        cmp.table(
+            cx.compare_pairs(
+                per_map, pairs, 80, "solve alone", family, n_boot=500, seed=0, n_resamples=999, runs_per_map=10
+            )
+        )
+    )
     assert list(rows.columns[:4]) == ["train tasks", "map set", "arm model", "baseline model"]
     assert rows[["arm", "arm model", "baseline model", "train tasks", "map set"]].values.tolist() == [
-        ["a", "ka", "kb", 80, "held-out"], ["c", "kc", "kb", 80, "held-out"], ["b", "kb", "ka", 80, "held-out"]]
+        ["a", "ka", "kb", 80, "held-out"],
+        ["c", "kc", "kb", 80, "held-out"],
+        ["b", "kb", "ka", 80, "held-out"],
+    ]
     assert (rows["endpoint"] == cx.FAMILIES[family]).all() and (rows["runs per map"] == 10).all()
     assert rows["verdict"].tolist() == ["higher", "undetected", "lower"]
     assert rows["estimate"].iloc[0] == pytest.approx((better - base).mean()) and (rows["Holm p"] > rows["p"]).any()
     five = {(s, 8): pd.DataFrame({"solve alone": v}) for s, v in (("a", np.ones(5)), ("b", np.zeros(5)))}
     (r,) = cx.compare_pairs(five, pairs[:1], 8, "solve alone", family, n_boot=200, seed=0, n_resamples=999)
-    assert r["p"] == pytest.approx(2 / 32) and r["p floor"] == pytest.approx(2 / 32)   # 2^5 patterns, enumerated
+    assert r["p"] == pytest.approx(2 / 32) and r["p floor"] == pytest.approx(2 / 32)  # 2^5 patterns, enumerated
 
 
 def test_the_generation_goal_needs_one_point_an_interval_above_zero_and_a_same_build_baseline():
     from helpers.experiments.conditional import protocol as cx
 
-    rows = pd.DataFrame([  # a same-build row 0.5 points up, its interval above 0, and a not same-build row
-        dict(arm="g", baseline="b", **{"arm model": "cvae", "baseline model": "same_build_cvae", "Holm p": 0.001},
-             estimate=0.005, low=0.002, high=0.008),
-        dict(arm="h", baseline="c", **{"arm model": "cvae_prior_vin", "baseline model": "same_build_cvae_vin",
-                                       "Holm p": 0.028}, estimate=0.034, low=0.0113, high=0.056)])
+    rows = pd.DataFrame(
+        [  # a same-build row 0.5 points up, its interval above 0, and a not same-build row
+            dict(
+                arm="g",
+                baseline="b",
+                **{"arm model": "cvae", "baseline model": "same_build_cvae", "Holm p": 0.001},
+                estimate=0.005,
+                low=0.002,
+                high=0.008,
+            ),
+            dict(
+                arm="h",
+                baseline="c",
+                **{"arm model": "cvae_prior_vin", "baseline model": "same_build_cvae_vin", "Holm p": 0.028},
+                estimate=0.034,
+                low=0.0113,
+                high=0.056,
+            ),
+        ]
+    )
     assert cx.same_build(rows).tolist() == [True, False]
     assert [cx.generation_verdict(r) for _, r in rows.iterrows()] == ["not met", "not judged"]
     word, row = cx.generation_goal(rows)
-    assert (word, row["arm"]) == ("not met", "g")          # the margin is one point: +0.5 points is not enough
+    assert (word, row["arm"]) == ("not met", "g")  # the margin is one point: +0.5 points is not enough
     assert cx.generation_goal(rows, margin=0.001)[0] == "met"
     assert cx.generation_goal(rows.assign(estimate=[0.012, 0.034]))[0] == "met"
     assert cx.generation_goal(rows.assign(estimate=[0.012, 0.034], low=[-0.001, 0.0113]))[0] == "not met"  # 0 inside
@@ -233,9 +262,14 @@ def test_the_data_curve_figure_is_a_small_png_with_the_same_bytes_each_time(tmp_
 
     from helpers.plots.conditional import write_data_curve
 
-    curve = pd.DataFrame([{"source": s, "train tasks": n, "metric": m, "mean": v, "low": v - 0.05, "high": v + 0.02}
-                          for s, off in (("gen", 0.0), ("base", 0.1)) for n, v in ((800, 0.8 - off), (3200, 0.9 - off))
-                          for m in ("solve alone", "any of k")])
+    curve = pd.DataFrame(
+        [
+            {"source": s, "train tasks": n, "metric": m, "mean": v, "low": v - 0.05, "high": v + 0.02}
+            for s, off in (("gen", 0.0), ("base", 0.1))
+            for n, v in ((800, 0.8 - off), (3200, 0.9 - off))
+            for m in ("solve alone", "any of k")
+        ]
+    )
     a, b = (write_data_curve(curve, tmp_path / f"{x}.png", goals={"solve alone": 0.995}) for x in "ab")
     assert a.read_bytes() == b.read_bytes() and a.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = Image.open(a).size
@@ -246,7 +280,7 @@ def test_overlap_counts_shared_maps_and_fixed_tie_break_is_one_policy():
     a, b = column_map(), column_map(hole_in_column=True)
     assert cd.overlap(np.stack([a, b]), np.stack([b]), np.stack([b, a])) == 2
     assert cd.overlap(np.stack([a]), np.stack([b])) == 0
-    maps = np.stack([place([], (0, 0), (7, 7))])   # right and down are both optimal almost everywhere
+    maps = np.stack([place([], (0, 0), (7, 7))])  # right and down are both optimal almost everywhere
     first = cd.optimal_policies(maps, 0, n_per_map=5, tie_break="first")
     drawn = cd.optimal_policies(maps, 0, n_per_map=5)
     assert (first == first[:, :1]).all() and not (drawn == drawn[:, :1]).all()

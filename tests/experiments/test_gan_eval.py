@@ -1,4 +1,5 @@
 """The GAN evaluation metrics on hand-made policies and rewards with known answers."""
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -30,6 +31,7 @@ def reward_with(arrival):
 
 
 # ----------------------------------------------------------------------------- policies
+
 
 @pytest.mark.parametrize("action, edge", [(LEFT, "left"), (DOWN, "bottom"), (RIGHT, "right"), (UP, "top")])
 def test_constant_policy_reaches_only_its_edge(action, edge):
@@ -74,11 +76,11 @@ def test_solve_matrix_holes_goal_and_time_limit():
 
 
 def test_held_out_solve_rate_uses_the_sample_direction():
-    maps = {"bottom": np.stack([place([], (0, c), (7, c)) for c in range(2)] +
-                               [place([(3, 0)], (0, 0), (7, 0))]),
-            "top": np.stack([place([], (7, 1), (0, 1))])}
-    rate = gm.held_out_solve_rate([constant(DOWN), constant(DOWN), constant(UP)],
-                                  ["bottom", "none", "top"], maps)
+    maps = {
+        "bottom": np.stack([place([], (0, c), (7, c)) for c in range(2)] + [place([(3, 0)], (0, 0), (7, 0))]),
+        "top": np.stack([place([], (7, 1), (0, 1))]),
+    }
+    rate = gm.held_out_solve_rate([constant(DOWN), constant(DOWN), constant(UP)], ["bottom", "none", "top"], maps)
     np.testing.assert_allclose(rate, [2 / 3, 0.0, 1.0])
 
 
@@ -92,10 +94,10 @@ def test_held_out_maps_skip_training_maps():
 
 
 def test_novelty_counts_only_non_terminal_states_of_the_training_map():
-    desc = place([(2, 2), (5, 5)], (0, 3), (7, 3))   # 64 - 2 holes - 1 goal = 61
+    desc = place([(2, 2), (5, 5)], (0, 3), (7, 3))  # 64 - 2 holes - 1 goal = 61
     train = constant(DOWN)
     sample = train.copy()
-    sample[[2 * 8 + 2, 7 * 8 + 3]] = LEFT           # a hole and the goal: not counted
+    sample[[2 * 8 + 2, 7 * 8 + 3]] = LEFT  # a hole and the goal: not counted
     assert gm.novelty([sample], [train], [desc])[0] == 0
     sample[[0, 1, 9]] = LEFT
     assert gm.novelty([sample], [train], [desc])[0] == pytest.approx(3 / 61)
@@ -134,21 +136,22 @@ def test_policy_summary_of_constant_policies():
 
 # ----------------------------------------------------------------------------- rewards
 
+
 def test_reward_scores_single_multi_flat():
-    single = reward_with({3: 1.0})                      # top edge
-    double = reward_with({3: 0.9, 60: 0.8})            # two peaks >= 0.5
+    single = reward_with({3: 1.0})  # top edge
+    double = reward_with({3: 0.9, 60: 0.8})  # two peaks >= 0.5
     flat = np.concatenate([np.zeros(68), np.full(64, 0.3)])
     interior = reward_with({27: 0.7})
     s = gm.reward_scores(np.stack([single, double, flat, interior]))
     assert s["peaks"].tolist() == [1, 2, 0, 1]
     assert s["goal"].tolist()[:2] == [3, 3] and s["goal"][3] == 27
-    assert s["goal_on_edge"].tolist() == [True, True, True, False]   # flat: argmax is state 0
+    assert s["goal_on_edge"].tolist() == [True, True, True, False]  # flat: argmax is state 0
     np.testing.assert_allclose(s["sharpness"], [1.0, 0.9 - 0.8 / 63, 0.0, 0.7])
     np.testing.assert_allclose(s["margin"], [1.0, 0.1, 0.0, 0.7])
 
 
 def test_goal_edge_shares_split_corners():
-    shares = gm.goal_edge_shares([0, 3, 27, 63])   # corner TL, top, interior, corner BR
+    shares = gm.goal_edge_shares([0, 3, 27, 63])  # corner TL, top, interior, corner BR
     assert shares["top"] == pytest.approx(1.5 / 4)
     assert shares["left"] == pytest.approx(0.5 / 4)
     assert shares["bottom"] == pytest.approx(0.5 / 4) and shares["right"] == pytest.approx(0.5 / 4)
@@ -157,8 +160,9 @@ def test_goal_edge_shares_split_corners():
 
 
 def test_reward_summary_rates():
-    w = np.stack([reward_with({3: 1.0}), reward_with({59: 1.0}), reward_with({24: 1.0}),
-                  reward_with({31: 1.0, 30: 0.6})])
+    w = np.stack(
+        [reward_with({3: 1.0}), reward_with({59: 1.0}), reward_with({24: 1.0}), reward_with({31: 1.0, 30: 0.6})]
+    )
     s = gm.reward_summary(w)
     assert s["single-goal rate"] == 0.75 and s["multi-peak rate"] == 0.25
     assert s["goal-on-edge rate"] == 1.0
@@ -168,22 +172,34 @@ def test_reward_summary_rates():
 
 # ----------------------------------------------------------------------------- verdicts
 
+
 def test_verdict_words_against_each_baseline_are_computed_from_the_numbers():
     row = pd.Series({"GAN": 0.5, "resample": 0.9, "independent": 0.1, "training data": 0.6})
     words = lambda better: [gm.against(row, better, "GAN", b) for b in gm.BASELINES]  # noqa: E731
     assert words("higher") == ["worse", "better"] and words("lower") == ["better", "worse"]
-    assert words("closer") == ["better", "better"]                     # |0.5 - 0.6| is the smallest distance
+    assert words("closer") == ["better", "better"]  # |0.5 - 0.6| is the smallest distance
     assert [gm.against(row.replace(0.9, 0.62), "closer", "GAN", b) for b in gm.BASELINES] == ["worse", "better"]
     assert words(None) == ["", ""] and gm.against(row.replace(0.5, np.nan), "higher", "GAN", "resample") == ""
     tie = pd.Series({"GAN": 1.0, "resample": 1.0 + 1e-13, "independent": 1.0, "training data": 1.0})
     assert [gm.against(tie, "higher", "GAN", b) for b in gm.BASELINES] == ["tie", "tie"]
-    table = gm.comparison_table({"GAN": {"m": 1.0, "n": 0.2}, "resample": {"m": 0.0, "n": 0.1},
-                                 "independent": {"m": 0.5, "n": 0.3}, "training data": {"m": 0.0, "n": 0.0}},
-                                {"m": "higher", "n": "lower"})
-    assert table.loc["m", ["better when", "GAN vs resample", "GAN vs independent"]].tolist() == ["higher", "better", "better"]
+    table = gm.comparison_table(
+        {
+            "GAN": {"m": 1.0, "n": 0.2},
+            "resample": {"m": 0.0, "n": 0.1},
+            "independent": {"m": 0.5, "n": 0.3},
+            "training data": {"m": 0.0, "n": 0.0},
+        },
+        {"m": "higher", "n": "lower"},
+    )
+    assert table.loc["m", ["better when", "GAN vs resample", "GAN vs independent"]].tolist() == [
+        "higher",
+        "better",
+        "better",
+    ]
     assert table.loc["n", ["GAN vs resample", "GAN vs independent"]].tolist() == ["worse", "better"]
     assert gm.comparison_table(table[["GAN", "resample", "independent", "training data"]], {"m": "higher"}).equals(
-        gm.comparison_table(table[["GAN", "resample", "independent", "training data"]].to_dict(), {"m": "higher"}))
+        gm.comparison_table(table[["GAN", "resample", "independent", "training data"]].to_dict(), {"m": "higher"})
+    )
 
 
 def test_route_paths_keep_only_routes_that_arrive():
@@ -194,10 +210,17 @@ def test_route_paths_keep_only_routes_that_arrive():
 
 
 def test_example_pickers():
-    w = np.stack([reward_with({27: 1.0}), reward_with({3: 1.0}), reward_with({3: 0.9, 60: 0.8}),
-                  reward_with({59: 1.0}), np.zeros(132)])
+    w = np.stack(
+        [
+            reward_with({27: 1.0}),
+            reward_with({3: 1.0}),
+            reward_with({3: 0.9, 60: 0.8}),
+            reward_with({59: 1.0}),
+            np.zeros(132),
+        ]
+    )
     picks = gm.reward_examples(w)
-    assert [i for i, _ in picks] == [1, 3, 2, 4]       # top, bottom, then several peaks, no peak
+    assert [i for i, _ in picks] == [1, 3, 2, 4]  # top, bottom, then several peaks, no peak
     assert "top" in picks[0][1] and "several" in picks[2][1] and "no clear" in picks[3][1]
     pol = np.stack([down_with_trap(range(8)), constant(UP), constant(DOWN), constant(UP)])
     assert [i for i, _ in gm.policy_examples(pol)] == [1, 2]
@@ -206,7 +229,7 @@ def test_example_pickers():
 def test_seed_comparison_is_welch_and_the_exact_permutation_test_and_collapse_needs_both_signs():
     x, y = [0.1, 0.2, 0.15, 0.12, 0.18], [0.3, 0.35, 0.25, 0.4, 0.28]
     r = gm.seed_comparison(x, y)
-    assert r["estimate"] == pytest.approx(-0.166) and r["p"] == pytest.approx(2 / 252)   # the 2 most extreme of C(10,5)
+    assert r["estimate"] == pytest.approx(-0.166) and r["p"] == pytest.approx(2 / 252)  # the 2 most extreme of C(10,5)
     assert r["low"] < -0.166 < r["high"] < 0 and r["verdict"] == "lower"
     same = gm.seed_comparison(x, x[::-1])
     assert same["estimate"] == pytest.approx(0, abs=1e-12) and same["p"] > 0.9 and same["verdict"] == "undetected"

@@ -1,4 +1,5 @@
 """Tests of the reward warm-start protocol (helpers/experiments/reward/protocol.py)."""
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -35,6 +36,7 @@ def one_hot_at(cells):
 
 
 # ----------------------------------------------------------------------------- edges and goals
+
 
 def test_edges_of_corners_sides_and_interior():
     assert rg.edges_of(0) == ("top", "left")
@@ -94,14 +96,20 @@ def test_sample_goals_rejects_goals_on_holes_and_asks_for_more():
 def test_sample_goals_rejects_goals_walled_off_from_the_opposite_edge():
     holes = np.zeros((1, 64), dtype=bool)
     holes[0, [1, 8]] = True  # the corner cell 0 is boxed in
-    got = rg.sample_goals(lambda n, seed: one_hot_at([0] * (n - 1) + [7]), holes, seed=0,
-                          rng=np.random.default_rng(0), pool_size=3)
+    got = rg.sample_goals(
+        lambda n, seed: one_hot_at([0] * (n - 1) + [7]), holes, seed=0, rng=np.random.default_rng(0), pool_size=3
+    )
     assert list(got.goal) == [7] and got.rejected == {"goal unreachable from the opposite edge": 2}
 
 
 def test_user_goal_is_on_another_edge_with_a_valid_start(experiment):
-    for g1, g2, s2, edge, m in zip(experiment.sampled.goal, experiment.user_goal, experiment.user_start,
-                                   experiment.user_edge, experiment.maps["prior"]):
+    for g1, g2, s2, edge, m in zip(
+        experiment.sampled.goal,
+        experiment.user_goal,
+        experiment.user_start,
+        experiment.user_edge,
+        experiment.maps["prior"],
+    ):
         assert g2 in edge_states(edge) and edge not in rg.edges_of(g1)
         assert s2 in edge_states(OPPOSITE[edge])
         flat = m.reshape(-1)
@@ -124,6 +132,7 @@ def test_uniform_edge_goals_cover_the_edge_cells():
 
 
 # ----------------------------------------------------------------------------- tasks and runs
+
 
 def test_phase1_tasks_use_the_sampled_reward_and_end_at_its_goal(experiment):
     t, s = experiment.tables["phase1_gan"], experiment.sampled
@@ -153,8 +162,9 @@ def task_on(holes, goal, start):
 def replay_in_every_slot(task, q_start, rng, settings, slots=4):
     """Q-learning of ``task`` (n tasks) from ``q_start`` (n, S, A) in each of ``slots`` blocks of one batch,
     so that block j gets the draws of the j-th arm of a batch of ``slots`` arms: a list of (q, won, steps)."""
-    batch = TaskTables(*(np.concatenate([getattr(task, k)] * slots)
-                         for k in ("next_state", "reward", "terminal", "goal", "start")))
+    batch = TaskTables(
+        *(np.concatenate([getattr(task, k)] * slots) for k in ("next_state", "reward", "terminal", "goal", "start"))
+    )
     result = q_learning(batch, settings, rng=rng, q_init=np.concatenate([q_start] * slots))
     return list(zip(*(np.split(np.asarray(x), slots) for x in (result.q, result.won, result.steps))))
 
@@ -176,10 +186,12 @@ def test_prior_arm_learns_the_user_task_from_the_q_learned_on_the_sampled_reward
     np.testing.assert_array_equal(exp.tables["prior"].reward, user_task.reward)  # phase 2: the true reward
 
     def reproduces_prior(q_start):
-        return [np.array_equal(q, exp.q["prior"]) and np.array_equal(w, exp.won["prior"])
-                and np.array_equal(s, exp.steps["prior"])
-                for q, w, s in replay_in_every_slot(user_task, q_start, rx.seeds_for(exp.seed)["batch2"],
-                                                    exp.settings)]
+        return [
+            np.array_equal(q, exp.q["prior"])
+            and np.array_equal(w, exp.won["prior"])
+            and np.array_equal(s, exp.steps["prior"])
+            for q, w, s in replay_in_every_slot(user_task, q_start, rx.seeds_for(exp.seed)["batch2"], exp.settings)
+        ]
 
     from_gan_q = [reproduces_prior(q) for q in phase1]
     assert any(any(hits) for hits in from_gan_q), "no phase-2 run from the sampled-reward phase-1 Q is the prior arm"
@@ -212,6 +224,7 @@ def test_charged_view_adds_phase1_interactions(runs):
 
 
 # ----------------------------------------------------------------------------- metrics and tables
+
 
 def test_run_metrics_on_hand_made_logs():
     won = np.array([[1, 0, 1, 0], [0, 0, 0, 0], [0, 0, 0, 1]], dtype=bool)
@@ -268,8 +281,9 @@ def test_tables_from_saved_csv_sit_beside_the_dissertation(runs, tmp_path):
     t1, t2 = tables["4.1"], tables["4.2"]
     assert t1[("dissertation", "Prior Q")]["mean"] == 0.54
     assert t2[("dissertation", "From scratch")]["max"] == 76.31
-    np.testing.assert_allclose(t1[("this repository", "Prior Q")].to_numpy(),
-                               rt.describe(runs["won_fraction_prior"]).to_numpy())
+    np.testing.assert_allclose(
+        t1[("this repository", "Prior Q")].to_numpy(), rt.describe(runs["won_fraction_prior"]).to_numpy()
+    )
     assert t2[("this repository", "From scratch")]["runs without a win"] == (runs["wins_scratch"] == 0).sum()
 
 
@@ -298,8 +312,11 @@ def test_comparisons_are_holm_adjusted_over_the_stated_family_of_sixteen():
     # the stated family (notebook 04): each of the four prior arms against scratch on won fraction,
     # interactions per win and charged interactions per win (against scratch's own interactions per
     # win), and the GAN prior against controls a (edge_prior) and c (goal_prior) on the first two
-    family = {(m, a, "scratch") for a in ("prior", "edge_prior", "goal_prior", "oracle")
-              for m in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")}
+    family = {
+        (m, a, "scratch")
+        for a in ("prior", "edge_prior", "goal_prior", "oracle")
+        for m in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")
+    }
     family |= {(m, "prior", b) for b in ("edge_prior", "goal_prior") for m in ("won_fraction", "interactions_per_win")}
     runs = hand_made_runs()
     comps = rt.comparisons(runs, n_boot=99)
@@ -319,8 +336,14 @@ def test_comparisons_on_a_known_paired_shift_mean_for_the_won_fraction_median_fo
     base = np.linspace(0.3, 0.7, 20)
     cost = np.linspace(20, 40, 20)
     shift = np.r_[np.full(15, 0.1), np.full(5, 0.2)]  # mean 0.125, median 0.1
-    runs = pd.DataFrame({"won_fraction_scratch": base, "won_fraction_prior": base + shift,
-                         "interactions_per_win_scratch": cost, "interactions_per_win_prior": np.r_[cost[:-1] + 5, np.inf]})
+    runs = pd.DataFrame(
+        {
+            "won_fraction_scratch": base,
+            "won_fraction_prior": base + shift,
+            "interactions_per_win_scratch": cost,
+            "interactions_per_win_prior": np.r_[cost[:-1] + 5, np.inf],
+        }
+    )
     family = [("won_fraction", "prior", "scratch"), ("interactions_per_win", "prior", "scratch")]
     won, per_win = (r for _, r in rt.comparisons(runs, n_boot=500, family=family).iterrows())
     assert won.estimate == pytest.approx(0.125) and 0.1 <= won.low < won.high <= 0.2
@@ -333,7 +356,11 @@ def test_comparisons_on_a_known_paired_shift_mean_for_the_won_fraction_median_fo
 
 def test_printed_sets_the_dissertations_numbers_beside_these(runs):
     printed = rt.printed(rt.paper_tables(runs))
-    assert printed.loc["4.1"].tolist()[:3] == ["mean", 0.54, 0.51] and printed.loc["4.2"].tolist()[:3] == ["50th percentile", 32.67, 33.66]
+    assert printed.loc["4.1"].tolist()[:3] == ["mean", 0.54, 0.51] and printed.loc["4.2"].tolist()[:3] == [
+        "50th percentile",
+        32.67,
+        33.66,
+    ]
     assert printed.loc["4.1", "this repository, prior"] == pytest.approx(runs["won_fraction_prior"].mean())
 
 

@@ -1,4 +1,5 @@
 """The reward warm start across generators and seeds (helpers/experiments/reward/seeds.py) and its pooled ratios."""
+
 import itertools
 
 import numpy as np
@@ -17,9 +18,18 @@ def grid_runs(effects, n_maps=10, scratch=0.5):
     rows = []
     for k, e in enumerate(effects):
         for m in range(n_maps):
-            rows.append({"variant": "v", "gan_seed": k, "map_seed": 100 + m, "repeat": m,
-                         "won_fraction_scratch": scratch, "won_fraction_prior": scratch + e,
-                         "interactions_per_win_scratch": 30.0, "interactions_per_win_prior": 30.0 + 100 * e})
+            rows.append(
+                {
+                    "variant": "v",
+                    "gan_seed": k,
+                    "map_seed": 100 + m,
+                    "repeat": m,
+                    "won_fraction_scratch": scratch,
+                    "won_fraction_prior": scratch + e,
+                    "interactions_per_win_scratch": 30.0,
+                    "interactions_per_win_prior": 30.0 + 100 * e,
+                }
+            )
     runs = pd.DataFrame(rows)
     runs["d_won_fraction"] = runs.won_fraction_prior - runs.won_fraction_scratch
     runs["d_interactions_per_win"] = runs.interactions_per_win_prior - runs.interactions_per_win_scratch
@@ -30,10 +40,16 @@ def test_effect_for_takes_prior_minus_scratch_per_repeat(monkeypatch):
     # effect_for on a hand-made per-repeat table (the protocol's run replaced): the prior wins more often on
     # maps 0 and 3, as often on map 1, less often on map 2; its cost per win is lower on map 0, higher on map 2
     inf = np.inf
-    hand_made = pd.DataFrame({"repeat": [0, 1, 2, 3], "map_seed": [100, 101, 102, 103],
-                              "won_fraction_prior": [0.8, 0.6, 0.5, 0.9], "won_fraction_scratch": [0.5, 0.6, 0.7, 0.3],
-                              "interactions_per_win_prior": [20.0, inf, 40.0, 25.0],
-                              "interactions_per_win_scratch": [30.0, inf, 35.0, 45.0]})
+    hand_made = pd.DataFrame(
+        {
+            "repeat": [0, 1, 2, 3],
+            "map_seed": [100, 101, 102, 103],
+            "won_fraction_prior": [0.8, 0.6, 0.5, 0.9],
+            "won_fraction_scratch": [0.5, 0.6, 0.7, 0.3],
+            "interactions_per_win_prior": [20.0, inf, 40.0, 25.0],
+            "interactions_per_win_scratch": [30.0, inf, 35.0, 45.0],
+        }
+    )
     monkeypatch.setattr(rs, "generator_sampler", lambda path: None)
     monkeypatch.setattr(rs, "run_experiment", lambda *args, **kwargs: None)
     monkeypatch.setattr(rs, "runs_frame", lambda exp: hand_made.copy())
@@ -68,7 +84,7 @@ def test_effect_for_differences_are_those_of_the_episode_logs(monkeypatch):
 
 
 def test_two_way_bootstrap_resamples_seeds_and_maps():
-    seeds_only = np.repeat([[-0.2], [0.0], [0.1], [0.3]], 12, axis=1)   # rows differ, maps do not
+    seeds_only = np.repeat([[-0.2], [0.0], [0.1], [0.3]], 12, axis=1)  # rows differ, maps do not
     maps_only = np.repeat(np.linspace(-0.2, 0.2, 12)[None], 4, axis=0)  # maps differ, seeds do not
     for grid in (seeds_only, maps_only):
         est = rs.two_way_bootstrap(grid, n_boot=999)
@@ -93,8 +109,8 @@ def test_effect_table_and_pooling_on_known_shifts():
     np.testing.assert_allclose(won.estimate, [0.1, -0.05, 0.0])
     np.testing.assert_allclose(won.low, [0.1, -0.05, 0.0])
     assert won["arm higher"].tolist() == [10, 0, 0] and won.verdict.tolist() == ["higher", "lower", "identical"]
-    assert won.p.iloc[0] == pytest.approx(2 / 2 ** 10)   # exact: all ten differences positive
-    assert won.p.iloc[2] == 1.0                          # all ties: no evidence
+    assert won.p.iloc[0] == pytest.approx(2 / 2**10)  # exact: all ten differences positive
+    assert won.p.iloc[2] == 1.0  # all ties: no evidence
     np.testing.assert_allclose(cost.estimate, [10.0, -5.0, 0.0])
     assert (won["Holm p"] >= won.p).all() and cost.p.isna().all() and (cost.family == "").all()
     assert (cost.verdict == "untested").all()  # an interval without a test
@@ -108,9 +124,13 @@ def test_effect_table_is_holm_adjusted_over_every_generator_and_seed():
     # five (variant, GAN seed) rows, ten maps each, prior - scratch differences that vary by map; the raw p is
     # the exact sign-flip test (all 2^10 sign patterns), Holm's correction runs over the five rows
     rng = np.random.default_rng(4)
-    runs = pd.concat([grid_runs([shift]).assign(variant=v, gan_seed=k)
-                      for v, k, shift in (("a", 0, 0.1), ("a", 1, 0.05), ("a", 2, 0.0), ("b", 0, 0.08), ("b", 1, -0.06))],
-                     ignore_index=True)
+    runs = pd.concat(
+        [
+            grid_runs([shift]).assign(variant=v, gan_seed=k)
+            for v, k, shift in (("a", 0, 0.1), ("a", 1, 0.05), ("a", 2, 0.0), ("b", 0, 0.08), ("b", 1, -0.06))
+        ],
+        ignore_index=True,
+    )
     runs["won_fraction_prior"] += rng.normal(0, 0.05, len(runs))
     table = rs.effect_table(runs, n_boot=99)
     table = table[table.outcome == "won fraction"]
@@ -145,8 +165,15 @@ def test_manifest_checks_every_generator(tmp_path):
 
 def test_pooled_ratio_difference_and_its_charged_view():
     wins = np.array([3.0, 5.0, 8.0, 2.0])
-    runs = pd.DataFrame({"interactions_scratch": 10 * wins, "wins_scratch": wins,
-                         "interactions_prior": 20 * wins, "wins_prior": wins, "interactions_phase1_gan": 5 * wins})
+    runs = pd.DataFrame(
+        {
+            "interactions_scratch": 10 * wins,
+            "wins_scratch": wins,
+            "interactions_prior": 20 * wins,
+            "wins_prior": wins,
+            "interactions_phase1_gan": 5 * wins,
+        }
+    )
     assert rt.pooled_ratio_difference(runs, "prior", n_boot=199) == (10.0, 10.0, 10.0)
     assert rt.pooled_ratio_difference(runs, "prior", charged=True, n_boot=199) == (15.0, 15.0, 15.0)
 
@@ -154,6 +181,10 @@ def test_pooled_ratio_difference_and_its_charged_view():
 def test_effects_frame_keeps_both_levels():
     runs = grid_runs([0.1, 0.2], n_maps=4)
     frame = rs.effects_frame(rs.effect_table(runs, n_boot=99), rs.pooled_effects(runs, n_boot=99))
-    assert frame["level"].tolist() == ["GAN seed"] * 4 + ["pooled"] * 2 and list(frame.columns[:3]) == ["variant", "gan_seed", "level"]
+    assert frame["level"].tolist() == ["GAN seed"] * 4 + ["pooled"] * 2 and list(frame.columns[:3]) == [
+        "variant",
+        "gan_seed",
+        "level",
+    ]
     won = frame[frame.outcome == "won fraction"]
     assert stats.quantile(won.estimate, 0.5) == pytest.approx(0.15) and won.gan_seed.tolist()[-1] == "all"

@@ -1,4 +1,5 @@
 """Notebook 08's map-level views (helpers/experiments/seed_sweeps.py), checked against independent computations."""
+
 import itertools
 
 import numpy as np
@@ -24,8 +25,20 @@ def a2c_table(seed=0):
                 base = rng.uniform(0.3, 0.7)
                 solved = {"standard": base, **{a: base + s + rng.normal(0, 0.1) for a, s in SHIFT.items()}}
                 for arm, rate in solved.items():
-                    rows.append(dict(setting=setting, seed=k, map=m, map_seed=100 * k + m, arm=arm, runs=10,
-                                     solved=rate, episodes=500.0, diverged=0, env_steps=1))
+                    rows.append(
+                        dict(
+                            setting=setting,
+                            seed=k,
+                            map=m,
+                            map_seed=100 * k + m,
+                            arm=arm,
+                            runs=10,
+                            solved=rate,
+                            episodes=500.0,
+                            diverged=0,
+                            env_steps=1,
+                        )
+                    )
     return pd.DataFrame(rows)
 
 
@@ -51,7 +64,9 @@ def test_a2c_effects_are_holm_adjusted_within_the_per_seed_rows_and_within_the_p
             part = wide.loc[r["setting"]] if r["seed"] == "all" else wide.loc[(r["setting"], r["seed"])]
             d = (part[r["arm"]] - part["standard"]).to_numpy()
             assert r.estimate == pytest.approx(d.mean())  # arm - standard, per map
-            assert r["arm mean"] == pytest.approx(part[r["arm"]].mean()) and r["baseline mean"] == pytest.approx(part.standard.mean())
+            assert r["arm mean"] == pytest.approx(part[r["arm"]].mean()) and r["baseline mean"] == pytest.approx(
+                part.standard.mean()
+            )
             assert (r["arm higher"], r["baseline higher"]) == ((d > 0).sum(), (d < 0).sum())
             raw.append(exact_sign_flip_p(d))
         np.testing.assert_allclose(rows.p, raw, rtol=1e-9)
@@ -65,15 +80,32 @@ def test_a2c_effects_are_holm_adjusted_within_the_per_seed_rows_and_within_the_p
 
 def test_the_per_map_table_counts_each_units_runs_per_map_and_arm_in_the_order_they_came():
     rng = np.random.default_rng(3)
-    rows = [dict(setting=s, seed=k, map=m, map_seed=10 * k + m, arm=arm, rep=r, solved=bool(rng.random() < 0.4),
-                 episodes=int(rng.integers(1, 50)), diverged=bool(rng.random() < 0.3), stopped_at=int(rng.integers(1, 50)),
-                 env_steps=int(rng.integers(10, 99)))
-            for s in SETTINGS for k in SEEDS for arm in ("gan", "standard") for m in range(3) for r in range(4)]
+    rows = [
+        dict(
+            setting=s,
+            seed=k,
+            map=m,
+            map_seed=10 * k + m,
+            arm=arm,
+            rep=r,
+            solved=bool(rng.random() < 0.4),
+            episodes=int(rng.integers(1, 50)),
+            diverged=bool(rng.random() < 0.3),
+            stopped_at=int(rng.integers(1, 50)),
+            env_steps=int(rng.integers(10, 99)),
+        )
+        for s in SETTINGS
+        for k in SEEDS
+        for arm in ("gan", "standard")
+        for m in range(3)
+        for r in range(4)
+    ]
     runs = pd.DataFrame(rows)
     table = ss.a2c_per_map(runs)
     assert len(table) == len(SETTINGS) * len(SEEDS) * 3 * 2 and (table["runs"] == 4).all()
     assert list(table[["setting", "seed", "arm", "map"]].itertuples(index=False, name=None)) == list(
-        dict.fromkeys(zip(runs["setting"], runs["seed"], runs["arm"], runs["map"])))   # arm-major within a unit, as run
+        dict.fromkeys(zip(runs["setting"], runs["seed"], runs["arm"], runs["map"]))
+    )  # arm-major within a unit, as run
     for r in table.sample(6, random_state=0).itertuples():
         mine = [x for x in rows if (x["setting"], x["seed"], x["map"], x["arm"]) == (r.setting, r.seed, r.map, r.arm)]
         assert r.solved == pytest.approx(np.mean([x["solved"] for x in mine]))

@@ -1,4 +1,5 @@
 """The two GANs: shapes, the straight-through one-hot, seeded repeatability, save/load."""
+
 import dataclasses
 
 import numpy as np
@@ -48,7 +49,12 @@ def test_architectures_follow_the_dissertation():
     assert gan.g_optimizer.beta_1 == 0.5 and float(gan.d_optimizer.learning_rate) == pytest.approx(1e-4)
     pgan = gans.build_policy_gan(gans.with_settings(gans.POLICY_SETTINGS, iterations=3), seed=0)
     assert pgan.generator.output_shape == (None, 64, 4)
-    assert [layer.units for layer in pgan.generator.layers if isinstance(layer, keras.layers.Dense)] == [256, 512, 1024, 256]
+    assert [layer.units for layer in pgan.generator.layers if isinstance(layer, keras.layers.Dense)] == [
+        256,
+        512,
+        1024,
+        256,
+    ]
     assert [layer.units for layer in pgan.discriminator.layers if isinstance(layer, keras.layers.Dense)] == [256, 1]
 
 
@@ -82,16 +88,22 @@ def test_seeded_training_is_repeatable_and_moves_the_weights(kind):
     gan_b, hist_b, snaps_b = train_tiny(kind, seed=3)
     assert list(hist_a.columns) == ["iteration", *gans.HISTORY_COLUMNS] and len(hist_a) == 3
     np.testing.assert_array_equal(hist_a.to_numpy(), hist_b.to_numpy())
-    for a, b in zip(gan_a.generator.get_weights() + gan_a.discriminator.get_weights(),
-                    gan_b.generator.get_weights() + gan_b.discriminator.get_weights()):
+    for a, b in zip(
+        gan_a.generator.get_weights() + gan_a.discriminator.get_weights(),
+        gan_b.generator.get_weights() + gan_b.discriminator.get_weights(),
+    ):
         np.testing.assert_array_equal(a, b)
     assert sorted(snaps_a) == [0, 3]
-    assert not np.array_equal(snaps_a[0], snaps_a[3])            # the generator trained
-    fresh = gans.build_reward_gan(TINY, seed=3) if kind == "reward" else \
-        gans.build_policy_gan(gans.with_settings(gans.POLICY_SETTINGS, iterations=3), seed=3)
-    moved = [not np.array_equal(a, b) for a, b in
-             zip(fresh.discriminator.get_weights(), gan_a.discriminator.get_weights())]
-    assert all(moved)                                           # Keras-3 GAN trap: D must train
+    assert not np.array_equal(snaps_a[0], snaps_a[3])  # the generator trained
+    fresh = (
+        gans.build_reward_gan(TINY, seed=3)
+        if kind == "reward"
+        else gans.build_policy_gan(gans.with_settings(gans.POLICY_SETTINGS, iterations=3), seed=3)
+    )
+    moved = [
+        not np.array_equal(a, b) for a, b in zip(fresh.discriminator.get_weights(), gan_a.discriminator.get_weights())
+    ]
+    assert all(moved)  # Keras-3 GAN trap: D must train
 
 
 def test_sampling_units_and_save_load(tmp_path):
@@ -104,7 +116,7 @@ def test_sampling_units_and_save_load(tmp_path):
     np.testing.assert_array_equal(w, gans.sample_rewards(gan.generator, 7, seed=11))
     path = tmp_path / "reward_generator.keras"
     gans.save_generator(gan.generator, path)
-    loaded = keras.saving.load_model(path)                       # plain load, no custom objects
+    loaded = keras.saving.load_model(path)  # plain load, no custom objects
     np.testing.assert_array_equal(gans.sample_rewards(loaded, 7, seed=11), w)
 
     pgan, _, _ = train_tiny("policy", seed=0)
@@ -123,9 +135,10 @@ def test_saves_are_byte_identical_across_time(tmp_path):
     import time
 
     from helpers.artifacts import digest
+
     gan, _, _ = train_tiny("reward", seed=0)
     gans.save_generator(gan.generator, tmp_path / "a.keras")
-    time.sleep(2.1)                                              # zip entry times have 2 s resolution
+    time.sleep(2.1)  # zip entry times have 2 s resolution
     gans.save_generator(gan.generator, tmp_path / "b.keras")
     assert digest(tmp_path / "a.keras") == digest(tmp_path / "b.keras")
     loaded = keras.saving.load_model(tmp_path / "b.keras")
@@ -134,18 +147,30 @@ def test_saves_are_byte_identical_across_time(tmp_path):
 
 def test_shared_object_ids_are_renumbered_by_first_appearance():
     # Keras numbers shared objects by memory address, which differs between processes
-    config = {"layers": [{"dtype": {"shared_object_id": 140604089252688}},
-                         {"dtype": {"shared_object_id": 139649455760592}},
-                         {"dtype": {"shared_object_id": 140604089252688}, "units": 3}]}
-    again = {"layers": [{"dtype": {"shared_object_id": 5}}, {"dtype": {"shared_object_id": 9}},
-                        {"dtype": {"shared_object_id": 5}, "units": 3}]}
+    config = {
+        "layers": [
+            {"dtype": {"shared_object_id": 140604089252688}},
+            {"dtype": {"shared_object_id": 139649455760592}},
+            {"dtype": {"shared_object_id": 140604089252688}, "units": 3},
+        ]
+    }
+    again = {
+        "layers": [
+            {"dtype": {"shared_object_id": 5}},
+            {"dtype": {"shared_object_id": 9}},
+            {"dtype": {"shared_object_id": 5}, "units": 3},
+        ]
+    }
     out = keras_io.renumber_shared_objects(config, {})
     assert out == keras_io.renumber_shared_objects(again, {})
-    assert [layer["dtype"]["shared_object_id"] for layer in out["layers"]] == [1, 2, 1] and out["layers"][2]["units"] == 3
+    assert [layer["dtype"]["shared_object_id"] for layer in out["layers"]] == [1, 2, 1] and out["layers"][2][
+        "units"
+    ] == 3
 
 
 def test_load_generator_names_the_notebook(tmp_path):
     from helpers.artifacts import ArtifactError
+
     with pytest.raises(ArtifactError, match="02_reward_gan"):
         gans.load_generator(tmp_path / "reward_generator.keras")
 

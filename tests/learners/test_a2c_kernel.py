@@ -1,5 +1,6 @@
 """The compiled A2C learner against the straightforward Keras one, against the numpy learner it
 replaced, and its bookkeeping."""
+
 import subprocess
 import sys
 from dataclasses import fields, replace
@@ -22,15 +23,22 @@ F64 = A2CSettings(dtype="float64", flush_subnormals=False)
 F64_AS_KERAS = replace(F64, lr=float(np.float32(0.1)), momentum=float(np.float32(0.9)))
 FIXTURE = ROOT / "tests" / "fixtures" / "a2c_numpy_outcomes.npz"
 OUTCOMES = ("episodes", "stopped_at", "solved", "diverged", "env_steps", "wins", "dead_states")
-FIXTURE_SETTINGS = {"dissertation": A2CSettings(n_episodes=150, warm_start=30),
-                    "plain_sgd_sampled": A2CSettings(n_episodes=150, warm_start=30, momentum=0.0, greedy="sample")}
+FIXTURE_SETTINGS = {
+    "dissertation": A2CSettings(n_episodes=150, warm_start=30),
+    "plain_sgd_sampled": A2CSettings(n_episodes=150, warm_start=30, momentum=0.0, greedy="sample"),
+}
 
 
 def random_batch(rng, size=30, n_states=64):
     """Transitions with some rewards and terminals, so that every weight gets a gradient
     (states among the first ``n_states``, so that a batch can repeat a few states)."""
-    return (rng.integers(0, n_states, size), rng.integers(0, 4, size), (rng.random(size) < 0.3).astype(float),
-            rng.integers(0, 64, size), (rng.random(size) < 0.3).astype(float))
+    return (
+        rng.integers(0, n_states, size),
+        rng.integers(0, 4, size),
+        (rng.random(size) < 0.3).astype(float),
+        rng.integers(0, 64, size),
+        (rng.random(size) < 0.3).astype(float),
+    )
 
 
 @pytest.mark.slow  # trains the Keras reference learner
@@ -59,8 +67,9 @@ def test_compiled_trainer_follows_the_reference_episode_by_episode(warm, greedy)
     as_keras = replace(F64_AS_KERAS, n_episodes=12, warm_start=6, greedy=greedy)
     desc = generate_map("bottom", 11)
     policy = np.random.default_rng(1).integers(0, 4, 64) if warm else None
-    ref_episodes, ref_solved, ref_steps, learner = train_a2c_reference(make(desc=desc), make(desc=desc), 21,
-                                                                       settings, policy)
+    ref_episodes, ref_solved, ref_steps, learner = train_a2c_reference(
+        make(desc=desc), make(desc=desc), 21, settings, policy
+    )
     res = train_a2c(tables_from_maps(desc[None]), [21], as_keras, None if policy is None else policy[None])
     assert (res.episodes[0], res.solved[0], res.env_steps[0]) == (ref_episodes, ref_solved, ref_steps)
     assert ref_steps > settings.buffer_size  # updates happened
@@ -89,8 +98,13 @@ def fixture_run(fx, name, n_runs=96, **change):
     """The fixture workload (its first ``n_runs`` runs) under a named setting, run once per module."""
     key = (name, n_runs, tuple(sorted(change.items())))
     if key not in _RUNS:
-        _RUNS[key] = train_a2c(tables_from_maps(fx["maps"][:n_runs]), fx["seeds"][:n_runs],
-                               replace(FIXTURE_SETTINGS[name], **change), fx["warm"][:n_runs], workers=2)
+        _RUNS[key] = train_a2c(
+            tables_from_maps(fx["maps"][:n_runs]),
+            fx["seeds"][:n_runs],
+            replace(FIXTURE_SETTINGS[name], **change),
+            fx["warm"][:n_runs],
+            workers=2,
+        )
     return _RUNS[key]
 
 
@@ -106,8 +120,10 @@ def test_float64_runs_equal_the_numpy_learner_it_replaced(numpy_outcomes, name):
 
 
 def differing_runs(res, fx, name, fields):
-    return {f: np.nonzero((getattr(res, f) != fx[f"{name}/{f}"]).reshape(len(res.episodes), -1).any(axis=1))[0]
-            for f in fields}
+    return {
+        f: np.nonzero((getattr(res, f) != fx[f"{name}/{f}"]).reshape(len(res.episodes), -1).any(axis=1))[0]
+        for f in fields
+    }
 
 
 @pytest.mark.slow  # the fixture workload on a Dask cluster
@@ -256,12 +272,17 @@ def test_runs_are_the_same_for_any_workers_client_and_chunking_and_report_episod
     warm = np.where(np.arange(5)[:, None] % 2 == 0, np.random.default_rng(2).integers(0, 4, (5, 64)), -1)
     one = train_a2c(tables_from_maps(maps), range(10, 15), settings, warm)  # in this process
     bar = Counter()
-    others = {"2 workers, chunks of 2": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, progress=bar,
-                                                  workers=2, chunk_size=2),
-              "a client, chunks of 1": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=1,
-                                                 client=shared_client(n_workers=2)),
-              "a client, one chunk": train_a2c(tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=5,
-                                               client=shared_client(n_workers=2))}
+    others = {
+        "2 workers, chunks of 2": train_a2c(
+            tables_from_maps(maps), range(10, 15), settings, warm, progress=bar, workers=2, chunk_size=2
+        ),
+        "a client, chunks of 1": train_a2c(
+            tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=1, client=shared_client(n_workers=2)
+        ),
+        "a client, one chunk": train_a2c(
+            tables_from_maps(maps), range(10, 15), settings, warm, chunk_size=5, client=shared_client(n_workers=2)
+        ),
+    }
     for how, res in others.items():
         for f in fields(one):
             np.testing.assert_array_equal(getattr(one, f.name), getattr(res, f.name), err_msg=f"{f.name}, {how}")
@@ -269,9 +290,16 @@ def test_runs_are_the_same_for_any_workers_client_and_chunking_and_report_episod
     assert bar.n == 5 * settings.n_episodes  # every run's episodes reached the parent's progress bar
 
 
-@pytest.mark.parametrize("change, words", [(dict(greedy="softmax"), "greedy"), (dict(batch_size=50), "batch_size"),
-                                           (dict(n_episodes=0), "n_episodes"), (dict(dtype="float16"), "dtype"),
-                                           (dict(clip_norm=-1.0), "clip_norm")])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (dict(greedy="softmax"), "greedy"),
+        (dict(batch_size=50), "batch_size"),
+        (dict(n_episodes=0), "n_episodes"),
+        (dict(dtype="float16"), "dtype"),
+        (dict(clip_norm=-1.0), "clip_norm"),
+    ],
+)
 def test_bad_settings_are_refused_by_name(change, words):
     with pytest.raises(ValueError, match=words):
         A2CSettings(**change)
@@ -295,8 +323,8 @@ class Counter:
 
 def test_clipping_scales_each_network_gradient_to_the_norm_on_its_own():
     g = np.zeros(layout.N_PARAMS)
-    g[layout.W1], g[layout.B3] = 3.0, 4.0          # actor: norm 5
-    g[layout.V1], g[layout.C2] = 0.3, 0.4          # critic: norm 0.5, below the clip
+    g[layout.W1], g[layout.B3] = 3.0, 4.0  # actor: norm 5
+    g[layout.V1], g[layout.C2] = 0.3, 0.4  # critic: norm 0.5, below the clip
     layout.clip_gradient(g, 1.0)
     assert (g[layout.W1], g[layout.B3]) == pytest.approx((0.6, 0.8))
     assert (g[layout.V1], g[layout.C2]) == (0.3, 0.4)

@@ -1,5 +1,6 @@
 """The discriminator regulariser's compiled gradient (helpers/learners/a2c/regulariser.py) against TensorFlow's
 autodiff."""
+
 import numpy as np
 import pytest
 
@@ -41,7 +42,7 @@ def compiled(discriminator, p, lam, task=None):
 def actor_weights(seed):
     p = a2c.pack(a2c.init_nets([seed], "float64"))[0]
     rng = np.random.default_rng(seed)
-    p[layout.B1:layout.B1 + layout.H1] = rng.uniform(0, 0.5, layout.H1)   # live first-layer units at most states
+    p[layout.B1 : layout.B1 + layout.H1] = rng.uniform(0, 0.5, layout.H1)  # live first-layer units at most states
     return p
 
 
@@ -52,7 +53,7 @@ def check(value, grads, ref_value, ref_grads):
     for k in layout.ACTOR_KEYS:
         np.testing.assert_allclose(grads[k], ref_grads[k], atol=1e-4 * scale, err_msg=k)
     for k in layout.CRITIC_KEYS:
-        assert not grads[k].any()   # the regulariser touches the actor only
+        assert not grads[k].any()  # the regulariser touches the actor only
 
 
 def test_unconditional_discriminator_gradient_matches_autodiff():
@@ -102,11 +103,31 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
     def one_update(lam):
         s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=lam, disc_every=1, max_train_steps=40)
         p = p0.copy()
-        out = kernel.train_run(p, tables.next_state[0], tables.reward[0], tables.terminal[0], tables.goal[0],
-                            tables.start[0], layout.learner_keys([1])[0], np.full(64, -1), s.hyper(), 1, 0,
-                            s.eps_start, s.buffer_size, s.batch_size, s.max_train_steps, s.max_eval_steps,
-                            False, s.nesterov, disc[0], disc[1], disc[2], s.disc_every)
-        assert out[3] == 40   # 40 steps: the replay fills at the last one, so exactly one update
+        out = kernel.train_run(
+            p,
+            tables.next_state[0],
+            tables.reward[0],
+            tables.terminal[0],
+            tables.goal[0],
+            tables.start[0],
+            layout.learner_keys([1])[0],
+            np.full(64, -1),
+            s.hyper(),
+            1,
+            0,
+            s.eps_start,
+            s.buffer_size,
+            s.batch_size,
+            s.max_train_steps,
+            s.max_eval_steps,
+            False,
+            s.nesterov,
+            disc[0],
+            disc[1],
+            disc[2],
+            s.disc_every,
+        )
+        assert out[3] == 40  # 40 steps: the replay fills at the last one, so exactly one update
         return p
 
     g = np.zeros_like(p0)
@@ -132,21 +153,41 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
     reward, terminal, goal = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
     p0 = actor_weights(5)
-    p0[layout.V1:] = 0.0                                  # the critic: V = 0 everywhere
+    p0[layout.V1 :] = 0.0  # the critic: V = 0 everywhere
     s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=0.5, disc_every=every, max_train_steps=47)
     p = p0.copy()
-    out = kernel.train_run(p, t.next_state[0], reward, terminal, goal, t.start[0], layout.learner_keys([1])[0],
-                           np.full(64, -1), s.hyper(), 1, 0, s.eps_start, s.buffer_size, s.batch_size,
-                           s.max_train_steps, s.max_eval_steps, False, s.nesterov, disc[0], disc[1], disc[2],
-                           s.disc_every)
-    assert out[3] == 47   # replay full at step 40: updates at steps 40 ... 47, eight of them
+    out = kernel.train_run(
+        p,
+        t.next_state[0],
+        reward,
+        terminal,
+        goal,
+        t.start[0],
+        layout.learner_keys([1])[0],
+        np.full(64, -1),
+        s.hyper(),
+        1,
+        0,
+        s.eps_start,
+        s.buffer_size,
+        s.batch_size,
+        s.max_train_steps,
+        s.max_eval_steps,
+        False,
+        s.nesterov,
+        disc[0],
+        disc[1],
+        disc[2],
+        s.disc_every,
+    )
+    assert out[3] == 47  # replay full at step 40: updates at steps 40 ... 47, eight of them
     expected, g = p0.copy(), np.zeros_like(p0)
     for update in range(8):
         if update % every == 0:
             g[:] = 0.0
             rg.regulariser_gradient(expected, *disc, rg.DISC_LEAK, 0.5, g)
         expected -= s.lr * g
-    assert not p[layout.V1:].any()
+    assert not p[layout.V1 :].any()
     assert np.abs(expected - p0).max() > 1e-6
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
 
@@ -176,22 +217,24 @@ def test_the_wrong_map_control_gives_the_conditional_discriminator_another_maps_
     assert set(inputs) == {"unconditional D", "conditional D", gu.WRONG_MAP}
     seen = {}
 
-    def fake_train(tables, seeds, settings, discriminator, workers):   # records what each learner is handed
+    def fake_train(tables, seeds, settings, discriminator, workers):  # records what each learner is handed
         seen["bias"] = discriminator[2]
         n = len(seeds)
         return SimpleNamespace(episodes=np.zeros(n, int), solved=np.zeros(n, bool), diverged=np.zeros(n, bool))
 
     monkeypatch.setattr(a2c_train, "train_a2c", fake_train)
-    dr.regularised_runs(maps, np.arange(6).reshape(3, 2), SETTINGS["plain_sgd"], inputs[gu.WRONG_MAP], 0.01, "s", gu.WRONG_MAP)
+    dr.regularised_runs(
+        maps, np.arange(6).reshape(3, 2), SETTINGS["plain_sgd"], inputs[gu.WRONG_MAP], 0.01, "s", gu.WRONG_MAP
+    )
     w, sizes, _ = inputs[gu.WRONG_MAP]
     pi = np.random.default_rng(0).dirichlet(np.ones(4), 64).astype(np.float32)
     planes = task_planes(maps)
     keras_logit = lambda m: float(np.asarray(cond([pi[None], planes[m][None]], training=False)).reshape(-1)[0])  # noqa: E731
-    for run, m in enumerate(np.repeat(np.arange(3), 2)):   # the learner of run `run` trains on map m
-        logit = rg.d_logit_and_input_gradient(w, sizes, seen["bias"][run], pi.reshape(-1).astype(np.float64),
-                                              rg.DISC_LEAK, np.empty(rg.N_POLICY))
+    for run, m in enumerate(np.repeat(np.arange(3), 2)):  # the learner of run `run` trains on map m
+        logit = rg.d_logit_and_input_gradient(
+            w, sizes, seen["bias"][run], pi.reshape(-1).astype(np.float64), rg.DISC_LEAK, np.empty(rg.N_POLICY)
+        )
         assert logit == pytest.approx(keras_logit(donors[m]), abs=1e-4)
-        assert abs(logit - keras_logit(m)) > 1e-3   # not its own map's planes
+        assert abs(logit - keras_logit(m)) > 1e-3  # not its own map's planes
     own = inputs["conditional D"][2]
     np.testing.assert_allclose(inputs[gu.WRONG_MAP][2], own[donors])
-

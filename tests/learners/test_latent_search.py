@@ -1,4 +1,5 @@
 """Latent and raw policy search (helpers/learners/latent_search.py) on maps with known answers."""
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -40,16 +41,16 @@ def test_sampled_episodes_enter_the_score():
     # probabilities: Left 0.5, Down 0.5 everywhere; argmax (ties low) is Left, which fails
     probs = np.zeros((1, 64, 4))
     probs[0, :, LEFT] = probs[0, :, DOWN] = 0.5
-    down = np.full((1, 2, 100), 0.75)   # u = 0.75 draws Down every step: the episode enters G
-    left = np.full((1, 2, 100), 0.25)   # u = 0.25 draws Left: stays at S for 100 steps
+    down = np.full((1, 2, 100), 0.75)  # u = 0.75 draws Down every step: the episode enters G
+    left = np.full((1, 2, 100), 0.25)  # u = 0.25 draws Left: stays at S for 100 steps
     assert maps.evaluate(probs, [0], down, ls.SearchSettings(), 2)[1][0] == pytest.approx((0.25 + 2) / 3)
     assert maps.evaluate(probs, [0], left, ls.SearchSettings(), 2)[1][0] == pytest.approx(0.25)
 
 
 def test_charge_counts_every_episode_and_stops_at_budget():
     solves = np.array([False, False, True])
-    assert ls._charge(0, solves, ls._cost(solves, 3), 100) == (9, 2, 3)      # 4 + 4 + 1
-    assert ls._charge(0, solves, ls._cost(solves, 3), 8) == (8, -1, 2)       # the third check does not fit
+    assert ls._charge(0, solves, ls._cost(solves, 3), 100) == (9, 2, 3)  # 4 + 4 + 1
+    assert ls._charge(0, solves, ls._cost(solves, 3), 8) == (8, -1, 2)  # the third check does not fit
     assert ls._charge(0, solves, ls._cost(solves, 3), 9) == (9, 2, 3)
 
 
@@ -65,7 +66,7 @@ def test_unsolvable_map_is_censored_at_the_budget():
 
 def test_searches_in_lock_step_do_not_depend_on_each_other():
     tables = tables_from_maps(np.stack([OPEN, WALLED, OPEN]))
-    settings = ls.SearchSettings(budget=250)   # three generations of 20 candidates x 4 episodes on WALLED
+    settings = ls.SearchSettings(budget=250)  # three generations of 20 candidates x 4 episodes on WALLED
     together = ls.cma_search(ls.RawSpace(), tables, [0, 1, 2], [5, 6], settings)
     alone = ls.cma_search(ls.RawSpace(), tables, [1], [6], settings)
     pd.testing.assert_frame_equal(together.table.iloc[[3]].reset_index(drop=True), alone.table)
@@ -109,7 +110,7 @@ def test_ratio_of_restricted_means_resamples_maps_with_both_values():
     from helpers.experiments.in_use import ratio_of_means
 
     est = ratio_of_means([2.0, 4.0, 6.0], [1.0, 2.0, 3.0], n_boot=200, seed=0)
-    assert (est.estimate, est.low, est.high) == (2.0, 2.0, 2.0)   # every resample keeps the pairs: exactly 2
+    assert (est.estimate, est.low, est.high) == (2.0, 2.0, 2.0)  # every resample keeps the pairs: exactly 2
     est = ratio_of_means([10.0, 1.0], [1.0, 1.0], n_boot=500, seed=0)
     assert est.estimate == 5.5 and est.low == 1.0 and est.high == 10.0
 
@@ -117,11 +118,17 @@ def test_ratio_of_restricted_means_resamples_maps_with_both_values():
 def test_search_episodes_are_charged_to_the_latent_arm_and_censored_at_the_cap():
     from helpers.experiments.in_use import charge
 
-    frame = pd.DataFrame({"arm": ["latent", "latent", "cvae"], "map": [0, 1, 0], "rep": [0, 0, 0],
-                          "episodes": [30, 995, 30], "solved": [True, True, True]})
+    frame = pd.DataFrame(
+        {
+            "arm": ["latent", "latent", "cvae"],
+            "map": [0, 1, 0],
+            "rep": [0, 0, 0],
+            "episodes": [30, 995, 30],
+            "solved": [True, True, True],
+        }
+    )
     search = np.array([[4], [10]])
     out = charge(frame, search, np.array([[True], [False]]), "latent", 1000)
     assert out.charged.tolist() == [4, 10, 0]
-    assert out.episodes_total.tolist() == [34, 1000, 30]       # 995 + 10 passes the cap: censored
+    assert out.episodes_total.tolist() == [34, 1000, 30]  # 995 + 10 passes the cap: censored
     assert out.solved_total.tolist() == [True, False, True]
-

@@ -33,10 +33,16 @@ def run_both(maps, tables, q_init=None, reward=None, seed=0):
     draws = RecordedDraws(len(maps), seed)
     batched_tables = tables if reward is None else tables.with_reward(reward)
     res = q_learning(batched_tables, SETTINGS, q_init=q_init, draw=draws)
-    refs = [q_learning_reference(make(desc=m), SETTINGS, draw=draws.column(i),
-                                 q_init=None if q_init is None else q_init[i],
-                                 reward=None if reward is None else reward[i])
-            for i, m in enumerate(maps)]
+    refs = [
+        q_learning_reference(
+            make(desc=m),
+            SETTINGS,
+            draw=draws.column(i),
+            q_init=None if q_init is None else q_init[i],
+            reward=None if reward is None else reward[i],
+        )
+        for i, m in enumerate(maps)
+    ]
     return res, refs
 
 

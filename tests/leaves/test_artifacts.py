@@ -55,8 +55,10 @@ def test_missing_artifact_names_the_rebuild_command_of_its_profile():
         load_npz("build/quick/data/no_such_dir/../tasks_missing.npz")
     assert "rebuild" in str(err.value)
     for path, command in [
-        ("build/quick/data/models/reward_generator.keras",
-         ".venv/bin/python -m helpers.run.pipeline --profile quick --only 02_reward_gan.ipynb"),
+        (
+            "build/quick/data/models/reward_generator.keras",
+            ".venv/bin/python -m helpers.run.pipeline --profile quick --only 02_reward_gan.ipynb",
+        ),
         ("data/models/policy_generator.keras", "make reproduce"),
         ("build/scratch/data/tasks.npz", "--profile scratch --only 01_data_collection.ipynb"),
     ]:
@@ -68,8 +70,10 @@ def test_missing_artifact_error_is_one_repository_relative_line(tmp_path):
     with pytest.raises(ArtifactError) as err:
         artifacts.require("build/quick/results/never_written/a2c_runs.csv")
     message = str(err.value)
-    assert message.startswith("missing artifact build/quick/results/never_written/a2c_runs.csv: it is made by "
-                              "notebooks/05_a2c_warm_start.ipynb; rebuild with: ")
+    assert message.startswith(
+        "missing artifact build/quick/results/never_written/a2c_runs.csv: it is made by "
+        "notebooks/05_a2c_warm_start.ipynb; rebuild with: "
+    )
     assert "\n" not in message
 
 
@@ -123,7 +127,9 @@ def _umask():
 def test_inputs_are_checked_before_any_work(tmp_path):
     with pytest.raises(ArtifactError, match="missing artifact .*tasks.npz: it is made by notebooks/01_data_collection"):
         artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path)
-    artifacts.check_inputs("05_a2c_warm_start.ipynb", tmp_path, skip=["01_data_collection.ipynb", "03_policy_gan.ipynb"])
+    artifacts.check_inputs(
+        "05_a2c_warm_start.ipynb", tmp_path, skip=["01_data_collection.ipynb", "03_policy_gan.ipynb"]
+    )
     artifacts.check_inputs("01_data_collection.ipynb", tmp_path)  # reads nothing
 
 
@@ -135,11 +141,12 @@ def test_patterned_outputs_name_their_notebook_and_are_fingerprinted(tmp_path):
     for name in ("cvae_800.keras", "supervised_800.keras"):
         save_npz(tmp_path / "models" / "conditional" / name, x=np.arange(3))  # any bytes will do
     save_csv(tmp_path / "06_conditional_goals.csv", pd.DataFrame({"a": [1]}))
-    prints = artifacts.fingerprints("06_conditional_generators.ipynb",
-                                    dict(data_dir=str(tmp_path), results_dir=str(tmp_path)), "outputs")
+    prints = artifacts.fingerprints(
+        "06_conditional_generators.ipynb", dict(data_dir=str(tmp_path), results_dir=str(tmp_path)), "outputs"
+    )
     names = sorted(p.rsplit("/", 1)[-1] for p in prints)
     assert names == ["06_conditional_goals.csv", "cvae_800.keras", "supervised_800.keras"]
-    assert len(set(prints.values())) == 2     # the two models hold the same bytes, the table others
+    assert len(set(prints.values())) == 2  # the two models hold the same bytes, the table others
 
 
 def test_a_table_without_rows_is_corrupt_unless_its_reader_allows_it(tmp_path):
@@ -160,10 +167,17 @@ def test_inputs_named_by_a_parameter_are_only_those_of_its_value(tmp_path):
         save_npz(tmp_path / "models" / "conditional" / name, x=np.arange(3))  # any bytes will do
     for name in ("tasks_12800.npz", "tasks_51200.npz"):
         save_npz(tmp_path / "models" / "conditional_data" / name, x=np.arange(3))
-    prints = artifacts.fingerprints("09_warm_start_channels.ipynb",
-                                    dict(input_dir=str(tmp_path), conditional_size=12800), "inputs")
+    prints = artifacts.fingerprints(
+        "09_warm_start_channels.ipynb", dict(input_dir=str(tmp_path), conditional_size=12800), "inputs"
+    )
     names = sorted(p.rsplit("/", 1)[-1] for p in prints)
     assert names == ["cgan_det_12800_discriminator.keras", "cvae_prior_fcn_12800.keras", "tasks_12800.npz"]
-    with pytest.raises(ArtifactError, match=r"missing artifacts .*/models/conditional/\*_3200\.keras: it is made by notebooks/06"):
-        artifacts.check_inputs("09_warm_start_channels.ipynb", tmp_path, skip=["01_data_collection.ipynb",
-                               "03_policy_gan.ipynb"], values=dict(conditional_size=3200))
+    with pytest.raises(
+        ArtifactError, match=r"missing artifacts .*/models/conditional/\*_3200\.keras: it is made by notebooks/06"
+    ):
+        artifacts.check_inputs(
+            "09_warm_start_channels.ipynb",
+            tmp_path,
+            skip=["01_data_collection.ipynb", "03_policy_gan.ipynb"],
+            values=dict(conditional_size=3200),
+        )

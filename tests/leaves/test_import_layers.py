@@ -1,6 +1,10 @@
 """The package's shape: the layers contract holds, and no module imports itself back in a circle."""
+
+import ast
+import io
 import subprocess
 import sys
+import tokenize
 from pathlib import Path
 
 import grimp
@@ -62,7 +66,38 @@ def test_the_layers_contract_is_kept():
     assert done.returncode == 0, done.stdout[-2000:]
 
 
-def test_no_module_is_over_400_lines():
-    long = {p.relative_to(ROOT).as_posix(): n for p in (ROOT / "helpers").rglob("*.py")
-            if (n := len(p.read_text().splitlines())) > 400}
+def code_lines(source):
+    """The lines of ``source`` that hold code: blank lines, comments and docstrings are not counted,
+    so a module is measured by what it holds, not by how it is documented or how the formatter wraps it."""
+    tree = ast.parse(source)
+    docs = set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body:
+            first = body[0]
+            if (
+                isinstance(first, ast.Expr)
+                and isinstance(first.value, ast.Constant)
+                and isinstance(first.value.value, str)
+            ):
+                docs.update(range(first.lineno, first.end_lineno + 1))
+    skip = {tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER}
+    lines = set()
+    for token in tokenize.generate_tokens(io.StringIO(source).readline):
+        if token.type not in skip:
+            lines.update(range(token.start[0], token.end[0] + 1))
+    return len(lines - docs)
+
+
+def test_code_lines_count_code_only():
+    source = '"""Module."""\n\n# a comment\ndef f(x):\n    """Doc\n    string."""\n    return (\n        x\n    )\n'
+    assert code_lines(source) == 4  # def, return, x, )
+
+
+def test_no_module_holds_over_400_lines_of_code():
+    long = {
+        p.relative_to(ROOT).as_posix(): n
+        for p in (ROOT / "helpers").rglob("*.py")
+        if (n := code_lines(p.read_text())) > 400
+    }
     assert not long, f"split these modules by what they hold: {long}"

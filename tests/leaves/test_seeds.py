@@ -1,5 +1,6 @@
 """The named seed streams (helpers/seeds.py) give exactly the literal offsets they replaced, so every
 result stays bit-identical, and no literal offset is left outside the table."""
+
 import json
 import re
 
@@ -51,8 +52,8 @@ LITERAL = {
     "resampling pools": lambda seed: seed + 30,
     "sweep resampling pools": lambda seed: seed + 31,
 }
-SEEDS = (0, 7, 2018, np.int64(2019), 2 ** 32 - 1)
-PAIRS = ((2018, 0), (7, 99))   # (optimiser seed, map) of the latent search
+SEEDS = (0, 7, 2018, np.int64(2019), 2**32 - 1)
+PAIRS = ((2018, 0), (7, 99))  # (optimiser seed, map) of the latent search
 # a generator or SeedSequence fed a list literal, "seed + 1", "[seed, 1]": what the table replaced
 LITERAL_OFFSET = re.compile(r"default_rng\(\[(?!\*stream)|SeedSequence\(\[|\bseed \+ \d|\[(int\()?seed\)?, \d")
 
@@ -71,9 +72,12 @@ def test_each_stream_is_the_literal_offset_it_replaced(name):
         new, old = stream(seed, name), LITERAL[name](seed)
         assert new == old and type(new) is type(old), (name, seed, new, old)
         if isinstance(old, list):  # the same draws, and the same SeedSequence state
-            assert np.array_equal(np.random.default_rng(new).integers(2 ** 32, size=8),
-                                  np.random.default_rng(old).integers(2 ** 32, size=8))
-            assert np.array_equal(np.random.SeedSequence(new).generate_state(4), np.random.SeedSequence(old).generate_state(4))
+            assert np.array_equal(
+                np.random.default_rng(new).integers(2**32, size=8), np.random.default_rng(old).integers(2**32, size=8)
+            )
+            assert np.array_equal(
+                np.random.SeedSequence(new).generate_state(4), np.random.SeedSequence(old).generate_state(4)
+            )
 
 
 def test_a_restarted_search_extends_its_stream_as_before():
@@ -100,13 +104,17 @@ def code():
 
 
 def test_no_literal_offset_outside_the_table():
-    found = [f"{where}: {line.strip()}" for where, text in code() for line in text.splitlines()
-             if LITERAL_OFFSET.search(line)]
+    found = [
+        f"{where}: {line.strip()}"
+        for where, text in code()
+        for line in text.splitlines()
+        if LITERAL_OFFSET.search(line)
+    ]
     assert not found, "name these streams in helpers/seeds.py:\n" + "\n".join(found)
 
 
 def test_every_stream_is_used():
     text = "\n".join(t for _, t in code())
-    built = ("choice check maps", "held-out check maps")   # protocol.check_maps names them f"{which} check maps"
+    built = ("choice check maps", "held-out check maps")  # protocol.check_maps names them f"{which} check maps"
     unused = [name for name in STREAMS if f'"{name}"' not in text and f"'{name}'" not in text and name not in built]
     assert not unused, f"streams no code uses: {unused}"

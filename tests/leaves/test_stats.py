@@ -1,4 +1,5 @@
 """helpers.stats on data with known answers."""
+
 import itertools
 
 import numpy as np
@@ -12,7 +13,9 @@ from helpers import stats
 def clustered(n_clusters, size, icc, rng):
     """Unit-variance values whose intra-cluster correlation is ``icc``, and their cluster labels."""
     labels = np.repeat(np.arange(n_clusters), size)
-    values = np.sqrt(icc) * rng.standard_normal(n_clusters)[labels] + np.sqrt(1 - icc) * rng.standard_normal(len(labels))
+    values = np.sqrt(icc) * rng.standard_normal(n_clusters)[labels] + np.sqrt(1 - icc) * rng.standard_normal(
+        len(labels)
+    )
     return values, labels
 
 
@@ -21,6 +24,7 @@ def width(est):
 
 
 # ----------------------------------------------------------------------------- summaries
+
 
 def test_describe_matches_pandas_on_finite_values():
     x = np.random.default_rng(0).normal(size=37)
@@ -34,10 +38,10 @@ def test_describe_counts_runs_without_a_win():
     cost = [10.0, 20.0, 30.0, np.inf, np.inf]
     d = stats.describe(cost)
     assert d["count"] == 5 and d["infinite"] == 2
-    assert d["mean"] == np.inf and d["std"] == np.inf      # unbounded spread
+    assert d["mean"] == np.inf and d["std"] == np.inf  # unbounded spread
     assert d["finite mean"] == 20.0
     assert (d["min"], d["25%"], d["50%"]) == (10.0, 20.0, 30.0)
-    assert d["75%"] == np.inf and d["max"] == np.inf        # inf next to inf: inf, not NaN
+    assert d["75%"] == np.inf and d["max"] == np.inf  # inf next to inf: inf, not NaN
     assert stats.quantile([1.0, np.inf], 0.5) == np.inf
     assert stats.describe([])["count"] == 0
 
@@ -60,6 +64,7 @@ def test_cluster_table_pads_unequal_clusters():
 
 
 # ----------------------------------------------------------------------------- bootstrap
+
 
 def test_iid_bootstrap_has_the_textbook_width():
     x = np.random.default_rng(1).normal(3.0, 2.0, size=400)
@@ -105,6 +110,7 @@ def test_unequal_clusters_need_a_nan_aware_statistic():
 
 
 # ----------------------------------------------------------------------------- paired data
+
 
 def test_differences_treat_inf_minus_inf_as_a_tie_and_align_series():
     np.testing.assert_array_equal(stats.differences([np.inf, np.inf, 3.0], [np.inf, 1.0, 1.0]), [0.0, np.inf, 2.0])
@@ -175,12 +181,13 @@ def test_sign_test_hand_computed():
 
 # ----------------------------------------------------------------------------- survival
 
+
 def test_restricted_mean_without_early_censoring_is_the_mean_capped_time():
     t = np.array([3.0, 40.0, 40.0, 250.0, 1000.0, 1000.0])
     solved = np.array([True, True, True, True, False, True])
     assert stats.restricted_mean(t, solved, 1000) == pytest.approx(t.mean())
     assert stats.restricted_mean(t, solved, 100) == pytest.approx(np.minimum(t, 100).mean())
-    assert stats.restricted_mean([1200.0], [True], 1000) == 1000.0   # after the cap: censored there
+    assert stats.restricted_mean([1200.0], [True], 1000) == 1000.0  # after the cap: censored there
     assert stats.restricted_mean([1000.0, 1000.0], [False, False], 1000) == 1000.0
 
 
@@ -203,12 +210,13 @@ def test_stratified_logrank_with_one_stratum_is_scipys_logrank():
     tx, ex = survival_data(40, 0.15, rng)
     ty, ey = survival_data(50, 0.08, rng)
     t, e, g = np.r_[tx, ty], np.r_[ex, ey], np.r_[np.ones(40, bool), np.zeros(50, bool)]
-    ref = sps.logrank(sps.CensoredData(uncensored=tx[ex], right=tx[~ex]),
-                      sps.CensoredData(uncensored=ty[ey], right=ty[~ey]))
+    ref = sps.logrank(
+        sps.CensoredData(uncensored=tx[ex], right=tx[~ex]), sps.CensoredData(uncensored=ty[ey], right=ty[~ey])
+    )
     ours = stats.stratified_logrank(t, e, g, np.zeros(90))
     assert ours.statistic == pytest.approx(ref.statistic) and ours.pvalue == pytest.approx(ref.pvalue)
     assert stats.logrank(t, e, g) == (pytest.approx(ref.statistic), pytest.approx(ref.pvalue))
-    assert ours.statistic > 0      # x has the higher rate: more events than expected
+    assert ours.statistic > 0  # x has the higher rate: more events than expected
 
 
 def test_stratified_logrank_hand_computed():
@@ -250,6 +258,7 @@ def test_stratified_logrank_detects_an_effect_present_in_every_stratum():
 
 # ----------------------------------------------------------------------------- multiplicity
 
+
 def test_holm_hand_computed():
     p = {"a": 0.01, "b": 0.04, "c": 0.03, "d": 0.005, "not in family": 0.9}
     adj = stats.adjust(p, ["a", "b", "c", "d"])
@@ -265,14 +274,14 @@ def test_holm_hand_computed():
 def test_a_p_value_at_the_resampling_floor_prints_as_a_bound():
     from helpers.stats import p_text, sign_flip_floor
 
-    assert sign_flip_floor(10) == 2 / 1024                       # every sign pattern enumerated
-    assert sign_flip_floor(100) == 2 / 100_000                   # Monte Carlo with 99,999 resamples
-    assert sign_flip_floor(np.int64(100)) == 2 / 100_000         # a count read from a table (2 ** 100 overflows int64)
-    d = np.full(100, 0.5)                                        # every difference of one sign: p at the floor
+    assert sign_flip_floor(10) == 2 / 1024  # every sign pattern enumerated
+    assert sign_flip_floor(100) == 2 / 100_000  # Monte Carlo with 99,999 resamples
+    assert sign_flip_floor(np.int64(100)) == 2 / 100_000  # a count read from a table (2 ** 100 overflows int64)
+    d = np.full(100, 0.5)  # every difference of one sign: p at the floor
     p = stats.sign_flip_test(d).pvalue
     assert p == pytest.approx(sign_flip_floor(100))
-    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100)) == "≤ 0.00018"   # Holm's 9 x floor: a bound
+    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100)) == "≤ 0.00018"  # Holm's 9 x floor: a bound
     assert p_text(0.0123, raw=0.004, floor=sign_flip_floor(100)) == "0.012"
     assert p_text(0.5) == "0.5"
-    assert p_text(0.5, relation=True) == "= 0.5"                  # "Holm p = 0.5" ...
-    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100), relation=True) == "≤ 0.00018"   # ... "Holm p ≤ 0.00018"
+    assert p_text(0.5, relation=True) == "= 0.5"  # "Holm p = 0.5" ...
+    assert p_text(9 * p, raw=p, floor=sign_flip_floor(100), relation=True) == "≤ 0.00018"  # ... "Holm p ≤ 0.00018"

@@ -1,4 +1,5 @@
 """The README says, per stage, whether the executed copy in results/ ran the notebook's current code."""
+
 import nbformat
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
@@ -21,20 +22,29 @@ def test_a_copy_that_ran_the_current_cells_is_current_and_any_changed_cell_is_co
     assert executed_copy(NB, tmp_path / "results", tmp_path / "notebooks") == "current"  # markdown does not count
     write(tmp_path / "results", [params, injected, new_code_cell("x = 10"), code[2]])
     assert executed_copy(NB, tmp_path / "results", tmp_path / "notebooks").startswith(
-        "**from an earlier version of the notebook** (1 of its 3 code cells differ)")
-    write(tmp_path / "results", [params, injected, code[1]])                        # a cell fewer
+        "**from an earlier version of the notebook** (1 of its 3 code cells differ)"
+    )
+    write(tmp_path / "results", [params, injected, code[1]])  # a cell fewer
     assert "(1 of its 3 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
-    assert executed_copy("06_conditional_generators.ipynb", tmp_path / "results", tmp_path / "notebooks") == "not produced yet"
+    assert (
+        executed_copy("06_conditional_generators.ipynb", tmp_path / "results", tmp_path / "notebooks")
+        == "not produced yet"
+    )
 
 
 def test_a_changed_comment_or_line_break_leaves_the_copy_current(tmp_path):
     params = new_code_cell("seed = 1  # the seed", metadata={"tags": ["parameters"]})
     write(tmp_path / "notebooks", [params, new_code_cell("x = max(1,\n        2)")])
-    write(tmp_path / "results", [new_code_cell("seed = 1  # another word for it", metadata={"tags": ["parameters"]}),
-                                 new_code_cell("# a comment the run did not have\nx = max(1, 2)")])
+    write(
+        tmp_path / "results",
+        [
+            new_code_cell("seed = 1  # another word for it", metadata={"tags": ["parameters"]}),
+            new_code_cell("# a comment the run did not have\nx = max(1, 2)"),
+        ],
+    )
     assert executed_copy(NB, tmp_path / "results", tmp_path / "notebooks") == "current"
     write(tmp_path / "results", [params, new_code_cell("x = max(1, 3)")])
     assert "(1 of its 2 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
-    write(tmp_path / "notebooks", [params, new_code_cell("%time x = 1")])     # not plain Python: compared as text
+    write(tmp_path / "notebooks", [params, new_code_cell("%time x = 1")])  # not plain Python: compared as text
     write(tmp_path / "results", [params, new_code_cell("%time  x = 1")])
     assert "(1 of its 2 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")

@@ -1,5 +1,6 @@
 """Nothing stale that looks fresh: each committed results/NN_findings.md and NN_tables.md is exactly what
 its notebook's findings cell computes now from the committed tables."""
+
 import shutil
 
 import pytest
@@ -17,8 +18,11 @@ def test_committed_findings_are_what_the_notebook_computes_from_the_committed_ta
     if not all(p.exists() for p in committed):
         pytest.skip(f"results/ holds no findings of {notebook} yet (make reproduce writes them)")
     results = tmp_path / "results"
-    shutil.copytree(ROOT / "results", results,
-                    ignore=shutil.ignore_patterns("*.ipynb", "*_findings.md", "*_tables.md", "*_claims.csv", "figures"))
+    shutil.copytree(
+        ROOT / "results",
+        results,
+        ignore=shutil.ignore_patterns("*.ipynb", "*_findings.md", "*_tables.md", "*_claims.csv", "figures"),
+    )
     findings.recompute(notebook, "paper", results_dir=str(results))
     made = [*findings_paths(results, notebook), claims_path(results, notebook)]
     for new in [p for p in made if p.exists()]:
@@ -26,6 +30,7 @@ def test_committed_findings_are_what_the_notebook_computes_from_the_committed_ta
         assert old.exists(), f"results/{old.name} is missing: the findings cell writes it (helpers.run.findings)"
         assert new.read_text() == old.read_text(), (
             f"results/{old.name} is stale: rerun .venv/bin/python -m helpers.run.findings --only {notebook[:2]}, "
-            f"then .venv/bin/python -m helpers.run.readme, and commit both")
-    for figure in sorted((results / "figures").glob("*.png")):   # bytes may differ across machines: only their presence
+            f"then .venv/bin/python -m helpers.run.readme, and commit both"
+        )
+    for figure in sorted((results / "figures").glob("*.png")):  # bytes may differ across machines: only their presence
         assert (ROOT / "results" / "figures" / figure.name).exists(), f"results/figures/{figure.name} is missing"

@@ -1,5 +1,6 @@
 """The committed nbval references (tests/nbval_reference/, executed quick-profile notebooks):
 up to date with the notebooks, complete, portable, and able to catch a changed result."""
+
 import json
 import os
 import shutil
@@ -41,8 +42,9 @@ def test_there_is_one_reference_per_stage():
 def test_reference_matches_the_notebook_and_the_quick_profile(notebook):
     nb = reference(notebook)
     current = nbformat.read(str(ROOT / "notebooks" / notebook), as_version=4)
-    assert own_cells(nb) == own_cells(current), \
+    assert own_cells(nb) == own_cells(current), (
         f"tests/nbval_reference/{notebook} is stale: run `make refresh-references`, review and commit"
+    )
     assert nb.metadata["papermill"]["parameters"] == pipeline.parameters(notebook, "quick")
 
 
@@ -51,16 +53,33 @@ def test_reference_is_complete_portable_and_has_figures(notebook):
     nb = reference(notebook)
     assert execute.unfinished_cells(nb) == [], "every cell of a reference ran"
     text = json.dumps(nb)
-    for machine_path in (str(ROOT), "/tmp/", "/home/", "PosixPath('/"):   # the last: a printed absolute path anywhere
+    for machine_path in (str(ROOT), "/tmp/", "/home/", "PosixPath('/"):  # the last: a printed absolute path anywhere
         assert machine_path not in text, f"{notebook} carries the machine path {machine_path}"
     assert not [o for c in nb.cells for o in c.get("outputs", []) if o.get("name") == "stderr"]
     assert any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
 
 
 def nbval(path):
-    return subprocess.run([sys.executable, "-m", "pytest", "--nbval", "--nbval-current-env", "-p", "no:cacheprovider",
-                           "--nbval-sanitize-with", str(SANITIZE), "-q", str(path)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300, env=KERNEL_ENV)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "--nbval",
+            "--nbval-current-env",
+            "-p",
+            "no:cacheprovider",
+            "--nbval-sanitize-with",
+            str(SANITIZE),
+            "-q",
+            str(path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=KERNEL_ENV,
+    )
 
 
 @pytest.mark.slow  # nbval in a subprocess

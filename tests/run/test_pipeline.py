@@ -35,17 +35,23 @@ def parameter_names(notebook):
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "helpers.run.pipeline", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "helpers.run.pipeline", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
 
 
 # ----------------------------------------------------------------------------- one source for every parameter
 
+
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_paper_profile_injects_only_output_locations(notebook):
     injected = pipeline.parameters(notebook, "paper")
-    assert set(injected) <= set(pipeline.OUTPUT_PARAMETERS), f"paper injects {set(injected) - set(pipeline.OUTPUT_PARAMETERS)}"
-    assert injected == {k: PROFILE_DIRS["paper"][k] for k in pipeline.OUTPUT_PARAMETERS if k in parameter_names(notebook)}
+    assert set(injected) <= set(pipeline.OUTPUT_PARAMETERS), (
+        f"paper injects {set(injected) - set(pipeline.OUTPUT_PARAMETERS)}"
+    )
+    assert injected == {
+        k: PROFILE_DIRS["paper"][k] for k in pipeline.OUTPUT_PARAMETERS if k in parameter_names(notebook)
+    }
     assert set(stages.NOTEBOOKS[notebook]) <= {"quick", "paper"} and not stages.NOTEBOOKS[notebook].get("paper")
 
 
@@ -67,16 +73,23 @@ def shrinks(quick, paper):
         return isinstance(quick, int)
     if isinstance(quick, list) and isinstance(paper, list) and all(isinstance(v, str) for v in quick + paper):
         return 0 < len(quick) < len(paper) and set(quick) <= set(paper)
-    if isinstance(quick, list) and isinstance(paper, list) and quick and all(isinstance(v, list) for v in quick + paper):
+    if (
+        isinstance(quick, list)
+        and isinstance(paper, list)
+        and quick
+        and all(isinstance(v, list) for v in quick + paper)
+    ):
         return len(quick) <= len(paper) and all(max(q[i] for q in quick) < max(p[i] for p in paper) for i in (0, 1))
     if isinstance(quick, list) and isinstance(paper, list):
-        return (0 < len(quick) <= len(paper) and all(isinstance(v, int) for v in quick + paper)
-                and max(quick) < max(paper))
+        return (
+            0 < len(quick) <= len(paper) and all(isinstance(v, int) for v in quick + paper) and max(quick) < max(paper)
+        )
     return isinstance(quick, int) and isinstance(paper, int) and quick < paper
 
 
-@pytest.mark.parametrize("notebook", [pytest.param(nb, marks=pytest.mark.slow) if nb.startswith("06_") else nb
-                                      for nb in NOTEBOOKS])  # 06's rules import TensorFlow (they name its models)
+@pytest.mark.parametrize(
+    "notebook", [pytest.param(nb, marks=pytest.mark.slow) if nb.startswith("06_") else nb for nb in NOTEBOOKS]
+)  # 06's rules import TensorFlow (they name its models)
 def test_every_parameter_has_a_rule_and_the_defaults_pass(notebook):
     names = parameter_names(notebook)
     assert set(names) == set(params.RULES[notebook]), f"rules differ from the parameters cell of {notebook}"
@@ -124,6 +137,7 @@ def test_kernel_runs_this_interpreter():
 
 # ----------------------------------------------------------------------------- clear, early errors
 
+
 def test_only_accepts_numbers_and_stems_in_pipeline_order():
     assert pipeline.select(["03", "01_data_collection"]) == ["01_data_collection.ipynb", "03_policy_gan.ipynb"]
     assert pipeline.select(None) == NOTEBOOKS
@@ -162,8 +176,10 @@ def test_unknown_parameter_is_an_error():
 def test_bad_parameter_value_is_refused_before_running():
     result = run_cli("--profile", "scratch", "--only", "04", "-p", "n_episodes", "-3")
     assert result.returncode == 2
-    assert result.stderr.strip() == ("pipeline: error: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: "
-                                     "n_episodes must be a whole number >= 1")
+    assert result.stderr.strip() == (
+        "pipeline: error: n_episodes = -3 is not allowed in 04_reward_warm_start.ipynb: "
+        "n_episodes must be a whole number >= 1"
+    )
 
 
 def test_paper_profile_refuses_changed_parameters():
@@ -190,8 +206,14 @@ def test_values_on_the_command_line_are_python_literals():
 
 
 def test_unfinished_cells_are_found():
-    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("a = 1"), nbformat.v4.new_code_cell("b = 2"),
-                                         nbformat.v4.new_markdown_cell("text"), nbformat.v4.new_code_cell("")])
+    nb = nbformat.v4.new_notebook(
+        cells=[
+            nbformat.v4.new_code_cell("a = 1"),
+            nbformat.v4.new_code_cell("b = 2"),
+            nbformat.v4.new_markdown_cell("text"),
+            nbformat.v4.new_code_cell(""),
+        ]
+    )
     for cell in nb.cells[:2]:
         cell.metadata["papermill"] = {"status": "completed"}
     nb.cells[0].execution_count = 1  # the second never ran, though papermill calls it completed
@@ -199,6 +221,7 @@ def test_unfinished_cells_are_found():
 
 
 # ----------------------------------------------------------------------------- the README
+
 
 def test_readme_sections_are_written_between_markers_only():
     text = f"intro\n{report.START}\nold\n{report.END}\noutro\n"
@@ -210,8 +233,9 @@ def test_readme_sections_are_written_between_markers_only():
 
 def test_readme_is_what_the_committed_results_give():
     readme = (ROOT / "README.md").read_text()
-    assert readme == report.assembled(readme, ROOT / "results"), \
+    assert readme == report.assembled(readme, ROOT / "results"), (
         "README.md is stale: run .venv/bin/python -m helpers.run.readme and commit it"
+    )
 
 
 def test_readme_links_each_stage_findings_and_tables(tmp_path):
@@ -224,21 +248,40 @@ def test_readme_links_each_stage_findings_and_tables(tmp_path):
 
 def front(tmp_path, template):
     (tmp_path / "t.md").write_text(template)
-    pd.DataFrame({"setting": ["a", "b"], "arm": ["gan", "gan"], "estimate": [0.012, -0.057], "low": [-0.012, -0.091],
-                  "high": [0.037, -0.023], "verdict": ["undetected", "lower"]}).to_csv(tmp_path / "05_claims.csv", index=False)
+    pd.DataFrame(
+        {
+            "setting": ["a", "b"],
+            "arm": ["gan", "gan"],
+            "estimate": [0.012, -0.057],
+            "low": [-0.012, -0.091],
+            "high": [0.037, -0.023],
+            "verdict": ["undetected", "lower"],
+        }
+    ).to_csv(tmp_path / "05_claims.csv", index=False)
     return report.front_markdown(tmp_path, tmp_path / "t.md")
 
 
 def test_front_page_keys_are_filled_from_the_tables(tmp_path):
-    assert front(tmp_path, "gan {{05_claims | setting=b; arm=gan | ci | +.1fpts}} points, {{05_claims | setting=b | verdict | }}, "
-                 "±{{05_claims | setting=a | bound | .1fpts}}") == "gan -5.7 [-9.1, -2.3] points, lower, ±3.7"
-    assert front(tmp_path, "| {{05_claims \\| setting=a \\| estimate \\| .3f}} |") == "| 0.012 |"   # inside a table
+    assert (
+        front(
+            tmp_path,
+            "gan {{05_claims | setting=b; arm=gan | ci | +.1fpts}} points, {{05_claims | setting=b | verdict | }}, "
+            "±{{05_claims | setting=a | bound | .1fpts}}",
+        )
+        == "gan -5.7 [-9.1, -2.3] points, lower, ±3.7"
+    )
+    assert front(tmp_path, "| {{05_claims \\| setting=a \\| estimate \\| .3f}} |") == "| 0.012 |"  # inside a table
 
 
-@pytest.mark.parametrize("key, message", [("05_claims | arm=gan | ci | .1f", "selects 2 rows"),
-                                          ("05_claims | seed=1 | ci | .1f", "no column 'seed'"),
-                                          ("05_claims | setting=a | p | .1f", "no column 'p'"),
-                                          ("05_claims | setting=a", "is not 'table | filters | column | format'")])
+@pytest.mark.parametrize(
+    "key, message",
+    [
+        ("05_claims | arm=gan | ci | .1f", "selects 2 rows"),
+        ("05_claims | seed=1 | ci | .1f", "no column 'seed'"),
+        ("05_claims | setting=a | p | .1f", "no column 'p'"),
+        ("05_claims | setting=a", "is not 'table | filters | column | format'"),
+    ],
+)
 def test_a_front_page_key_that_selects_no_single_value_is_a_one_line_error(tmp_path, key, message):
     with pytest.raises(stages.PipelineError, match=re.escape(message)):
         front(tmp_path, "{{" + key + "}}")
@@ -249,7 +292,9 @@ def test_a_changed_table_makes_the_front_page_stale(tmp_path):
     front(tmp_path, "{{05_claims | setting=b | estimate | .3f}}")
     fresh = report.assembled(readme, tmp_path, tmp_path / "t.md")
     assert "-0.057" in fresh
-    pd.read_csv(tmp_path / "05_claims.csv").assign(estimate=[0.012, -0.06]).to_csv(tmp_path / "05_claims.csv", index=False)
+    pd.read_csv(tmp_path / "05_claims.csv").assign(estimate=[0.012, -0.06]).to_csv(
+        tmp_path / "05_claims.csv", index=False
+    )
     assert report.assembled(fresh, tmp_path, tmp_path / "t.md") != fresh
 
 
@@ -293,9 +338,15 @@ def test_missing_upstream_artifact_stops_the_run_before_it_starts(tmp_path):
 
 # a finished quick run of the stages notebook 07 reads (01, 03, 06), as stand-ins: no notebook runs
 UPSTREAM_OF_07 = ("01_data_collection.ipynb", "03_policy_gan.ipynb", "06_conditional_generators.ipynb")
-INPUTS_OF_07 = ("tasks.npz", "models/policy_generator.keras", "models/policy_discriminator.keras",
-                "models/conditional/cgan_160.keras", "models/conditional/cgan_160_discriminator.keras",
-                "models/conditional/in_use_160.csv", "models/conditional_data/tasks_160.npz")
+INPUTS_OF_07 = (
+    "tasks.npz",
+    "models/policy_generator.keras",
+    "models/policy_discriminator.keras",
+    "models/conditional/cgan_160.keras",
+    "models/conditional/cgan_160_discriminator.keras",
+    "models/conditional/in_use_160.csv",
+    "models/conditional_data/tasks_160.npz",
+)
 
 
 def stand_in_artifact(path, content="weights"):
@@ -338,14 +389,16 @@ def quick_run(tmp_path):
 def test_a_partial_quick_run_refuses_artifacts_of_an_upstream_notebook_that_changed(quick_run, capsys):
     source, dirs, plan = quick_run
     nb = nbformat.read(str(source / UPSTREAM_OF_07[2]), as_version=4)
-    nb.cells[-1].source += "\nprint()"   # its last cell
+    nb.cells[-1].source += "\nprint()"  # its last cell
     nbformat.write(nb, str(source / UPSTREAM_OF_07[2]))
-    stale = (r"07_generators_in_use.ipynb: stale artifact \S+/cgan_160.keras: made by an earlier version of "
-             r"\S+/06_conditional_generators.ipynb \(1 of its \d+ code cells differ\); rerun that stage first: "
-             r".venv/bin/python -m helpers.run.pipeline --profile quick --from 06 \(or make refresh-references STAGE=06\)$")
+    stale = (
+        r"07_generators_in_use.ipynb: stale artifact \S+/cgan_160.keras: made by an earlier version of "
+        r"\S+/06_conditional_generators.ipynb \(1 of its \d+ code cells differ\); rerun that stage first: "
+        r".venv/bin/python -m helpers.run.pipeline --profile quick --from 06 \(or make refresh-references STAGE=06\)$"
+    )
     with pytest.raises(stages.PipelineError, match=stale):
         plan(["07"])
-    assert len(plan(pipeline.downstream("06"))) == 3   # --from 06: 06 runs first, then 07 and 09 read what it wrote
+    assert len(plan(pipeline.downstream("06"))) == 3  # --from 06: 06 runs first, then 07 and 09 read what it wrote
     with pytest.raises(SystemExit):
         pipeline.main(["--profile", "quick", "--only", "07"], notebook_dir=source, dirs=dirs)
     err = capsys.readouterr().err
@@ -355,23 +408,34 @@ def test_a_partial_quick_run_refuses_artifacts_of_an_upstream_notebook_that_chan
 def test_a_partial_quick_run_refuses_an_artifact_its_stage_s_last_run_did_not_write(quick_run, tmp_path):
     source, dirs, plan = quick_run
     stand_in_artifact(tmp_path / "data_dir" / "models" / "policy_generator.keras", "other weights")
-    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/policy_generator.keras: not the file "
-                                                   r"\S+/03_policy_gan.ipynb records writing"):
+    with pytest.raises(
+        stages.PipelineError,
+        match=r"stale artifact \S+/policy_generator.keras: not the file "
+        r"\S+/03_policy_gan.ipynb records writing",
+    ):
         plan(["07"])
-    record_run(UPSTREAM_OF_07[1], source, dirs)   # 03 ran again and wrote it
+    record_run(UPSTREAM_OF_07[1], source, dirs)  # 03 ran again and wrote it
     plan(["07"])
     (tmp_path / "notebook_dir" / UPSTREAM_OF_07[1]).unlink()
-    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/policy_generator.keras: no executed "
-                                                   r"\S+/03_policy_gan.ipynb records making it"):
+    with pytest.raises(
+        stages.PipelineError,
+        match=r"stale artifact \S+/policy_generator.keras: no executed "
+        r"\S+/03_policy_gan.ipynb records making it",
+    ):
         plan(["07"])
 
 
 def test_a_partial_quick_run_refuses_artifacts_made_with_other_quick_parameters(quick_run):
     _, _, plan = quick_run
-    changed = {**stages.NOTEBOOKS, UPSTREAM_OF_07[2]: {"quick": {**stages.NOTEBOOKS[UPSTREAM_OF_07[2]]["quick"],
-                                                                  "n_boot": 300}}}
-    with pytest.raises(stages.PipelineError, match=r"stale artifact \S+/cgan_160.keras: made by \S+/06_conditional_"
-                                                   r"generators.ipynb with other parameters than --profile quick"):
+    changed = {
+        **stages.NOTEBOOKS,
+        UPSTREAM_OF_07[2]: {"quick": {**stages.NOTEBOOKS[UPSTREAM_OF_07[2]]["quick"], "n_boot": 300}},
+    }
+    with pytest.raises(
+        stages.PipelineError,
+        match=r"stale artifact \S+/cgan_160.keras: made by \S+/06_conditional_"
+        r"generators.ipynb with other parameters than --profile quick",
+    ):
         plan(["07"], registry=changed)
 
 
@@ -387,8 +451,9 @@ def test_every_module_is_on_the_map():
         if package.parent == ROOT / "helpers":
             assert f"`{package.relative_to(ROOT).as_posix()}/`" in readme, f"README's layout lacks {name}"
         doc = importlib.import_module(name).__doc__ or ""
-        children = [p.stem for p in package.glob("*.py") if p.name != "__init__.py"] + \
-                   [p.name for p in package.iterdir() if (p / "__init__.py").exists()]
+        children = [p.stem for p in package.glob("*.py") if p.name != "__init__.py"] + [
+            p.name for p in package.iterdir() if (p / "__init__.py").exists()
+        ]
         missing = [c for c in children if f"``{c}``" not in doc]
         assert not missing, f"the docstring of {name} does not name {missing}"
 
@@ -413,24 +478,30 @@ def test_committed_results_were_made_from_the_committed_artifacts(notebook):
     for path, recorded in {**meta["inputs"], **meta["outputs"]}.items():
         assert (ROOT / path).exists() and followed(recorded, path, reshaped), (
             f"{path} changed after results/{notebook} was made: rerun it with "
-            f".venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook} (and the stages after it)")
+            f".venv/bin/python -m helpers.run.pipeline --profile paper --only {notebook} (and the stages after it)"
+        )
 
 
 def test_a_finished_stage_records_what_it_read_and_wrote():
     nb = nbformat.read(str(ROOT / "tests" / "nbval_reference" / "02_reward_gan.ipynb"), as_version=4)
     meta = nb.metadata["pipeline"]
     assert list(meta["inputs"]) == ["build/quick/data/tasks.npz"]
-    assert sorted(meta["outputs"]) == ["build/quick/data/models/reward_gan_history.csv",
-                                       "build/quick/data/models/reward_generator.keras",
-                                       "build/quick/data/models/reward_generators.csv",
-                                       "build/quick/results/02_reward_gan_metrics.csv",
-                                       "build/quick/results/02_reward_gan_seeds.csv"]
+    assert sorted(meta["outputs"]) == [
+        "build/quick/data/models/reward_gan_history.csv",
+        "build/quick/data/models/reward_generator.keras",
+        "build/quick/data/models/reward_generators.csv",
+        "build/quick/results/02_reward_gan_metrics.csv",
+        "build/quick/results/02_reward_gan_seeds.csv",
+    ]
 
 
 def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
     assert pipeline.downstream("05") == ["05_a2c_warm_start.ipynb"]
-    assert pipeline.downstream("06") == ["06_conditional_generators.ipynb", "07_generators_in_use.ipynb",
-                                         "09_warm_start_channels.ipynb"]  # 07 and 09 read 06's generators
+    assert pipeline.downstream("06") == [
+        "06_conditional_generators.ipynb",
+        "07_generators_in_use.ipynb",
+        "09_warm_start_channels.ipynb",
+    ]  # 07 and 09 read 06's generators
     assert pipeline.downstream("02") == ["02_reward_gan.ipynb", "04_reward_warm_start.ipynb", "08_sweeps.ipynb"]
     assert pipeline.downstream("01") == list(stages.NOTEBOOKS)
     with pytest.raises(stages.PipelineError, match="--from: no notebook '99'"):

@@ -3,6 +3,7 @@
 The stand-in stage starts two worker processes that ignore SIGINT (as a worker busy in
 compiled code would), writes the kernel's and the workers' pids, then sleeps in a long cell.
 """
+
 import json
 import os
 import signal
@@ -21,7 +22,7 @@ pytestmark = pytest.mark.slow  # every test runs the pipeline in a subprocess
 
 STAGE = "01_standin.ipynb"
 
-WORKER_MODULE = '''
+WORKER_MODULE = """
 import signal
 import time
 
@@ -29,9 +30,9 @@ import time
 def stubborn(seconds):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     time.sleep(seconds)
-'''
+"""
 
-DRIVER = '''
+DRIVER = """
 import os
 import sys
 from pathlib import Path
@@ -44,11 +45,13 @@ dirs.update(input_dir=dirs["data_dir"], readme=str(tmp / "README.md"))
 registry = {"01_standin.ipynb": {"quick": {}}}
 sys.exit(pipeline.main(sys.argv[2:], notebook_dir=tmp / "notebooks", registry=registry, dirs=dirs,
                        grace=float(os.environ["GRACE"]), heartbeat=2))
-'''
+"""
 
 
 def make_notebook(tmp, kernel_ignores_sigint=False):
-    params = new_code_cell('results_dir = "results"\nmode = "sleep"  # sleep | fail | ok', metadata={"tags": ["parameters"]})
+    params = new_code_cell(
+        'results_dir = "results"\nmode = "sleep"  # sleep | fail | ok', metadata={"tags": ["parameters"]}
+    )
     setup = new_code_cell(
         "import os, signal, time, multiprocessing\nfrom pathlib import Path\nfrom stubborn import stubborn\n"
         'if mode == "fail":\n    raise ValueError("deliberate failure")\n'
@@ -58,11 +61,14 @@ def make_notebook(tmp, kernel_ignores_sigint=False):
         "    for w in workers:\n        w.start()\n"
         "Path(results_dir).mkdir(parents=True, exist_ok=True)\n"
         '(Path(results_dir) / "pids.json").write_text(str([os.getpid()] + [w.pid for w in workers]))\n'
-        'print("workers started", flush=True)')
+        'print("workers started", flush=True)'
+    )
     long_cell = new_code_cell('time.sleep(300 if mode == "sleep" else 0)')
     last = new_code_cell('print("finished")')
-    nb = new_notebook(cells=[params, setup, long_cell, last],
-                      metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    nb = new_notebook(
+        cells=[params, setup, long_cell, last],
+        metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}},
+    )
     (tmp / "notebooks").mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, str(tmp / "notebooks" / STAGE))
     (tmp / "notebooks" / "stubborn.py").write_text(WORKER_MODULE)
@@ -74,9 +80,14 @@ def make_notebook(tmp, kernel_ignores_sigint=False):
 
 
 def start(tmp, *args, grace=5):
-    return subprocess.Popen([sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "scratch",
-                             *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "GRACE": str(grace)})
+    return subprocess.Popen(
+        [sys.executable, str(tmp / "driver.py"), str(tmp), "--profile", "scratch", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "GRACE": str(grace)},
+    )
 
 
 def wait_for_pids(tmp, proc, timeout=90):
@@ -158,19 +169,19 @@ def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
 
 def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     previous = make_notebook(tmp_path)
-    reshaped = tmp_path / "results_dir" / "reshaped"   # ledgers of tables renamed after an earlier run
+    reshaped = tmp_path / "results_dir" / "reshaped"  # ledgers of tables renamed after an earlier run
     reshaped.mkdir(parents=True)
     for stage in ("01", "02"):
         (reshaped / f"{stage}.json").write_text("{}\n")
     proc = start(tmp_path, "-p", "mode", "ok")
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, (out, err)
-    assert "without encryption" not in err   # the kernel talks over local IPC sockets, not TCP
+    assert "without encryption" not in err  # the kernel talks over local IPC sockets, not TCP
     nb = nbformat.read(str(previous), as_version=4)
     assert [o["text"] for o in nb.cells[-1].outputs] == ["finished\n"]
     assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())
     assert not (tmp_path / "failed_dir").exists()
-    assert sorted(p.name for p in reshaped.iterdir()) == ["02.json"]   # this stage wrote its tables anew
+    assert sorted(p.name for p in reshaped.iterdir()) == ["02.json"]  # this stage wrote its tables anew
 
 
 def test_a_later_success_removes_the_stage_s_old_failure_record(tmp_path):
@@ -191,7 +202,7 @@ def current_umask():
     return mask
 
 
-DASK_STAGE = '''
+DASK_STAGE = """
 import os, time
 from pathlib import Path
 from helpers.parallel import connect, map_units
@@ -208,13 +219,15 @@ with connect(n_workers=2) as client:   # GAN_RL_SCHEDULER, when set, names an ou
     (Path(results_dir) / "pids.json").write_text(str([os.getpid()]))
     done = [i for i, _ in map_units(busy, [10 if mode == "sleep" else 0.1] * 4, client)]
     print(f"{len(done)} units done")
-'''
+"""
 
 
 def make_dask_notebook(tmp):
     params = new_code_cell('results_dir = "results"\nmode = "sleep"  # sleep | ok', metadata={"tags": ["parameters"]})
-    nb = new_notebook(cells=[params, new_code_cell(DASK_STAGE)],
-                      metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    nb = new_notebook(
+        cells=[params, new_code_cell(DASK_STAGE)],
+        metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}},
+    )
     (tmp / "notebooks").mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, str(tmp / "notebooks" / STAGE))
     (tmp / "driver.py").write_text(DRIVER)
@@ -239,9 +252,14 @@ def test_a_stage_on_an_outside_scheduler_ends_without_kernel_noise(tmp_path):
 
     make_dask_notebook(tmp_path)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        proc = subprocess.Popen([sys.executable, str(tmp_path / "driver.py"), str(tmp_path), "--profile", "scratch",
-                                 "-p", "mode", "ok"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env={**os.environ, "GRACE": "5", "GAN_RL_SCHEDULER": cluster.scheduler_address})
+        proc = subprocess.Popen(
+            [sys.executable, str(tmp_path / "driver.py"), str(tmp_path), "--profile", "scratch", "-p", "mode", "ok"],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "GRACE": "5", "GAN_RL_SCHEDULER": cluster.scheduler_address},
+        )
         out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, (out, err)
     assert "4 units done" in out and f"on scheduler {cluster.scheduler_address}" in out, out
@@ -253,8 +271,10 @@ def test_the_kernel_s_stderr_passes_through_but_for_ipykernel_s_exit_race_messag
 
     from helpers.run.execute import kernel_stderr
 
-    race = ("Task was destroyed but it is pending!\n"
-            "task: <Task pending name='Task-7' coro=<Kernel.dispatch_control() running at kernelbase.py:372>>\n")
+    race = (
+        "Task was destroyed but it is pending!\n"
+        "task: <Task pending name='Task-7' coro=<Kernel.dispatch_control() running at kernelbase.py:372>>\n"
+    )
     other = "Task was destroyed but it is pending!\ntask: <Task pending name='Task-8' coro=<my_job() running>>\n"
     sink = io.StringIO()
     kernel_stderr(io.BytesIO(("warning: a\n" + race + other + "Traceback (most recent call last):\n").encode()), sink)

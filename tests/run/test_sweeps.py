@@ -1,5 +1,6 @@
 """Sweeps on a real 2-worker LocalCluster: results, resume, a killed worker, a raising unit,
 scheduler selection."""
+
 import json
 import os
 import signal
@@ -24,6 +25,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::R
 
 
 # ----------------------------------------------------------------------------- units (run on the workers)
+
 
 def call_line(x, seed):
     """The line a unit's call leaves in the call log (from its parameters)."""
@@ -81,9 +83,14 @@ def results(table):
 
 # ----------------------------------------------------------------------------- no cluster
 
+
 def test_grid_varies_the_last_axis_fastest_and_refuses_empty_axes():
     assert sweeps.grid(a=["p", "q"], seed=np.arange(2)) == [
-        {"a": "p", "seed": 0}, {"a": "p", "seed": 1}, {"a": "q", "seed": 0}, {"a": "q", "seed": 1}]
+        {"a": "p", "seed": 0},
+        {"a": "p", "seed": 1},
+        {"a": "q", "seed": 0},
+        {"a": "q", "seed": 1},
+    ]
     assert type(sweeps.grid(seed=np.arange(1))[0]["seed"]) is int
     with pytest.raises(ValueError, match="seed"):
         sweeps.grid(a=[1], seed=[])
@@ -94,10 +101,12 @@ def test_grid_varies_the_last_axis_fastest_and_refuses_empty_axes():
 def test_a_unit_key_changes_with_the_function_the_fixed_arguments_the_parameters_and_the_code():
     key = sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 3})
     assert key == sweeps.unit_key(noisy_unit, {"seed": 2, "x": 1}, {"n": 3}, version=sweeps.code_version())
-    others = [sweeps.unit_key(per_map_unit, {"x": 1, "seed": 2}, {"n": 3}),
-              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 3}, {"n": 3}),
-              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 4}),
-              sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": np.arange(3)})]
+    others = [
+        sweeps.unit_key(per_map_unit, {"x": 1, "seed": 2}, {"n": 3}),
+        sweeps.unit_key(noisy_unit, {"x": 1, "seed": 3}, {"n": 3}),
+        sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 4}),
+        sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": np.arange(3)}),
+    ]
     others.append(sweeps.unit_key(noisy_unit, {"x": 1, "seed": 2}, {"n": 3}, version="other code"))
     assert len({key, *others}) == 6
 
@@ -116,6 +125,7 @@ def test_a_fixed_array_is_keyed_by_its_content():
 
 # ----------------------------------------------------------------------------- on the cluster
 
+
 @pytest.mark.slow  # a real Dask cluster
 def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tmp_path):
     table = run_sweep(noisy_unit, GRID, tmp_path, client, progress=False)
@@ -124,8 +134,12 @@ def test_a_sweep_is_a_tidy_table_of_its_units_and_equals_direct_calls(client, tm
     assert table.error.isna().all() and (table.seconds >= 0).all()
     assert len(list((tmp_path / "units").glob("*.json"))) == len(GRID)
     rows = run_sweep(per_map_unit, GRID[:2], tmp_path, client, progress=False)
-    assert rows[["x", "seed", "map", "value"]].values.tolist() == [[0, 5, 0, 5], [0, 5, 1, -5], [0, 6, 0, 6],
-                                                                   [0, 6, 1, -6]]
+    assert rows[["x", "seed", "map", "value"]].values.tolist() == [
+        [0, 5, 0, 5],
+        [0, 5, 1, -5],
+        [0, 6, 0, 6],
+        [0, 6, 1, -6],
+    ]
 
 
 class StopAfter:
@@ -172,14 +186,22 @@ def test_a_changed_input_file_reruns_every_unit_that_reads_it(client, tmp_path):
     first = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False, inputs=[model])
     again = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False, inputs=[model])
     assert again.attrs["resumed"] == 3 and again.y.tolist() == first.y.tolist()
-    model.write_text("2.0")   # retrained upstream: same path, same arguments, new bytes
-    retrained = run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False,
-                          inputs=[model])
+    model.write_text("2.0")  # retrained upstream: same path, same arguments, new bytes
+    retrained = run_sweep(
+        model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False, inputs=[model]
+    )
     assert retrained.attrs["resumed"] == 0, "a unit was resumed from a result of the old model"
     assert retrained.y.tolist() == [2.0 * u["x"] + u["seed"] for u in units]
     with pytest.raises(Exception, match="missing artifact"):
-        run_sweep(model_unit, units, folder, client, fixed=dict(model=str(model)), progress=False,
-                  inputs=[tmp_path / "no_such_model.keras"])
+        run_sweep(
+            model_unit,
+            units,
+            folder,
+            client,
+            fixed=dict(model=str(model)),
+            progress=False,
+            inputs=[tmp_path / "no_such_model.keras"],
+        )
 
 
 @pytest.mark.slow  # a real Dask cluster
@@ -197,12 +219,14 @@ def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path
 
     killer = threading.Thread(target=kill_when_running, daemon=True)
     killer.start()
-    table = run_sweep(killed_once_unit, GRID, tmp_path / "sweep", client, fixed=dict(marker=str(marker)),
-                             progress=False)
+    table = run_sweep(
+        killed_once_unit, GRID, tmp_path / "sweep", client, fixed=dict(marker=str(marker)), progress=False
+    )
     killer.join(5)
     assert killed and killed[0] not in client.run(os.getpid).values()  # that worker process is gone
-    calm = run_sweep(killed_once_unit, GRID, tmp_path / "calm", client, fixed=dict(marker=str(marker)),
-                            progress=False)  # marker there: nothing waits, nothing is killed
+    calm = run_sweep(
+        killed_once_unit, GRID, tmp_path / "calm", client, fixed=dict(marker=str(marker)), progress=False
+    )  # marker there: nothing waits, nothing is killed
     assert table.error.isna().all()
     pd.testing.assert_frame_equal(results(table), results(calm))
     pd.testing.assert_frame_equal(table[["x", "seed", "y", "draw"]], expected(GRID))
@@ -211,8 +235,7 @@ def test_a_sweep_loses_nothing_when_a_worker_is_killed_mid_unit(client, tmp_path
 @pytest.mark.slow  # a real Dask cluster
 def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(client, tmp_path):
     flag = tmp_path / "fixed"
-    table = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
-                             progress=False)
+    table = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)), progress=False)
     bad = table[table.error.notna()]
     assert bad[["x", "seed"]].values.tolist() == [[2, 5], [2, 6]]
     assert all("ZeroDivisionError" in e and "raising_unit" in e for e in bad.error)  # the traceback
@@ -224,8 +247,7 @@ def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(clien
     assert costs[["x", "seed"]].values.tolist() == [[u["x"], u["seed"]] for u in GRID]
     assert costs.failed.tolist() == [False] * 4 + [True] * 2 and (costs.seconds >= 0).all()
     flag.write_text("")
-    again = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)),
-                             progress=False)
+    again = run_sweep(raising_unit, GRID, tmp_path / "sweep", client, fixed=dict(flag=str(flag)), progress=False)
     assert again.error.isna().all() and again.y.tolist() == [5, 6, 15, 16, 25, 26]
     sweeps.check_complete(again)
 
@@ -233,8 +255,11 @@ def test_a_raising_unit_is_a_row_with_its_error_and_is_run_again_on_resume(clien
 @pytest.mark.slow  # a real Dask cluster
 def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are_named(client, monkeypatch):
     monkeypatch.setenv(parallel.SCHEDULER_ENV, "tcp://127.0.0.1:9")
-    with pytest.raises(parallel.SchedulerError, match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
-                                                    r"GAN_RL_SCHEDULER\)"):
+    with pytest.raises(
+        parallel.SchedulerError,
+        match=r"'tcp://127.0.0.1:9' \(named by the environment variable "
+        r"GAN_RL_SCHEDULER\)",
+    ):
         parallel.connect(timeout=1, announce=False)
     with parallel.connect(scheduler=client.scheduler.address, announce=False) as outside:
         assert outside.scheduler.address == client.scheduler.address
@@ -251,18 +276,35 @@ def test_a_bad_scheduler_address_in_a_notebook_is_one_line(tmp_path):
     from helpers.run.execute import ensure_kernel
 
     path = tmp_path / "connect.ipynb"
-    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
-        "from helpers.parallel import connect\nconnect(scheduler='nonsense://x', timeout=1, announce=False)")]), str(path))
+    nbformat.write(
+        nbformat.v4.new_notebook(
+            cells=[
+                nbformat.v4.new_code_cell(
+                    "from helpers.parallel import connect\nconnect(scheduler='nonsense://x', timeout=1, announce=False)"
+                )
+            ]
+        ),
+        str(path),
+    )
     with pytest.raises(papermill.PapermillExecutionError) as err:
-        papermill.execute_notebook(str(path), str(tmp_path / "out.ipynb"), kernel_name=ensure_kernel(), cwd=str(ROOT),
-                                   progress_bar=False, log_output=False)
-    assert err.value.ename == "SchedulerError" and "'nonsense://x' (named by the scheduler parameter)" in err.value.evalue
+        papermill.execute_notebook(
+            str(path),
+            str(tmp_path / "out.ipynb"),
+            kernel_name=ensure_kernel(),
+            cwd=str(ROOT),
+            progress_bar=False,
+            log_output=False,
+        )
+    assert (
+        err.value.ename == "SchedulerError" and "'nonsense://x' (named by the scheduler parameter)" in err.value.evalue
+    )
     failed = nbformat.read(str(tmp_path / "out.ipynb"), as_version=4)
     errors = [o for c in failed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert len(errors) == 1 and len(errors[0]["traceback"]) == 1, errors[0]["traceback"]
 
 
 # ----------------------------------------------------------------------------- notebook 08's views
+
 
 def a2c_table(shift):
     """A sweep table of two settings x two seeds x three maps: every arm solves ``shift[arm]`` more
@@ -272,8 +314,20 @@ def a2c_table(shift):
         for k in (1, 2):
             for m, base in enumerate((0.2, 0.5, 0.3)):
                 for arm in ("gan", "standard", "random"):
-                    rows.append(dict(setting=setting, seed=k, map=m, map_seed=100 * k + m, arm=arm, runs=10,
-                                     solved=base + shift.get(arm, 0.0), episodes=500.0, diverged=0, env_steps=1))
+                    rows.append(
+                        dict(
+                            setting=setting,
+                            seed=k,
+                            map=m,
+                            map_seed=100 * k + m,
+                            arm=arm,
+                            runs=10,
+                            solved=base + shift.get(arm, 0.0),
+                            episodes=500.0,
+                            diverged=0,
+                            env_steps=1,
+                        )
+                    )
     return pd.DataFrame(rows)
 
 
@@ -315,11 +369,27 @@ def test_a2c_across_seeds_counts_the_seeds_on_each_side_of_zero():
 def test_reward_across_seeds_counts_each_experiment_seeds_own_units():
     from helpers.experiments import seed_sweeps as ss
 
-    effects = pd.DataFrame({"variant": ["v"] * 5, "experiment_seed": [1, 1, 2, 2, 2], "outcome": ["won fraction"] * 4 + ["other"],
-                            "low": [-0.3, -0.2, 0.1, -0.1, 0.5], "high": [-0.1, 0.1, 0.2, 0.1, 0.6]})
-    pooled = pd.DataFrame({"variant": ["v"] * 4, "experiment_seed": [1, 2, "all", "all"], "GAN seeds": [2] * 4,
-                           "outcome": ["won fraction"] * 3 + ["other"], "maps": [5, 5, 10, 10],
-                           "estimate": [-0.1, 0.05, -0.025, 0.55], "low": [-0.2, 0.0, -0.1, 0.5], "high": [0.0, 0.1, 0.05, 0.6]})
+    effects = pd.DataFrame(
+        {
+            "variant": ["v"] * 5,
+            "experiment_seed": [1, 1, 2, 2, 2],
+            "outcome": ["won fraction"] * 4 + ["other"],
+            "low": [-0.3, -0.2, 0.1, -0.1, 0.5],
+            "high": [-0.1, 0.1, 0.2, 0.1, 0.6],
+        }
+    )
+    pooled = pd.DataFrame(
+        {
+            "variant": ["v"] * 4,
+            "experiment_seed": [1, 2, "all", "all"],
+            "GAN seeds": [2] * 4,
+            "outcome": ["won fraction"] * 3 + ["other"],
+            "maps": [5, 5, 10, 10],
+            "estimate": [-0.1, 0.05, -0.025, 0.55],
+            "low": [-0.2, 0.0, -0.1, 0.5],
+            "high": [0.0, 0.1, 0.05, 0.6],
+        }
+    )
     rows = ss.reward_across_seeds(effects, pooled).set_index("experiment_seed")
     assert rows["units"].tolist() == [2, 2, 4]  # the other outcome's rows are not counted
     assert rows["unit CI below 0"].tolist() == [1, 0, 1] and rows["unit CI above 0"].tolist() == [0, 1, 1]

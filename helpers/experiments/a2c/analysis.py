@@ -10,6 +10,7 @@ censored at the cap; solving and diverging are competing outcomes of a run (:fun
 primary endpoints (the notebook's ``primary_settings``): per such setting and warm-start arm, the
 solved-rate difference, Holm over them; every other test is secondary, Holm over that family.
 """
+
 import numpy as np
 import pandas as pd
 
@@ -23,7 +24,7 @@ OUTCOMES = {
     "rmst": "restricted mean episodes-to-solve",
     "diverged": "divergence rate",
 }
-PRIMARY_OUTCOME = "solved"   # the outcome of the primary endpoints (per primary setting and warm-start arm)
+PRIMARY_OUTCOME = "solved"  # the outcome of the primary endpoints (per primary setting and warm-start arm)
 ENDS = ("solved", "diverged")  # how a run can end before the cap: the competing risks of incidence()
 SURVIVAL = "speed of solving (log-rank z)"  # z > 0: the arm solves sooner
 
@@ -59,8 +60,12 @@ def _describe(values):
 
 def table_4_3(runs):
     """Table 4.3 beside the dissertation's printed (not measured) numbers."""
-    return pd.DataFrame({"this repository": _describe(paper_fraction_faster(runs)),
-                         "dissertation (not measured)": dissertation.TABLE_4_3})
+    return pd.DataFrame(
+        {
+            "this repository": _describe(paper_fraction_faster(runs)),
+            "dissertation (not measured)": dissertation.TABLE_4_3,
+        }
+    )
 
 
 def table_4_4(runs):
@@ -76,14 +81,21 @@ def arm_summary(runs, n_boot=1000, seed=0):
     whole maps (censored runs count as the cap, so a median at the cap means 'not solved'), and the
     divergence rate with its CI."""
     rows = {}
-    ci = lambda g, column, statistic: stats.bootstrap(g[column].to_numpy(dtype=float), statistic,  # noqa: E731
-                                                      clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)[1:]
+
+    def ci(g, column, statistic):
+        values = g[column].to_numpy(dtype=float)
+        return stats.bootstrap(values, statistic, clusters=g["map"].to_numpy(), n_boot=n_boot, seed=seed)[1:]
+
     for arm, g in runs.groupby("arm", sort=False):
         rate_ci, med_ci, div_ci = ci(g, "solved", np.mean), ci(g, "episodes", np.median), ci(g, "diverged", np.mean)
         rows[ARM_LABELS.get(arm, arm)] = {
-            "runs": len(g), "solved rate": g.solved.mean(), "solved 95% CI": f"{rate_ci[0]:.2f}-{rate_ci[1]:.2f}",
-            "median episodes": g.episodes.median(), "median 95% CI": f"{med_ci[0]:.0f}-{med_ci[1]:.0f}",
-            "diverged": g.diverged.mean(), "diverged 95% CI": f"{div_ci[0]:.2f}-{div_ci[1]:.2f}",
+            "runs": len(g),
+            "solved rate": g.solved.mean(),
+            "solved 95% CI": f"{rate_ci[0]:.2f}-{rate_ci[1]:.2f}",
+            "median episodes": g.episodes.median(),
+            "median 95% CI": f"{med_ci[0]:.0f}-{med_ci[1]:.0f}",
+            "diverged": g.diverged.mean(),
+            "diverged 95% CI": f"{div_ci[0]:.2f}-{div_ci[1]:.2f}",
             "warm policy alone solves": g.warm_policy_solves.mean(),
         }
     return pd.DataFrame(rows).T
@@ -94,9 +106,18 @@ def map_outcomes(runs, cap):
     """One row per (map, arm) with the outcomes of OUTCOMES: solved rate; restricted mean
     episodes-to-solve (area under the Kaplan-Meier curve up to ``cap``, unsolved runs censored
     there); divergence rate."""
-    return pd.DataFrame([{"map": m, "arm": arm, "solved": g.solved.mean(), "diverged": g.diverged.mean(),
-                          "rmst": stats.restricted_mean(g.episodes, g.solved, cap)}
-                         for (m, arm), g in runs.groupby(["map", "arm"], sort=True)])[["map", "arm", *OUTCOMES]]
+    return pd.DataFrame(
+        [
+            {
+                "map": m,
+                "arm": arm,
+                "solved": g.solved.mean(),
+                "diverged": g.diverged.mean(),
+                "rmst": stats.restricted_mean(g.episodes, g.solved, cap),
+            }
+            for (m, arm), g in runs.groupby(["map", "arm"], sort=True)
+        ]
+    )[["map", "arm", *OUTCOMES]]
 
 
 def per_map(runs, cap):
@@ -109,8 +130,10 @@ def per_map(runs, cap):
 def survival(runs, n_episodes):
     """Share of runs solved by each episode 1..n_episodes, one column per arm (notebook 07's search curves)."""
     grid = np.arange(1, n_episodes + 1)
-    return pd.DataFrame({arm: [(g.solved & (g.episodes <= e)).mean() for e in grid]
-                         for arm, g in runs.groupby("arm", sort=False)}, index=pd.Index(grid, name="episode"))
+    return pd.DataFrame(
+        {arm: [(g.solved & (g.episodes <= e)).mean() for e in grid] for arm, g in runs.groupby("arm", sort=False)},
+        index=pd.Index(grid, name="episode"),
+    )
 
 
 def incidence(runs, cap):
@@ -142,9 +165,20 @@ def comparisons(runs, cap=None, n_boot=2000, seed=0, primary_settings=()):
                 primary = setting in primary_settings and key == PRIMARY_OUTCOME
                 both = per.pivot(index="map", columns="arm", values=outcome)[[arm, AGAINST]].dropna()
                 family = "" if (both[arm] == both[AGAINST]).all() else "primary" if primary else "secondary"
-                records.append(cmp.compare(per, arm, AGAINST, outcome, family=family, n_boot=n_boot, seed=seed,
-                                           endpoint="primary" if primary else "secondary", runs_per_map=reps,
-                                           setting=setting))
+                records.append(
+                    cmp.compare(
+                        per,
+                        arm,
+                        AGAINST,
+                        outcome,
+                        family=family,
+                        n_boot=n_boot,
+                        seed=seed,
+                        endpoint="primary" if primary else "secondary",
+                        runs_per_map=reps,
+                        setting=setting,
+                    )
+                )
             records.append(logrank_record(sub[sub.arm.isin([arm, AGAINST])], arm, reps, setting=setting))
     return cmp.holm(cmp.table(records))
 
@@ -154,9 +188,21 @@ def logrank_record(pair, arm, runs_per_map, **keys):
     stratified by map (``pair``: the runs of both): estimate = z (> 0 when the arm solves sooner), no
     interval; family "secondary", or "" when no run solved."""
     z = stats.stratified_logrank(pair.episodes, pair.solved, pair.arm == arm, pair["map"])
-    return {**keys, **dict.fromkeys(cmp.RECORD, np.nan), "family": "secondary" if pair.solved.any() else "",
-            "endpoint": "secondary", "outcome": SURVIVAL, "arm": arm, "baseline": AGAINST, "maps": pair["map"].nunique(),
-            "runs per map": runs_per_map, "estimate": z.statistic, "test": cmp.LOGRANK, "p": z.pvalue, "verdict": ""}
+    return {
+        **keys,
+        **dict.fromkeys(cmp.RECORD, np.nan),
+        "family": "secondary" if pair.solved.any() else "",
+        "endpoint": "secondary",
+        "outcome": SURVIVAL,
+        "arm": arm,
+        "baseline": AGAINST,
+        "maps": pair["map"].nunique(),
+        "runs per map": runs_per_map,
+        "estimate": z.statistic,
+        "test": cmp.LOGRANK,
+        "p": z.pvalue,
+        "verdict": "",
+    }
 
 
 # ----------------------------------------------------------------------------- why warm starts diverge
@@ -164,8 +210,12 @@ def push_table(runs):
     """Per setting and arm, over the warm-start episodes (helpers.learners.a2c.train.DIAGNOSTICS): the median over
     runs of the mean advantage-weighted push on the actor of one replayed entry, by where its action came from
     (NaN without such actions), the median and mean (finite runs) actor gradient norm, the divergence rate."""
-    cols = {"push_random": "random action", "push_warm": "warm-start action", "push_actor": "actor's action",
-            "actor_grad_norm": "actor gradient norm"}
+    cols = {
+        "push_random": "random action",
+        "push_warm": "warm-start action",
+        "push_actor": "actor's action",
+        "actor_grad_norm": "actor gradient norm",
+    }
     groups = runs.groupby(["setting", "arm"], sort=False)
     table = groups[list(cols)].median().rename(columns=cols)
     finite = runs.assign(actor_grad_norm=runs.actor_grad_norm.where(np.isfinite(runs.actor_grad_norm)))
@@ -213,13 +263,32 @@ def findings_tables(runs, table, incidence, warm_start, n_boot=1000, seed=0):
     from helpers.experiments.a2c.protocol import settings_table
     from helpers.markdown import frame_markdown
 
-    out = [("Named A2C settings: what each changes from notebook 05's parameters, and why", frame_markdown(settings_table()))]
+    out = [
+        (
+            "Named A2C settings: what each changes from notebook 05's parameters, and why",
+            frame_markdown(settings_table()),
+        )
+    ]
     for s, sub in runs.groupby("setting", sort=False):
-        out += [(f"Table 4.3, setting `{s}`: per map, share of the warm-start runs that solve faster than the standard "
-                 "run", frame_markdown(table_4_3(sub))), (f"Table 4.4, setting `{s}`: best warm start against the "
-                                                          "standard run, on maps where one beat it", frame_markdown(table_4_4(sub))),
-                (f"All runs, every arm, setting `{s}`", frame_markdown(arm_summary(sub, n_boot, seed)))]
-    return out + [("Every warm-start arm against standard A2C, over maps (comparison records; log-rank rows: z, no "
-                   "interval)", frame_markdown(table.astype(object).where(table.notna(), "").set_index("setting"), floatfmt=".3g")),
-                  ("Solving and diverging as competing risks: cumulative incidence, share of all runs of the arm",
-                   frame_markdown(incidence_at(incidence, warm_start).reset_index(), floatfmt=".3f"))]
+        out += [
+            (
+                f"Table 4.3, setting `{s}`: per map, share of the warm-start runs that solve faster than the standard "
+                "run",
+                frame_markdown(table_4_3(sub)),
+            ),
+            (
+                f"Table 4.4, setting `{s}`: best warm start against the standard run, on maps where one beat it",
+                frame_markdown(table_4_4(sub)),
+            ),
+            (f"All runs, every arm, setting `{s}`", frame_markdown(arm_summary(sub, n_boot, seed))),
+        ]
+    return out + [
+        (
+            "Every warm-start arm against standard A2C, over maps (comparison records; log-rank rows: z, no interval)",
+            frame_markdown(table.astype(object).where(table.notna(), "").set_index("setting"), floatfmt=".3g"),
+        ),
+        (
+            "Solving and diverging as competing risks: cumulative incidence, share of all runs of the arm",
+            frame_markdown(incidence_at(incidence, warm_start).reset_index(), floatfmt=".3f"),
+        ),
+    ]

@@ -14,6 +14,7 @@ and the per-run table. Notebook 05 holds the protocol's loop; notebooks 07 and 0
 Every run stops when solved, when its weights stop being finite, or after ``n_episodes``;
 unsolved runs (diverged ones included) are kept, censored at ``n_episodes``.
 """
+
 from dataclasses import replace
 
 import numpy as np
@@ -27,33 +28,46 @@ from helpers.learners.a2c.train import A2CSettings, train_a2c
 from helpers.seeds import stream
 
 ARMS = ("gan", "standard", "real", "random")
-ARM_LABELS = {"gan": "A2C with WS (GAN policy)", "standard": "A2C (standard)",
-              "real": "Control a: WS from a real training policy",
-              "random": "Control b: WS from a random policy"}
+ARM_LABELS = {
+    "gan": "A2C with WS (GAN policy)",
+    "standard": "A2C (standard)",
+    "real": "Control a: WS from a real training policy",
+    "random": "Control b: WS from a random policy",
+}
 
 # The named A2C settings, one row each: (name, what it changes from the base, why). The base is
 # the dissertation's values (A2CSettings()) or a notebook's parameters (named_settings). A row
 # added here is a setting every notebook, parameter rule and table knows.
 NAMED_SETTINGS = (
     ("dissertation", {}, "section 4.2.3 as written"),
-    ("plain_sgd_sampled", dict(momentum=0.0, greedy="sample"),
-     "the working setting: momentum 0.9 at lr 0.1 makes an effective step of lr / (1 - 0.9) = 1.0 and "
-     "some runs' weights overflow; sampling the greedy share from pi lets the actor explore by its own policy"),
+    (
+        "plain_sgd_sampled",
+        dict(momentum=0.0, greedy="sample"),
+        "the working setting: momentum 0.9 at lr 0.1 makes an effective step of lr / (1 - 0.9) = 1.0 and "
+        "some runs' weights overflow; sampling the greedy share from pi lets the actor explore by its own policy",
+    ),
     ("plain_sgd", dict(momentum=0.0), "the first change of plain_sgd_sampled alone (settings check)"),
     ("sampled", dict(greedy="sample"), "the second change of plain_sgd_sampled alone (settings check)"),
     ("dissertation_float64", dict(dtype="float64"), "does divergence depend on the precision?"),
-    ("dissertation_clipped", dict(clip_norm=1.0),
-     "each network's gradient clipped to L2 norm 1 before the momentum step (the usual guard of A2C "
-     "implementations): a warm-start action the actor would not take pushes its logits by up to sqrt(2) abs(A) "
-     "and momentum 0.9 adds ten such pushes up; clipping bounds every step"),
+    (
+        "dissertation_clipped",
+        dict(clip_norm=1.0),
+        "each network's gradient clipped to L2 norm 1 before the momentum step (the usual guard of A2C "
+        "implementations): a warm-start action the actor would not take pushes its logits by up to sqrt(2) abs(A) "
+        "and momentum 0.9 adds ten such pushes up; clipping bounds every step",
+    ),
 )
 SETTINGS = {name: replace(A2CSettings(), **changes) for name, changes, _ in NAMED_SETTINGS}
 
 
 def settings_table():
     """The named settings as a DataFrame indexed by name: what each changes from the base, and why."""
-    return pd.DataFrame([{"setting": name, "changes": ", ".join(f"{k}={v!r}" for k, v in changes.items())
-                          or "none", "why": why} for name, changes, why in NAMED_SETTINGS]).set_index("setting")
+    return pd.DataFrame(
+        [
+            {"setting": name, "changes": ", ".join(f"{k}={v!r}" for k, v in changes.items()) or "none", "why": why}
+            for name, changes, why in NAMED_SETTINGS
+        ]
+    ).set_index("setting")
 
 
 def named_settings(names, **base):
@@ -86,7 +100,9 @@ def real_policies(goal_edges, train_policy, train_edge, runs_per_arm, seed):
 
 def random_policies(n_maps, runs_per_arm, seed):
     """(n_maps, runs_per_arm, 64) uniformly random actions."""
-    return np.random.default_rng(stream(seed, "random policies")).integers(N_ACTIONS, size=(n_maps, runs_per_arm, N_STATES))
+    return np.random.default_rng(stream(seed, "random policies")).integers(
+        N_ACTIONS, size=(n_maps, runs_per_arm, N_STATES)
+    )
 
 
 def gan_policies(generator, n_maps, runs_per_arm, seed):
@@ -107,7 +123,7 @@ def check_maps(n_maps, seed, which="choice", avoid=()):
     avoid = {np.asarray(m).tobytes() for m in avoid}
     maps = []
     while len(maps) < n_maps:  # batches of n_maps candidates: without avoid, the first batch
-        edges, map_seeds = rng.choice(EDGES, size=n_maps), rng.integers(2 ** 32, size=n_maps)
+        edges, map_seeds = rng.choice(EDGES, size=n_maps), rng.integers(2**32, size=n_maps)
         batch = [generate_map(e, int(s), n_holes=0) for e, s in zip(edges, map_seeds)]
         maps += [m for m in batch if m.tobytes() not in avoid]
     return np.stack(maps[:n_maps])
@@ -128,18 +144,32 @@ def arm_runs(result, tables, warm, seeds, goal_edges, map_seeds, setting, arm, m
     map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
     flat = np.full((len(map_idx), N_STATES), -1) if warm is None else np.asarray(warm, np.int64).reshape(-1, N_STATES)
     solves = reaches_goal(np.maximum(flat, 0), tables, max_eval_steps) & (flat[:, 0] >= 0)  # rows of -1: no warm start
-    return pd.DataFrame({
-        "setting": setting, "map": map_idx, "goal_edge": np.asarray(goal_edges)[map_idx],
-        "map_seed": np.asarray(map_seeds)[map_idx], "arm": arm, "rep": rep_idx, "run_seed": seeds.ravel(),
-        "episodes": result.episodes, "stopped_at": result.stopped_at, "solved": result.solved,
-        "env_steps": result.env_steps, "train_wins": result.wins, "diverged": result.diverged,
-        "dead_states": result.dead_states, "distinct_actions": distinct_actions(result.policy, tables.terminal),
-        "warm_policy_solves": solves, **warm_start_diagnostics(result.diagnostics),
-    })
+    return pd.DataFrame(
+        {
+            "setting": setting,
+            "map": map_idx,
+            "goal_edge": np.asarray(goal_edges)[map_idx],
+            "map_seed": np.asarray(map_seeds)[map_idx],
+            "arm": arm,
+            "rep": rep_idx,
+            "run_seed": seeds.ravel(),
+            "episodes": result.episodes,
+            "stopped_at": result.stopped_at,
+            "solved": result.solved,
+            "env_steps": result.env_steps,
+            "train_wins": result.wins,
+            "diverged": result.diverged,
+            "dead_states": result.dead_states,
+            "distinct_actions": distinct_actions(result.policy, tables.terminal),
+            "warm_policy_solves": solves,
+            **warm_start_diagnostics(result.diagnostics),
+        }
+    )
 
 
-def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation",
-                 progress=None, workers=1):
+def run_protocol(
+    maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation", progress=None, workers=1
+):
     """Every arm of ``warm`` on every map (notebook 05's loop over arms, for notebooks 07 and 08);
     returns (runs table, greedy policies (runs, 64)) in arm, map, rep order.
 
@@ -150,8 +180,9 @@ def run_protocol(maps, goal_edges, map_seeds, warm, seeds, settings, setting_nam
     for arm, policy in warm.items():
         flat = None if policy is None else np.asarray(policy).reshape(-1, N_STATES)
         result = train_a2c(tables, seeds.ravel(), settings, flat, progress=progress, workers=workers)
-        frames.append(arm_runs(result, tables, policy, seeds, goal_edges, map_seeds, setting_name, arm,
-                               settings.max_eval_steps))
+        frames.append(
+            arm_runs(result, tables, policy, seeds, goal_edges, map_seeds, setting_name, arm, settings.max_eval_steps)
+        )
         policies.append(result.policy)
     return pd.concat(frames, ignore_index=True), np.concatenate(policies)
 
@@ -163,8 +194,7 @@ def warm_start_diagnostics(diagnostics):
     ``actor_grad_norm``, the mean L2 norm of the actor's gradient per update (NaN without updates)."""
     d = dict(zip(DIAGNOSTICS, np.asarray(diagnostics, float).T))
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = {f"push_{src}": np.where(d[f"n_{src}"] > 0, d[f"push_{src}"] / d[f"n_{src}"], np.nan)
-               for src in SOURCES}
+        out = {f"push_{src}": np.where(d[f"n_{src}"] > 0, d[f"push_{src}"] / d[f"n_{src}"], np.nan) for src in SOURCES}
         out["actor_grad_norm"] = np.where(d["n_updates"] > 0, d["actor_grad"] / d["n_updates"], np.nan)
     return out
 
@@ -178,5 +208,13 @@ def distinct_actions(policies, terminal):
 def check_runs(result, setting, which):
     """The settings check's rows of one setting on one map set (``which``: "choice" or
     "held-out"), from its :func:`train_a2c` ``result`` (one run per map)."""
-    return pd.DataFrame({"setting": setting, "map": np.arange(len(result.episodes)), "episodes": result.episodes,
-                         "solved": result.solved, "diverged": result.diverged, "maps": which})
+    return pd.DataFrame(
+        {
+            "setting": setting,
+            "map": np.arange(len(result.episodes)),
+            "episodes": result.episodes,
+            "solved": result.solved,
+            "diverged": result.diverged,
+            "maps": which,
+        }
+    )

@@ -11,6 +11,7 @@
 * held-out maps are made by :func:`helpers.env.maps.generate_map` from a separate seed
   range and exclude every training map.
 """
+
 import time
 
 import numpy as np
@@ -106,10 +107,14 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     start = time.perf_counter()
     raw = collect(tasks_per_edge=n_tasks // len(EDGES), seed=seed, settings=QSettings(n_episodes=q_episodes))
     seconds = time.perf_counter() - start
-    out = dict(maps=raw["maps"], goal_edge=raw["goal_edge"], seed=raw["seed"],
-               q_policy=raw["policy"].astype(np.int8),
-               policy=optimal_policies(raw["maps"], seed=stream(seed, "optimal-policy tie-breaks")),
-               meta=np.array([n_tasks, seed, int(seconds * 1000), q_episodes], dtype=np.int64))
+    out = dict(
+        maps=raw["maps"],
+        goal_edge=raw["goal_edge"],
+        seed=raw["seed"],
+        q_policy=raw["policy"].astype(np.int8),
+        policy=optimal_policies(raw["maps"], seed=stream(seed, "optimal-policy tie-breaks")),
+        meta=np.array([n_tasks, seed, int(seconds * 1000), q_episodes], dtype=np.int64),
+    )
     if path is not None:
         save_npz(path, **out)
     return {**out, "collect_seconds": seconds, "loaded": False}

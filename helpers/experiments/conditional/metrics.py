@@ -23,6 +23,7 @@ Intervals are percentile bootstraps over maps; two sources on the same maps are 
 (:func:`walk_outcomes`): it solves, enters a hole, loops (comes back to a state it visited, a wall bump
 included) or runs out of steps.
 """
+
 import numpy as np
 import pandas as pd
 
@@ -33,8 +34,15 @@ from helpers.experiments.conditional.data import decision_states, one_hot, task_
 from helpers.jit import njit
 
 MAX_STEPS = 40
-METRICS = ("solve alone", "any of k", "route validity", "safe states", "diversity", "novelty",
-           "distinct solving routes")
+METRICS = (
+    "solve alone",
+    "any of k",
+    "route validity",
+    "safe states",
+    "diversity",
+    "novelty",
+    "distinct solving routes",
+)
 
 
 def repeated_tables(maps, k):
@@ -81,9 +89,9 @@ def diversity(policies, maps):
     if k < 2:
         return np.full(m, np.nan)
     mask = decision_states(maps).astype(bool)
-    counts = np.stack([(policies == a).sum(axis=1) for a in range(4)])       # (4, m, 64)
+    counts = np.stack([(policies == a).sum(axis=1) for a in range(4)])  # (4, m, 64)
     pairs = k * (k - 1) / 2
-    differ = (pairs - (counts * (counts - 1) / 2).sum(axis=0)) / pairs       # (m, 64)
+    differ = (pairs - (counts * (counts - 1) / 2).sum(axis=0)) / pairs  # (m, 64)
     return (differ * mask).sum(axis=1) / mask.sum(axis=1)
 
 
@@ -91,12 +99,12 @@ def novelty(policies, maps, train_policies, chunk=512):
     """(m, k) distance to the nearest training policy on the held-out map's decision states."""
     m, k, n_states = policies.shape
     mask = decision_states(maps)
-    train = one_hot(train_policies).reshape(len(train_policies), -1).T                   # (256, T)
+    train = one_hot(train_policies).reshape(len(train_policies), -1).T  # (256, T)
     out = np.empty((m, k))
     for i in range(0, m, chunk):
         sl = slice(i, i + chunk)
-        sample = one_hot(policies[sl]) * mask[sl, None, :, None]                         # (c, k, 64, 4)
-        agree = sample.reshape(-1, n_states * 4) @ train                                # (c*k, T)
+        sample = one_hot(policies[sl]) * mask[sl, None, :, None]  # (c, k, 64, 4)
+        agree = sample.reshape(-1, n_states * 4) @ train  # (c*k, T)
         out[sl] = 1.0 - agree.max(axis=1).reshape(-1, k) / mask[sl].sum(axis=1, keepdims=True)
     return out
 
@@ -106,8 +114,10 @@ def distinct_routes(policies, maps, solved, max_steps=MAX_STEPS):
     tables = tables_from_maps(maps)
     out = np.zeros(len(maps))
     for i in range(len(maps)):
-        routes = {tuple(follow(p, tables.start[i], tables.next_state[i], tables.terminal[i], max_steps))
-                  for p in policies[i][solved[i]]}
+        routes = {
+            tuple(follow(p, tables.start[i], tables.next_state[i], tables.terminal[i], max_steps))
+            for p in policies[i][solved[i]]
+        }
         out[i] = len(routes)
     return out
 
@@ -116,15 +126,17 @@ def per_map(policies, maps, goal_edges, train_policies=None, ranked=False, max_s
     """One row per held-out map with every metric of the module docstring; ``ranked``: only each
     map's first policy counts toward *solve alone*."""
     solved = solve_alone(policies, maps, max_steps)
-    return pd.DataFrame({
-        "solve alone": (solved[:, :1] if ranked else solved).mean(axis=1),
-        "any of k": solved.any(axis=1).astype(float),
-        "route validity": route_validity(policies, maps, goal_edges, max_steps).mean(axis=1),
-        "safe states": safe_states(policies, maps).mean(axis=1),
-        "diversity": diversity(policies, maps),
-        "novelty": np.nan if train_policies is None else novelty(policies, maps, train_policies).mean(axis=1),
-        "distinct solving routes": distinct_routes(policies, maps, solved, max_steps),
-    })
+    return pd.DataFrame(
+        {
+            "solve alone": (solved[:, :1] if ranked else solved).mean(axis=1),
+            "any of k": solved.any(axis=1).astype(float),
+            "route validity": route_validity(policies, maps, goal_edges, max_steps).mean(axis=1),
+            "safe states": safe_states(policies, maps).mean(axis=1),
+            "diversity": diversity(policies, maps),
+            "novelty": np.nan if train_policies is None else novelty(policies, maps, train_policies).mean(axis=1),
+            "distinct solving routes": distinct_routes(policies, maps, solved, max_steps),
+        }
+    )
 
 
 def bootstrap(frame, n_boot, seed, level=0.95):
@@ -141,8 +153,13 @@ def summary_row(frame, n_boot, seed, **labels):
     stats = bootstrap(frame, n_boot, seed)
     row = dict(labels)
     for metric in frame.columns:
-        row.update({metric: stats.loc[metric, "mean"], f"{metric} low": stats.loc[metric, "low"],
-                    f"{metric} high": stats.loc[metric, "high"]})
+        row.update(
+            {
+                metric: stats.loc[metric, "mean"],
+                f"{metric} low": stats.loc[metric, "low"],
+                f"{metric} high": stats.loc[metric, "high"],
+            }
+        )
     return row
 
 
@@ -178,8 +195,9 @@ def walk_outcomes(policies, maps, max_steps=MAX_STEPS):
     """(m, k) int: how the walk of policy j from S on map i ends, an index into :data:`OUTCOMES`."""
     m, k, _ = policies.shape
     t = repeated_tables(maps, k)
-    out = _outcomes(np.asarray(policies, np.int64).reshape(m * k, -1), t.start, t.next_state, t.terminal, t.goal,
-                    max_steps)
+    out = _outcomes(
+        np.asarray(policies, np.int64).reshape(m * k, -1), t.start, t.next_state, t.terminal, t.goal, max_steps
+    )
     return out.reshape(m, k)
 
 
@@ -205,5 +223,7 @@ def failure_modes(outcomes):
     """{failing samples, and the share of them per failure outcome} of (m, k) :func:`walk_outcomes`."""
     failing = outcomes[outcomes > 0]
     n = max(len(failing), 1)
-    return {"failing samples": int(len(failing)),
-            **{f"share {o}": float((failing == i).sum() / n) for i, o in enumerate(OUTCOMES) if i}}
+    return {
+        "failing samples": int(len(failing)),
+        **{f"share {o}": float((failing == i).sum() / n) for i, o in enumerate(OUTCOMES) if i},
+    }

@@ -2,6 +2,7 @@
 generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the comparison
 families (:data:`FAMILIES`, records of :mod:`helpers.comparison`) and the generation goal, the data curve
 and the display of the metrics table. The notebook holds the loops over them."""
+
 import tempfile
 import time
 from contextlib import contextmanager
@@ -24,15 +25,24 @@ CONDITIONAL = ("cgan_det", "cgan_stoch", "cvae", "cvae_prior")
 # the same-build supervised baseline of each conditional family: its networks on the task with the latent and
 # the adversary (or the encoder) removed, trained on cross-entropy only with the same optimiser and budget; a
 # learned prior's trunk is part of them (it feeds z to the policy net: C.build_prior_supervised)
-SAME_BUILD = {"cgan_det": "same_build_cgan", "cgan_stoch": "same_build_cgan", "cvae": "same_build_cvae",
-              "cvae_prior": "same_build_cvae_prior"}
+SAME_BUILD = {
+    "cgan_det": "same_build_cgan",
+    "cgan_stoch": "same_build_cgan",
+    "cvae": "same_build_cvae",
+    "cvae_prior": "same_build_cvae_prior",
+}
 SUPERVISED = ("supervised", *dict.fromkeys(SAME_BUILD.values()))
-MEAN_Z = ("cvae_prior",)   # families also scored with z at the prior's mean (nothing sampled; no training)
+MEAN_Z = ("cvae_prior",)  # families also scored with z at the prior's mean (nothing sampled; no training)
 LABELS = {
-    "cgan_det": "cGAN", "cgan_stoch": "cGAN (trained through samples)", "cvae": "cVAE",
-    "cvae_prior": "cVAE, learned prior", "vae": "VAE (unconditional)",
-    "supervised": "supervised 2x1024 ReLU MLP", "same_build_cgan": "supervised, cGAN build",
-    "same_build_cvae": "supervised, cVAE build", "same_build_cvae_prior": "supervised, cVAE build with the prior's trunk",
+    "cgan_det": "cGAN",
+    "cgan_stoch": "cGAN (trained through samples)",
+    "cvae": "cVAE",
+    "cvae_prior": "cVAE, learned prior",
+    "vae": "VAE (unconditional)",
+    "supervised": "supervised 2x1024 ReLU MLP",
+    "same_build_cgan": "supervised, cGAN build",
+    "same_build_cvae": "supervised, cVAE build",
+    "same_build_cvae_prior": "supervised, cVAE build with the prior's trunk",
 }
 TRUNKS = {"mlp": "", "fcn": " [FCN]", "vin": " [VIN]"}
 
@@ -60,14 +70,27 @@ def model_settings(common, per_kind, trunks=None, conv_families=None):
     baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the families
     ``conv_families[arch]`` (default: every conditional family) and their baselines again on that conv
     trunk, with those fields on top."""
-    kinds = {"cgan_det": ("cgan", "deterministic"), "cgan_stoch": ("cgan", "stochastic"),
-             "cvae": ("cvae", "deterministic"), "vae": ("vae", "deterministic")}
-    out = {f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})}) for f, (k, h) in kinds.items()}
-    out["cvae_prior"] = replace(out["cvae"], name="cvae_prior", prior="learned")  # p(z | task), else the cVAE's settings
-    out["supervised"] = C.CondSettings(name="supervised", kind="supervised", head="stochastic", arch="relu_mlp",
-                                       **{**common, **per_kind.get("supervised", {})})
+    kinds = {
+        "cgan_det": ("cgan", "deterministic"),
+        "cgan_stoch": ("cgan", "stochastic"),
+        "cvae": ("cvae", "deterministic"),
+        "vae": ("vae", "deterministic"),
+    }
+    out = {
+        f: C.CondSettings(name=f, kind=k, head=h, **{**common, **per_kind.get(f, {})}) for f, (k, h) in kinds.items()
+    }
+    out["cvae_prior"] = replace(
+        out["cvae"], name="cvae_prior", prior="learned"
+    )  # p(z | task), else the cVAE's settings
+    out["supervised"] = C.CondSettings(
+        name="supervised",
+        kind="supervised",
+        head="stochastic",
+        arch="relu_mlp",
+        **{**common, **per_kind.get("supervised", {})},
+    )
     for arch, fields in {"mlp": {}, **(trunks or {})}.items():
-        for family in (CONDITIONAL if arch == "mlp" else (conv_families or {}).get(arch, CONDITIONAL)):
+        for family in CONDITIONAL if arch == "mlp" else (conv_families or {}).get(arch, CONDITIONAL):
             key, base = model_key(family, arch), baseline_of(model_key(family, arch))
             out[key] = replace(out[family], name=key, arch=arch, **fields)
             if base not in out:
@@ -90,8 +113,14 @@ def targets_of(data, tie_break):
 
 def train(settings, data, seed, progress=None, tie_break="random"):
     """Fit one model on one training set (shortest-path policies with ``tie_break`` as targets)."""
-    return CT.fit(settings, cd.task_planes(data["maps"]), cd.one_hot(targets_of(data, tie_break)),
-                 cd.decision_states(data["maps"]), seed, progress)
+    return CT.fit(
+        settings,
+        cd.task_planes(data["maps"]),
+        cd.one_hot(targets_of(data, tie_break)),
+        cd.decision_states(data["maps"]),
+        seed,
+        progress,
+    )
 
 
 def train_many(jobs, seed, workers=1, progress=None):
@@ -111,13 +140,21 @@ def train_many(jobs, seed, workers=1, progress=None):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    names = sorted(jobs, key=lambda name: -jobs[name][0].iterations)   # stable: ties in the order of jobs
+    names = sorted(jobs, key=lambda name: -jobs[name][0].iterations)  # stable: ties in the order of jobs
     units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
     with ProcessPoolExecutor(min(workers, len(units)), mp_context=multiprocessing.get_context("spawn")) as pool:
         results = dict(zip(names, pool.map(_train_unit, units)))
-    return {name: CT.Fitted(_from_archive(archives["generator"]), jobs[name][0], history, seconds,
-                           _from_archive(archives["discriminator"]) if "discriminator" in archives else None, archives)
-            for name, (archives, history, seconds) in ((name, results[name]) for name in jobs)}
+    return {
+        name: CT.Fitted(
+            _from_archive(archives["generator"]),
+            jobs[name][0],
+            history,
+            seconds,
+            _from_archive(archives["discriminator"]) if "discriminator" in archives else None,
+            archives,
+        )
+        for name, (archives, history, seconds) in ((name, results[name]) for name in jobs)
+    }
 
 
 def _train_unit(unit):
@@ -176,7 +213,10 @@ def _write(fitted, which, path):
     return path
 
 
-IN_USE_ROLES = {"cvae": ("cvae", "cvae_prior"), "cgan": ("cgan_det",)}   # notebooks 07 and 09's generators: their families here
+IN_USE_ROLES = {
+    "cvae": ("cvae", "cvae_prior"),
+    "cgan": ("cgan_det",),
+}  # notebooks 07 and 09's generators: their families here
 
 
 def in_use_keys(labels):
@@ -198,8 +238,10 @@ def save_in_use(keys, size, data_dir):
     {role: model key} of :func:`in_use_keys`, read by helpers.experiments.in_use.load_models."""
     from helpers.artifacts import save_csv
 
-    return save_csv(f"{data_dir}/models/conditional/in_use_{size}.csv",
-                    pd.DataFrame({"role": list(keys), "model": list(keys.values())}))
+    return save_csv(
+        f"{data_dir}/models/conditional/in_use_{size}.csv",
+        pd.DataFrame({"role": list(keys), "model": list(keys.values())}),
+    )
 
 
 def heads_of(key):
@@ -222,8 +264,11 @@ def model_samples(fitted, key, maps, k, seed, mean_z=False):
     with z at the prior's mean, for the families of :data:`MEAN_Z`."""
     tasks = cd.task_planes(maps)
     zs = (False, True) if mean_z and split_key(key)[0] in MEAN_Z else (False,)
-    return {source_name(key, h, m): C.sample_policies(fitted.generator, tasks, k, seed, head=h, noise_scale=float(not m))
-            for m in zs for h in heads_of(key)}
+    return {
+        source_name(key, h, m): C.sample_policies(fitted.generator, tasks, k, seed, head=h, noise_scale=float(not m))
+        for m in zs
+        for h in heads_of(key)
+    }
 
 
 FAMILIES = {  # notebook 06's comparison families and the endpoint each was declared as
@@ -231,39 +276,61 @@ FAMILIES = {  # notebook 06's comparison families and the endpoint each was decl
     "what generation adds": "secondary",
     "against the 2x1024 ReLU MLP, solve alone": "secondary",
     "confirmation maps, solve alone": "primary",
-    "what sampling z costs, solve alone": "exploratory",   # added after the outside check of the learned prior
+    "what sampling z costs, solve alone": "exploratory",  # added after the outside check of the learned prior
 }
-BY_DESIGN = ("against the 2x1024 ReLU MLP, solve alone", "what sampling z costs, solve alone")  # another build, as declared
-GOAL_MARGIN = 0.01   # the generation goal: a generator beats its same-build baseline by one point of solve alone
+BY_DESIGN = (
+    "against the 2x1024 ReLU MLP, solve alone",
+    "what sampling z costs, solve alone",
+)  # another build, as declared
+GOAL_MARGIN = 0.01  # the generation goal: a generator beats its same-build baseline by one point of solve alone
 
 
 def same_build_pairs(keys):
     """[(arm model, arm source, baseline model, baseline source)]: each head of each conditional generator of
     ``keys`` against the same head of its same-build baseline."""
-    return [(k, source_name(k, h), baseline_of(k), source_name(baseline_of(k), h))
-            for k in keys if baseline_of(k) for h in heads_of(k)]
+    return [
+        (k, source_name(k, h), baseline_of(k), source_name(baseline_of(k), h))
+        for k in keys
+        if baseline_of(k)
+        for h in heads_of(k)
+    ]
 
 
 def sampling_pairs(keys):
     """[(model, source, model, source with z at the prior's mean)] of each head of the :data:`MEAN_Z` models."""
-    return [(k, source_name(k, h), k, source_name(k, h, mean_z=True))
-            for k in keys if split_key(k)[0] in MEAN_Z for h in heads_of(k)]
+    return [
+        (k, source_name(k, h), k, source_name(k, h, mean_z=True))
+        for k in keys
+        if split_key(k)[0] in MEAN_Z
+        for h in heads_of(k)
+    ]
 
 
 def compare_pairs(per_map, pairs, size, outcome, family, map_set="held-out", **options):
     """The records (:func:`helpers.comparison.paired`, endpoint from :data:`FAMILIES`) of ``pairs`` (as
     :func:`same_build_pairs`) on ``outcome`` of the per-map tables ``per_map[(source, size)]``; ``options``:
     n_boot, seed, n_resamples, runs_per_map."""
-    return [cmp.paired(per_map[(a, size)][outcome], per_map[(b, size)][outcome], outcome=outcome, arm=a, baseline=b,
-                       family=family, endpoint=FAMILIES[family], **options, **{"train tasks": size, "map set": map_set,
-                                                                              "arm model": am, "baseline model": bm})
-            for am, a, bm, b in pairs]
+    return [
+        cmp.paired(
+            per_map[(a, size)][outcome],
+            per_map[(b, size)][outcome],
+            outcome=outcome,
+            arm=a,
+            baseline=b,
+            family=family,
+            endpoint=FAMILIES[family],
+            **options,
+            **{"train tasks": size, "map set": map_set, "arm model": am, "baseline model": bm},
+        )
+        for am, a, bm, b in pairs
+    ]
 
 
 def same_build(rows):
     """Per comparison row: whether its baseline model is its arm model's same-build baseline (:func:`baseline_of`)."""
-    return pd.Series([baseline_of(a) == b for a, b in zip(rows["arm model"], rows["baseline model"])], index=rows.index,
-                     dtype=bool)
+    return pd.Series(
+        [baseline_of(a) == b for a, b in zip(rows["arm model"], rows["baseline model"])], index=rows.index, dtype=bool
+    )
 
 
 def generation_verdict(row, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
@@ -279,10 +346,13 @@ def generation_verdict(row, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
 def generation_goal(rows, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
     """The generation goal over the rows of the primary family: ("met" if a row is (:func:`generation_verdict`),
     else "not met"; the row it is decided on: the met row, else the judged row, of the largest estimate)."""
-    words = pd.Series([generation_verdict(r, margin, alpha) for _, r in rows.iterrows()], index=rows.index, dtype=object)
+    words = pd.Series(
+        [generation_verdict(r, margin, alpha) for _, r in rows.iterrows()], index=rows.index, dtype=object
+    )
     met = rows[words == "met"]
     return ("met" if len(met) else "not met"), (met if len(met) else rows[words != "not judged"]).sort_values(
-        "estimate").iloc[-1]
+        "estimate"
+    ).iloc[-1]
 
 
 class Baseline(NamedTuple):
@@ -296,10 +366,14 @@ class Baseline(NamedTuple):
 
 
 BASELINES = {  # name: how its policies are made, how they are scored (a new baseline is one entry)
-    "nearest neighbour": Baseline(lambda maps, edges, train, k, seed: cm.nearest_neighbour_policies(
-        maps, train["maps"], train["policy"], k), ranked=True),
-    "real policy, same goal edge": Baseline(lambda maps, edges, train, k, seed: cm.same_edge_policies(
-        edges, train["goal_edge"], train["policy"], k, seed), ranked=False),
+    "nearest neighbour": Baseline(
+        lambda maps, edges, train, k, seed: cm.nearest_neighbour_policies(maps, train["maps"], train["policy"], k),
+        ranked=True,
+    ),
+    "real policy, same goal edge": Baseline(
+        lambda maps, edges, train, k, seed: cm.same_edge_policies(edges, train["goal_edge"], train["policy"], k, seed),
+        ranked=False,
+    ),
 }
 
 
@@ -314,9 +388,22 @@ def data_curve(table, sources, metrics=("solve alone", "any of k", "distinct sol
     the sources in the order given."""
     part = table[table["source"].isin(sources) & table["train tasks"].notna()]
     part = part.assign(order=part["source"].map({s: i for i, s in enumerate(sources)})).sort_values(
-        ["order", "train tasks"], kind="stable")
-    return pd.DataFrame([{"source": r["source"], "train tasks": int(r["train tasks"]), "metric": m, "mean": r[m],
-                          "low": r[f"{m} low"], "high": r[f"{m} high"]} for _, r in part.iterrows() for m in metrics])
+        ["order", "train tasks"], kind="stable"
+    )
+    return pd.DataFrame(
+        [
+            {
+                "source": r["source"],
+                "train tasks": int(r["train tasks"]),
+                "metric": m,
+                "mean": r[m],
+                "low": r[f"{m} low"],
+                "high": r[f"{m} high"],
+            }
+            for _, r in part.iterrows()
+            for m in metrics
+        ]
+    )
 
 
 TABLES = ("metrics", "goals", "comparisons", "data_curve", "failures", "confirmation", "overlap", "labels", "sizing")
@@ -333,33 +420,77 @@ def saved_tables(results_dir):
 def says(rows):
     """The sentences (:func:`helpers.markdown.claim`) of comparison rows of :func:`saved_tables`: shares in points,
     routes in routes; a row whose baseline is not the generator's same build is marked withdrawn."""
-    units = lambda r: dict(digits=".2f", unit=" routes") if r["outcome"] == "distinct solving routes" else dict(  # noqa: E731
-        scale=100, digits=".1f", unit=" points")
-    return " ".join(claim(r, **units(r)) + ("" if r["same build"] else " Its baseline is not of the same build: withdrawn "
-                                            "until the same-build control runs.") for _, r in rows.iterrows())
+
+    def units(r):
+        if r["outcome"] == "distinct solving routes":
+            return dict(digits=".2f", unit=" routes")
+        return dict(scale=100, digits=".1f", unit=" points")
+
+    return " ".join(
+        claim(r, **units(r))
+        + (
+            ""
+            if r["same build"]
+            else " Its baseline is not of the same build: withdrawn until the same-build control runs."
+        )
+        for _, r in rows.iterrows()
+    )
 
 
 def findings_tables(t):
     """The (title, markdown) tables of notebook 06's findings from :func:`saved_tables`."""
     curve, n = t["data_curve"], int(t["overlap"].set_index("maps").loc["held-out", "n"])
-    curve = curve.assign(value=[f"{a:.3f} [{lo:.3f}, {hi:.3f}]" for a, lo, hi in zip(curve["mean"], curve["low"], curve["high"])])
-    shown = display_table(t["metrics"], ("solve alone", "any of k", "safe states", "diversity", "distinct solving routes"))
+    curve = curve.assign(
+        value=[f"{a:.3f} [{lo:.3f}, {hi:.3f}]" for a, lo, hi in zip(curve["mean"], curve["low"], curve["high"])]
+    )
+    shown = display_table(
+        t["metrics"], ("solve alone", "any of k", "safe states", "diversity", "distinct solving routes")
+    )
     shown.insert(0, "targets", t["metrics"]["targets"].to_numpy())
     return [
-        (f"Metrics per source on {n} held-out maps: mean [95% bootstrap interval over maps], solve = reach G from S within "
-         f"{cm.MAX_STEPS} steps", frame_markdown(shown.reset_index().set_index("source"))),
-        ("Paired per-map differences, arm - baseline (shares, or routes), Holm within each family", record_table(
-            t["comparisons"], ["arm", "baseline", "family", "outcome", "train tasks", "map set", "same build"], digits=".3f")),
+        (
+            f"Metrics per source on {n} held-out maps: mean [95% bootstrap interval over maps], solve = reach G from S within "
+            f"{cm.MAX_STEPS} steps",
+            frame_markdown(shown.reset_index().set_index("source")),
+        ),
+        (
+            "Paired per-map differences, arm - baseline (shares, or routes), Holm within each family",
+            record_table(
+                t["comparisons"],
+                ["arm", "baseline", "family", "outcome", "train tasks", "map set", "same build"],
+                digits=".3f",
+            ),
+        ),
         ("The goals", frame_markdown(t["goals"].set_index("goal"), floatfmt=".4f")),
-        ("The confirmation maps: mean [95% bootstrap interval over maps]", frame_markdown(display_table(
-            t["confirmation"], ("solve alone", "any of k", "distinct solving routes")).reset_index().set_index("source"))),
-        ("How failing samples end (shares of the failing samples)", frame_markdown(t["failures"].set_index("source"), floatfmt=".3f")),
-        ("Tie-break rule of the training targets: validation solve alone", frame_markdown(t["labels"].set_index("source"), floatfmt=".3f")),
-        ("Conv trunk sizes: validation solve alone of the cVAE-build supervised net",
-         frame_markdown(t["sizing"].drop(columns="ms per iteration").set_index("trunk"), floatfmt=".3f")),
-        ("Data curve: mean [95% interval] against training tasks", frame_markdown(curve.assign(
-            row=curve["source"] + ": " + curve["metric"]).pivot_table(index="row", columns="train tasks", values="value",
-                                                                       aggfunc="first", sort=False).rename_axis(None)))]
+        (
+            "The confirmation maps: mean [95% bootstrap interval over maps]",
+            frame_markdown(
+                display_table(t["confirmation"], ("solve alone", "any of k", "distinct solving routes"))
+                .reset_index()
+                .set_index("source")
+            ),
+        ),
+        (
+            "How failing samples end (shares of the failing samples)",
+            frame_markdown(t["failures"].set_index("source"), floatfmt=".3f"),
+        ),
+        (
+            "Tie-break rule of the training targets: validation solve alone",
+            frame_markdown(t["labels"].set_index("source"), floatfmt=".3f"),
+        ),
+        (
+            "Conv trunk sizes: validation solve alone of the cVAE-build supervised net",
+            frame_markdown(t["sizing"].drop(columns="ms per iteration").set_index("trunk"), floatfmt=".3f"),
+        ),
+        (
+            "Data curve: mean [95% interval] against training tasks",
+            frame_markdown(
+                curve.assign(row=curve["source"] + ": " + curve["metric"])
+                .pivot_table(index="row", columns="train tasks", values="value", aggfunc="first", sort=False)
+                .rename_axis(None)
+            ),
+        ),
+    ]
 
 
 def display_table(table, metrics=cm.METRICS):
@@ -367,8 +498,10 @@ def display_table(table, metrics=cm.METRICS):
     out = table[["source", "train tasks"]].copy()
     out["train tasks"] = out["train tasks"].map(lambda n: "-" if pd.isna(n) else str(int(n)))
     for m in metrics:
-        out[m] = [f"{a:.3f} [{lo:.3f}, {hi:.3f}]" if pd.notna(a) else "-"
-                  for a, lo, hi in zip(table[m], table[f"{m} low"], table[f"{m} high"])]
+        out[m] = [
+            f"{a:.3f} [{lo:.3f}, {hi:.3f}]" if pd.notna(a) else "-"
+            for a, lo, hi in zip(table[m], table[f"{m} low"], table[f"{m} high"])
+        ]
     return out.set_index(["source", "train tasks"])
 
 

@@ -3,6 +3,7 @@
 A goal is usable on a hole map when it lies on an edge, is not a hole, and can be reached from a
 non-hole cell of the opposite edge (of either, for a corner); the start is a uniformly random such cell.
 """
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,10 +41,10 @@ def place_start(holes, goal, goal_edges, rng, size=SIZE):
 class SampledGoals:
     """Goals accepted from the reward sampler, one per repeat, and what was rejected."""
 
-    reward: np.ndarray       # (n, 132) the accepted reward vectors
-    goal: np.ndarray         # (n,) their goal states (argmax of the s' block)
-    start: np.ndarray        # (n,) start states on the opposite edge
-    examined: np.ndarray     # (n,) candidates examined for each repeat (accepted one included)
+    reward: np.ndarray  # (n, 132) the accepted reward vectors
+    goal: np.ndarray  # (n,) their goal states (argmax of the s' block)
+    start: np.ndarray  # (n,) start states on the opposite edge
+    examined: np.ndarray  # (n,) candidates examined for each repeat (accepted one included)
     rejected: dict = field(default_factory=dict)  # reason -> count
 
     @property
@@ -75,8 +76,9 @@ def sample_goals(sampler, holes, seed, rng, pool_size=None, max_candidates=200_0
         while True:
             if used == len(pool):
                 if examined.sum() >= max_candidates:
-                    raise RuntimeError(f"no valid goal for repeat {i} after {examined.sum()} candidates: "
-                                       f"rejections {rejected}")
+                    raise RuntimeError(
+                        f"no valid goal for repeat {i} after {examined.sum()} candidates: rejections {rejected}"
+                    )
                 pool, used = np.asarray(sampler(pool_size, seed + calls), dtype=np.float64), 0
                 calls += 1
             w = pool[used]

@@ -5,6 +5,7 @@ runs its protocol once per generator (:func:`effect_for`) on the same maps. Effe
 generator and seed (:func:`effect_table`) and pooled per variant over seeds x maps (:func:`pooled_effects`),
 as records of :mod:`helpers.comparison`.
 """
+
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
@@ -30,8 +31,10 @@ def generator_file(variant, gan_seed):
 
 def write_manifest(data_dir, saved):
     """Write (and return) the manifest of ``saved``, {(variant, gan seed): path in ``data_dir``}, with sha256s."""
-    rows = [{"variant": v, "gan_seed": int(k), "path": p, "sha256": digest(f"{data_dir}/{p}")}
-            for (v, k), p in saved.items()]
+    rows = [
+        {"variant": v, "gan_seed": int(k), "path": p, "sha256": digest(f"{data_dir}/{p}")}
+        for (v, k), p in saved.items()
+    ]
     manifest = pd.DataFrame(rows, columns=MANIFEST_COLUMNS)
     save_csv(f"{data_dir}/{MANIFEST}", manifest)
     return manifest
@@ -49,8 +52,9 @@ def read_manifest(data_dir):
         if not file.exists():
             raise ArtifactError(f"missing artifact {relative(file)} (listed in {MANIFEST}): {producer_hint(path)}")
         if digest(file) != row.sha256:
-            raise ArtifactError(f"artifact {relative(file)} is not the one {MANIFEST} lists (sha256 differs): "
-                                f"{producer_hint(path)}")
+            raise ArtifactError(
+                f"artifact {relative(file)} is not the one {MANIFEST} lists (sha256 differs): {producer_hint(path)}"
+            )
     return manifest
 
 
@@ -85,13 +89,21 @@ def generator_label(data_dir, manifest, path="models/reward_generator.keras"):
     return f"`{path}`"
 
 
-def effect_for(generator_path, experiment_seed, n_repeats, settings=QSettings(), avoid_seeds=(), n_holes=7,
-               progress=None):
+def effect_for(
+    generator_path, experiment_seed, n_repeats, settings=QSettings(), avoid_seeds=(), n_holes=7, progress=None
+):
     """Notebook 04's per-repeat table (``runs_frame``) with the generator saved at ``generator_path``, at one
     experiment seed, with its path and prior - scratch ``d_won_fraction``, ``d_interactions_per_win``."""
     sampler = generator_sampler(generator_path)
-    exp = run_experiment(sampler, n_repeats=n_repeats, seed=experiment_seed, settings=settings,
-                         n_holes=n_holes, avoid_seeds=avoid_seeds, progress=progress)
+    exp = run_experiment(
+        sampler,
+        n_repeats=n_repeats,
+        seed=experiment_seed,
+        settings=settings,
+        n_holes=n_holes,
+        avoid_seeds=avoid_seeds,
+        progress=progress,
+    )
     runs = runs_frame(exp)
     runs.insert(0, "generator", relative(repo_path(generator_path)))
     for metric in ("won_fraction", "interactions_per_win"):
@@ -104,19 +116,41 @@ def effect_records(runs, family, n_boot=9999, seed=0, **keys):
     map): the won fraction (mean difference, sign-flip over maps, in ``family``; ``arm higher``: the maps where
     the prior's is higher) and interactions per win (median difference, interval only: a cost can be inf)."""
     x, y = runs["won_fraction_prior"], runs["won_fraction_scratch"]
-    won = cmp.paired(x, y, outcome=METRICS["won_fraction"], arm="prior", baseline="scratch", family=family,
-                     n_boot=n_boot, seed=seed, **keys)
-    cost = cmp.paired(runs["interactions_per_win_prior"], runs["interactions_per_win_scratch"], family="",
-                      outcome=METRICS["interactions_per_win"], arm="prior", baseline="scratch", statistic=np.median,
-                      test="none", n_boot=n_boot, seed=seed, **keys)
+    won = cmp.paired(
+        x,
+        y,
+        outcome=METRICS["won_fraction"],
+        arm="prior",
+        baseline="scratch",
+        family=family,
+        n_boot=n_boot,
+        seed=seed,
+        **keys,
+    )
+    cost = cmp.paired(
+        runs["interactions_per_win_prior"],
+        runs["interactions_per_win_scratch"],
+        family="",
+        outcome=METRICS["interactions_per_win"],
+        arm="prior",
+        baseline="scratch",
+        statistic=np.median,
+        test="none",
+        n_boot=n_boot,
+        seed=seed,
+        **keys,
+    )
     return [{**won, "arm higher": int((x > y).sum())}, {**cost, "arm higher": np.nan}]
 
 
 def effect_table(runs, keys=("variant", "gan_seed"), family="prior - scratch per generator", n_boot=9999, seed=0):
     """:func:`effect_records` per group of ``keys`` (by default generator variant and GAN seed), Holm over
     the won-fraction rows of every group (``family``)."""
-    rows = [r for k, g in runs.groupby(list(keys), sort=False)
-            for r in effect_records(g, family, n_boot, seed, **dict(zip(keys, k)))]
+    rows = [
+        r
+        for k, g in runs.groupby(list(keys), sort=False)
+        for r in effect_records(g, family, n_boot, seed, **dict(zip(keys, k)))
+    ]
     return cmp.holm(finite_means(pd.DataFrame(rows)[[*keys, *cmp.RECORD, "arm higher"]]))
 
 
@@ -140,9 +174,16 @@ def two_way_bootstrap(grid, statistic=np.mean, n_boot=9999, level=0.95, seed=0):
 
     point = float(statistic(grid.reshape(-1)))
     with np.errstate(invalid="ignore"):
-        res = sps.bootstrap((np.arange(grid.shape[0]), np.arange(grid.shape[1])), over_grid, paired=False,
-                            vectorized=True, n_resamples=n_boot, confidence_level=level, method="percentile",
-                            rng=np.random.default_rng(seed))
+        res = sps.bootstrap(
+            (np.arange(grid.shape[0]), np.arange(grid.shape[1])),
+            over_grid,
+            paired=False,
+            vectorized=True,
+            n_resamples=n_boot,
+            confidence_level=level,
+            method="percentile",
+            rng=np.random.default_rng(seed),
+        )
     return stats.Estimate(point, float(res.confidence_interval.low), float(res.confidence_interval.high))
 
 
@@ -153,21 +194,39 @@ def pooled_effects(runs, n_boot=9999, seed=0):
     rows = []
     for variant, part in runs.groupby("variant", sort=False):
         per_seed = seed_map_grid(part, "d_won_fraction").mean(axis=1)
-        spread = {"seed effects: sd": per_seed.std(ddof=1) if len(per_seed) > 1 else np.nan,
-                  "seed effects: min": per_seed.min(), "seed effects: max": per_seed.max()}
+        spread = {
+            "seed effects: sd": per_seed.std(ddof=1) if len(per_seed) > 1 else np.nan,
+            "seed effects: min": per_seed.min(),
+            "seed effects: max": per_seed.max(),
+        }
         for metric, statistic in (("won_fraction", np.mean), ("interactions_per_win", np.median)):
             grid = seed_map_grid(part, f"d_{metric}")
             x, y = (part[f"{metric}_{arm}"].to_numpy(float) for arm in ("prior", "scratch"))
-            rows.append({"variant": variant, **dict.fromkeys(cmp.RECORD, np.nan), "family": "", "endpoint": "secondary",
-                         "outcome": METRICS[metric], "arm": "prior", "baseline": "scratch", "maps": grid.shape[1],
-                         "runs per map": 1, "arm mean": np.mean(x), "baseline mean": np.mean(y),
-                         **two_way_bootstrap(grid, statistic, n_boot, seed=seed)._asdict(), "test": cmp.TESTS["none"][1],
-                         "GAN seeds": grid.shape[0], **(spread if metric == "won_fraction" else {})})
+            rows.append(
+                {
+                    "variant": variant,
+                    **dict.fromkeys(cmp.RECORD, np.nan),
+                    "family": "",
+                    "endpoint": "secondary",
+                    "outcome": METRICS[metric],
+                    "arm": "prior",
+                    "baseline": "scratch",
+                    "maps": grid.shape[1],
+                    "runs per map": 1,
+                    "arm mean": np.mean(x),
+                    "baseline mean": np.mean(y),
+                    **two_way_bootstrap(grid, statistic, n_boot, seed=seed)._asdict(),
+                    "test": cmp.TESTS["none"][1],
+                    "GAN seeds": grid.shape[0],
+                    **(spread if metric == "won_fraction" else {}),
+                }
+            )
     return cmp.holm(finite_means(pd.DataFrame(rows)))
 
 
 def effects_frame(effects, pooled):
     """The per-seed and pooled effects in one table (``level`` says which), as saved by notebook 04."""
-    frame = pd.concat([effects.assign(level="GAN seed"), pooled.assign(level="pooled", gan_seed="all")],
-                      ignore_index=True)
+    frame = pd.concat(
+        [effects.assign(level="GAN seed"), pooled.assign(level="pooled", gan_seed="all")], ignore_index=True
+    )
     return frame[["variant", "gan_seed", "level", *[c for c in frame if c not in ("variant", "gan_seed", "level")]]]

@@ -3,6 +3,7 @@
 A repeat (one target map, one run per arm) is the independent unit, so arms are compared pairwise
 over repeats as records of ``helpers.comparison`` (inf - inf is a tie, bootstrap intervals, Wilcoxon, Holm).
 """
+
 import numpy as np
 import pandas as pd
 from scipy import stats as sps
@@ -11,20 +12,36 @@ from helpers import comparison as cmp, stats
 from helpers.dissertation import TABLES_4_1_AND_4_2
 from helpers.experiments.reward.protocol import ARM_LABELS, PHASE2_ARMS, PRIOR_OF, TABLE_LABELS, USER_TASK_ARMS
 
-DESCRIBE_LABELS = {"count": "observations", "mean": "mean", "std": "std", "min": "min", "25%": "25th percentile",
-                   "50%": "50th percentile", "75%": "75th percentile", "max": "max"}
+DESCRIBE_LABELS = {
+    "count": "observations",
+    "mean": "mean",
+    "std": "std",
+    "min": "min",
+    "25%": "25th percentile",
+    "50%": "50th percentile",
+    "75%": "75th percentile",
+    "max": "max",
+}
 # the Holm family of comparisons(), (metric, arm, baseline): every prior arm against scratch on three
 # metrics (the charged one against scratch's own interactions per win), the GAN prior against controls a, c
-FAMILY = ([(metric, arm, "scratch") for arm in PHASE2_ARMS
-           for metric in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")]
-          + [(metric, "prior", base) for base in ("edge_prior", "goal_prior")
-             for metric in ("won_fraction", "interactions_per_win")])
+FAMILY = [
+    (metric, arm, "scratch")
+    for arm in PHASE2_ARMS
+    for metric in ("won_fraction", "interactions_per_win", "charged_interactions_per_win")
+] + [
+    (metric, "prior", base)
+    for base in ("edge_prior", "goal_prior")
+    for metric in ("won_fraction", "interactions_per_win")
+]
 # the primary endpoints, the dissertation's claims (tables 4.1 and 4.2), with the verdict each claims: the prior
 # wins more episodes and needs fewer interactions per win than scratch; the other rows of FAMILY are secondary
 PRIMARY = {("won_fraction", "prior", "scratch"): "higher", ("interactions_per_win", "prior", "scratch"): "lower"}
 PRINTED = {"4.1": "mean", "4.2": "50th percentile"}  # the row of each paper table the dissertation's claim rests on
-METRICS = {"won_fraction": "won fraction", "interactions_per_win": "interactions per win",
-           "charged_interactions_per_win": "interactions per win, phase 1 charged"}
+METRICS = {
+    "won_fraction": "won fraction",
+    "interactions_per_win": "interactions per win",
+    "charged_interactions_per_win": "interactions per win, phase 1 charged",
+}
 
 
 def label(arm):
@@ -44,9 +61,13 @@ def ratio_extras(runs, arm, prefix="interactions_per_win"):
     if prefix.startswith("charged"):
         total = total + runs[f"interactions_{PRIOR_OF[arm]}"].to_numpy(float)
     wins = runs[f"wins_{arm}"].to_numpy(float)
-    return pd.Series({"runs without a win": float((wins == 0).sum()),
-                      "pooled (all interactions / all wins)": stats.pooled_ratio(total, wins),
-                      "mean over runs with a win": per_win[wins > 0].mean() if (wins > 0).any() else np.nan})
+    return pd.Series(
+        {
+            "runs without a win": float((wins == 0).sum()),
+            "pooled (all interactions / all wins)": stats.pooled_ratio(total, wins),
+            "mean over runs with a win": per_win[wins > 0].mean() if (wins > 0).any() else np.nan,
+        }
+    )
 
 
 def arm_table(runs, metric, arms=("scratch", "prior")):
@@ -70,9 +91,20 @@ def side_by_side(runs, metric):
 def printed(paper):
     """Per table of :func:`paper_tables` ("4.1", "4.2"), the statistic its claim rests on (PRINTED) and, in this
     order, the dissertation's printed value for the prior and for scratch, then this repository's."""
-    return pd.DataFrame([{"table": t, "statistic": stat, **{f"{who}, {arm}": paper[t].loc[stat, (who, label(arm))]
-                          for who in ("dissertation", "this repository") for arm in ("prior", "scratch")}}
-                         for t, stat in PRINTED.items()]).set_index("table")
+    return pd.DataFrame(
+        [
+            {
+                "table": t,
+                "statistic": stat,
+                **{
+                    f"{who}, {arm}": paper[t].loc[stat, (who, label(arm))]
+                    for who in ("dissertation", "this repository")
+                    for arm in ("prior", "scratch")
+                },
+            }
+            for t, stat in PRINTED.items()
+        ]
+    ).set_index("table")
 
 
 def paper_tables(runs):
@@ -90,12 +122,16 @@ def author_skip_rule(runs):
 def outcome_table(runs, arms=USER_TASK_ARMS):
     """Per arm: share of repeats whose final greedy policy reaches G, runs without a win,
     and the median episode of the first win."""
-    return pd.DataFrame({
-        label(a): {
-            "final greedy policy reaches G": runs[f"greedy_win_{a}"].mean(),
-            "runs without a win": int((runs[f"wins_{a}"] == 0).sum()),
-            "median episode of first win": stats.quantile(runs[f"first_win_{a}"], 0.5),
-        } for a in arms})
+    return pd.DataFrame(
+        {
+            label(a): {
+                "final greedy policy reaches G": runs[f"greedy_win_{a}"].mean(),
+                "runs without a win": int((runs[f"wins_{a}"] == 0).sum()),
+                "median episode of first win": stats.quantile(runs[f"first_win_{a}"], 0.5),
+            }
+            for a in arms
+        }
+    )
 
 
 def typical_repeat(runs, columns=("won_fraction_phase1_true", "won_fraction_scratch", "won_fraction_prior")):
@@ -108,11 +144,22 @@ def comparisons(runs, seed=0, n_boot=9999, family=FAMILY):
     """One comparison record per (metric, arm, baseline) of ``family`` over repeats (maps), Holm over every row:
     ``{metric}_{arm}`` - ``{metric}_{baseline}`` (the charged metric against the baseline's interactions per win),
     :func:`statistic` of the differences, Wilcoxon signed-rank test; endpoint "primary" for :data:`PRIMARY`."""
-    records = [cmp.paired(runs[f"{metric}_{arm}"], runs[f"{metric.replace('charged_', '')}_{base}"],
-                          outcome=METRICS[metric], arm=label(arm), baseline=label(base), family="reward warm start",
-                          endpoint="primary" if (metric, arm, base) in PRIMARY else "secondary",
-                          statistic=statistic(METRICS[metric]), test="wilcoxon", n_boot=n_boot, seed=seed)
-               for metric, arm, base in family]
+    records = [
+        cmp.paired(
+            runs[f"{metric}_{arm}"],
+            runs[f"{metric.replace('charged_', '')}_{base}"],
+            outcome=METRICS[metric],
+            arm=label(arm),
+            baseline=label(base),
+            family="reward warm start",
+            endpoint="primary" if (metric, arm, base) in PRIMARY else "secondary",
+            statistic=statistic(METRICS[metric]),
+            test="wilcoxon",
+            n_boot=n_boot,
+            seed=seed,
+        )
+        for metric, arm, base in family
+    ]
     return cmp.holm(finite_means(cmp.table(records)))
 
 
@@ -124,13 +171,21 @@ def statistic(outcome):
 
 def claimed(row):
     """The verdict the dissertation claims for a row of :func:`comparisons` (None outside :data:`PRIMARY`)."""
-    return next((word for (m, a, b), word in PRIMARY.items()
-                 if (METRICS[m], label(a), label(b)) == (row["outcome"], row["arm"], row["baseline"])), None)
+    return next(
+        (
+            word
+            for (m, a, b), word in PRIMARY.items()
+            if (METRICS[m], label(a), label(b)) == (row["outcome"], row["arm"], row["baseline"])
+        ),
+        None,
+    )
 
 
 def finite_means(table):
     """``table`` with the arm and baseline means that are not finite (of a cost per win) left empty (NaN)."""
-    return table.assign(**{c: table[c].where(np.isfinite(table[c].astype(float))) for c in ("arm mean", "baseline mean")})
+    return table.assign(
+        **{c: table[c].where(np.isfinite(table[c].astype(float))) for c in ("arm mean", "baseline mean")}
+    )
 
 
 def pooled_ratio_difference(runs, arm, baseline="scratch", charged=False, n_boot=9999, seed=0, level=0.95):
@@ -146,6 +201,14 @@ def pooled_ratio_difference(runs, arm, baseline="scratch", charged=False, n_boot
 
     point = stats.pooled_ratio(ta, wa) - stats.pooled_ratio(tb, wb)
     with np.errstate(invalid="ignore"):
-        res = sps.bootstrap((ta, wa, tb, wb), difference, paired=True, vectorized=True, n_resamples=n_boot,
-                            confidence_level=level, method="percentile", rng=np.random.default_rng(seed))
+        res = sps.bootstrap(
+            (ta, wa, tb, wb),
+            difference,
+            paired=True,
+            vectorized=True,
+            n_resamples=n_boot,
+            confidence_level=level,
+            method="percentile",
+            rng=np.random.default_rng(seed),
+        )
     return stats.Estimate(float(point), float(res.confidence_interval.low), float(res.confidence_interval.high))

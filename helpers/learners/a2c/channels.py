@@ -29,6 +29,7 @@ the distillation are cross-entropies toward the warm policy's actions.
 * **Uptake** (:func:`warm_kl`): mean_s KL(pi_warm || pi_theta), the prior's loss at beta = 1, recorded
   by the kernel every ``kl_every`` episodes when asked (it changes nothing in the run).
 """
+
 import numpy as np
 
 from helpers.jit import njit
@@ -81,9 +82,20 @@ def vtrace_workspace(buffer_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 @njit(cache=True)
-def vtrace_targets(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
-                   link: np.ndarray, mu: np.ndarray, newest: int, hp: np.ndarray, work: tuple,
-                   vwork: tuple) -> None:
+def vtrace_targets(
+    p: np.ndarray,
+    s: np.ndarray,
+    a: np.ndarray,
+    r: np.ndarray,
+    s2: np.ndarray,
+    cont: np.ndarray,
+    link: np.ndarray,
+    mu: np.ndarray,
+    newest: int,
+    hp: np.ndarray,
+    work: tuple,
+    vwork: tuple,
+) -> None:
     """vwork <- (V(s_t), v_t, corrected advantage, rho_t) of every stored transition (module
     docstring); ``newest``: the slot of the last stored step; link[t]: step t's episode went on.
 
@@ -100,7 +112,7 @@ def vtrace_targets(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s
     pi, h1, h2, logits, hc = work[7], work[9], work[10], work[11], work[13]
     v_s, target, adv, rho_t = vwork
     n = len(s)
-    carry, later_off_policy = 0.0, False   # v_(t+1) - V(s_(t+1)) of the step after t
+    carry, later_off_policy = 0.0, False  # v_(t+1) - V(s_(t+1)) of the step after t
     for k in range(n):
         t = (newest - k) % n
         vs, vs2 = np.float64(critic_forward(p, s[t], hc)), np.float64(critic_forward(p, s2[t], hc))
@@ -126,9 +138,22 @@ def vtrace_targets(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s
 
 
 @njit(cache=True)
-def vtrace_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
-                    link: np.ndarray, mu: np.ndarray, newest: int, batch: np.ndarray, hp: np.ndarray, g: np.ndarray,
-                    work: tuple, vwork: tuple) -> None:
+def vtrace_gradient(
+    p: np.ndarray,
+    s: np.ndarray,
+    a: np.ndarray,
+    r: np.ndarray,
+    s2: np.ndarray,
+    cont: np.ndarray,
+    link: np.ndarray,
+    mu: np.ndarray,
+    newest: int,
+    batch: np.ndarray,
+    hp: np.ndarray,
+    g: np.ndarray,
+    work: tuple,
+    vwork: tuple,
+) -> None:
     """g <- gradient of the corrected critic's and actor's loss (module docstring) on the
     transitions ``batch``; the same per-state bookkeeping as nets.a2c_gradient.
 
@@ -137,8 +162,15 @@ def vtrace_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, 
         batch: the replayed slots.
         g: the gradient, overwritten.
     """
-    index, states, value, sum_dv, sum_adv, entry_state, entry_adv = (work[0], work[1], work[2], work[3], work[4],
-                                                                     work[14], work[15])
+    index, states, value, sum_dv, sum_adv, entry_state, entry_adv = (
+        work[0],
+        work[1],
+        work[2],
+        work[3],
+        work[4],
+        work[14],
+        work[15],
+    )
     vtrace_targets(p, s, a, r, s2, cont, link, mu, newest, hp, work, vwork)
     v_s, target, adv = vwork[0], vwork[1], vwork[2]
     g[:] = 0.0

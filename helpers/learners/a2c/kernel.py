@@ -7,6 +7,7 @@ gradient and the SGD step are in :mod:`helpers.learners.a2c.nets`, the discrimin
 KL prior, distillation) in :mod:`helpers.learners.a2c.channels`. This module holds the greedy solve check, the replay
 draw and :func:`train_run` / :func:`train_runs`.
 """
+
 import numpy as np
 
 from helpers.jit import njit
@@ -48,8 +49,9 @@ from helpers.learners.a2c.regulariser import DISC_LEAK, regulariser_gradient
 
 
 @njit(cache=True)
-def greedy_reaches_goal(p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
-                        max_steps: int) -> bool:
+def greedy_reaches_goal(
+    p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray, max_steps: int
+) -> bool:
     """Whether the actor's greedy policy, followed from ``start``, enters a goal state within
     ``max_steps`` moves: :func:`helpers.env.policies.walk`, with the actor's argmax computed only at
     the states the walk visits (a collapsed actor walks into a wall within a few moves).
@@ -104,8 +106,9 @@ def goal_distances(next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarra
 
 
 @njit(cache=True)
-def greedy_closest(p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, dist: np.ndarray,
-                   max_steps: int) -> int:
+def greedy_closest(
+    p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, dist: np.ndarray, max_steps: int
+) -> int:
     """The smallest goal distance ``dist`` of the states that the greedy walk of
     :func:`greedy_reaches_goal` visits (0: it reaches G).
 
@@ -212,16 +215,38 @@ def replay_batch(keys: np.ndarray, out: np.ndarray) -> None:
             n += 1
 
 
-
-
 @njit(cache=True)
-def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, terminal: np.ndarray, goal: np.ndarray,
-              start: int, key: np.uint64, warm: np.ndarray, hp: np.ndarray, n_episodes: int, warm_start: int,
-              eps_start: float, buffer_size: int, batch_size: int, max_train_steps: int, max_eval_steps: int,
-              sample: bool, nesterov: bool, disc_w: np.ndarray, disc_sizes: np.ndarray, disc_bias: np.ndarray,
-              disc_every: int, offpolicy: bool = False, prior_episodes: int = 0, prior_every: int = 1,
-              kl_every: int = 0, kl: np.ndarray | None = None, pool: np.ndarray | None = None,
-              patience: int = 0) -> tuple:
+def train_run(
+    p: np.ndarray,
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    terminal: np.ndarray,
+    goal: np.ndarray,
+    start: int,
+    key: np.uint64,
+    warm: np.ndarray,
+    hp: np.ndarray,
+    n_episodes: int,
+    warm_start: int,
+    eps_start: float,
+    buffer_size: int,
+    batch_size: int,
+    max_train_steps: int,
+    max_eval_steps: int,
+    sample: bool,
+    nesterov: bool,
+    disc_w: np.ndarray,
+    disc_sizes: np.ndarray,
+    disc_bias: np.ndarray,
+    disc_every: int,
+    offpolicy: bool = False,
+    prior_episodes: int = 0,
+    prior_every: int = 1,
+    kl_every: int = 0,
+    kl: np.ndarray | None = None,
+    pool: np.ndarray | None = None,
+    patience: int = 0,
+) -> tuple:
     """One learner's whole run on one task, from the weights ``p`` (updated in place).
 
     Returns (episodes done, solved, diverged, env steps, training episodes that entered G,
@@ -257,22 +282,25 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
     dt = p.dtype
     m, g = np.zeros_like(p), np.empty_like(p)
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
-    buf_s, buf_a, buf_s2 = np.zeros(buffer_size, np.int64), np.zeros(buffer_size, np.int64), np.zeros(
-        buffer_size, np.int64)
+    buf_s, buf_a, buf_s2 = (
+        np.zeros(buffer_size, np.int64),
+        np.zeros(buffer_size, np.int64),
+        np.zeros(buffer_size, np.int64),
+    )
     buf_source, diagnostics = np.zeros(buffer_size, np.int64), np.zeros(len(DIAGNOSTICS))
     buf_r, buf_cont = np.zeros(buffer_size, dt), np.zeros(buffer_size, dt)
     keys, batch, work = np.empty(buffer_size), np.empty(batch_size, np.int64), workspace(p, batch_size)
     n_draws = 3 + buffer_size
     counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
-    g_disc, n_updates = np.zeros_like(p), 0   # the discriminator regulariser's gradient (hp[DISC] > 0)
+    g_disc, n_updates = np.zeros_like(p), 0  # the discriminator regulariser's gradient (hp[DISC] > 0)
     buf_mu, buf_link, vwork = np.zeros(buffer_size), np.zeros(buffer_size, np.bool_), vtrace_workspace(buffer_size)
-    g_prior, n_prior, has_warm = np.zeros_like(p), 0, warm[0] >= 0   # the KL prior's gradient (hp[BETA] > 0)
-    moves, moved_at, best, stale, closest = 0, 0, N_STATES + 1, 0, N_STATES   # resampling: pool row moves % k
+    g_prior, n_prior, has_warm = np.zeros_like(p), 0, warm[0] >= 0  # the KL prior's gradient (hp[BETA] > 0)
+    moves, moved_at, best, stale, closest = 0, 0, N_STATES + 1, 0, N_STATES  # resampling: pool row moves % k
     resample = pool is not None and patience > 0 and has_warm
     dist = goal_distances(next_state, terminal, goal) if resample else np.zeros(0, np.int64)
     for episode in range(n_episodes):
         eps = max(eps_start - episode / n_episodes, 0.0)
-        beta = np.float64(hp[BETA]) if has_warm else 0.0   # beta, or beta decaying to 0 over prior_episodes
+        beta = np.float64(hp[BETA]) if has_warm else 0.0  # beta, or beta decaying to 0 over prior_episodes
         if prior_episodes > 0:
             beta *= max(1.0 - (episode - moved_at) / prior_episodes, 0.0)
         if kl is not None:
@@ -280,8 +308,11 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
                 kl[episode // kl_every] = warm_kl(p, warm)
         s = start
         for step in range(max_train_steps):
-            u0, u1, u2 = uniform(key, counter, n_draws, 0), uniform(key, counter, n_draws, 1), uniform(
-                key, counter, n_draws, 2)
+            u0, u1, u2 = (
+                uniform(key, counter, n_draws, 0),
+                uniform(key, counter, n_draws, 1),
+                uniform(key, counter, n_draws, 2),
+            )
             warm_action = warm[s] if episode < warm_start else -1
             a, source = choose_action(p, s, u0, u1, u2, eps, warm_action, sample, h1, h2, logits)
             s2 = next_state[s, a]
@@ -289,7 +320,7 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
             buf_s[slot], buf_a[slot], buf_r[slot], buf_s2[slot] = s, a, reward[s, a], s2
             buf_source[slot] = source
             buf_cont[slot] = 0.0 if terminal[s2] else 1.0
-            if offpolicy:   # mu of a warm-start step; 0: on-policy
+            if offpolicy:  # mu of a warm-start step; 0: on-policy
                 buf_mu[slot] = behaviour_probability(a, warm_action, eps) if warm_action >= 0 else 0.0
                 buf_link[slot] = not terminal[s2] and step < max_train_steps - 1
             n_stored += 1
@@ -298,8 +329,9 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
                     keys[i] = uniform(key, counter, n_draws, 3 + i)
                 replay_batch(keys, batch)
                 if offpolicy:
-                    vtrace_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, buf_link, buf_mu, slot, batch, hp, g,
-                                    work, vwork)
+                    vtrace_gradient(
+                        p, buf_s, buf_a, buf_r, buf_s2, buf_cont, buf_link, buf_mu, slot, batch, hp, g, work, vwork
+                    )
                 else:
                     a2c_gradient(p, buf_s, buf_a, buf_r, buf_s2, buf_cont, batch, hp, g, work)
                 if hp[DISC] > 0:
@@ -325,7 +357,7 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
             if terminal[s2]:
                 wins += goal[s2]
                 break
-        if resample:   # one walk gives the solve check (distance 0: it entered G) and the progress
+        if resample:  # one walk gives the solve check (distance 0: it entered G) and the progress
             closest = greedy_closest(p, start, next_state, terminal, dist, max_eval_steps)
             solved = closest == 0
         else:
@@ -333,10 +365,10 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
         diverged = not _all_finite(p)
         if solved or diverged:
             return episode + 1, solved and not diverged, diverged, env_steps, wins, diagnostics, moves
-        if pool is not None:   # (pruned by numba when there is no pool)
+        if pool is not None:  # (pruned by numba when there is no pool)
             if resample:
                 best, stale = (closest, 0) if closest < best else (best, stale + 1)
-                if stale >= patience:   # no progress for `patience` episodes: the pool's next sample
+                if stale >= patience:  # no progress for `patience` episodes: the pool's next sample
                     moves += 1
                     warm = pool[moves % len(pool)]
                     moved_at, best, stale, n_prior = episode + 1, N_STATES + 1, 0, 0
@@ -344,12 +376,36 @@ def train_run(p: np.ndarray, next_state: np.ndarray, reward: np.ndarray, termina
 
 
 @njit(cache=True)
-def train_runs(params: np.ndarray, next_state: np.ndarray, reward: np.ndarray, terminal: np.ndarray,
-               goal: np.ndarray, start: np.ndarray, keys: np.ndarray, warm: np.ndarray, hp: np.ndarray,
-               n_episodes: int, warm_start: int, eps_start: float, buffer_size: int, batch_size: int,
-               max_train_steps: int, max_eval_steps: int, sample: bool, nesterov: bool, disc_w: np.ndarray,
-               disc_sizes: np.ndarray, disc_bias: np.ndarray, disc_every: int, offpolicy: bool, prior_episodes: int,
-               prior_every: int, kl_every: int, pools: np.ndarray, patience: int) -> tuple:
+def train_runs(
+    params: np.ndarray,
+    next_state: np.ndarray,
+    reward: np.ndarray,
+    terminal: np.ndarray,
+    goal: np.ndarray,
+    start: np.ndarray,
+    keys: np.ndarray,
+    warm: np.ndarray,
+    hp: np.ndarray,
+    n_episodes: int,
+    warm_start: int,
+    eps_start: float,
+    buffer_size: int,
+    batch_size: int,
+    max_train_steps: int,
+    max_eval_steps: int,
+    sample: bool,
+    nesterov: bool,
+    disc_w: np.ndarray,
+    disc_sizes: np.ndarray,
+    disc_bias: np.ndarray,
+    disc_every: int,
+    offpolicy: bool,
+    prior_episodes: int,
+    prior_every: int,
+    kl_every: int,
+    pools: np.ndarray,
+    patience: int,
+) -> tuple:
     """:func:`train_run` for every row (run) of the inputs (``pools``: (n, k, 64), run i's pool of warm
     policies, pools[i, 0] = warm[i]); returns the per-run outcomes, then (n, records) of
     :func:`train_run`'s ``kl`` (NaN where not recorded; 0 records when kl_every = 0), the moves of
@@ -368,8 +424,12 @@ def train_runs(params: np.ndarray, next_state: np.ndarray, reward: np.ndarray, t
         values, diagnostics, KL record, moves and final KL.
     """
     n = len(params)
-    stopped_at, env_steps, wins, dead = (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
-                                         np.zeros(n, np.int64))
+    stopped_at, env_steps, wins, dead = (
+        np.zeros(n, np.int64),
+        np.zeros(n, np.int64),
+        np.zeros(n, np.int64),
+        np.zeros(n, np.int64),
+    )
     solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
     diagnostics = np.zeros((n, len(DIAGNOSTICS)))
@@ -377,10 +437,36 @@ def train_runs(params: np.ndarray, next_state: np.ndarray, reward: np.ndarray, t
     moves, kl_end = np.zeros(n, np.int64), np.full(n, np.nan)
     for i in range(n):
         stopped_at[i], solved[i], diverged[i], env_steps[i], wins[i], diagnostics[i], moves[i] = train_run(
-            params[i], next_state[i], reward[i], terminal[i], goal[i], start[i], keys[i], warm[i], hp,
-            n_episodes, warm_start, eps_start, buffer_size, batch_size, max_train_steps, max_eval_steps,
-            sample, nesterov, disc_w, disc_sizes, disc_bias[i], disc_every, offpolicy, prior_episodes, prior_every,
-            kl_every, kl[i], pools[i], patience)
+            params[i],
+            next_state[i],
+            reward[i],
+            terminal[i],
+            goal[i],
+            start[i],
+            keys[i],
+            warm[i],
+            hp,
+            n_episodes,
+            warm_start,
+            eps_start,
+            buffer_size,
+            batch_size,
+            max_train_steps,
+            max_eval_steps,
+            sample,
+            nesterov,
+            disc_w,
+            disc_sizes,
+            disc_bias[i],
+            disc_every,
+            offpolicy,
+            prior_episodes,
+            prior_every,
+            kl_every,
+            kl[i],
+            pools[i],
+            patience,
+        )
         policy[i], values[i], dead[i] = greedy_policy(params[i]), state_values(params[i]), dead_states(params[i])
         if warm[i, 0] >= 0:
             kl_end[i] = warm_kl(params[i], pools[i, moves[i] % pools.shape[1]])

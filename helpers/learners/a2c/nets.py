@@ -7,6 +7,7 @@ choice, the A2C gradient over a replayed batch and the SGD step. The loop that u
 :mod:`helpers.learners.a2c.train`. Kernels get their float constants in the weights' dtype
 (``hp``, indexed by GAMMA ... BETA), so that float32 arithmetic stays float32.
 """
+
 import math
 from collections.abc import Iterable
 
@@ -21,8 +22,18 @@ ACTOR_KEYS = ("w1", "b1", "w2", "b2", "w3", "b3")
 CRITIC_KEYS = ("v1", "c1", "v2", "c2")
 # One learner's weights as one flat vector: the actor's kernels (in, out) row-major and biases,
 # then the critic's. The offsets are compile-time constants of the kernels.
-SHAPES = {"w1": (N_STATES, H1), "b1": (H1,), "w2": (H1, H2), "b2": (H2,), "w3": (H2, N_ACTIONS),
-          "b3": (N_ACTIONS,), "v1": (N_STATES, HC), "c1": (HC,), "v2": (HC, 1), "c2": (1,)}
+SHAPES = {
+    "w1": (N_STATES, H1),
+    "b1": (H1,),
+    "w2": (H1, H2),
+    "b2": (H2,),
+    "w3": (H2, N_ACTIONS),
+    "b3": (N_ACTIONS,),
+    "v1": (N_STATES, HC),
+    "c1": (HC,),
+    "v2": (HC, 1),
+    "c2": (1,),
+}
 _SIZES = [math.prod(s) for s in SHAPES.values()]
 OFFSETS = dict(zip(SHAPES, (int(o) for o in np.cumsum([0] + _SIZES[:-1]))))
 W1, B1, W2, B2, W3, B3, V1, C1, V2, C2 = OFFSETS.values()
@@ -41,8 +52,7 @@ FLUSH_MARGIN = 26
 # their action (see record_pushes), their numbers, the L2 norm of the actor's gradient (before any
 # clipping) and the number of updates.
 SOURCES = ("random", "warm", "actor")
-DIAGNOSTICS = ("push_random", "push_warm", "push_actor", "n_random", "n_warm", "n_actor",
-               "actor_grad", "n_updates")
+DIAGNOSTICS = ("push_random", "push_warm", "push_actor", "n_random", "n_warm", "n_actor", "actor_grad", "n_updates")
 PUSH, COUNT, ACTOR_GRAD, N_UPDATES = 0, 3, 6, 7
 
 
@@ -69,7 +79,7 @@ def uniform(key: np.uint64, counter: np.uint64, n: int, j: int) -> float:
     which other runs share a process or a chunk.
     """
     z = key + counter * np.uint64(n) * _GOLDEN + np.uint64(j + 1) * _GOLDEN
-    return np.float64(_splitmix(_splitmix(z)) >> _S11) * 2.0 ** -53
+    return np.float64(_splitmix(_splitmix(z)) >> _S11) * 2.0**-53
 
 
 def learner_keys(seeds: Iterable[int]) -> np.ndarray:
@@ -81,8 +91,7 @@ def learner_keys(seeds: Iterable[int]) -> np.ndarray:
     Returns:
         The uint64 keys, one per seed.
     """
-    return np.array([np.random.SeedSequence(int(s)).generate_state(1, np.uint64)[0] for s in seeds],
-                    dtype=np.uint64)
+    return np.array([np.random.SeedSequence(int(s)).generate_state(1, np.uint64)[0] for s in seeds], dtype=np.uint64)
 
 
 def uniforms(keys: ArrayLike, counters: ArrayLike, n: int) -> np.ndarray:
@@ -186,8 +195,19 @@ def sample_action(logits: np.ndarray, u: float) -> int:
 
 
 @njit(cache=True)
-def choose_action(p: np.ndarray, s: int, u0: float, u1: float, u2: float, eps: float, warm_action: int,
-                  sample: bool, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> tuple[int, int]:
+def choose_action(
+    p: np.ndarray,
+    s: int,
+    u0: float,
+    u1: float,
+    u2: float,
+    eps: float,
+    warm_action: int,
+    sample: bool,
+    h1: np.ndarray,
+    h2: np.ndarray,
+    logits: np.ndarray,
+) -> tuple[int, int]:
     """(action, its source): ε-greedy over the actor, or over the warm-start policy where
     ``warm_action`` >= 0; the source is 0 for a random action, 1 for the warm-start policy's,
     2 for the actor's (see SOURCES).
@@ -218,16 +238,40 @@ def workspace(p: np.ndarray, batch_size: int) -> tuple:
     last three keep, per batch entry, its distinct state's position and its advantage, and per
     distinct state pi(.|s), for :func:`record_pushes`."""
     dt = p.dtype
-    return (np.full(N_STATES, -1), np.empty(batch_size, np.int64), np.empty(batch_size, dt),
-            np.zeros(batch_size), np.zeros((batch_size, A)), np.empty(batch_size, dt), np.empty(A, dt),
-            np.empty(A, dt), np.empty(A, dt), np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt),
-            np.empty(H1, dt), np.empty(HC, dt), np.empty(batch_size, np.int64), np.empty(batch_size),
-            np.empty((batch_size, A)))
+    return (
+        np.full(N_STATES, -1),
+        np.empty(batch_size, np.int64),
+        np.empty(batch_size, dt),
+        np.zeros(batch_size),
+        np.zeros((batch_size, A)),
+        np.empty(batch_size, dt),
+        np.empty(A, dt),
+        np.empty(A, dt),
+        np.empty(A, dt),
+        np.empty(H1, dt),
+        np.empty(H2, dt),
+        np.empty(A, dt),
+        np.empty(H1, dt),
+        np.empty(HC, dt),
+        np.empty(batch_size, np.int64),
+        np.empty(batch_size),
+        np.empty((batch_size, A)),
+    )
 
 
 @njit(cache=True)
-def a2c_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2: np.ndarray, cont: np.ndarray,
-                 batch: np.ndarray, hp: np.ndarray, g: np.ndarray, work: tuple) -> None:
+def a2c_gradient(
+    p: np.ndarray,
+    s: np.ndarray,
+    a: np.ndarray,
+    r: np.ndarray,
+    s2: np.ndarray,
+    cont: np.ndarray,
+    batch: np.ndarray,
+    hp: np.ndarray,
+    g: np.ndarray,
+    work: tuple,
+) -> None:
     """g <- gradient of the critic's and the actor's loss on the transitions ``batch`` (indices)
     of (s, a, r, s', 1 - terminated).
 
@@ -242,22 +286,39 @@ def a2c_gradient(p: np.ndarray, s: np.ndarray, a: np.ndarray, r: np.ndarray, s2:
         g: the gradient, overwritten.
         work: :func:`workspace`'s scratch arrays.
     """
-    (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
-     entry_state, entry_adv, entry_pi) = work
+    (
+        index,
+        states,
+        value,
+        sum_dv,
+        sum_adv,
+        dv,
+        adv,
+        pi,
+        grad_logits,
+        h1,
+        h2,
+        logits,
+        back,
+        hc,
+        entry_state,
+        entry_adv,
+        entry_pi,
+    ) = work
     g[:] = 0.0
-    n_distinct = 0      # index: state -> its position among the batch's distinct states
+    n_distinct = 0  # index: state -> its position among the batch's distinct states
     for i in range(len(batch)):
         b = batch[i]
         d = index[s[b]]
         if d < 0:
             d, n_distinct = n_distinct, n_distinct + 1
             index[s[b]], states[d] = d, s[b]
-            value[d] = critic_forward(p, s[b], hc)           # V at each distinct state
+            value[d] = critic_forward(p, s[b], hc)  # V at each distinct state
             sum_dv[d] = 0.0
             sum_adv[d] = 0.0
         target = r[b] + hp[GAMMA] * critic_forward(p, s2[b], hc) * cont[b]
         error = value[d] - target
-        sum_dv[d] += (error + error) / hp[N_BATCH]            # d critic loss / d V
+        sum_dv[d] += (error + error) / hp[N_BATCH]  # d critic loss / d V
         sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
         entry_state[i], entry_adv[i] = d, target - value[d]
     backward_by_state(p, n_distinct, hp, g, work)
@@ -268,8 +329,25 @@ def backward_by_state(p: np.ndarray, n_distinct: int, hp: np.ndarray, g: np.ndar
     """g += both networks' gradients from the per-state sums that the batch loop of
     :func:`a2c_gradient` (or of helpers.learners.a2c.channels.vtrace_gradient) left in ``work``:
     d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
-    (index, states, value, sum_dv, sum_adv, dv, adv, pi, grad_logits, h1, h2, logits, back, hc,
-     entry_state, entry_adv, entry_pi) = work
+    (
+        index,
+        states,
+        value,
+        sum_dv,
+        sum_adv,
+        dv,
+        adv,
+        pi,
+        grad_logits,
+        h1,
+        h2,
+        logits,
+        back,
+        hc,
+        entry_state,
+        entry_adv,
+        entry_pi,
+    ) = work
     dv[:n_distinct] = sum_dv[:n_distinct]
     for d in range(n_distinct):
         index[states[d]] = -1
@@ -331,16 +409,17 @@ def clip_gradient(g: np.ndarray, clip: float) -> None:
 def critic_backward(p: np.ndarray, s: int, grad_v: float, h: np.ndarray, g: np.ndarray) -> None:
     """g += the critic's weight gradients at state s from d loss / d V (``h``: its activations there)."""
     for k in range(HC):
-        grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)   # back through FC(1) and the ReLU
-        g[V1 + s * HC + k] = grad_z                        # the only batch entry of row s
+        grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)  # back through FC(1) and the ReLU
+        g[V1 + s * HC + k] = grad_z  # the only batch entry of row s
         g[C1 + k] += grad_z
         g[V2 + k] += h[k] * grad_v
     g[C2] += grad_v
 
 
 @njit(cache=True)
-def actor_backward(p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarray, h2: np.ndarray, back: np.ndarray,
-                   g: np.ndarray) -> None:
+def actor_backward(
+    p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarray, h2: np.ndarray, back: np.ndarray, g: np.ndarray
+) -> None:
     """g += the actor's weight gradients at state s from d loss / d logits (``h1``, ``h2``: its
     activations there). One pass over the 128 hidden units does both hidden layers; ``back``
     accumulates d loss / d h1 on the way."""
@@ -349,7 +428,7 @@ def actor_backward(p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarra
     back[:] = 0.0
     for j in range(H2):
         if not h2[j] > 0:  # ReLU' = 0: nothing flows through unit j (NaN-free weights assumed; a run
-            continue       # whose weights are not finite is stopped at the end of the episode)
+            continue  # whose weights are not finite is stopped at the end of the episode)
         grad_h2 = grad_logits[0] * p[W3 + j * A]
         for a in range(1, A):
             grad_h2 += grad_logits[a] * p[W3 + j * A + a]
@@ -361,7 +440,7 @@ def actor_backward(p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarra
             g[W2 + k * H2 + j] += h1[k] * grad_h2
     for k in range(H1):
         grad_h1 = _keep_if(back[k], h1[k] > 0)
-        g[W1 + s * H1 + k] = grad_h1                       # the only batch entry of row s
+        g[W1 + s * H1 + k] = grad_h1  # the only batch entry of row s
         g[B1 + k] += grad_h1
 
 

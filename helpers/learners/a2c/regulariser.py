@@ -21,6 +21,7 @@ The recipe of :func:`regulariser_gradient`, at the actor weights p:
 4. through each state's softmax: d / d logits[s, a] = pi[s, a] * (g[s, a] - sum_b pi[s, b] g[s, b]);
 5. through the actor at each state (helpers.learners.a2c.train.actor_backward) into the flat gradient.
 """
+
 import numpy as np
 
 from helpers.env.frozenlake import N_ACTIONS
@@ -52,8 +53,10 @@ def export_discriminator(model, task: np.ndarray | None = None) -> tuple[np.ndar
     first = kernels[0]
     if first.shape[0] != N_POLICY:
         if task is None:
-            raise ValueError(f"the discriminator's first layer takes {first.shape[0]} inputs: pass the target map's "
-                             f"task planes ({first.shape[0] - N_POLICY} values) as task=...")
+            raise ValueError(
+                f"the discriminator's first layer takes {first.shape[0]} inputs: pass the target map's "
+                f"task planes ({first.shape[0] - N_POLICY} values) as task=..."
+            )
         task = np.asarray(task, np.float64).reshape(-1)
         biases[0] = biases[0] + task @ first[N_POLICY:]
         kernels[0] = first[:N_POLICY]
@@ -74,8 +77,9 @@ def _layer_offsets(sizes):
 
 
 @njit(cache=True)
-def d_logit_and_input_gradient(w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, x: np.ndarray,
-                               leak: float, grad_x: np.ndarray) -> float:
+def d_logit_and_input_gradient(
+    w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, x: np.ndarray, leak: float, grad_x: np.ndarray
+) -> float:
     """D's output logit at the input x (flattened policy), and grad_x <- d logit / d x.
 
     ``first_bias`` replaces the first layer's own bias (the task folded in).
@@ -94,7 +98,7 @@ def d_logit_and_input_gradient(w: np.ndarray, sizes: np.ndarray, first_bias: np.
     width = 0
     for k in range(len(sizes)):
         width = max(width, sizes[k])
-    pre = np.zeros((n_layers, width))      # pre-activations of every layer
+    pre = np.zeros((n_layers, width))  # pre-activations of every layer
     act = np.zeros((n_layers + 1, width))  # activations; act[0] = x
     for i in range(sizes[0]):
         act[0, i] = x[i]
@@ -111,7 +115,7 @@ def d_logit_and_input_gradient(w: np.ndarray, sizes: np.ndarray, first_bias: np.
             z = pre[k, j]
             act[k + 1, j] = z if (z > 0 or k == n_layers - 1) else leak * z
     logit = pre[n_layers - 1, 0]
-    back = np.zeros(width)   # d logit / d (pre-activation of layer k)
+    back = np.zeros(width)  # d logit / d (pre-activation of layer k)
     back[0] = 1.0
     for k in range(n_layers - 1, -1, -1):
         o, n_in, n_out = offsets[k], sizes[k], sizes[k + 1]
@@ -122,7 +126,7 @@ def d_logit_and_input_gradient(w: np.ndarray, sizes: np.ndarray, first_bias: np.
                 total += w[o + i * n_out + j] * back[j]
             below[i] = total
         if k > 0:
-            for i in range(n_in):   # through the LeakyReLU after layer k - 1
+            for i in range(n_in):  # through the LeakyReLU after layer k - 1
                 if not pre[k - 1, i] > 0:
                     below[i] *= leak
         back = below
@@ -145,8 +149,9 @@ def log_sigmoid(z: float) -> float:
 
 
 @njit(cache=True)
-def regulariser_gradient(p: np.ndarray, w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, leak: float,
-                         lam: float, g: np.ndarray) -> float:
+def regulariser_gradient(
+    p: np.ndarray, w: np.ndarray, sizes: np.ndarray, first_bias: np.ndarray, leak: float, lam: float, g: np.ndarray
+) -> float:
     """g <- d R / d p for R = -lam * log D(pi_p) (only the actor's entries are non-zero); returns R.
 
     Args:
@@ -170,7 +175,7 @@ def regulariser_gradient(p: np.ndarray, w: np.ndarray, sizes: np.ndarray, first_
     grad_x = np.empty(N_POLICY)
     logit = d_logit_and_input_gradient(w, sizes, first_bias, x, leak, grad_x)
     value = -lam * log_sigmoid(logit)
-    d_logit = -lam * (1.0 - 1.0 / (1.0 + np.exp(-logit)))   # d value / d logit
+    d_logit = -lam * (1.0 - 1.0 / (1.0 + np.exp(-logit)))  # d value / d logit
     g[:] = 0.0
     grad_logits, back = np.empty(N_ACTIONS, dt), np.empty(H1, dt)
     for s in range(N_STATES):

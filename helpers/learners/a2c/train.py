@@ -59,6 +59,7 @@ on the chunking or on the number of workers. The per-step Keras learner the kern
 Modules: this one holds the settings, the weights' initialisation and layout conversions, and
 :func:`train_a2c`; the compiled kernels are in :mod:`helpers.learners.a2c.kernel`.
 """
+
 import math
 import time
 from collections.abc import Iterable
@@ -151,12 +152,21 @@ class A2CSettings:
     A2CResult.kl, NaN after a run stops or without a warm policy; recording changes nothing else)"""
 
     def __post_init__(self):
-        for name in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps", "disc_every",
-                     "prior_every"):
+        for name in (
+            "n_episodes",
+            "buffer_size",
+            "batch_size",
+            "max_train_steps",
+            "max_eval_steps",
+            "disc_every",
+            "prior_every",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
         if not self.disc_lambda >= 0:
-            raise ValueError(f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}")
+            raise ValueError(
+                f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}"
+            )
         for name in ("distil_steps", "prior_episodes", "prior_beta", "kl_every", "resample_patience"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"A2CSettings.{name} must be 0 (off) or positive, not {getattr(self, name)!r}")
@@ -168,8 +178,10 @@ class A2CSettings:
         if self.warm_start < 0:
             raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
         if self.batch_size > self.buffer_size:
-            raise ValueError(f"A2CSettings.batch_size ({self.batch_size}) cannot exceed buffer_size "
-                             f"({self.buffer_size}): the batch is drawn without replacement")
+            raise ValueError(
+                f"A2CSettings.batch_size ({self.batch_size}) cannot exceed buffer_size "
+                f"({self.buffer_size}): the batch is drawn without replacement"
+            )
         if self.greedy not in ("argmax", "sample"):
             raise ValueError(f"A2CSettings.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
         if not self.clip_norm >= 0:
@@ -188,9 +200,22 @@ class A2CSettings:
 
     def hyper(self) -> np.ndarray:
         """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
-        tiny = np.finfo(self.dtype).tiny * 2.0 ** FLUSH_MARGIN if self.flush_subnormals else 0.0
-        return np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm,
-                         self.disc_lambda, self.rho_bar, self.c_bar, self.prior_beta], self.dtype)
+        tiny = np.finfo(self.dtype).tiny * 2.0**FLUSH_MARGIN if self.flush_subnormals else 0.0
+        return np.array(
+            [
+                self.gamma,
+                self.lr,
+                self.momentum,
+                self.batch_size,
+                tiny,
+                self.clip_norm,
+                self.disc_lambda,
+                self.rho_bar,
+                self.c_bar,
+                self.prior_beta,
+            ],
+            self.dtype,
+        )
 
 
 # ----------------------------------------------------------------------------- weights
@@ -214,8 +239,12 @@ def init_nets(seeds: Iterable[int], dtype: str = "float32") -> dict[str, np.ndar
     per_run = []
     for seed in seeds:
         rng = np.random.default_rng(stream(int(seed), "A2C initial weights"))
-        per_run.append({k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape))
-                        .astype(dtype) for k, shape in SHAPES.items()})
+        per_run.append(
+            {
+                k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape)).astype(dtype)
+                for k, shape in SHAPES.items()
+            }
+        )
     return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}
 
 
@@ -241,7 +270,7 @@ def unpack(flat: np.ndarray) -> dict[str, np.ndarray]:
         The weights by name, each (L, ...).
     """
     flat = np.atleast_2d(flat)
-    return {k: flat[:, OFFSETS[k]:OFFSETS[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in SHAPES.items()}
+    return {k: flat[:, OFFSETS[k] : OFFSETS[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in SHAPES.items()}
 
 
 # ----------------------------------------------------------------------------- runs
@@ -279,12 +308,41 @@ class A2CResult:
 
 def collect_results(outputs: list, settings: A2CSettings) -> A2CResult:
     """One A2CResult from the outputs of :func:`train_runs` on consecutive chunks of runs, in order."""
-    stopped_at, solved, diverged, env_steps, wins, dead, policy, values, diagnostics, kl, moves, kl_end, fit, seconds = (
-        np.concatenate(x) for x in zip(*outputs))
+    (
+        stopped_at,
+        solved,
+        diverged,
+        env_steps,
+        wins,
+        dead,
+        policy,
+        values,
+        diagnostics,
+        kl,
+        moves,
+        kl_end,
+        fit,
+        seconds,
+    ) = (np.concatenate(x) for x in zip(*outputs))
     # a diverged run never solves: it is censored at the cap like any other unsolved run
     episodes = np.where(solved, stopped_at, settings.n_episodes)
-    return A2CResult(episodes, stopped_at, solved, env_steps, wins, diverged, dead, policy, values, diagnostics,
-                     fit, seconds, kl, moves, kl_end)
+    return A2CResult(
+        episodes,
+        stopped_at,
+        solved,
+        env_steps,
+        wins,
+        diverged,
+        dead,
+        policy,
+        values,
+        diagnostics,
+        fit,
+        seconds,
+        kl,
+        moves,
+        kl_end,
+    )
 
 
 def _distil(params, warm, settings):
@@ -304,14 +362,39 @@ def _train_chunk(job):
     tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
     with np.errstate(over="ignore", invalid="ignore"):
         distilled = _distil(params, warm, settings)
-        return train_runs(params, tables.next_state, tables.reward.astype(settings.dtype), tables.terminal,
-                          tables.goal, tables.start, keys, np.ascontiguousarray(warm[:, 0]), settings.hyper(),
-                          settings.n_episodes,
-                          settings.warm_start, float(settings.eps_start), settings.buffer_size,
-                          settings.batch_size, settings.max_train_steps, settings.max_eval_steps,
-                          settings.greedy == "sample", settings.nesterov, disc_w, disc_sizes, disc_bias,
-                          settings.disc_every, settings.offpolicy, settings.prior_episodes,
-                          settings.prior_every, settings.kl_every, warm, settings.resample_patience) + distilled
+        return (
+            train_runs(
+                params,
+                tables.next_state,
+                tables.reward.astype(settings.dtype),
+                tables.terminal,
+                tables.goal,
+                tables.start,
+                keys,
+                np.ascontiguousarray(warm[:, 0]),
+                settings.hyper(),
+                settings.n_episodes,
+                settings.warm_start,
+                float(settings.eps_start),
+                settings.buffer_size,
+                settings.batch_size,
+                settings.max_train_steps,
+                settings.max_eval_steps,
+                settings.greedy == "sample",
+                settings.nesterov,
+                disc_w,
+                disc_sizes,
+                disc_bias,
+                settings.disc_every,
+                settings.offpolicy,
+                settings.prior_episodes,
+                settings.prior_every,
+                settings.kl_every,
+                warm,
+                settings.resample_patience,
+            )
+            + distilled
+        )
 
 
 def _chunk_outcomes(jobs, workers, client):
@@ -324,8 +407,16 @@ def _chunk_outcomes(jobs, workers, client):
     from helpers.parallel import map_units
 
     tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = jobs[0]
-    _train_chunk((tables.subset([0]), params[:1].copy(), keys[:1], warm[:1], replace(settings, n_episodes=1),
-                  (disc_w, disc_sizes, disc_bias[:1])))
+    _train_chunk(
+        (
+            tables.subset([0]),
+            params[:1].copy(),
+            keys[:1],
+            warm[:1],
+            replace(settings, n_episodes=1),
+            (disc_w, disc_sizes, disc_bias[:1]),
+        )
+    )
     # ^ compiles the kernels (or loads them from the cache) once, here, before local workers need them
     yield from map_units(_train_chunk, jobs, client, n_workers=workers, name="a2c-chunk")
 
@@ -338,12 +429,24 @@ def _discriminator_inputs(discriminator, settings, n):
         return np.zeros(0), np.zeros(1, np.int64), np.zeros((n, 0))
     w, sizes, bias = discriminator
     bias = np.asarray(bias, np.float64)
-    return np.asarray(w, np.float64), np.asarray(sizes, np.int64), np.broadcast_to(np.atleast_2d(bias), (n, bias.shape[-1]))
+    return (
+        np.asarray(w, np.float64),
+        np.asarray(sizes, np.int64),
+        np.broadcast_to(np.atleast_2d(bias), (n, bias.shape[-1])),
+    )
 
 
-def train_a2c(tables: TaskTables, seeds: ArrayLike, settings: A2CSettings = A2CSettings(),
-              warm_policies: ArrayLike | None = None, progress=None, workers: int = 1, chunk_size: int = 16,
-              client=None, discriminator: tuple | None = None) -> A2CResult:
+def train_a2c(
+    tables: TaskTables,
+    seeds: ArrayLike,
+    settings: A2CSettings = A2CSettings(),
+    warm_policies: ArrayLike | None = None,
+    progress=None,
+    workers: int = 1,
+    chunk_size: int = 16,
+    client=None,
+    discriminator: tuple | None = None,
+) -> A2CResult:
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
     warm_policies: optional (N, 64) int actions followed during warm start (and the target of the
@@ -374,8 +477,9 @@ def train_a2c(tables: TaskTables, seeds: ArrayLike, settings: A2CSettings = A2CS
     n, seeds = tables.n_tasks, np.asarray(seeds)
     if len(seeds) != n:
         raise ValueError(f"{len(seeds)} seeds for {n} tasks")
-    warm = (np.full((n, 1, N_STATES), -1, dtype=np.int64) if warm_policies is None
-            else np.asarray(warm_policies, np.int64))
+    warm = (
+        np.full((n, 1, N_STATES), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
+    )
     if warm.ndim == 2:
         warm = warm[:, None, :]
     if warm.ndim != 3 or warm.shape[0] != n or warm.shape[2] != N_STATES:
@@ -384,8 +488,9 @@ def train_a2c(tables: TaskTables, seeds: ArrayLike, settings: A2CSettings = A2CS
     params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
     disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
     chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
-    jobs = [(tables.subset(c), params[c], keys[c], warm[c], settings, (disc_w, disc_sizes, disc_bias[c]))
-            for c in chunks]
+    jobs = [
+        (tables.subset(c), params[c], keys[c], warm[c], settings, (disc_w, disc_sizes, disc_bias[c])) for c in chunks
+    ]
     out = [None] * len(chunks)
     with closing(_chunk_outcomes(jobs, workers, client)) as outcomes:
         for i, res in outcomes:
