@@ -22,33 +22,17 @@ from helpers import stats
 
 ALPHA = 0.05
 ENDPOINTS = ("primary", "secondary", "exploratory")
-RECORD = [
-    "family",
-    "endpoint",
-    "outcome",
-    "arm",
-    "baseline",
-    "maps",
-    "runs per map",
-    "arm mean",
-    "baseline mean",
-    "estimate",
-    "low",
-    "high",
-    "test",
-    "p",
-    "p floor",
-    "Holm p",
-    "verdict",
-]
+# fmt: off
+RECORD = ["family", "endpoint", "outcome", "arm", "baseline", "maps", "runs per map", "arm mean", "baseline mean",
+          "estimate", "low", "high", "test", "p", "p floor", "Holm p", "verdict"]
+# fmt: on
 VERDICTS = ("higher", "lower", "identical", "undetected", "untested")
 LOGRANK = "log-rank stratified by map (z)"  # a test whose record has no interval: its estimate is the z
 
 
 def _sign_flip(d, n_resamples, seed):
-    return stats.sign_flip_test(d, n_resamples=n_resamples, seed=seed).pvalue, stats.sign_flip_floor(
-        len(d), n_resamples
-    )
+    p = stats.sign_flip_test(d, n_resamples=n_resamples, seed=seed).pvalue
+    return p, stats.sign_flip_floor(len(d), n_resamples)
 
 
 TESTS = {  # name -> (test of the paired differences d: (p, the smallest p it can return)), and its label
@@ -141,9 +125,8 @@ def compare(per_map, arm, baseline, outcome, *, by="arm", **options):
 
 def table(records):
     """Records (dicts of :func:`paired`, or frames of them) as one frame: group columns first, then RECORD."""
-    frame = pd.concat(
-        [pd.DataFrame(r) if isinstance(r, pd.DataFrame) else pd.DataFrame([r]) for r in records], ignore_index=True
-    )
+    frames = [r if isinstance(r, pd.DataFrame) else pd.DataFrame([r]) for r in records]
+    frame = pd.concat(frames, ignore_index=True)
     return frame[[c for c in frame.columns if c not in RECORD] + RECORD]
 
 
@@ -203,9 +186,9 @@ def in_every(verdicts):
     """A goal over settings from its verdict in each: "met" when met in every one, "not met" when not met in
     some, else "undecided" (also with no setting)."""
     verdicts = list(verdicts)
-    return (
-        "met" if verdicts and all(v == "met" for v in verdicts) else "not met" if "not met" in verdicts else "undecided"
-    )
+    if verdicts and all(v == "met" for v in verdicts):
+        return "met"
+    return "not met" if "not met" in verdicts else "undecided"
 
 
 def bound(row):

@@ -8,7 +8,7 @@ import pytest
 from helpers.markdown import claims_path, findings_paths
 from helpers.paths import ROOT
 from helpers.run import findings
-from helpers.run.stages import NOTEBOOKS
+from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, tagged_source
 
 
 @pytest.mark.slow  # recomputes every notebook's findings
@@ -34,3 +34,9 @@ def test_committed_findings_are_what_the_notebook_computes_from_the_committed_ta
         )
     for figure in sorted((results / "figures").glob("*.png")):  # bytes may differ across machines: only their presence
         assert (ROOT / "results" / "figures" / figure.name).exists(), f"results/figures/{figure.name} is missing"
+
+
+def test_findings_cells_are_short():
+    """A findings cell selects rows and renders them (helpers.markdown): at most 40 lines each, 300 in all."""
+    lines = {nb: len(tagged_source(NOTEBOOK_DIR / nb, "findings").splitlines()) for nb in NOTEBOOKS}
+    assert max(lines.values()) <= 40 and sum(lines.values()) <= 300, f"findings cells' lines: {lines}"

@@ -437,6 +437,44 @@ def says(rows):
     )
 
 
+def withdrawn(comp, family):
+    """The sentence on the comparison rows whose baseline lacks part of the generator's networks (none: no
+    sentence): how many, which same-build controls this run's tables lack, and the largest such row of ``family``."""
+    odd = comp[~comp["same build"]]
+    if not len(odd):
+        return []
+    absent = {baseline_of(m) for m in odd["arm model"]} - set(comp["baseline model"])
+    missing = {LABELS[split_key(m)[0]] for m in absent}
+    lacking = (
+        f" ({', '.join(sorted(missing))}, on each trunk; with the arms of z at the prior's mean, not in this run's "
+    )
+    return [
+        f"{len(odd)} rows compare a generator with a baseline that lacks part of its networks, not its same build: their "
+        "claims about generation are withdrawn until the same-build control runs"
+        + (lacking + "tables: not yet run at this scale)" if missing else "")
+        + ". The largest in solve alone: "
+        + says(odd[odd["family"] == family].nlargest(1, "estimate"))
+    ]
+
+
+def how_failures_end(failures, sources, train_tasks, map_sets):
+    """One clause per map set: how the failing samples of each source end (hole, loop, out of steps) at
+    ``train_tasks`` training tasks, as shares of its failing samples (rows of the ``failures`` table)."""
+    rows = {(r["source"], r["train tasks"], r["map set"]): r for r in failures.to_dict("records")}
+
+    def shares(source, map_set):
+        f = rows.get((source, train_tasks, map_set))
+        if f is None:
+            return f"{source} not in this run's tables"
+        return (
+            f"{source} "
+            + ", ".join(f"{f[f'share {o}']:.0%} {o}" for o in cm.OUTCOMES[1:])
+            + f" of {f['failing samples']}"
+        )
+
+    return "; ".join(f"on the {m} maps, " + ", ".join(shares(s, m) for s in sources) for m in map_sets)
+
+
 def findings_tables(t):
     """The (title, markdown) tables of notebook 06's findings from :func:`saved_tables`."""
     curve, n = t["data_curve"], int(t["overlap"].set_index("maps").loc["held-out", "n"])
