@@ -155,3 +155,18 @@ def train_a2c_reference(env, eval_env, seed, settings=A2CSettings(), warm_policy
         if greedy_rollout_reaches_goal(eval_env, learner.greedy_policy(), settings.max_eval_steps):
             return episode + 1, True, env_steps, learner
     return settings.n_episodes, False, env_steps, learner
+
+
+def kernel_run(p, task, settings, warm, pool=None, discriminator=None, seed=1):
+    """One run of the compiled kernel (helpers.learners.a2c.kernel.train_run) from the weights ``p``
+    (updated in place) on ``task`` (a kernel.Task), for tests that follow a run by hand: the warm
+    policy ``warm`` (64,), optionally its ``pool`` (k, 64) and D's export ``discriminator``
+    (weights, sizes, first-layer bias). Returns (train_run's outcome, the channels' states after the run)."""
+    from helpers.learners.a2c import channels, kernel
+    from helpers.learners.a2c.train import _discriminator_inputs
+
+    warm = np.asarray(warm, np.int64)
+    pools = np.asarray(warm[None] if pool is None else pool, np.int64)[None]
+    cfg = channels.records(settings, pools, _discriminator_inputs(discriminator, settings, 1))
+    ch = channels.start(cfg, 0, p, task, warm, settings.buffer_size)
+    return kernel.train_run(p, task, learner_keys([seed])[0], warm, settings.hyper(), settings.plan(), ch), ch

@@ -1,4 +1,4 @@
-"""The warm-start channels of the compiled learner (helpers/learners/a2c/channels.py):
+"""The warm-start channels of the compiled learner (helpers/learners/a2c/channels.py and the channels' modules):
 each gradient against a plain numpy / tf.GradientTape computation of the same loss on the same
 weights and batch, the kernel's bookkeeping of mu and of the prior's schedule, and the learner
 with every channel off bit-identical to the code before the channels."""
@@ -9,13 +9,28 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from a2c_reference import kernel_run
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import generate_map
 from helpers.experiments.a2c.protocol import SETTINGS
-from helpers.learners.a2c import channels, kernel, nets
+from helpers.learners.a2c import kernel, nets, offpolicy, prior
 from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
 
 F64 = replace(SETTINGS["plain_sgd"], dtype="float64", flush_subnormals=False)
+
+
+def task_of(tables, zero=False):
+    """The first task of ``tables`` for the kernel; ``zero``: without reward, terminal states or goal."""
+    t = tables
+    if zero:
+        return kernel.Task(
+            t.next_state[0],
+            np.zeros_like(t.reward[0]),
+            np.zeros_like(t.terminal[0]),
+            np.zeros_like(t.goal[0]),
+            t.start[0],
+        )
+    return kernel.Task(t.next_state[0], t.reward[0], t.terminal[0], t.goal[0], t.start[0])
 
 
 def weights(seed):
@@ -75,7 +90,7 @@ def test_prior_gradient_is_beta_times_the_mean_kl_to_the_warm_policy():
         ),
     )
     g = np.zeros_like(p)
-    assert channels.prior_gradient(p, warm, beta, g) == pytest.approx(value, rel=1e-12)
+    assert prior.prior_gradient(p, warm, beta, g) == pytest.approx(value, rel=1e-12)
     assert_same_gradient(g, ref)
     assert not g[nets.V1 :].any()  # the actor only
 
@@ -94,7 +109,7 @@ def test_distillation_is_gradient_descent_on_the_cross_entropy_and_reports_its_f
             ),
         )
         expected -= lr * pack({k: g[None] for k, g in ref.items()})[0]
-    fit = channels.distil(p, warm, steps, lr)
+    fit = prior.distil(p, warm, steps, lr)
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
     assert fit == np.mean(numpy_nets(p)[0].argmax(1) == warm)
 
@@ -129,6 +144,13 @@ def replay_memory(seed, n=40, n_off=28):
         mu[t] = rng.choice([0.02, 0.125, 0.625, 0.9]) if k < n_off else 0.0
         state = s2[t] if link[t] else int(rng.integers(6))
     return (s, a, r.astype(float), s2, cont, link, mu), newest, order
+
+
+def vtrace_state(settings, memory):
+    """The V-trace channel's state for one run with the replay memory's mu and link flags."""
+    vt = offpolicy.start(offpolicy.settings_record(settings, settings.dtype), len(memory[0]))
+    vt.link[:], vt.mu[:] = memory[5], memory[6]
+    return vt
 
 
 def vtrace_reference(p, memory, newest, order, gamma, rho_bar, c_bar):
@@ -166,7 +188,7 @@ def test_vtrace_gradient_matches_espeholts_targets_under_autodiff(seed):
     p = weights(5 + seed)
     memory, newest, order = replay_memory(seed)
     s, a = memory[0], memory[1]
-    hp = replace(F64, rho_bar=1.0, c_bar=0.7).hyper()
+    settings = replace(F64, offpolicy=True, rho_bar=1.0, c_bar=0.7)
     batch = np.sort(np.random.default_rng(seed).choice(40, 30, replace=False))
     target, adv = vtrace_reference(p, memory, newest, order, 0.975, 1.0, 0.7)
     ratio = numpy_nets(p)[0][s, a] / np.where(memory[6] > 0, memory[6], 1)
@@ -180,9 +202,9 @@ def test_vtrace_gradient_matches_espeholts_targets_under_autodiff(seed):
         return critic - tf.reduce_mean(adv[b] * log_pi)
 
     _, ref = autodiff(p, loss)
-    g, work, vwork = np.zeros_like(p), nets.workspace(p, 30), channels.vtrace_workspace(40)
-    channels.vtrace_gradient(p, *memory, newest, batch, hp, g, work, vwork)
-    np.testing.assert_allclose(vwork[1], target, rtol=0, atol=1e-12)
+    g, vt = np.zeros_like(p), vtrace_state(settings, memory)
+    offpolicy.vtrace_gradient(p, *memory[:5], newest, batch, settings.hyper(), vt, g, nets.workspace(p, 30))
+    np.testing.assert_allclose(vt.target, target, rtol=0, atol=1e-12)
     assert_same_gradient(g, ref)
 
 
@@ -190,9 +212,9 @@ def test_vtrace_on_on_policy_transitions_is_plain_a2c():
     p = weights(8)
     memory, newest, _ = replay_memory(2, n_off=0)
     s, a, r, s2, cont, link, mu = memory
-    hp, batch = F64.hyper(), np.arange(5, 35)
+    hp, batch, vt = F64.hyper(), np.arange(5, 35), vtrace_state(replace(F64, offpolicy=True), memory)
     g, g_a2c = np.zeros_like(p), np.zeros_like(p)
-    channels.vtrace_gradient(p, *memory, newest, batch, hp, g, nets.workspace(p, 30), channels.vtrace_workspace(40))
+    offpolicy.vtrace_gradient(p, s, a, r, s2, cont, newest, batch, hp, vt, g, nets.workspace(p, 30))
     nets.a2c_gradient(p, s, a, r, s2, cont, batch, hp, g_a2c, nets.workspace(p, 30))
     np.testing.assert_allclose(g, g_a2c, rtol=1e-12, atol=1e-15)
 
@@ -203,35 +225,9 @@ def test_the_kernel_stores_the_behaviour_probability_it_acted_with():
     # have held (mu = eps/4 + (1 - eps)[a = warm(s)] with eps = 0.5); the update is then -lr * g.
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
     p0, warm, key = weights(9), np.zeros(64, np.int64), nets.learner_keys([1])[0]
-    st = replace(F64, offpolicy=True, warm_start=1, max_train_steps=40)
+    st = replace(F64, offpolicy=True, n_episodes=1, warm_start=1, max_train_steps=40)
     p = p0.copy()
-    out = kernel.train_run(
-        p,
-        t.next_state[0],
-        t.reward[0],
-        t.terminal[0],
-        t.goal[0],
-        t.start[0],
-        key,
-        warm,
-        st.hyper(),
-        1,
-        1,
-        st.eps_start,
-        40,
-        30,
-        40,
-        40,
-        False,
-        True,
-        np.zeros(0),
-        np.zeros(1, np.int64),
-        np.zeros(0),
-        100,
-        True,
-        0,
-        1,
-    )
+    out, ch = kernel_run(p, task_of(t), st, warm)
     assert out[3] == 40
     s, a, r, s2, cont, link, mu = (
         np.zeros(40, np.int64),
@@ -251,13 +247,30 @@ def test_the_kernel_stores_the_behaviour_probability_it_acted_with():
         state = s2[i]
     link[39] = False  # the episode's last step (a truncation)
     assert 0 < (a == 0).sum() < 40
+    np.testing.assert_array_equal(ch.offpolicy.mu, mu)
+    np.testing.assert_array_equal(ch.offpolicy.link, link)
     batch = np.empty(30, np.int64)
     kernel.replay_batch(u[39, 3:], batch)
     g = np.zeros_like(p0)
-    channels.vtrace_gradient(
-        p0, s, a, r, s2, cont, link, mu, 39, batch, st.hyper(), g, nets.workspace(p0, 30), channels.vtrace_workspace(40)
-    )
+    vt = vtrace_state(st, (s, a, r, s2, cont, link, mu))
+    offpolicy.vtrace_gradient(p0, s, a, r, s2, cont, 39, batch, st.hyper(), vt, g, nets.workspace(p0, 30))
     np.testing.assert_allclose(p, p0 - st.lr * g, rtol=0, atol=1e-13)
+
+
+def test_a_truncated_episodes_last_step_is_not_linked_into_the_next_episode():
+    # A warm policy that pushes into the top wall forever (no holes, no exploration): every episode
+    # is truncated after 7 steps, and the next one starts again at S. V-trace's chain must stop at
+    # each truncation: the link flag of an episode's last allowed step is False, every other True.
+    t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    up = np.full(64, 3, np.int64)
+    st = replace(F64, offpolicy=True, n_episodes=8, warm_start=8, eps_start=0.0, max_train_steps=7)
+    out, ch = kernel_run(weights(13), task_of(t), st, up)
+    assert out[0] == 8 and out[3] == 56 and out[4] == 0  # every episode played to its step limit
+    steps = np.arange(56 - 40, 56)  # the steps the replay memory holds, by slot (step % 40)
+    expected = np.empty(40, np.bool_)
+    expected[steps % 40] = steps % 7 != 6
+    np.testing.assert_array_equal(ch.offpolicy.link, expected)
+    assert (ch.offpolicy.mu == 1.0).all()  # acted by the warm policy alone: mu = 1
 
 
 # ----------------------------------------------------------------------------- the prior's schedule
@@ -267,42 +280,19 @@ def test_the_prior_follows_its_schedule_through_the_kernel(episodes, every):
     # the actor moves by the prior alone. Episodes of 25 steps, replay full at step 40: 11 updates in
     # episode 1, 25 in each later one, with beta * max(1 - episode / episodes, 0) (constant for 0).
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
-    zeros = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
     p0, warm = weights(10), np.random.default_rng(4).integers(0, 4, 64)
     p0[nets.V1 :] = 0.0
-    st = replace(F64, prior_beta=0.8, prior_episodes=episodes, prior_every=every, max_train_steps=25)
-    p = p0.copy()
-    kernel.train_run(
-        p,
-        t.next_state[0],
-        *zeros,
-        t.start[0],
-        nets.learner_keys([1])[0],
-        warm,
-        st.hyper(),
-        4,
-        0,
-        st.eps_start,
-        40,
-        30,
-        25,
-        40,
-        False,
-        True,
-        np.zeros(0),
-        np.zeros(1, np.int64),
-        np.zeros(0),
-        100,
-        False,
-        episodes,
-        every,
+    st = replace(
+        F64, n_episodes=4, warm_start=0, prior_beta=0.8, prior_episodes=episodes, prior_every=every, max_train_steps=25
     )
+    p = p0.copy()
+    kernel_run(p, task_of(t, zero=True), st, warm)
     expected, g, n = p0.copy(), np.zeros_like(p0), 0
     for episode, updates in ((1, 11), (2, 25), (3, 25)):
         beta = 0.8 * (max(1 - episode / episodes, 0) if episodes else 1)
         for _ in range(updates if beta > 0 else 0):
             if n % every == 0:
-                channels.prior_gradient(expected, warm, beta, g)
+                prior.prior_gradient(expected, warm, beta, g)
             n += 1
             expected -= st.lr * g
     assert not p[nets.V1 :].any() and np.abs(p - p0).max() > 1e-3
@@ -347,21 +337,19 @@ def test_bad_channel_settings_are_refused_by_name(change, words):
 
 
 def test_behaviour_probability_is_the_epsilon_greedy_mix_over_the_warm_action():
-    assert channels.behaviour_probability(2, 2, 0.4) == pytest.approx(0.1 + 0.6)
-    assert channels.behaviour_probability(1, 2, 0.4) == pytest.approx(0.1)
+    assert offpolicy.behaviour_probability(2, 2, 0.4) == pytest.approx(0.1 + 0.6)
+    assert offpolicy.behaviour_probability(1, 2, 0.4) == pytest.approx(0.1)
 
 
 # ----------------------------------------------------------------------------- uptake: the recorded KL
 def test_warm_kl_is_the_mean_cross_entropy_to_the_warm_actions():
     p, warm = weights(12), np.random.default_rng(5).integers(0, 4, 64)
     pi, _ = numpy_nets(p)
-    assert channels.warm_kl(p, warm) == pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-12)
+    assert prior.warm_kl(p, warm) == pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-12)
     # the prior's loss at beta 1 is the same quantity
-    assert channels.warm_kl(p, warm) == pytest.approx(
-        channels.prior_gradient(p, warm, 1.0, np.zeros_like(p)), rel=1e-12
-    )
+    assert prior.warm_kl(p, warm) == pytest.approx(prior.prior_gradient(p, warm, 1.0, np.zeros_like(p)), rel=1e-12)
     shifted = (warm + 1) % 4  # a planted bug (the KL toward other actions) would not match
-    assert channels.warm_kl(p, shifted) != pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-6)
+    assert prior.warm_kl(p, shifted) != pytest.approx(-np.log(pi[np.arange(64), warm]).mean(), rel=1e-6)
 
 
 def test_recording_the_kl_changes_no_run_and_records_before_every_kth_episode():
@@ -378,7 +366,7 @@ def test_recording_the_kl_changes_no_run_and_records_before_every_kth_episode():
         went = np.arange(5) * 7 < on.stopped_at[i]
         assert np.isfinite(on.kl[i, went]).all() and np.isnan(on.kl[i, ~went]).all()
     p0 = pack(init_nets([7], st.dtype))[0]  # before episode 0: the fresh actor's KL
-    assert on.kl[0, 0] == pytest.approx(channels.warm_kl(p0, warm[0]), rel=1e-6)
+    assert on.kl[0, 0] == pytest.approx(prior.warm_kl(p0, warm[0]), rel=1e-6)
 
 
 def test_weights_are_chosen_by_the_lowest_restricted_mean_ties_to_the_smaller_weight():
@@ -425,7 +413,7 @@ def test_goal_distances_are_the_shortest_path_lengths_of_the_conditional_targets
     maps = np.stack([generate_map(e, 60 + i) for i, e in enumerate(["bottom", "right", "top", "left"] * 3)])
     tables, expected = tables_from_maps(maps), goal_distances(maps)
     for i in range(len(maps)):
-        got = kernel.goal_distances(tables.next_state[i], tables.terminal[i], tables.goal[i])
+        got = prior.goal_distances(tables.next_state[i], tables.terminal[i], tables.goal[i])
         np.testing.assert_array_equal(np.where(expected[i] == UNREACHABLE, nets.N_STATES, expected[i]), got)
 
 
@@ -433,7 +421,7 @@ def test_the_greedy_walk_reports_the_closest_it_came_to_the_goal():
     t = tables_from_maps(np.stack([generate_map(e, 70 + i) for i, e in enumerate(["bottom", "left"] * 4)]))
     for i in range(len(t.start)):
         p = weights(20 + i)
-        dist = kernel.goal_distances(t.next_state[i], t.terminal[i], t.goal[i])
+        dist = prior.goal_distances(t.next_state[i], t.terminal[i], t.goal[i])
         policy, s, seen, closest = kernel.greedy_policy(p), t.start[i], set(), None
         closest = dist[s]
         for _ in range(40):  # the walk of greedy_reaches_goal, written out
@@ -442,7 +430,7 @@ def test_the_greedy_walk_reports_the_closest_it_came_to_the_goal():
             closest = min(closest, dist[s])
             if t.terminal[i][s] or s in seen:
                 break
-        assert kernel.greedy_closest(p, t.start[i], t.next_state[i], t.terminal[i], dist, 40) == closest
+        assert prior.greedy_closest(p, t.start[i], t.next_state[i], t.terminal[i], dist, 40) == closest
         # distance 0 along the walk is the solve check the kernel uses when it resamples
         assert (closest == 0) == kernel.greedy_reaches_goal(
             p, t.start[i], t.next_state[i], t.terminal[i], t.goal[i], 40
@@ -457,55 +445,34 @@ def test_without_progress_the_prior_moves_to_the_next_sample_and_its_decay_resta
     # distinct policies, cycled. Episodes of 25 steps, the replay full at step 40: no update in
     # episode 0, 11 in episode 1 and 25 in each later one.
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
-    zeros = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
     pool, p0 = np.random.default_rng(6).integers(0, 4, (3, 64)), weights(11)
     p0[nets.V1 :] = 0.0
     n_episodes = 3 * patience + 4
     st = replace(
-        F64, prior_beta=0.8, prior_episodes=decay, prior_every=every, max_train_steps=25, resample_patience=patience
+        F64,
+        n_episodes=n_episodes,
+        warm_start=0,
+        prior_beta=0.8,
+        prior_episodes=decay,
+        prior_every=every,
+        max_train_steps=25,
+        resample_patience=patience,
     )
     p = p0.copy()
-    out = kernel.train_run(
-        p,
-        t.next_state[0],
-        *zeros,
-        t.start[0],
-        nets.learner_keys([1])[0],
-        pool[0],
-        st.hyper(),
-        n_episodes,
-        0,
-        st.eps_start,
-        40,
-        30,
-        25,
-        40,
-        False,
-        True,
-        np.zeros(0),
-        np.zeros(1, np.int64),
-        np.zeros(0),
-        100,
-        False,
-        decay,
-        every,
-        0,
-        None,
-        pool,
-        patience,
-    )
+    out, ch = kernel_run(p, task_of(t, zero=True), st, pool[0], pool=pool)
     expected, g, n, row, moved_at, stale = p0.copy(), np.zeros_like(p0), 0, 0, 0, -1
     for episode in range(n_episodes):
         beta = 0.8 * (max(1 - (episode - moved_at) / decay, 0) if decay else 1)
         for _ in range((0, 11, 25)[min(episode, 2)] if beta > 0 else 0):
             if n % every == 0:
-                channels.prior_gradient(expected, pool[row % 3], beta, g)
+                prior.prior_gradient(expected, pool[row % 3], beta, g)
             n += 1
             expected -= st.lr * g
         stale += 1  # the first walk after a move sets the best; each later one is no closer
         if stale == patience:
             row, moved_at, stale, n = row + 1, episode + 1, -1, 0
-    assert out[6] == row == 3  # moved three times
+    assert ch.prior.moves[0] == row == 3  # moved three times
+    np.testing.assert_array_equal(out[6], pool[row % 3])  # the warm policy in use at the end
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
 
 
@@ -538,7 +505,7 @@ def test_the_pool_is_used_only_with_a_patience_and_its_first_row_alone_is_the_pl
     moves, kl_end = out[10], out[11]
     np.testing.assert_array_equal(moves, moving.moves)
     for i in range(4):
-        assert kl_end[i] == pytest.approx(channels.warm_kl(params[i], pool[i, moves[i] % 3]), rel=1e-12)
+        assert kl_end[i] == pytest.approx(prior.warm_kl(params[i], pool[i, moves[i] % 3]), rel=1e-12)
     with pytest.raises(ValueError, match=r"warm_policies has shape \(4, 64, 3\)"):
         train_a2c(tables_from_maps(maps), np.arange(4), st, pool.transpose(0, 2, 1))
 

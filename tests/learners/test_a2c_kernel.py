@@ -160,7 +160,7 @@ def test_flushing_tiny_values_changes_no_outcome_on_the_fixture_workload(numpy_o
 
 def test_sgd_step_flushes_tiny_velocities_and_weights_only():
     settings = A2CSettings()
-    hp, tiny = settings.hyper(), settings.hyper()[layout.TINY]
+    hp, tiny = settings.hyper(), settings.hyper().tiny
     assert np.float32(1e-31) < tiny < np.float32(1e-29)
     p = np.array([1.0, tiny / 2, 0.5, 3 * tiny], np.float32)
     m = np.array([tiny / 3, 0.0, 1e-20, 0.0], np.float32)
@@ -374,3 +374,24 @@ def test_a_diverged_learner_whose_broken_greedy_walk_reaches_g_is_not_solved():
     assert kernel.greedy_reaches_goal(params[0], 1, tables.next_state[0], tables.terminal[0], tables.goal[0], 40)
     assert res.diverged[0] and not res.solved[0]
     assert res.episodes[0] == 30 and res.stopped_at[0] == 1
+
+
+@pytest.mark.parametrize("dtype, atol", [("float64", 1e-14), ("float32", 1e-6)])
+def test_the_numpy_update_of_the_text_is_the_kernels_update(dtype, atol):
+    # five updates with momentum carried over, each on a batch whose states repeat; the two sum in
+    # different orders, so they agree to rounding, and a planted error (e.g. no advantage) would not
+    from helpers.learners.a2c.numpy_update import a2c_update, example_batch, kernel_update
+
+    settings, rng = A2CSettings(dtype=dtype), np.random.default_rng(0)
+    start = {k: v[0] for k, v in init_nets([3], dtype).items()}
+    ours, theirs = start, start
+    v_ours = v_theirs = {k: np.zeros_like(v) for k, v in start.items()}
+    for _ in range(5):
+        batch = example_batch(rng, settings.batch_size)
+        ours, v_ours = a2c_update(ours, v_ours, batch, settings)
+        theirs, v_theirs = kernel_update(theirs, v_theirs, batch, settings)
+    for k in start:
+        assert ours[k].dtype == theirs[k].dtype == np.dtype(dtype)
+        assert np.abs(ours[k] - start[k]).max() > 100 * atol, f"{k} never moved"
+        np.testing.assert_allclose(ours[k], theirs[k], rtol=0, atol=atol, err_msg=k)
+        np.testing.assert_allclose(v_ours[k], v_theirs[k], rtol=0, atol=atol, err_msg=k)

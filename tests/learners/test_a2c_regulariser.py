@@ -4,6 +4,7 @@ autodiff."""
 import numpy as np
 import pytest
 
+from a2c_reference import kernel_run
 from helpers.learners.a2c import kernel, nets as layout, regulariser as rg, train as a2c
 
 pytestmark = pytest.mark.slow  # TensorFlow: every test builds a Keras discriminator
@@ -98,35 +99,22 @@ def test_learner_adds_the_regulariser_gradient_to_the_actors_update():
     gans.seed_everything(3)
     disc = rg.export_discriminator(gans.build_policy_discriminator())
     tables = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
+    t = tables
+    task = kernel.Task(t.next_state[0], t.reward[0], t.terminal[0], t.goal[0], t.start[0])
     p0 = actor_weights(5)
 
     def one_update(lam):
-        s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=lam, disc_every=1, max_train_steps=40)
-        p = p0.copy()
-        out = kernel.train_run(
-            p,
-            tables.next_state[0],
-            tables.reward[0],
-            tables.terminal[0],
-            tables.goal[0],
-            tables.start[0],
-            layout.learner_keys([1])[0],
-            np.full(64, -1),
-            s.hyper(),
-            1,
-            0,
-            s.eps_start,
-            s.buffer_size,
-            s.batch_size,
-            s.max_train_steps,
-            s.max_eval_steps,
-            False,
-            s.nesterov,
-            disc[0],
-            disc[1],
-            disc[2],
-            s.disc_every,
+        s = replace(
+            SETTINGS["plain_sgd"],
+            n_episodes=1,
+            warm_start=0,
+            dtype="float64",
+            disc_lambda=lam,
+            disc_every=1,
+            max_train_steps=40,
         )
+        p = p0.copy()
+        out, _ = kernel_run(p, task, s, np.full(64, -1), discriminator=disc)
         assert out[3] == 40  # 40 steps: the replay fills at the last one, so exactly one update
         return p
 
@@ -154,32 +142,18 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
     reward, terminal, goal = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
     p0 = actor_weights(5)
     p0[layout.V1 :] = 0.0  # the critic: V = 0 everywhere
-    s = replace(SETTINGS["plain_sgd"], dtype="float64", disc_lambda=0.5, disc_every=every, max_train_steps=47)
-    p = p0.copy()
-    out = kernel.train_run(
-        p,
-        t.next_state[0],
-        reward,
-        terminal,
-        goal,
-        t.start[0],
-        layout.learner_keys([1])[0],
-        np.full(64, -1),
-        s.hyper(),
-        1,
-        0,
-        s.eps_start,
-        s.buffer_size,
-        s.batch_size,
-        s.max_train_steps,
-        s.max_eval_steps,
-        False,
-        s.nesterov,
-        disc[0],
-        disc[1],
-        disc[2],
-        s.disc_every,
+    s = replace(
+        SETTINGS["plain_sgd"],
+        n_episodes=1,
+        warm_start=0,
+        dtype="float64",
+        disc_lambda=0.5,
+        disc_every=every,
+        max_train_steps=47,
     )
+    task = kernel.Task(t.next_state[0], reward, terminal, goal, t.start[0])
+    p = p0.copy()
+    out, _ = kernel_run(p, task, s, np.full(64, -1), discriminator=disc)
     assert out[3] == 47  # replay full at step 40: updates at steps 40 ... 47, eight of them
     expected, g = p0.copy(), np.zeros_like(p0)
     for update in range(8):

@@ -4,11 +4,12 @@ The flat layout of one learner's weights (actor 64->4->128->4, critic 64->4->1),
 counter-based random stream, the forward and backward passes of both networks, the action
 choice, the A2C gradient over a replayed batch and the SGD step. The loop that uses them is
 :mod:`helpers.learners.a2c.kernel`; settings and the batched entry point are in
-:mod:`helpers.learners.a2c.train`. Kernels get their float constants in the weights' dtype
-(``hp``, indexed by GAMMA ... BETA), so that float32 arithmetic stays float32.
+:mod:`helpers.learners.a2c.train`. Kernels get their float constants as a :class:`Hyper` record of
+scalars in the weights' dtype, so that float32 arithmetic stays float32.
 """
 
 import math
+from collections import namedtuple
 from collections.abc import Iterable
 
 import numpy as np
@@ -39,9 +40,11 @@ OFFSETS = dict(zip(SHAPES, (int(o) for o in np.cumsum([0] + _SIZES[:-1]))))
 W1, B1, W2, B2, W3, B3, V1, C1, V2, C2 = OFFSETS.values()
 N_PARAMS = int(sum(_SIZES))
 A = N_ACTIONS
-# positions in the typed hyper-parameter vector (kernels get their float constants in the
-# weights' dtype, so that float32 arithmetic stays float32)
-GAMMA, LR, MOMENTUM, N_BATCH, TINY, CLIP, DISC, RHO_BAR, C_BAR, BETA = range(10)
+Hyper = namedtuple("Hyper", "gamma lr momentum n_batch tiny clip")
+Hyper.__doc__ = """The A2C's float constants, each a scalar of the weights' dtype (so that float32 arithmetic
+stays float32): discount, learning rate, momentum, batch size (the mean's divisor), the flush
+threshold (see FLUSH_MARGIN; 0 for none) and the gradient-norm clip (0 for none); built by
+:meth:`helpers.learners.a2c.train.A2CSettings.hyper`."""
 # Weights, velocities and action probabilities below the smallest normal number times 2**26
 # (float32: about 8e-31) are set to zero: the values derived from them in an update (errors,
 # gradients, steps) are about 1e-8 of them at the least, so none of those falls into the
@@ -268,7 +271,7 @@ def a2c_gradient(
     s2: np.ndarray,
     cont: np.ndarray,
     batch: np.ndarray,
-    hp: np.ndarray,
+    hp: Hyper,
     g: np.ndarray,
     work: tuple,
 ) -> None:
@@ -282,7 +285,7 @@ def a2c_gradient(
         p: the learner's flat weights.
         s, a, r, s2, cont: the replay memory's transitions, per slot.
         batch: the replayed slots.
-        hp: the kernels' float constants (GAMMA ... BETA).
+        hp: the kernels' float constants (:class:`Hyper`; gamma, n_batch and tiny are read).
         g: the gradient, overwritten.
         work: :func:`workspace`'s scratch arrays.
     """
@@ -316,18 +319,18 @@ def a2c_gradient(
             value[d] = critic_forward(p, s[b], hc)  # V at each distinct state
             sum_dv[d] = 0.0
             sum_adv[d] = 0.0
-        target = r[b] + hp[GAMMA] * critic_forward(p, s2[b], hc) * cont[b]
+        target = r[b] + hp.gamma * critic_forward(p, s2[b], hc) * cont[b]
         error = value[d] - target
-        sum_dv[d] += (error + error) / hp[N_BATCH]  # d critic loss / d V
-        sum_adv[d, a[b]] += (target - value[d]) / hp[N_BATCH]  # A_b / n by state and action
+        sum_dv[d] += (error + error) / hp.n_batch  # d critic loss / d V
+        sum_adv[d, a[b]] += (target - value[d]) / hp.n_batch  # A_b / n by state and action
         entry_state[i], entry_adv[i] = d, target - value[d]
     backward_by_state(p, n_distinct, hp, g, work)
 
 
 @njit(cache=True)
-def backward_by_state(p: np.ndarray, n_distinct: int, hp: np.ndarray, g: np.ndarray, work: tuple) -> None:
+def backward_by_state(p: np.ndarray, n_distinct: int, hp: Hyper, g: np.ndarray, work: tuple) -> None:
     """g += both networks' gradients from the per-state sums that the batch loop of
-    :func:`a2c_gradient` (or of helpers.learners.a2c.channels.vtrace_gradient) left in ``work``:
+    :func:`a2c_gradient` (or of helpers.learners.a2c.offpolicy.vtrace_gradient) left in ``work``:
     d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
     (
         index,
@@ -355,7 +358,7 @@ def backward_by_state(p: np.ndarray, n_distinct: int, hp: np.ndarray, g: np.ndar
         critic_backward(p, states[d], dv[d], hc, g)
         # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
         actor_forward(p, states[d], h1, h2, logits)
-        softmax(logits, pi, hp[TINY])
+        softmax(logits, pi, hp.tiny)
         entry_pi[d] = pi
         adv[:] = sum_adv[d]
         total = adv[0]
@@ -382,6 +385,17 @@ def record_pushes(a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tu
             length += e * e
         diagnostics[PUSH + source[b]] += abs(entry_adv[i]) * np.sqrt(length)
         diagnostics[COUNT + source[b]] += 1
+
+
+@njit(cache=True)
+def record_update(
+    a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tuple, g: np.ndarray, diagnostics: np.ndarray
+) -> None:
+    """diagnostics += one update's record (see DIAGNOSTICS): the pushes of its batch entries
+    (:func:`record_pushes`), the L2 norm of the actor's gradient ``g`` and the update itself."""
+    record_pushes(a, source, batch, work, diagnostics)
+    diagnostics[ACTOR_GRAD] += norm(g, 0, V1)
+    diagnostics[N_UPDATES] += 1
 
 
 @njit(cache=True)
@@ -445,10 +459,10 @@ def actor_backward(
 
 
 @njit(cache=True)
-def sgd_step(p: np.ndarray, m: np.ndarray, g: np.ndarray, hp: np.ndarray, nesterov: bool) -> None:
+def sgd_step(p: np.ndarray, m: np.ndarray, g: np.ndarray, hp: Hyper, nesterov: bool) -> None:
     """In place: SGD with (Nesterov) momentum, Keras's rule (m <- mu m - lr g; w <- w + mu m - lr g).
 
-    Velocities and weights whose magnitude falls below hp[TINY] (see FLUSH_MARGIN; 0 for none)
+    Velocities and weights whose magnitude falls below hp.tiny (see FLUSH_MARGIN; 0 for none)
     are set to zero: values that decay geometrically (the momentum of a weight without
     gradient, the critic's output bias fitting V = 0) would otherwise linger in the subnormal
     range, where every operation on them is 10-100x slower.
@@ -457,10 +471,10 @@ def sgd_step(p: np.ndarray, m: np.ndarray, g: np.ndarray, hp: np.ndarray, nester
         p: the learner's flat weights, updated in place.
         m: their velocities, updated in place.
         g: the gradient.
-        hp: the kernels' float constants (LR, MOMENTUM and TINY are read).
+        hp: the kernels' float constants (:class:`Hyper`; lr, momentum and tiny are read).
         nesterov: Nesterov momentum (True) or classical momentum.
     """
-    lr, mu, tiny = hp[LR], hp[MOMENTUM], hp[TINY]
+    lr, mu, tiny = hp.lr, hp.momentum, hp.tiny
     if mu == 0:
         for i in range(len(p)):
             w = p[i] - lr * g[i]

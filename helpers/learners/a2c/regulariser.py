@@ -15,12 +15,18 @@ fixed during a run, so only the policy part of the input is live).
 
 The recipe of :func:`regulariser_gradient`, at the actor weights p:
 
-1. pi[s] = softmax(actor logits at s) for the 64 states (the actor's forward of helpers.learners.a2c.train);
+1. pi[s] = softmax(actor logits at s) for the 64 states (the actor's forward of helpers.learners.a2c.nets);
 2. logit = D's forward at x = pi flattened; value = -lambda * log sigmoid(logit);
 3. d value / d logit = -lambda * (1 - sigmoid(logit)); back through D to d value / d x;
 4. through each state's softmax: d / d logits[s, a] = pi[s, a] * (g[s, a] - sum_b pi[s, b] g[s, b]);
-5. through the actor at each state (helpers.learners.a2c.train.actor_backward) into the flat gradient.
+5. through the actor at each state (helpers.learners.a2c.nets.actor_backward) into the flat gradient.
+
+The channel (registered in :mod:`helpers.learners.a2c.channels`): :func:`settings_record` (None when
+off), :func:`start` (one run's state) and :func:`after_gradient`, which adds R's gradient to the
+actor's, recomputed every ``disc_every`` updates (reused in between: one D pass costs about 100 updates).
 """
+
+from collections import namedtuple
 
 import numpy as np
 
@@ -30,6 +36,41 @@ from helpers.learners.a2c.nets import H1, H2, N_STATES, actor_backward, actor_fo
 
 N_POLICY = N_STATES * N_ACTIONS
 DISC_LEAK = 0.2  # LeakyReLU slope of both discriminators (notebooks 03 and 06)
+Discriminator = namedtuple("Discriminator", "lam every w sizes biases")
+Discriminator.__doc__ = """The channel's settings: lambda (in the weights' dtype), the updates between two evaluations
+of R's gradient, and D's export for the runs: weights, sizes and one first-layer bias row per run."""
+DiscriminatorState = namedtuple("DiscriminatorState", "lam every w sizes bias g n_updates")
+DiscriminatorState.__doc__ = """One run's state: lambda, disc_every, D's export with the run's bias row, R's gradient and
+(a one-element array) the updates so far."""
+
+
+def settings_record(settings, dtype: str, discriminator: tuple) -> Discriminator | None:
+    """The channel's settings (:class:`helpers.learners.a2c.channels.ChannelSettings` ``settings``: disc_lambda and
+    disc_every) with D's export ``discriminator`` (weights, sizes, biases (n, width)), or None when
+    ``disc_lambda`` is 0."""
+    if settings.disc_lambda == 0:
+        return None
+    return Discriminator(np.array(settings.disc_lambda, dtype)[()], settings.disc_every, *discriminator)
+
+
+@njit(cache=True)
+def start(cfg: Discriminator | None, i: int, p: np.ndarray) -> DiscriminatorState | None:
+    """Run ``i``'s state (None when the channel is off)."""
+    if cfg is None:
+        return None
+    return DiscriminatorState(
+        cfg.lam, cfg.every, cfg.w, cfg.sizes, cfg.biases[i], np.zeros_like(p), np.zeros(1, np.int64)
+    )
+
+
+@njit(cache=True)
+def after_gradient(st: DiscriminatorState | None, p: np.ndarray, g: np.ndarray) -> None:
+    """g += R's gradient at the weights of the last update with a multiple of ``every`` updates before it."""
+    if st is not None:
+        if st.n_updates[0] % st.every == 0:
+            regulariser_gradient(p, st.w, st.sizes, st.bias, DISC_LEAK, st.lam, st.g)
+        st.n_updates[0] += 1
+        g += st.g
 
 
 def export_discriminator(model, task: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

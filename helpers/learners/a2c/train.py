@@ -22,19 +22,20 @@ The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops 
   A = y - V(s)                                 (advantage)
   critic loss = mean (V(s) - y)^2              (mean squared error, y held fixed)
   actor loss  = -mean A * log pi(a | s)        (policy gradient, A held fixed)
-  (with A2CSettings.disc_lambda > 0 the actor's loss also gains -lambda log D(pi), the discriminator
-  regulariser of helpers.learners.a2c.regulariser, its gradient recomputed every disc_every updates)
-  The other warm-start channels (helpers.learners.a2c.channels, all off by default):
-  ``offpolicy`` replaces y and A of the transitions acted in the warm start by V-trace targets
-  and rho-weighted advantages; ``prior_beta`` > 0 adds beta * mean_s KL(pi_warm || pi) to the
-  actor's loss; ``distil_steps`` > 0 fits the actor to the warm policy before episode 1;
-  ``resample_patience`` > 0, with a pool of warm policies per run, moves the warm policy to the
-  pool's next one when that many episodes bring the greedy walk no closer to G.
+  The warm-start channels (helpers.learners.a2c.channels; ChannelSettings, all off by default) enter
+  at marked points of the loop: ``offpolicy`` replaces y and A of the transitions acted in the warm
+  start by V-trace targets and rho-weighted advantages (helpers.learners.a2c.offpolicy);
+  ``disc_lambda`` > 0 adds the discriminator regulariser -lambda log D(pi) to the actor's loss, its
+  gradient recomputed every disc_every updates (helpers.learners.a2c.regulariser); ``prior_beta`` > 0
+  adds beta * mean_s KL(pi_warm || pi), and ``resample_patience`` > 0, with a pool of warm policies
+  per run, moves the warm policy to the pool's next one when that many episodes bring the greedy walk
+  no closer to G (helpers.learners.a2c.prior); ``kl_every`` > 0 records that KL (helpers.learners.a2c.uptake);
+  ``distil_steps`` > 0 fits the actor to the warm policy before episode 1.
   Each network takes one SGD step with Nesterov momentum (Keras's rule:
   m <- mu m - lr g;  w <- w + mu m - lr g), after its gradient g is scaled down to L2 norm
   ``clip_norm`` when longer (only if ``clip_norm`` > 0; the dissertation has no clipping).
 * Episodes end on entering H or G, or after ``max_train_steps`` steps (a truncation,
-  which is bootstrapped like any other non-terminal step).
+  which is bootstrapped like any other non-terminal step; V-trace's chain stops there).
 * After every episode the actor's greedy (argmax) policy is rolled out from S; the run is
   solved when it enters G within ``max_eval_steps`` moves. Episodes-to-solve is the number
   of episodes done at that moment (1-based); the run stops there. A run whose weights stop
@@ -56,8 +57,11 @@ Dask workers (:mod:`helpers.parallel`); a run depends only on its own seed, so r
 on the chunking or on the number of workers. The per-step Keras learner the kernel is tested against lives in
 ``tests/a2c_reference.py``.
 
-Modules: this one holds the settings, the weights' initialisation and layout conversions, and
-:func:`train_a2c`; the compiled kernels are in :mod:`helpers.learners.a2c.kernel`.
+Modules: this one holds the settings (:class:`LearnerSettings`, the A2C's, and :class:`A2CSettings`,
+which adds the channels' :class:`helpers.learners.a2c.channels.ChannelSettings`), the weights'
+initialisation and layout conversions, and :func:`train_a2c`; the compiled loop is in
+:mod:`helpers.learners.a2c.kernel`, the A2C update written out in numpy in
+:mod:`helpers.learners.a2c.numpy_update`.
 """
 
 import math
@@ -70,14 +74,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from helpers.env.frozenlake import TaskTables
-from helpers.learners.a2c.channels import distil
-from helpers.learners.a2c.kernel import train_runs
-from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, learner_keys
+from helpers.learners.a2c import channels
+from helpers.learners.a2c.channels import ChannelSettings
+from helpers.learners.a2c.kernel import Plan, Task, train_runs
+from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, Hyper, learner_keys
+from helpers.learners.a2c.prior import distil
 from helpers.seeds import stream
 
 
 @dataclass(frozen=True)
-class A2CSettings:
+class LearnerSettings:
     """The dissertation's A2C settings (section 4.2.3); the recipe is in the module docstring."""
 
     n_episodes: int = 1000
@@ -112,82 +118,25 @@ class A2CSettings:
     clip_norm: float = 0.0
     """largest L2 norm of each network's gradient in an update: a longer gradient is scaled down
     to it before the SGD step (0: no clipping)"""
-    disc_lambda: float = 0.0
-    """weight lambda of the discriminator regulariser -lambda log D(pi) added to the actor's loss
-    (helpers.learners.a2c.regulariser; 0: none, the dissertation); needs train_a2c(..., discriminator=...)"""
-    disc_every: int = 100
-    """updates between two evaluations of the regulariser's gradient (reused in between: one D
-    pass costs about 100 updates)"""
-    # The other warm-start channels (helpers.learners.a2c.channels), all off by default.
-    # The behaviour channel is ``warm_start`` above (the dissertation's); warm_start=0 turns it off.
-    # Every channel uses train_a2c's warm_policies; a run without one (a row of -1) is standard.
-    offpolicy: bool = False
-    """behaviour with off-policy correction: transitions acted in the warm start carry mu(a|s) =
-    eps/4 + (1 - eps)[a = warm(s)] (the eps-greedy mix the learner really acts with); the actor's
-    loss weighs them by rho = min(rho_bar, pi/mu), the critic fits V-trace targets (needs warm_start > 0)"""
-    rho_bar: float = 1.0
-    """truncation of the importance weight rho in the actor's loss and V-trace's first term"""
-    c_bar: float = 1.0
-    """truncation of V-trace's trace coefficients c (how far a correction reaches back)"""
-    distil_steps: int = 0
-    """initialisation: full-batch gradient-descent steps of the actor on the cross-entropy toward
-    the warm policy over all 64 states, before episode 1 (0: none); costs no environment episode"""
-    distil_lr: float = 0.3
-    """learning rate of those steps"""
-    prior_beta: float = 0.0
-    """weight beta of the prior beta * mean_s KL(pi_warm || pi_theta) added to the actor's loss (0: none)"""
-    prior_episodes: int = 0
-    """beta falls linearly to 0 over this many episodes, beta * max(1 - episode / prior_episodes, 0)
-    for the 0-based episode (0: constant beta)"""
-    prior_every: int = 1
-    """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
-    at beta 1 with momentum 0.9 drove the actor's first-layer units dead: docs/decisions.md, 2026-12-17)"""
-    resample_patience: int = 0
-    """resampling: with a pool of k warm policies per run (train_a2c's warm_policies of shape
-    (N, k, 64), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
-    walk no closer to G than its best since the warm policy last moved, the warm policy (behaviour,
-    prior, KL record) moves to the pool's next one and the prior's decay restarts (0: never move)"""
-    kl_every: int = 0
-    """uptake: record mean_s KL(pi_warm || pi_theta) before every kl_every-th episode (0: never;
-    A2CResult.kl, NaN after a run stops or without a warm policy; recording changes nothing else)"""
 
     def __post_init__(self):
-        for name in (
-            "n_episodes",
-            "buffer_size",
-            "batch_size",
-            "max_train_steps",
-            "max_eval_steps",
-            "disc_every",
-            "prior_every",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"A2CSettings.{name} must be at least 1, not {getattr(self, name)!r}")
-        if not self.disc_lambda >= 0:
-            raise ValueError(
-                f"A2CSettings.disc_lambda must be 0 (no regulariser) or positive, not {self.disc_lambda!r}"
-            )
-        for name in ("distil_steps", "prior_episodes", "prior_beta", "kl_every", "resample_patience"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"A2CSettings.{name} must be 0 (off) or positive, not {getattr(self, name)!r}")
-        for name in ("rho_bar", "c_bar", "distil_lr"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"A2CSettings.{name} must be positive, not {getattr(self, name)!r}")
-        if self.offpolicy and self.warm_start == 0:
-            raise ValueError("A2CSettings.offpolicy corrects the warm-start episodes: it needs warm_start > 0")
+        name = type(self).__name__
+        for key in ("n_episodes", "buffer_size", "batch_size", "max_train_steps", "max_eval_steps"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"{name}.{key} must be at least 1, not {getattr(self, key)!r}")
         if self.warm_start < 0:
-            raise ValueError(f"A2CSettings.warm_start must be 0 or more, not {self.warm_start!r}")
+            raise ValueError(f"{name}.warm_start must be 0 or more, not {self.warm_start!r}")
         if self.batch_size > self.buffer_size:
             raise ValueError(
-                f"A2CSettings.batch_size ({self.batch_size}) cannot exceed buffer_size "
+                f"{name}.batch_size ({self.batch_size}) cannot exceed buffer_size "
                 f"({self.buffer_size}): the batch is drawn without replacement"
             )
         if self.greedy not in ("argmax", "sample"):
-            raise ValueError(f"A2CSettings.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
+            raise ValueError(f"{name}.greedy must be 'argmax' or 'sample', not {self.greedy!r}")
         if not self.clip_norm >= 0:
-            raise ValueError(f"A2CSettings.clip_norm must be 0 (no clipping) or positive, not {self.clip_norm!r}")
+            raise ValueError(f"{name}.clip_norm must be 0 (no clipping) or positive, not {self.clip_norm!r}")
         if self.dtype not in ("float32", "float64"):
-            raise ValueError(f"A2CSettings.dtype must be 'float32' or 'float64', not {self.dtype!r}")
+            raise ValueError(f"{name}.dtype must be 'float32' or 'float64', not {self.dtype!r}")
 
     @property
     def n_draws(self) -> int:
@@ -198,24 +147,37 @@ class A2CSettings:
         """eps of the 0-based ``episode`` (or array of them): eps_start - episode / n_episodes, floored at 0."""
         return np.maximum(self.eps_start - np.asarray(episode) / self.n_episodes, 0.0)
 
-    def hyper(self) -> np.ndarray:
-        """The float constants of the kernels, in the weights' dtype (see GAMMA ... TINY)."""
+    def hyper(self) -> Hyper:
+        """The A2C's float constants for the kernels, each a scalar of the weights' dtype."""
         tiny = np.finfo(self.dtype).tiny * 2.0**FLUSH_MARGIN if self.flush_subnormals else 0.0
-        return np.array(
-            [
-                self.gamma,
-                self.lr,
-                self.momentum,
-                self.batch_size,
-                tiny,
-                self.clip_norm,
-                self.disc_lambda,
-                self.rho_bar,
-                self.c_bar,
-                self.prior_beta,
-            ],
-            self.dtype,
+        return Hyper(*np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm], self.dtype))
+
+    def plan(self) -> Plan:
+        """The run's counts and switches for the kernels."""
+        return Plan(
+            self.n_episodes,
+            self.warm_start,
+            float(self.eps_start),
+            self.buffer_size,
+            self.batch_size,
+            self.max_train_steps,
+            self.max_eval_steps,
+            self.greedy == "sample",
+            self.nesterov,
         )
+
+
+@dataclass(frozen=True)
+class A2CSettings(ChannelSettings, LearnerSettings):
+    """A learner's settings in one record: the A2C's (:class:`LearnerSettings`, section 4.2.3), then
+    the warm-start channels' (:class:`helpers.learners.a2c.channels.ChannelSettings`, all off by
+    default), so that a caller sets either by name, e.g. ``replace(settings, prior_beta=0.3)``."""
+
+    def __post_init__(self):
+        LearnerSettings.__post_init__(self)
+        ChannelSettings.__post_init__(self)
+        if self.offpolicy and self.warm_start == 0:
+            raise ValueError("A2CSettings.offpolicy corrects the warm-start episodes: it needs warm_start > 0")
 
 
 # ----------------------------------------------------------------------------- weights
@@ -359,42 +321,16 @@ def _distil(params, warm, settings):
 def _train_chunk(job):
     """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply); ``warm`` is
     (runs, k, 64), each run's pool of warm policies."""
-    tables, params, keys, warm, settings, (disc_w, disc_sizes, disc_bias) = job
+    tables, params, keys, warm, settings, discriminator = job
+    cfg = channels.records(settings, warm, discriminator)
+    task = Task(tables.next_state, tables.reward.astype(settings.dtype), tables.terminal, tables.goal, tables.start)
     with np.errstate(over="ignore", invalid="ignore"):
         distilled = _distil(params, warm, settings)
-        return (
-            train_runs(
-                params,
-                tables.next_state,
-                tables.reward.astype(settings.dtype),
-                tables.terminal,
-                tables.goal,
-                tables.start,
-                keys,
-                np.ascontiguousarray(warm[:, 0]),
-                settings.hyper(),
-                settings.n_episodes,
-                settings.warm_start,
-                float(settings.eps_start),
-                settings.buffer_size,
-                settings.batch_size,
-                settings.max_train_steps,
-                settings.max_eval_steps,
-                settings.greedy == "sample",
-                settings.nesterov,
-                disc_w,
-                disc_sizes,
-                disc_bias,
-                settings.disc_every,
-                settings.offpolicy,
-                settings.prior_episodes,
-                settings.prior_every,
-                settings.kl_every,
-                warm,
-                settings.resample_patience,
-            )
-            + distilled
+        outcomes = train_runs(
+            params, task, keys, np.ascontiguousarray(warm[:, 0]), settings.hyper(), settings.plan(), cfg
         )
+    kl = np.full((len(params), 0), np.nan) if cfg.uptake is None else cfg.uptake.kl
+    return outcomes[:9] + (kl,) + outcomes[9:] + distilled
 
 
 def _chunk_outcomes(jobs, workers, client):

@@ -1,0 +1,290 @@
+"""The KL prior channel of the compiled A2C learner (with its decay and the resampling of the warm
+policy), and the KL toward the warm policy that the uptake channel records and distillation minimises.
+
+The warm policy here is a deterministic table warm (64,) of actions, so its distribution
+pi_warm(.|s) is one-hot and KL(pi_warm || pi_theta)(s) = -log pi_theta(warm(s)|s): the prior and
+the distillation are cross-entropies toward the warm policy's actions.
+
+* **Prior** (:func:`prior_gradient`): beta * mean over the 64 states of KL(pi_warm || pi_theta),
+  added to the actor's loss; its gradient in the logits is beta / 64 * (pi_theta - onehot(warm)).
+  beta falls linearly to 0 over ``prior_episodes`` episodes (0: constant), and the gradient is
+  recomputed every ``prior_every`` updates (reused in between).
+* **Resampling** (``resample_patience`` > 0, with a pool of k warm policies per run, pool[0] the
+  warm policy): after every episode the greedy walk's progress is the smallest goal distance it
+  reaches (:func:`greedy_closest`); when ``patience`` episodes in a row bring no walk closer to G
+  than the best since the warm policy last moved, the warm policy moves to the pool's next row
+  (cyclically): behaviour, prior and KL record follow it, the prior's gradient is recomputed at
+  the next update and its decay starts again from that episode. Every episode counts.
+* **Initialisation** (:func:`distil`): that loss with beta = 1, minimised by ``steps`` full-batch
+  gradient-descent steps of rate ``lr`` on the actor's weights, before episode 1.
+* **Uptake** (:func:`warm_kl`): mean_s KL(pi_warm || pi_theta), the prior's loss at beta = 1 (the
+  channel that records it is :mod:`helpers.learners.a2c.uptake`).
+
+The channel (registered in :mod:`helpers.learners.a2c.channels`): :func:`settings_record` (None when
+off), :func:`start` (one run's state), :func:`before_episode` (the episode's beta),
+:func:`after_gradient` (adds the prior's gradient) and :func:`after_episode` (resampling).
+"""
+
+from collections import namedtuple
+
+import numpy as np
+
+from helpers.jit import njit
+from helpers.learners.a2c.nets import A, H1, H2, N_STATES, V1, actor_backward, actor_forward, argmax, softmax
+
+Prior = namedtuple("Prior", "beta episodes every patience pools")
+Prior.__doc__ = """The channel's settings: beta (in the weights' dtype), its decay length in episodes (0: none),
+the updates between two evaluations of its gradient, the resampling patience (0: never move) and
+the runs' pools of warm policies (n, k, 64)."""
+PriorState = namedtuple(
+    "PriorState", "beta episodes every patience pool dist g beta_now n_prior moved_at best stale moves"
+)
+PriorState.__doc__ = """One run's state: beta (0 without a warm policy), the decay, gradient and patience settings
+(patience 0 without a warm policy), its pool (k, 64) and goal distances (64,; empty when it does
+not resample), the prior's gradient; one-element arrays: the episode's beta, the updates since
+the gradient was last computed from the warm policy in use, the episode it moved at, the walk's
+best distance since, the episodes without progress and the moves."""
+
+
+def settings_record(settings, dtype: str, pools: np.ndarray) -> Prior | None:
+    """The channel's settings of :class:`helpers.learners.a2c.channels.ChannelSettings` ``settings`` for the
+    runs whose pools of warm policies are ``pools`` (n, k, 64), or None when there is neither a prior
+    (prior_beta 0) nor resampling."""
+    if settings.prior_beta == 0 and settings.resample_patience == 0:
+        return None
+    beta = np.array(settings.prior_beta, dtype)[()]
+    return Prior(beta, settings.prior_episodes, settings.prior_every, settings.resample_patience, pools)
+
+
+@njit(cache=True)
+def start(cfg: Prior | None, i: int, p: np.ndarray, task, warm: np.ndarray) -> PriorState | None:
+    """Run ``i``'s state, from its weights ``p``, task and warm policy (None when the channel is off)."""
+    if cfg is None:
+        return None
+    has_warm = warm[0] >= 0
+    patience = cfg.patience if has_warm else 0
+    dist = goal_distances(task.next_state, task.terminal, task.goal) if patience > 0 else np.zeros(0, np.int64)
+    return PriorState(
+        np.float64(cfg.beta) if has_warm else 0.0,
+        cfg.episodes,
+        cfg.every,
+        patience,
+        cfg.pools[i],
+        dist,
+        np.zeros_like(p),
+        np.zeros(1),
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+        np.full(1, N_STATES + 1),
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+    )
+
+
+@njit(cache=True)
+def before_episode(st: PriorState | None, episode: int) -> None:
+    """The episode's beta: beta, or beta decaying to 0 over ``episodes`` from the last move."""
+    if st is not None:
+        beta = st.beta
+        if st.episodes > 0:
+            beta *= max(1.0 - (episode - st.moved_at[0]) / st.episodes, 0.0)
+        st.beta_now[0] = beta
+
+
+@njit(cache=True)
+def after_gradient(st: PriorState | None, p: np.ndarray, warm: np.ndarray, g: np.ndarray) -> None:
+    """g += the prior's gradient toward ``warm`` at the episode's beta (recomputed every ``every`` updates)."""
+    if st is not None and st.beta_now[0] > 0:
+        if st.n_prior[0] % st.every == 0:
+            prior_gradient(p, warm, st.beta_now[0], st.g)
+        st.n_prior[0] += 1
+        g += st.g
+
+
+@njit(cache=True)
+def after_episode(st: PriorState | None, p: np.ndarray, task, max_eval_steps: int, episode: int, warm: np.ndarray):
+    """The warm policy for the next episode: the pool's next row after ``patience`` episodes without
+    progress of the greedy walk (module docstring), else ``warm``."""
+    if st is None or st.patience == 0:
+        return warm
+    closest = greedy_closest(p, task.start, task.next_state, task.terminal, st.dist, max_eval_steps)
+    if closest < st.best[0]:
+        st.best[0], st.stale[0] = closest, 0
+    else:
+        st.stale[0] += 1
+    if st.stale[0] < st.patience:
+        return warm
+    st.moves[0] += 1
+    st.moved_at[0], st.best[0], st.stale[0], st.n_prior[0] = episode + 1, N_STATES + 1, 0, 0
+    return st.pool[st.moves[0] % len(st.pool)]
+
+
+@njit(cache=True)
+def moves(st: PriorState | None) -> int:
+    """How often the run's warm policy moved to the next of its pool."""
+    return 0 if st is None else st.moves[0]
+
+
+@njit(cache=True)
+def goal_distances(next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(64,) fewest moves from each state to G (0 at G; N_STATES at holes and at states cut off from G).
+
+    Args:
+        next_state, terminal, goal: the task's dynamics.
+
+    Returns:
+        The int64 distances (64,).
+    """
+    dist = np.full(N_STATES, N_STATES, np.int64)
+    for s in range(N_STATES):
+        if goal[s]:
+            dist[s] = 0
+    for _ in range(N_STATES):
+        changed = False
+        for s in range(N_STATES):
+            if not terminal[s]:
+                for a in range(A):
+                    d = dist[next_state[s, a]] + 1
+                    if d < dist[s]:
+                        dist[s], changed = d, True
+        if not changed:
+            break
+    return dist
+
+
+@njit(cache=True)
+def greedy_closest(
+    p: np.ndarray, start: int, next_state: np.ndarray, terminal: np.ndarray, dist: np.ndarray, max_steps: int
+) -> int:
+    """The smallest goal distance ``dist`` of the states that the greedy walk of
+    :func:`greedy_reaches_goal` visits (0: it reaches G).
+
+    Args:
+        p, start, next_state, terminal, max_steps: as for :func:`greedy_reaches_goal`.
+        dist: :func:`goal_distances` of the task.
+
+    Returns:
+        The smallest distance on the walk.
+    """
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    seen = np.zeros(N_STATES, np.bool_)
+    s, closest = start, dist[start]
+    for _ in range(max_steps):
+        seen[s] = True
+        actor_forward(p, s, h1, h2, logits)
+        s = next_state[s, argmax(logits)]
+        closest = min(closest, dist[s])
+        if terminal[s] or seen[s]:
+            break
+    return closest
+
+
+@njit(cache=True)
+def neg_log_pi(logits: np.ndarray, k: int) -> float:
+    """-log softmax(logits)[k], by log-sum-exp in float64.
+
+    Args:
+        logits: the actor's logits at one state (4,).
+        k: the action.
+
+    Returns:
+        -log pi(k).
+    """
+    top = logits[0]
+    for j in range(1, A):
+        top = max(top, logits[j])
+    total = 0.0
+    for j in range(A):
+        total += np.exp(np.float64(logits[j] - top))
+    return np.log(total) - (logits[k] - top)
+
+
+@njit(cache=True)
+def prior_gradient(p: np.ndarray, warm: np.ndarray, beta: float, g: np.ndarray) -> float:
+    """g <- d/dp of beta * mean_s KL(onehot(warm[s]) || pi_p(.|s)) (actor entries only); returns it.
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+        beta: the prior's weight.
+        g: the gradient, overwritten.
+
+    Returns:
+        The prior's value beta * mean_s KL.
+    """
+    dt = p.dtype
+    h1, h2, logits, pi = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt), np.empty(A, dt)
+    grad_logits, back = np.empty(A, dt), np.empty(H1, dt)
+    g[:] = 0.0
+    value, scale = 0.0, beta / N_STATES
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        softmax(logits, pi, 0.0)
+        value += scale * neg_log_pi(logits, warm[s])
+        for k in range(A):
+            grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
+        actor_backward(p, s, grad_logits, h1, h2, back, g)
+    return value
+
+
+@njit(cache=True)
+def warm_kl(p: np.ndarray, warm: np.ndarray) -> float:
+    """mean over the 64 states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp).
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+
+    Returns:
+        The mean KL.
+    """
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    value = 0.0
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        value += neg_log_pi(logits, warm[s])
+    return value / N_STATES
+
+
+@njit(cache=True)
+def distil(p: np.ndarray, warm: np.ndarray, steps: int, lr: float) -> float:
+    """``steps`` full-batch gradient-descent steps of rate ``lr`` on the actor's weights (in place)
+    on mean_s -log pi(warm(s)|s); returns the share of the 64 states where the actor's argmax is warm(s).
+
+    Args:
+        p: the learner's flat weights, updated in place.
+        warm: the warm policy's action at each state (64,).
+        steps: gradient-descent steps.
+        lr: their rate.
+
+    Returns:
+        :func:`fit` after the steps.
+    """
+    g = np.zeros_like(p)
+    for _ in range(steps):
+        prior_gradient(p, warm, 1.0, g)
+        for i in range(V1):
+            p[i] -= lr * g[i]
+    return fit(p, warm)
+
+
+@njit(cache=True)
+def fit(p: np.ndarray, warm: np.ndarray) -> float:
+    """Share of the 64 states at which the actor's argmax action is warm[s].
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (64,).
+
+    Returns:
+        The share, in [0, 1].
+    """
+    dt = p.dtype
+    h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
+    same = 0
+    for s in range(N_STATES):
+        actor_forward(p, s, h1, h2, logits)
+        same += argmax(logits) == warm[s]
+    return same / N_STATES
