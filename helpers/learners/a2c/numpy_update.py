@@ -84,4 +84,4 @@ def kernel_update(nets: dict, velocity: dict, batch: tuple, settings) -> tuple[d
     cont = np.asarray(1 - np.asarray(done), dt)
     a2c_gradient(p, s, a, np.asarray(r, dt), s2, cont, np.arange(len(s)), hp, g, workspace(p, len(s)))
     sgd_step(p, m, g, hp, settings.nesterov)
-    return ({k: x[0] for k, x in unpack(flat).items()} for flat in (p, m))
+    return tuple({k: x[0] for k, x in unpack(flat).items()} for flat in (p, m))
