@@ -140,7 +140,6 @@ def test_leave_one_out_neighbours_uses_other_maps_only():
     assert nearest == pytest.approx(1 / 3) and any_k == pytest.approx(2 / 3)
 
 
-@pytest.mark.slow  # imports TensorFlow (the protocol module)
 def test_baselines_registry_says_how_each_is_scored():
     from helpers.experiments.conditional import protocol as cx
 

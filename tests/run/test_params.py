@@ -52,10 +52,13 @@ def test_unknown_setting_names_list_the_allowed_ones():
 @pytest.mark.slow  # a subprocess
 def test_checking_values_that_name_no_choices_does_not_import_tensorflow():
     # the pipeline checks every injected value before it runs a stage; a rule whose choices live in a
-    # module that imports TensorFlow (a names list) pays that import (about 8 s) only when it is used
+    # module that imports TensorFlow (a names list) pays that import (about 8 s) only when it is used.
+    # Notebook 06's protocol imports its generators only where it builds, trains or samples them, so its
+    # family names (and the fast tests of its comparisons) come without TensorFlow too
     code = (
         "import sys; from helpers.run import params; "
         "params.check('04_reward_warm_start.ipynb', {'n_episodes': 5}); "
+        "params.check('06_conditional_generators.ipynb', {'fcn_families': ['cvae']}); "
         "print('tensorflow' in sys.modules)"
     )
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)

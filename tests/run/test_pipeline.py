@@ -87,9 +87,7 @@ def shrinks(quick, paper):
     return isinstance(quick, int) and isinstance(paper, int) and quick < paper
 
 
-@pytest.mark.parametrize(
-    "notebook", [pytest.param(nb, marks=pytest.mark.slow) if nb.startswith("06_") else nb for nb in NOTEBOOKS]
-)  # 06's rules import TensorFlow (they name its models)
+@pytest.mark.parametrize("notebook", NOTEBOOKS)
 def test_every_parameter_has_a_rule_and_the_defaults_pass(notebook):
     names = parameter_names(notebook)
     assert set(names) == set(params.RULES[notebook]), f"rules differ from the parameters cell of {notebook}"

@@ -1,7 +1,10 @@
 """The reusable steps of notebook 06's protocol: the settings, training, saving and sampling of each
 generator family, the registry of baselines (:data:`BASELINES`), one source's scored row, the comparison
 families (:data:`FAMILIES`, records of :mod:`helpers.comparison`) and the generation goal, the data curve
-and the display of the metrics table. The notebook holds the loops over them."""
+and the display of the metrics table. The notebook holds the loops over them.
+
+The generators (TensorFlow) are imported by the functions that build, train, save or sample them, so
+that the comparisons, goals and tables load without TensorFlow (the fast tests of ``make check``)."""
 
 import tempfile
 import time
@@ -15,8 +18,6 @@ import pandas as pd
 from helpers import comparison as cmp
 from helpers.artifacts import load_csv
 from helpers.experiments.conditional import data as cd, metrics as cm
-from helpers.generators import conditional as C, conditional_training as CT
-from helpers.generators.gans import load_generator, save_generator
 from helpers.markdown import claim, frame_markdown, record_table
 from helpers.paths import repo_path
 
@@ -70,6 +71,8 @@ def model_settings(common, per_kind, trunks=None, conv_families=None):
     baseline is its generator's settings with kind "supervised"; ``trunks`` {arch: fields}: the families
     ``conv_families[arch]`` (default: every conditional family) and their baselines again on that conv
     trunk, with those fields on top."""
+    from helpers.generators import conditional as C
+
     kinds = {
         "cgan_det": ("cgan", "deterministic"),
         "cgan_stoch": ("cgan", "stochastic"),
@@ -113,6 +116,8 @@ def targets_of(data, tie_break):
 
 def train(settings, data, seed, progress=None, tie_break="random"):
     """Fit one model on one training set (shortest-path policies with ``tie_break`` as targets)."""
+    from helpers.generators import conditional_training as CT
+
     return CT.fit(
         settings,
         cd.task_planes(data["maps"]),
@@ -139,6 +144,8 @@ def train_many(jobs, seed, workers=1, progress=None):
         return {name: train(s, data, seed, progress, rule) for name, (s, data, rule) in jobs.items()}
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+
+    from helpers.generators import conditional_training as CT
 
     names = sorted(jobs, key=lambda name: -jobs[name][0].iterations)  # stable: ties in the order of jobs
     units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
@@ -170,12 +177,16 @@ def _train_unit(unit):
 
 def _archive(model):
     """The bytes of ``model`` saved as a reproducible .keras archive."""
+    from helpers.generators.gans import save_generator
+
     with tempfile.TemporaryDirectory() as folder:
         return Path(save_generator(model, Path(folder) / "model.keras")).read_bytes()
 
 
 def _from_archive(blob):
     """The model whose .keras archive is ``blob``."""
+    from helpers.generators.gans import load_generator
+
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "model.keras"
         path.write_bytes(blob)
@@ -205,6 +216,8 @@ def _write(fitted, which, path):
     """Save ``fitted``'s generator or discriminator at ``path``: the archive made where it was trained,
     if it came from another process (:func:`train_many`), else the model itself."""
     if fitted.archives is None:
+        from helpers.generators.gans import save_generator
+
         return save_generator(getattr(fitted, which), path)
     from helpers.artifacts import atomic_path
 
@@ -246,6 +259,8 @@ def save_in_use(keys, size, data_dir):
 
 def heads_of(key):
     """The heads a model is judged with: a VAE and a supervised net give both from one model."""
+    from helpers.generators import conditional as C
+
     return {"cgan_det": ("deterministic",), "cgan_stoch": ("stochastic",)}.get(split_key(key)[0], C.HEADS)
 
 
@@ -262,6 +277,8 @@ def source_name(key, head, mean_z=False):
 def model_samples(fitted, key, maps, k, seed, mean_z=False):
     """{source name: (m, k, 64) samples} of one fitted model, one entry per head; ``mean_z``: also each head
     with z at the prior's mean, for the families of :data:`MEAN_Z`."""
+    from helpers.generators import conditional as C
+
     tasks = cd.task_planes(maps)
     zs = (False, True) if mean_z and split_key(key)[0] in MEAN_Z else (False,)
     return {
