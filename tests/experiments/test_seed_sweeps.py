@@ -1,7 +1,5 @@
 """Notebook 08's map-level views (helpers/experiments/seed_sweeps.py), checked against independent computations."""
 
-import itertools
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -46,7 +44,7 @@ def exact_sign_flip_p(d):
     """Two-sided p of the exact sign-flip test of mean(d) = 0: the share of the 2^n sign patterns whose mean
     is at least as far from 0 as the observed one."""
     d = np.asarray(d, dtype=float)
-    signs = np.array(list(itertools.product((1.0, -1.0), repeat=len(d))))
+    signs = 1.0 - 2.0 * ((np.arange(2 ** len(d))[:, None] >> np.arange(len(d))) & 1)  # row j: the bits of j
     means = np.abs(signs @ d) / len(d)
     return float(np.mean(means >= abs(d.mean()) * (1 - 1e-12)))
 

@@ -268,6 +268,7 @@ def test_the_scheduler_parameter_wins_over_the_environment_and_bad_addresses_are
         parallel.connect(scheduler="nonsense://x", timeout=1, announce=False)
 
 
+@pytest.mark.slow  # papermill and a notebook kernel
 def test_a_bad_scheduler_address_in_a_notebook_is_one_line(tmp_path):
     """Notebook 08 connects in a cell: papermill and JupyterLab show the SchedulerError's line, not Dask's source."""
     import nbformat
