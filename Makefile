@@ -5,7 +5,6 @@ BIN       := $(VENV)/bin
 STAMP     := $(VENV)/.installed
 QUICK     := build/quick
 REFERENCE := tests/nbval_reference
-NBVAL_RUN := build/nbval
 LINTED    := helpers tests benchmarks
 
 .PHONY: venv reproduce test check format unit-tests notebook-tests quick-pipeline nbval refresh-references benchmarks \
@@ -29,7 +28,7 @@ reproduce: venv
 	$(BIN)/python -m helpers.run.readme
 
 # unit tests, and beside them (a second job: the machine has 2 cores) the quick profile through
-# papermill followed by nbval against the committed references
+# papermill followed by nbval's comparison of its executed notebooks with the committed references
 test: venv
 	$(MAKE) -j2 --output-sync=line unit-tests notebook-tests
 
@@ -55,18 +54,16 @@ unit-tests: venv
 	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/python -m pytest tests --durations=15
 
-# the quick profile (build/quick/), then: does every executed notebook show the figures its reference shows?
+# the quick profile (build/quick/)
 quick-pipeline: venv clean-quick
 	$(BIN)/python -m helpers.run.pipeline --profile quick
-	$(BIN)/python -m pytest -q -p no:cacheprovider tests/nbval_figures_check.py
 
-# re-execute the committed quick-profile references (in a scratch copy) and compare every output
+# after quick-pipeline, one execution checked twice: every output of the committed quick-profile references
+# against the notebooks the quick profile executed, cell by cell, by nbval's own comparison and sanitizers
+# (tests/nbval_compare.py: nothing is executed again), and every reference figure drawn again
 nbval: venv
-	rm -rf $(NBVAL_RUN)
-	mkdir -p $(NBVAL_RUN)
-	cp $(REFERENCE)/*.ipynb $(NBVAL_RUN)/
-	$(BIN)/python -m pytest --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
-	    -p no:cacheprovider $(NBVAL_RUN)
+	$(BIN)/python -m pytest -q -p no:cacheprovider -p tests.nbval_compare --nbval-sanitize-with tests/nbval_sanitize.cfg \
+	    tests/nbval_figures_check.py $(REFERENCE)
 
 # on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it).
 # STAGE=05 reruns only that stage and the stages that read what it writes (helpers.artifacts.INPUTS), on

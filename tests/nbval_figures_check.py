@@ -1,17 +1,19 @@
 """After `make quick-pipeline`: every figure of the committed nbval references is present in the
-freshly executed quick-profile notebooks (nbval itself does not compare images).
+freshly executed quick-profile notebooks (nbval's comparison leaves images out).
 
-Run by the Makefile (`pytest tests/nbval_figures_check.py`); not part of the unit tests.
+Run by `make nbval` beside tests/nbval_compare.py, whose ``--executed-notebooks`` names the executed
+notebooks' folder; not part of the unit tests.
 """
+
+from pathlib import Path
 
 import nbformat
 import pytest
 
-from helpers.paths import PROFILE_DIRS, repo_path
+from helpers.paths import repo_path
 from helpers.run.stages import NOTEBOOKS
 
 REFERENCE = repo_path("tests/nbval_reference")
-EXECUTED = repo_path(PROFILE_DIRS["quick"]["notebook_dir"])
 IMAGE_TYPES = ("image/png", "image/svg+xml", "image/jpeg")
 
 
@@ -25,8 +27,8 @@ def figures(nb):
 
 
 @pytest.mark.parametrize("notebook", list(NOTEBOOKS))
-def test_every_reference_figure_is_drawn(notebook):
-    executed = EXECUTED / notebook
+def test_every_reference_figure_is_drawn(notebook, request):
+    executed = Path(request.config.getoption("executed_notebooks"), notebook)
     assert executed.exists(), f"{executed} is missing: run `make quick-pipeline` first"
     ref = figures(nbformat.read(str(REFERENCE / notebook), as_version=4))
     new = figures(nbformat.read(str(executed), as_version=4))

@@ -2,12 +2,13 @@
 up to date with the notebooks, complete, portable, and able to catch a changed result."""
 
 import json
-import os
+import re
 import shutil
 import subprocess
 import sys
 
 import nbformat
+import papermill
 import pytest
 
 from helpers.paths import ROOT
@@ -16,8 +17,6 @@ from helpers.run import execute, pipeline, stages
 REFERENCE = ROOT / "tests" / "nbval_reference"
 SANITIZE = ROOT / "tests" / "nbval_sanitize.cfg"
 NOTEBOOKS = list(stages.NOTEBOOKS)
-# the kernel as `make nbval` starts it: tests/conftest.py's Agg backend would hide every figure
-KERNEL_ENV = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
 
 
 def reference(notebook):
@@ -26,6 +25,14 @@ def reference(notebook):
 
 def own_cells(nb):
     return [(c.cell_type, c.source) for c in nb.cells if "injected-parameters" not in c.metadata.get("tags", [])]
+
+
+def code_cells(nb):
+    return [c for c in nb.cells if c.cell_type == "code"]
+
+
+def output_text(cell):
+    return "".join(o.get("text", "") for o in cell.outputs)
 
 
 def injected(nb):
@@ -59,40 +66,74 @@ def test_reference_is_complete_portable_and_has_figures(notebook):
     assert any("image/png" in o.get("data", {}) for c in nb.cells for o in c.get("outputs", []))
 
 
-def nbval(path):
+def compare(references, executed):
+    """`make nbval`'s comparison (tests/nbval_compare.py) of the notebooks in ``references`` with those in
+    ``executed``, in a subprocess."""
     return subprocess.run(
         [
             sys.executable,
             "-m",
             "pytest",
-            "--nbval",
-            "--nbval-current-env",
+            "-p",
+            "tests.nbval_compare",
             "-p",
             "no:cacheprovider",
             "--nbval-sanitize-with",
             str(SANITIZE),
+            "--executed-notebooks",
+            str(executed),
             "-q",
-            str(path),
+            "-rf",
+            str(references),
         ],
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=300,
-        env=KERNEL_ENV,
     )
 
 
-@pytest.mark.slow  # nbval in a subprocess
-def test_a_changed_seed_fails_the_regression_check(tmp_path):
-    # `make nbval` is the positive control: the unchanged references pass it
+@pytest.mark.slow  # a subprocess
+def test_the_comparison_passes_the_same_outputs_and_names_the_cell_of_a_changed_number_or_source(tmp_path):
+    references, executed = tmp_path / "references", tmp_path / "executed"
+    references.mkdir(), executed.mkdir()
+    nb = reference("01_data_collection.ipynb")
+    changed_number, changed_source = nbformat.from_dict(nb), nbformat.from_dict(nb)
+    cell = next(i for i, c in enumerate(code_cells(nb)) if "candidate tasks solved by Q-learning" in output_text(c))
+    (out,) = [o for o in code_cells(changed_number)[cell].outputs if "Q-learning:" in o.get("text", "")]
+    out.text = re.sub(r"(?<=Q-learning: )\d+\.\d", lambda m: f"{float(m[0]) + 0.1:.1f}", out.text)
+    code_cells(changed_source)[cell].source += "\n"
+    for name, executed_nb in (("same", nb), ("number", changed_number), ("source", changed_source)):
+        shutil.copy(REFERENCE / "01_data_collection.ipynb", references / f"{name}.ipynb")
+        nbformat.write(executed_nb, str(executed / f"{name}.ipynb"))
+    result = compare(references, executed)
+    failed = re.findall(r"^FAILED (?:\S+/)?(\w+\.ipynb::Cell \d+) - ", result.stdout, re.M)
+    assert failed == [f"number.ipynb::Cell {cell}", f"source.ipynb::Cell {cell}"], result.stdout[-3000:]
+    assert "Cell outputs differ" in result.stdout and "is not the reference's" in result.stdout
+    assert f"2 failed, {3 * len(code_cells(nb)) - 2} passed" in result.stdout
+
+
+@pytest.mark.slow  # papermill, then a subprocess
+def test_a_changed_seed_fails_the_regression_check(tmp_path, monkeypatch):
+    # the quick pipeline's own run against the references (`make nbval`) is the positive control
     notebook = "01_data_collection.ipynb"
-    copy = tmp_path / notebook
-    shutil.copy(REFERENCE / notebook, copy)
-    nb = nbformat.read(str(copy), as_version=4)
-    injected(nb).source += f'\ndata_dir = "{tmp_path}/data"\nseed = 2019'  # write nothing into the repository
-    nbformat.write(nb, str(copy))
-    changed = nbval(copy)
-    assert changed.returncode != 0, "a different seed must change the compared outputs"
-    assert "Cell outputs differ" in changed.stdout, changed.stdout[-3000:]
-    assert "caused an exception" not in changed.stdout, "the cells ran; only their outputs differ"
-    assert (tmp_path / "data" / "tasks.npz").exists()
+    executed = tmp_path / "executed"
+    executed.mkdir()
+    nb = reference(notebook)
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # as the pipeline's kernel draws figures
+    papermill.execute_notebook(
+        str(REFERENCE / notebook),
+        str(executed / notebook),
+        parameters={**nb.metadata["papermill"]["parameters"], "data_dir": f"{tmp_path}/data", "seed": 2019},
+        kernel_name=execute.ensure_kernel(),
+        cwd=str(tmp_path),
+        progress_bar=False,
+    )
+    assert (tmp_path / "data" / "tasks.npz").exists()  # wrote nothing into the repository
+    run = nbformat.read(str(executed / notebook), as_version=4)
+    injected(run).source = injected(nb).source  # other parameters on purpose: compare the outputs that follow
+    nbformat.write(run, str(executed / notebook))
+    result = compare(REFERENCE / notebook, executed)
+    assert result.returncode != 0, "a different seed must change the compared outputs"
+    assert "Cell outputs differ" in result.stdout, result.stdout[-3000:]
+    assert "is not the reference's" not in result.stdout
