@@ -5,6 +5,7 @@ Every other value comes from the notebook's own cell tagged ``parameters``
 """
 
 import ast
+import difflib
 import json
 
 from helpers.paths import ROOT, relative, repo_path
@@ -158,4 +159,5 @@ def changed_code_cells(executed, source):
     """(how many code cells of the notebook ``source`` the executed copy ``executed`` ran differently, how many
     code cells ``source`` has): 0 changed means the copy ran the notebook's code as it is now."""
     now, then = code_cells(source), code_cells(executed)
-    return sum(a != b for a, b in zip(now, then)) + abs(len(now) - len(then)), len(now)
+    kept = sum(block.size for block in difflib.SequenceMatcher(None, now, then, autojunk=False).get_matching_blocks())
+    return max(len(now), len(then)) - kept, len(now)  # aligned in order: an inserted or removed cell counts once

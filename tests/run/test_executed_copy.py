@@ -26,6 +26,10 @@ def test_a_copy_that_ran_the_current_cells_is_current_and_any_changed_cell_is_co
     )
     write(tmp_path / "results", [params, injected, code[1]])  # a cell fewer
     assert "(1 of its 3 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
+    write(tmp_path / "results", [params, injected, code[2]])  # the first cell after the parameters missing
+    assert "(1 of its 3 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
+    write(tmp_path / "results", [params, injected, code[1], new_code_cell("z = 3"), code[2]])  # a cell more
+    assert "(1 of its 3 code cells differ)" in executed_copy(NB, tmp_path / "results", tmp_path / "notebooks")
     assert (
         executed_copy("06_conditional_generators.ipynb", tmp_path / "results", tmp_path / "notebooks")
         == "not produced yet"
