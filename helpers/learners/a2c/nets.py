@@ -403,7 +403,8 @@ def norm(g: np.ndarray, lo: int, hi: int) -> float:
     """L2 norm of g[lo:hi] (in float64)."""
     total = 0.0
     for i in range(lo, hi):
-        total += np.float64(g[i]) * np.float64(g[i])
+        if g[i] != 0:  # most of an update's gradient is zero, and a zero adds nothing (the sum is never -0)
+            total += np.float64(g[i]) * np.float64(g[i])
     return np.sqrt(total)
 
 
@@ -439,19 +440,24 @@ def actor_backward(
     accumulates d loss / d h1 on the way."""
     for a in range(A):
         g[B3 + a] += grad_logits[a]
+    ga0, ga1, ga2, ga3 = grad_logits[0], grad_logits[1], grad_logits[2], grad_logits[3]
+    x0, x1, x2, x3 = h1[0], h1[1], h1[2], h1[3]
     back[:] = 0.0
+    b0, b1, b2, b3 = back[0], back[1], back[2], back[3]  # d loss / d h1, summed in registers (H1 = 4)
     for j in range(H2):
         if not h2[j] > 0:  # ReLU' = 0: nothing flows through unit j (NaN-free weights assumed; a run
             continue  # whose weights are not finite is stopped at the end of the episode)
-        grad_h2 = grad_logits[0] * p[W3 + j * A]
-        for a in range(1, A):
-            grad_h2 += grad_logits[a] * p[W3 + j * A + a]
-        for a in range(A):
-            g[W3 + j * A + a] += h2[j] * grad_logits[a]
+        w, h = W3 + j * A, h2[j]
+        grad_h2 = ga0 * p[w] + ga1 * p[w + 1] + ga2 * p[w + 2] + ga3 * p[w + 3]
+        g[w], g[w + 1], g[w + 2], g[w + 3] = g[w] + h * ga0, g[w + 1] + h * ga1, g[w + 2] + h * ga2, g[w + 3] + h * ga3
         g[B2 + j] += grad_h2
-        for k in range(H1):
-            back[k] += grad_h2 * p[W2 + k * H2 + j]
-            g[W2 + k * H2 + j] += h1[k] * grad_h2
+        b0, b1 = b0 + grad_h2 * p[W2 + j], b1 + grad_h2 * p[W2 + H2 + j]
+        b2, b3 = b2 + grad_h2 * p[W2 + 2 * H2 + j], b3 + grad_h2 * p[W2 + 3 * H2 + j]
+        g[W2 + j] += x0 * grad_h2
+        g[W2 + H2 + j] += x1 * grad_h2
+        g[W2 + 2 * H2 + j] += x2 * grad_h2
+        g[W2 + 3 * H2 + j] += x3 * grad_h2
+    back[0], back[1], back[2], back[3] = b0, b1, b2, b3
     for k in range(H1):
         grad_h1 = _keep_if(back[k], h1[k] > 0)
         g[W1 + s * H1 + k] = grad_h1  # the only batch entry of row s
