@@ -241,7 +241,9 @@ def test_the_kernel_stores_the_behaviour_probability_it_acted_with():
     h1, h2, logits, state = np.empty(nets.H1), np.empty(nets.H2), np.empty(4), t.start[0]
     u = nets.uniforms(np.array([key] * 40), np.arange(40, dtype=np.uint64), st.n_draws)
     for i in range(40):
-        act, _ = nets.choose_action(p0, state, u[i, 0], u[i, 1], u[i, 2], 0.5, 0, False, h1, h2, logits)
+        act, _ = nets.choose_action(
+            p0, state, u[i, 0], u[i, 1], u[i, 2], 0.5, 0, False, h1, h2, logits, np.empty((2, 4))
+        )
         s[i], a[i], s2[i], r[i] = state, act, t.next_state[0][state, act], t.reward[0][state, act]
         mu[i] = 0.125 + (0.5 if act == 0 else 0.0)
         state = s2[i]
@@ -250,7 +252,7 @@ def test_the_kernel_stores_the_behaviour_probability_it_acted_with():
     np.testing.assert_array_equal(ch.offpolicy.mu, mu)
     np.testing.assert_array_equal(ch.offpolicy.link, link)
     batch = np.empty(30, np.int64)
-    kernel.replay_batch(u[39, 3:], batch)
+    kernel.replay_batch(u[39, 3:], np.empty(40, np.int64), batch)
     g = np.zeros_like(p0)
     vt = vtrace_state(st, (s, a, r, s2, cont, link, mu))
     offpolicy.vtrace_gradient(p0, s, a, r, s2, cont, 39, batch, st.hyper(), vt, g, nets.workspace(p0, 30))

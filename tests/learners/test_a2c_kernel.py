@@ -177,7 +177,8 @@ def test_sampled_actions_follow_pi():
     logits = np.array([0.0, 1.0, -1.0, 0.5])
     pi = np.exp(logits) / np.exp(logits).sum()
     u = (np.arange(20000) + 0.5) / 20000
-    counts = np.bincount([layout.sample_action(logits, x) for x in u], minlength=4) / len(u)
+    draw = np.empty((2, 4))
+    counts = np.bincount([layout.sample_action(logits, x, draw) for x in u], minlength=4) / len(u)
     np.testing.assert_allclose(counts, pi, atol=1e-3)
 
 
@@ -211,7 +212,7 @@ def test_draws_depend_only_on_a_run_own_seed_and_step():
 def test_replay_batch_takes_the_slots_with_the_smallest_keys():
     keys = np.random.default_rng(3).random(40)
     out = np.empty(30, np.int64)
-    kernel.replay_batch(keys, out)
+    kernel.replay_batch(keys, np.empty(40, np.int64), out)
     np.testing.assert_array_equal(out, np.sort(np.argsort(keys)[:30]))
 
 

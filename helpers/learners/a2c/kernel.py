@@ -145,22 +145,24 @@ def _all_finite(p):
 
 
 @njit(cache=True)
-def replay_batch(keys: np.ndarray, out: np.ndarray) -> None:
+def replay_batch(keys: np.ndarray, ranks: np.ndarray, out: np.ndarray) -> None:
     """out <- the len(out) buffer slots with the smallest keys, in slot order: a uniform draw
     without replacement (a slot is drawn when fewer than len(out) keys are below its own).
 
     Args:
         keys: one uniform per buffer slot.
+        ranks: scratch, one int64 per buffer slot: the number of keys below each slot's.
         out: the drawn slots, overwritten.
     """
+    ranks[:] = 0
+    for j in range(len(keys)):  # every slot's rank at once, one key at a time (vectorised over the slots)
+        for i in range(len(keys)):
+            ranks[i] += keys[j] < keys[i]
     n = 0
     for i in range(len(keys)):
-        rank = 0
-        for j in range(len(keys)):
-            rank += keys[j] < keys[i]
-        if rank < len(out):
+        if n < len(out):
             out[n] = i
-            n += 1
+        n += ranks[i] < len(out)
 
 
 @njit(cache=True)
@@ -170,12 +172,14 @@ def step_uniforms(key: np.uint64, counter: np.uint64, n_draws: int) -> tuple[flo
 
 
 @njit(cache=True)
-def draw_batch(key: np.uint64, counter: np.uint64, n_draws: int, keys: np.ndarray, batch: np.ndarray) -> None:
+def draw_batch(
+    key: np.uint64, counter: np.uint64, n_draws: int, keys: np.ndarray, ranks: np.ndarray, batch: np.ndarray
+) -> None:
     """batch <- the replayed slots of step ``counter``: keys <- the step's draws 3, 4, ... (one per
-    buffer slot), then :func:`replay_batch`."""
+    buffer slot), then :func:`replay_batch` (``ranks``: its scratch)."""
     for i in range(len(keys)):
         keys[i] = uniform(key, counter, n_draws, 3 + i)
-    replay_batch(keys, batch)
+    replay_batch(keys, ranks, batch)
 
 
 @njit(cache=True)
@@ -223,8 +227,12 @@ def train_run(
     """
     m, g = np.zeros_like(p), np.empty_like(p)
     memory, work = replay_memory(p, plan.buffer_size), workspace(p, plan.batch_size)
-    h1, h2, logits = np.empty(H1, p.dtype), np.empty(H2, p.dtype), np.empty(A, p.dtype)
-    keys, batch = np.empty(plan.buffer_size), np.empty(plan.batch_size, np.int64)
+    h1, h2, logits, draw = np.empty(H1, p.dtype), np.empty(H2, p.dtype), np.empty(A, p.dtype), np.empty((2, A))
+    keys, ranks, batch = (
+        np.empty(plan.buffer_size),
+        np.empty(plan.buffer_size, np.int64),
+        np.empty(plan.batch_size, np.int64),
+    )
     diagnostics, n_draws = np.zeros(len(DIAGNOSTICS)), 3 + plan.buffer_size
     counter, n_stored, env_steps, wins = np.uint64(0), 0, 0, 0
     for episode in range(plan.n_episodes):
@@ -234,14 +242,14 @@ def train_run(
         for step in range(plan.max_train_steps):
             u0, u1, u2 = step_uniforms(key, counter, n_draws)  # act: eps-greedy over the warm policy or the actor
             warm_action = warm[s] if episode < plan.warm_start else -1
-            a, source = choose_action(p, s, u0, u1, u2, eps, warm_action, plan.sample, h1, h2, logits)
+            a, source = choose_action(p, s, u0, u1, u2, eps, warm_action, plan.sample, h1, h2, logits, draw)
             s2, slot = task.next_state[s, a], n_stored % plan.buffer_size
             store(memory, slot, s, a, task.reward[s, a], s2, task.terminal[s2], source)  # store the transition
             goes_on = not task.terminal[s2] and step < plan.max_train_steps - 1  # (a truncation ends the episode too)
             channels.after_store(ch, slot, a, warm_action, eps, goes_on)  # channel: after the step is stored
             n_stored += 1
             if n_stored >= plan.buffer_size:
-                draw_batch(key, counter, n_draws, keys, batch)  # sample the batch: distinct slots, uniformly
+                draw_batch(key, counter, n_draws, keys, ranks, batch)  # sample the batch: distinct slots, uniformly
                 if not channels.gradient(ch, p, memory, slot, batch, hp, g, work):  # channel: the gradient, else A2C's
                     a2c_gradient(p, memory.s, memory.a, memory.r, memory.s2, memory.cont, batch, hp, g, work)
                 channels.after_gradient(ch, p, warm, g)  # channel: after the gradient

@@ -185,10 +185,12 @@ def softmax(logits: np.ndarray, out: np.ndarray, tiny: float) -> None:
 
 
 @njit(cache=True)
-def sample_action(logits: np.ndarray, u: float) -> int:
-    """A draw from pi(.|s) by inversion of the uniform ``u`` (in float64)."""
-    pi = np.empty(A)
-    softmax(logits.astype(np.float64), pi, 0.0)
+def sample_action(logits: np.ndarray, u: float, draw: np.ndarray) -> int:
+    """A draw from pi(.|s) by inversion of the uniform ``u``, pi in float64 (``draw``: (2, A) float64
+    scratch, the logits and pi)."""
+    draw[0] = logits
+    pi = draw[1]
+    softmax(draw[0], pi, 0.0)
     action, cumulative = 0, 0.0
     for a in range(A):
         cumulative += pi[a]
@@ -210,6 +212,7 @@ def choose_action(
     h1: np.ndarray,
     h2: np.ndarray,
     logits: np.ndarray,
+    draw: np.ndarray,
 ) -> tuple[int, int]:
     """(action, its source): ε-greedy over the actor, or over the warm-start policy where
     ``warm_action`` >= 0; the source is 0 for a random action, 1 for the warm-start policy's,
@@ -223,6 +226,7 @@ def choose_action(
         warm_action: the warm-start policy's action at s, or -1 to follow the actor.
         sample: draw the actor's action from pi (True) or take its argmax.
         h1, h2, logits: scratch for :func:`actor_forward`.
+        draw: scratch for :func:`sample_action`.
 
     Returns:
         The action and its source.
@@ -232,7 +236,7 @@ def choose_action(
     if warm_action >= 0:
         return warm_action, 1
     actor_forward(p, s, h1, h2, logits)
-    return (sample_action(logits, u2) if sample else argmax(logits)), 2
+    return (sample_action(logits, u2, draw) if sample else argmax(logits)), 2
 
 
 @njit(cache=True)
