@@ -6,7 +6,7 @@ Workload: ``--runs`` A2C runs (the dissertation's settings) on as many seeded ta
 each for ``--episodes`` episodes. The compiled learner (helpers.learners.a2c.train.train_a2c) runs all of
 them, once for each ``--workers`` count (processes the runs are dealt to). The per-step Keras
 learner (tests/a2c_reference.py: Keras models, one call per env step, a gymnasium env) runs
-the first ``--keras-runs`` of the same runs one after another; it handles one run at a time,
+the first ``--keras-runs`` of the same runs one after another (0: none); it handles one run at a time,
 so its steps/s does not depend on how many runs it is given. Building the Keras models (and
 tracing their update) and compiling the kernels are not timed; ``--compile`` also reports
 the kernels' compile time (first and cached) in fresh processes.
@@ -94,18 +94,21 @@ def main(argv=None):
     maps, seeds = workload(args.runs, args.seed)
     time_compiled(maps[:2], seeds[:2], settings, 1)  # compile (or load) the kernels outside the timing
     compiled = {w: time_compiled(maps, seeds, settings, w) for w in args.workers}
-    k_steps, k_time = time_keras(maps[: args.keras_runs], seeds[: args.keras_runs], settings)
-    k_rate = k_steps / k_time
     print(f"workload: {args.runs} runs x {args.episodes} episodes, dissertation settings")
-    print(
-        f"per-step Keras learner           : {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
-        f"(first {args.keras_runs} runs)"
-    )
+    k_rate = None
+    if args.keras_runs > 0:
+        k_steps, k_time = time_keras(maps[: args.keras_runs], seeds[: args.keras_runs], settings)
+        k_rate = k_steps / k_time
+        print(
+            f"per-step Keras learner           : {k_steps:8d} env steps in {k_time:7.2f} s = {k_rate:10.0f} steps/s "
+            f"(first {args.keras_runs} runs)"
+        )
     for w, (c_steps, c_time) in compiled.items():
         c_rate = c_steps / c_time
+        ratio = "" if k_rate is None else f", ratio {c_rate / k_rate:.0f}x"
         print(
             f"compiled learner, {w} worker{'s' if w > 1 else ' '}      : {c_steps:8d} env steps in {c_time:7.2f} s = "
-            f"{c_rate:10.0f} steps/s, ratio {c_rate / k_rate:.0f}x"
+            f"{c_rate:10.0f} steps/s, {1e6 * c_time / c_steps:.2f} us/step{ratio}"
         )
 
 
