@@ -128,8 +128,8 @@ def _keep_if(x, on):
 
 
 @njit(cache=True)
-def actor_forward(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
-    """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
+def actor_hidden(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray) -> None:
+    """h1, h2 <- the actor's hidden activations at the one-hot state s."""
     for k in range(H1):
         h1[k] = np.maximum(p[W1 + s * H1 + k] + p[B1 + k], 0.0)  # a one-hot input picks a kernel row
     h2[:] = 0.0
@@ -138,12 +138,35 @@ def actor_forward(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray, logits:
             h2[j] += h1[k] * p[W2 + k * H2 + j]
     for j in range(H2):
         h2[j] = np.maximum(h2[j] + p[B2 + j], 0.0)
+
+
+@njit(cache=True)
+def actor_forward(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
+    """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
+    actor_hidden(p, s, h1, h2)
     logits[:] = 0.0
     for j in range(H2):
         for a in range(A):
             logits[a] += h2[j] * p[W3 + j * A + a]
     for a in range(A):
         logits[a] += p[B3 + a]
+
+
+@njit(cache=True)
+def actor_logits_pair(
+    p: np.ndarray, h2: np.ndarray, h2_other: np.ndarray, logits: np.ndarray, other: np.ndarray
+) -> None:
+    """logits, other <- the actor's output layer at two states from their activations h2, h2_other:
+    :func:`actor_forward`'s sums over the hidden units, in its order (the same values), with the
+    two states' eight sums interleaved in registers (H1 = A = 4), so that each addition waits less
+    for the one before it."""
+    a0 = a1 = a2 = a3 = b0 = b1 = b2 = b3 = p.dtype.type(0)
+    for j in range(H2):
+        w, x, y = W3 + j * A, h2[j], h2_other[j]
+        a0, a1, a2, a3 = a0 + x * p[w], a1 + x * p[w + 1], a2 + x * p[w + 2], a3 + x * p[w + 3]
+        b0, b1, b2, b3 = b0 + y * p[w], b1 + y * p[w + 1], b2 + y * p[w + 2], b3 + y * p[w + 3]
+    logits[0], logits[1], logits[2], logits[3] = a0 + p[B3], a1 + p[B3 + 1], a2 + p[B3 + 2], a3 + p[B3 + 3]
+    other[0], other[1], other[2], other[3] = b0 + p[B3], b1 + p[B3 + 1], b2 + p[B3 + 2], b3 + p[B3 + 3]
 
 
 @njit(cache=True)
@@ -239,13 +262,24 @@ def choose_action(
     return (sample_action(logits, u2, draw) if sample else argmax(logits)), 2
 
 
+Workspace = namedtuple(
+    "Workspace",
+    "index states value sum_dv sum_adv dv adv pi grad_logits h1 h2 logits back hc entry_state entry_adv entry_pi "
+    "state_h1 state_h2 state_logits",
+)
+Workspace.__doc__ = """Scratch arrays of a learner's updates (:func:`workspace`): state -> its position among the
+batch's distinct states (-1: none), the distinct states, V, the sums of d critic loss / d V and of
+the advantages / n by action, their casts, pi, d loss / d logits, one state's activations and
+logits, d loss / d h1, the critic's activations; per batch entry its distinct state's position and
+its advantage, per distinct state pi(.|s) (for :func:`record_pushes`); per distinct state the
+actor's activations and logits."""
+
+
 @njit(cache=True)
-def workspace(p: np.ndarray, batch_size: int) -> tuple:
-    """Scratch arrays of a learner's updates, made once per run (see :func:`a2c_gradient`); the
-    last three keep, per batch entry, its distinct state's position and its advantage, and per
-    distinct state pi(.|s), for :func:`record_pushes`."""
+def workspace(p: np.ndarray, batch_size: int) -> Workspace:
+    """The :class:`Workspace` of a learner's updates, made once per run (see :func:`a2c_gradient`)."""
     dt = p.dtype
-    return (
+    return Workspace(
         np.full(N_STATES, -1),
         np.empty(batch_size, np.int64),
         np.empty(batch_size, dt),
@@ -263,6 +297,9 @@ def workspace(p: np.ndarray, batch_size: int) -> tuple:
         np.empty(batch_size, np.int64),
         np.empty(batch_size),
         np.empty((batch_size, A)),
+        np.empty((batch_size, H1), dt),
+        np.empty((batch_size, H2), dt),
+        np.empty((batch_size, A), dt),
     )
 
 
@@ -277,7 +314,7 @@ def a2c_gradient(
     batch: np.ndarray,
     hp: Hyper,
     g: np.ndarray,
-    work: tuple,
+    work: Workspace,
 ) -> None:
     """g <- gradient of the critic's and the actor's loss on the transitions ``batch`` (indices)
     of (s, a, r, s', 1 - terminated).
@@ -293,25 +330,8 @@ def a2c_gradient(
         g: the gradient, overwritten.
         work: :func:`workspace`'s scratch arrays.
     """
-    (
-        index,
-        states,
-        value,
-        sum_dv,
-        sum_adv,
-        dv,
-        adv,
-        pi,
-        grad_logits,
-        h1,
-        h2,
-        logits,
-        back,
-        hc,
-        entry_state,
-        entry_adv,
-        entry_pi,
-    ) = work
+    index, states, value, sum_dv, sum_adv, hc = work.index, work.states, work.value, work.sum_dv, work.sum_adv, work.hc
+    entry_state, entry_adv = work.entry_state, work.entry_adv
     g[:] = 0.0
     n_distinct = 0  # index: state -> its position among the batch's distinct states
     for i in range(len(batch)):
@@ -332,54 +352,43 @@ def a2c_gradient(
 
 
 @njit(cache=True)
-def backward_by_state(p: np.ndarray, n_distinct: int, hp: Hyper, g: np.ndarray, work: tuple) -> None:
+def backward_by_state(p: np.ndarray, n_distinct: int, hp: Hyper, g: np.ndarray, work: Workspace) -> None:
     """g += both networks' gradients from the per-state sums that the batch loop of
     :func:`a2c_gradient` (or of helpers.learners.a2c.offpolicy.vtrace_gradient) left in ``work``:
     d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
-    (
-        index,
-        states,
-        value,
-        sum_dv,
-        sum_adv,
-        dv,
-        adv,
-        pi,
-        grad_logits,
-        h1,
-        h2,
-        logits,
-        back,
-        hc,
-        entry_state,
-        entry_adv,
-        entry_pi,
-    ) = work
-    dv[:n_distinct] = sum_dv[:n_distinct]
+    states, dv, adv, pi, grad_logits, hc = work.states, work.dv, work.adv, work.pi, work.grad_logits, work.hc
+    h1s, h2s, logits = work.state_h1, work.state_h2, work.state_logits
+    dv[:n_distinct] = work.sum_dv[:n_distinct]
     for d in range(n_distinct):
-        index[states[d]] = -1
+        work.index[states[d]] = -1
         critic_forward(p, states[d], hc)
         critic_backward(p, states[d], dv[d], hc, g)
+        actor_hidden(p, states[d], h1s[d], h2s[d])
+    for d in range(0, n_distinct, 2):  # the actor's logits, two states at a time (the last one twice)
+        other = min(d + 1, n_distinct - 1)
+        actor_logits_pair(p, h2s[d], h2s[other], logits[d], logits[other])
+    for d in range(n_distinct):
         # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
-        actor_forward(p, states[d], h1, h2, logits)
-        softmax(logits, pi, hp.tiny)
-        entry_pi[d] = pi
-        adv[:] = sum_adv[d]
+        softmax(logits[d], pi, hp.tiny)
+        work.entry_pi[d] = pi
+        adv[:] = work.sum_adv[d]
         total = adv[0]
         for k in range(1, A):
             total += adv[k]
         for k in range(A):
             grad_logits[k] = pi[k] * total - adv[k]
-        actor_backward(p, states[d], grad_logits, h1, h2, back, g)
+        actor_backward(p, states[d], grad_logits, h1s[d], h2s[d], work.back, g)
 
 
 @njit(cache=True)
-def record_pushes(a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tuple, diagnostics: np.ndarray) -> None:
+def record_pushes(
+    a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: Workspace, diagnostics: np.ndarray
+) -> None:
     """diagnostics += the size of each batch entry's push on the actor, by where its action came
     from (source 0: random, 1: warm-start policy, 2: the actor): |A_b| * ||pi(.|s_b) - e_(a_b)||,
     the length of that entry's term of d actor loss / d logits (before the mean over the batch).
     Uses the advantages and probabilities that :func:`a2c_gradient` left in ``work``."""
-    entry_state, entry_adv, entry_pi = work[-3], work[-2], work[-1]
+    entry_state, entry_adv, entry_pi = work.entry_state, work.entry_adv, work.entry_pi
     for i in range(len(batch)):
         b = batch[i]
         pi = entry_pi[entry_state[i]]
@@ -393,7 +402,7 @@ def record_pushes(a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tu
 
 @njit(cache=True)
 def record_update(
-    a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: tuple, g: np.ndarray, diagnostics: np.ndarray
+    a: np.ndarray, source: np.ndarray, batch: np.ndarray, work: Workspace, g: np.ndarray, diagnostics: np.ndarray
 ) -> None:
     """diagnostics += one update's record (see DIAGNOSTICS): the pushes of its batch entries
     (:func:`record_pushes`), the L2 norm of the actor's gradient ``g`` and the update itself."""

@@ -27,7 +27,7 @@ from collections import namedtuple
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.nets import A, Hyper, actor_forward, backward_by_state, critic_forward, softmax
+from helpers.learners.a2c.nets import A, Hyper, Workspace, actor_forward, backward_by_state, critic_forward, softmax
 
 VTrace = namedtuple("VTrace", "rho_bar c_bar")
 VTrace.__doc__ = "The channel's settings: the truncations of rho and c, in the weights' dtype."
@@ -104,7 +104,7 @@ def vtrace_targets(
     newest: int,
     hp: Hyper,
     vt: VTraceState,
-    work: tuple,
+    work: Workspace,
 ) -> None:
     """vt's v_s, target, adv, rho <- (V(s_t), v_t, corrected advantage, rho_t) of every stored
     transition (module docstring), from vt's mu and link; ``newest``: the slot of the last stored step.
@@ -117,7 +117,7 @@ def vtrace_targets(
         vt: the channel's state, its last four arrays filled in place.
         work: the update's scratch arrays (:func:`helpers.learners.a2c.nets.workspace`).
     """
-    pi, h1, h2, logits, hc = work[7], work[9], work[10], work[11], work[13]
+    pi, h1, h2, logits, hc = work.pi, work.h1, work.h2, work.logits, work.hc
     link, mu, v_s, target, adv, rho_t = vt.link, vt.mu, vt.v_s, vt.target, vt.adv, vt.rho
     n = len(s)
     carry, later_off_policy = 0.0, False  # v_(t+1) - V(s_(t+1)) of the step after t
@@ -158,7 +158,7 @@ def vtrace_gradient(
     hp: Hyper,
     vt: VTraceState,
     g: np.ndarray,
-    work: tuple,
+    work: Workspace,
 ) -> None:
     """g <- gradient of the corrected critic's and actor's loss (module docstring) on the
     transitions ``batch``; the same per-state bookkeeping as nets.a2c_gradient.
@@ -168,15 +168,8 @@ def vtrace_gradient(
         batch: the replayed slots.
         g: the gradient, overwritten.
     """
-    index, states, value, sum_dv, sum_adv, entry_state, entry_adv = (
-        work[0],
-        work[1],
-        work[2],
-        work[3],
-        work[4],
-        work[14],
-        work[15],
-    )
+    index, states, value, sum_dv, sum_adv = work.index, work.states, work.value, work.sum_dv, work.sum_adv
+    entry_state, entry_adv = work.entry_state, work.entry_adv
     vtrace_targets(p, s, a, r, s2, cont, newest, hp, vt, work)
     v_s, target, adv = vt.v_s, vt.target, vt.adv
     g[:] = 0.0
