@@ -195,27 +195,6 @@ def differences(x: ArrayLike, y: ArrayLike) -> np.ndarray:
     return np.where(np.isinf(x) & (x == y), 0.0, d)
 
 
-def paired_difference(
-    x: ArrayLike,
-    y: ArrayLike,
-    statistic: Callable[..., np.ndarray] = np.mean,
-    n_boot: int = 9999,
-    level: float = 0.95,
-    seed: int = 0,
-) -> Estimate:
-    """Estimate(statistic(x - y), low, high), resampling pairs. With one value per map and
-    arm (see :func:`per_cluster`) this is the map-level (cluster) bootstrap of the difference.
-
-    Args:
-        x, y: the pairs, as for :func:`differences`.
-        statistic, n_boot, level, seed: as for :func:`bootstrap`.
-
-    Returns:
-        The statistic of the differences and its bootstrap interval.
-    """
-    return bootstrap(differences(x, y), statistic, n_boot=n_boot, level=level, seed=seed)
-
-
 def sign_flip_test(
     x: ArrayLike, y: ArrayLike | None = None, n_resamples: int = 99_999, seed: int = 0, alternative: str = "two-sided"
 ) -> Test:

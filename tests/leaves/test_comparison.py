@@ -21,6 +21,17 @@ def test_difference_test_and_floor_are_the_hand_computed_ones():
     assert list(r) == cmp.RECORD
 
 
+def test_the_interval_of_a_paired_record_recovers_a_known_shift():
+    rng = np.random.default_rng(4)
+    y = rng.normal(size=80)
+    x = y + 0.3 + rng.normal(0, 0.5, size=80)
+    r = cmp.paired(x, y, outcome="o", arm="a", baseline="b", family="", n_boot=3000, test="none")
+    assert r["estimate"] == pytest.approx((x - y).mean())
+    assert 0 < r["low"] < 0.3 < r["high"]
+    same = cmp.paired(y + 2.0, y, outcome="o", arm="a", baseline="b", family="", n_boot=200, test="none")
+    assert same["estimate"] == same["low"] == same["high"] == pytest.approx(2.0)
+
+
 def test_swapping_arm_and_baseline_flips_the_sign_and_the_interval():
     maps = per_map({"a": [0.1, 0.5, 0.9, 0.4, 0.7], "b": [0.0, 0.6, 0.2, 0.1, 0.3]})
     ab, ba = (cmp.compare(maps, x, y, "solved", family="f", n_boot=999) for x, y in (("a", "b"), ("b", "a")))

@@ -120,17 +120,6 @@ def test_differences_treat_inf_minus_inf_as_a_tie_and_align_series():
         stats.differences(a, pd.Series([1.0, 2.0], index=["m1", "m3"]))
 
 
-def test_paired_difference_recovers_a_known_shift():
-    rng = np.random.default_rng(4)
-    y = rng.normal(size=80)
-    x = y + 0.3 + rng.normal(0, 0.5, size=80)
-    est = stats.paired_difference(x, y, n_boot=3000)
-    assert est.estimate == pytest.approx((x - y).mean())
-    assert 0 < est.low < 0.3 < est.high
-    same = stats.paired_difference(y + 2.0, y, n_boot=200)
-    assert same.estimate == same.low == same.high == pytest.approx(2.0)
-
-
 def exact_sign_flip_p(d):
     """Two-sided p by enumerating all 2^n sign patterns."""
     flips = np.array(list(itertools.product([1, -1], repeat=len(d))))
