@@ -88,7 +88,7 @@ class TaskTables:
 
 
 def tables_from_maps(maps):
-    """Dynamics for a stack of maps (N, 8, 8): reward 1 on entering G, H and G terminal."""
+    """Dynamics for a stack of maps (N, size, size), any size: reward 1 on entering G, H and G terminal."""
     maps = np.asarray(maps)
     n, size = len(maps), maps.shape[1]
     flat = maps.reshape(n, size * size)

@@ -1,4 +1,5 @@
-"""Map generation for the dynamic 8x8 FrozenLake.
+"""Map generation for the dynamic FrozenLake: the dissertation's 8x8 with 7 holes by default
+(:data:`SIZE`, :data:`N_HOLES`), any side and hole count on request.
 
 A map is an (size, size) array of one-character strings: S (start), F (frozen),
 H (hole) and G (goal). The goal lies on ``goal_edge``, the start on the opposite
@@ -127,10 +128,10 @@ def to_rows(desc):
     return ["".join(row) for row in np.asarray(desc)]
 
 
-def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES):
+def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES, size=SIZE):
     """Fresh evaluation maps made as in data collection, for the warm-start experiments.
 
-    Returns (maps (n, 8, 8), goal_edges (n,), map_seeds (n,)): each map has a random goal edge
+    Returns (maps (n, size, size), goal_edges (n,), map_seeds (n,)): each map has a random goal edge
     and a distinct :func:`generate_map` seed that is not one of ``avoid_seeds`` (e.g. the
     training maps' seeds). Everything follows from ``seed``.
     """
@@ -141,5 +142,5 @@ def target_maps(n_maps, seed, avoid_seeds=(), n_holes=N_HOLES):
         s = int(rng.integers(2**32))
         if s not in avoid and s not in seeds:
             seeds.append(s)
-    maps = np.stack([generate_map(e, s, n_holes) for e, s in zip(edges, seeds)])
+    maps = np.stack([generate_map(e, s, n_holes, size) for e, s in zip(edges, seeds)])
     return maps, edges, np.array(seeds)

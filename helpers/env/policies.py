@@ -4,6 +4,8 @@ import numpy as np
 
 from helpers.jit import njit
 
+WALK_STEPS = 64  # the default cap of a walk, declared for the 8x8 map (another world: World.cap(WALK_STEPS))
+
 
 @njit(cache=True)
 def walk(policy, start, next_state, terminal, max_steps):
@@ -23,12 +25,12 @@ def walk(policy, start, next_state, terminal, max_steps):
     return path[:n]
 
 
-def follow(policy, start, next_state, terminal, max_steps=64):
+def follow(policy, start, next_state, terminal, max_steps=WALK_STEPS):
     """:func:`walk` as a list of states (for plots and tables)."""
     return [int(s) for s in walk(np.asarray(policy, np.int64), int(start), next_state, terminal, max_steps)]
 
 
-def reaches_goal(policies, tables, max_steps=64):
+def reaches_goal(policies, tables, max_steps=WALK_STEPS):
     """(N,) bool: policy i, followed from task i's start, enters task i's goal within
     ``max_steps`` moves (a walk ends at the first terminal state it enters)."""
     return _reaches_goal(
@@ -44,7 +46,7 @@ def _reaches_goal(policies, start, next_state, terminal, goal, max_steps):
     return out
 
 
-def reaches(policies, starts, next_state, stop, max_steps=64):
+def reaches(policies, starts, next_state, stop, max_steps=WALK_STEPS):
     """(n, k) bool: policy i, followed under the dynamics ``next_state`` (S, A) from each of its
     starts ``starts[i]`` (n, k), enters a state of ``stop`` (S,) bool within ``max_steps`` >= 1
     moves (:func:`walk` with ``stop`` as the terminal states; the start itself does not count
@@ -64,7 +66,7 @@ def _reaches(policies, starts, next_state, stop, max_steps):
     return out
 
 
-def solves(policies, tables, max_steps=64):
+def solves(policies, tables, max_steps=WALK_STEPS):
     """(n, m) bool: policy i, followed from task j's start, enters task j's goal within
     ``max_steps`` moves (every policy on every task; :func:`reaches_goal` pairs them one to one)."""
     return _solves(

@@ -1,6 +1,7 @@
-"""Reward functions as 132-vectors: linear regression of r on one-hot (s | a | s').
+"""Reward functions as vectors of 2 * states + 4 features (132 on the 8x8 map): linear regression of r
+on one-hot (s | a | s').
 
-A reward vector w holds three blocks, w = [w_s (64) | w_a (4) | w_s' (64)], and
+A reward vector w holds three blocks, w = [w_s (states) | w_a (4) | w_s' (states)], and
 R(s, a, s') = w_s[s] + w_a[a] + w_s'[s']. Position k of the s block is state k on
 every map, so the blocks line up across tasks.
 
@@ -12,6 +13,7 @@ arrival cell wherever the data allow (FrozenLake pays for arriving in G) and lea
 never-seen columns at 0.
 """
 
+import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -20,21 +22,36 @@ from threadpoolctl import threadpool_limits
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 
-S_BLOCK = slice(0, N_STATES)
-A_BLOCK = slice(N_STATES, N_STATES + N_ACTIONS)
-NEXT_BLOCK = slice(N_STATES + N_ACTIONS, 2 * N_STATES + N_ACTIONS)
-N_FEATURES = 2 * N_STATES + N_ACTIONS  # 132
 LAMBDA = 1000.0  # weight of the s and a blocks in the norm that picks one fit
 
 
-def features(s, a, s2):
-    """One-hot rows (n, 132) for transitions (s, a, s')."""
+def n_features(n_states):
+    """Length of a reward vector on maps of ``n_states`` states."""
+    return 2 * n_states + N_ACTIONS
+
+
+def blocks(n_states):
+    """The slices (s, a, s') of a reward vector on maps of ``n_states`` states."""
+    return slice(0, n_states), slice(n_states, n_states + N_ACTIONS), slice(n_states + N_ACTIONS, n_features(n_states))
+
+
+def states_of(w):
+    """The number of states of the maps a reward vector (..., features) is for."""
+    return (np.shape(w)[-1] - N_ACTIONS) // 2
+
+
+S_BLOCK, A_BLOCK, NEXT_BLOCK = blocks(N_STATES)  # on the 8x8 map
+N_FEATURES = n_features(N_STATES)  # 132
+
+
+def features(s, a, s2, n_states=N_STATES):
+    """One-hot rows (n, 2 * n_states + 4) for transitions (s, a, s')."""
     s, a, s2 = (np.atleast_1d(x) for x in (s, a, s2))
-    x = np.zeros((len(s), N_FEATURES))
+    x = np.zeros((len(s), n_features(n_states)))
     rows = np.arange(len(s))
     x[rows, s] = 1.0
-    x[rows, N_STATES + a] = 1.0
-    x[rows, N_STATES + N_ACTIONS + s2] = 1.0
+    x[rows, n_states + a] = 1.0
+    x[rows, n_states + N_ACTIONS + s2] = 1.0
     return x
 
 
@@ -44,11 +61,12 @@ def observed_transitions(visited, next_state, reward):
     return s, a, next_state[s, a], reward[s, a]
 
 
-def fit_reward(s, a, s2, r):
-    """The exact-as-possible least-squares reward vector (132,) of minimum weighted norm."""
-    x = features(s, a, s2)
-    weight = np.ones(N_FEATURES)
-    weight[S_BLOCK] = weight[A_BLOCK] = LAMBDA
+def fit_reward(s, a, s2, r, n_states=N_STATES):
+    """The exact-as-possible least-squares reward vector (2 * n_states + 4,) of minimum weighted norm."""
+    x = features(s, a, s2, n_states)
+    weight = np.ones(n_features(n_states))
+    s_block, a_block, _ = blocks(n_states)
+    weight[s_block] = weight[a_block] = LAMBDA
     x, r = x / weight, np.asarray(r, dtype=np.float64)
     try:
         v, *_ = np.linalg.lstsq(x, r, rcond=None)  # SVD-based (gelsd), the fastest
@@ -58,13 +76,15 @@ def fit_reward(s, a, s2, r):
 
 
 def fit_task_rewards(visited, next_state, reward, threads=2):
-    """Reward vectors (N, 132) of N tasks, each fitted on its own observed tuples.
+    """Reward vectors (N, 2 * S + 4) of N tasks of S states, each fitted on its own observed tuples.
 
     The fits are small and independent: they run on ``threads`` threads (LAPACK releases the
     GIL), each with one BLAS thread, so the result is the same for any number of threads."""
 
+    n_states = np.shape(next_state)[1]
+
     def fit(task):
-        return fit_reward(*observed_transitions(*task))
+        return fit_reward(*observed_transitions(*task), n_states)
 
     with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(threads) as pool:
         return np.stack(list(pool.map(fit, zip(visited, next_state, reward))))
@@ -72,30 +92,32 @@ def fit_task_rewards(visited, next_state, reward, threads=2):
 
 def predict(w, s, a, s2):
     """R(s, a, s') under reward vector ``w``."""
-    return features(s, a, s2) @ np.asarray(w)
+    return features(s, a, s2, states_of(w)) @ np.asarray(w)
 
 
 def reward_table(w, next_state):
     """R(s, a) = R(s, a, next_state[s, a]) under the map's dynamics; batched over leading axes.
 
-    w: (..., 132), next_state: (..., S, A) -> (..., S, A).
+    w: (..., 2 * S + 4), next_state: (..., S, A) -> (..., S, A).
     """
     w = np.asarray(w, dtype=np.float64)
-    ws, wa, wn = w[..., S_BLOCK], w[..., A_BLOCK], w[..., NEXT_BLOCK]
+    s_block, a_block, next_block = blocks(states_of(w))
+    ws, wa, wn = w[..., s_block], w[..., a_block], w[..., next_block]
     arrive = np.take_along_axis(wn[..., None, :], next_state.reshape(*next_state.shape[:-2], 1, -1), axis=-1)
     return ws[..., :, None] + wa[..., None, :] + arrive.reshape(next_state.shape)
 
 
-def arrival_reward(w, size=8):
+def arrival_reward(w):
     """The s' block as a (..., size, size) map: the reward for arriving in each cell.
 
     Under the additive model, max over (a, s') of R(s, a, s') is the same for every s
     up to w_s[s] (the dissertation's heatmap); the arrival map is what varies.
     """
     w = np.asarray(w)
-    return w[..., NEXT_BLOCK].reshape(*w.shape[:-1], size, size)
+    size = math.isqrt(states_of(w))
+    return w[..., blocks(size * size)[2]].reshape(*w.shape[:-1], size, size)
 
 
 def goal_state(w):
     """The state with the largest arrival reward (the proposed goal)."""
-    return np.asarray(w)[..., NEXT_BLOCK].argmax(axis=-1)
+    return np.asarray(w)[..., blocks(states_of(w))[2]].argmax(axis=-1)

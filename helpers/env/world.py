@@ -4,14 +4,17 @@ The dissertation's world is 8x8 with 7 holes (:data:`DEFAULT`); notebooks 01-05 
 the number of states, the reward vector's layout (one-hot s | a | s', so 2 * states + 4 features) and
 the step caps. A cap declared for the 8x8 world (the 100-step episode, the 64-move walk, the 40-move
 solve check) is scaled with the number of states (:meth:`World.cap`): a walk or an episode that may
-visit a given share of the 64 cells may visit the same share of a larger map's cells.
+visit a given share of the 64 cells may visit the same share of a larger map's cells. A count that must
+cross the map (a VIN's value-iteration steps) is scaled with the side (:meth:`World.span`).
 """
 
 import math
 from dataclasses import dataclass
 
-from helpers.env.frozenlake import N_ACTIONS
+import numpy as np
+
 from helpers.env.maps import N_HOLES, SIZE, max_holes
+from helpers.env.rewards import n_features
 
 DEFAULT_STATES = SIZE * SIZE  # the world every cap below is declared for
 
@@ -39,11 +42,21 @@ class World:
     @property
     def n_features(self) -> int:
         """Length of a reward vector [w_s | w_a | w_s'] (132 in the default world)."""
-        return 2 * self.n_states + N_ACTIONS
+        return n_features(self.n_states)
 
     def cap(self, steps_8x8: int) -> int:
         """A step cap declared for the 8x8 world, scaled by this world's number of states (rounded up)."""
         return math.ceil(steps_8x8 * self.n_states / DEFAULT_STATES)
+
+    def span(self, steps_8x8: int) -> int:
+        """A count declared for the 8x8 world that must cover a distance across the map (a VIN's
+        value-iteration steps, one cell each), scaled by this world's side (rounded up)."""
+        return math.ceil(steps_8x8 * self.size / SIZE)
+
+    def holds(self, maps) -> bool:
+        """Whether every map of a stack (n, side, side) is of this world: its side, and this many holes each."""
+        maps = np.asarray(maps)
+        return maps.shape[1:] == (self.size, self.size) and bool(np.all((maps == "H").sum(axis=(1, 2)) == self.holes))
 
     @property
     def name(self) -> str:

@@ -6,8 +6,9 @@ import pandas as pd
 
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES, generate_map, non_terminal
-from helpers.env.policies import reaches_goal
+from helpers.env.policies import WALK_STEPS, reaches_goal
 from helpers.env.rewards import fit_task_rewards, observed_transitions, predict
+from helpers.env.world import DEFAULT
 from helpers.learners.qlearning import QSettings, greedy_policy, q_learning
 from helpers.seeds import stream
 
@@ -36,15 +37,15 @@ def task_seeds(seed, n):
     )
 
 
-def make_maps(goal_edges, seeds):
-    return np.stack([generate_map(edge, s) for edge, s in zip(goal_edges, seeds)])
+def make_maps(goal_edges, seeds, world=DEFAULT):
+    return np.stack([generate_map(edge, s, world.holes, world.size) for edge, s in zip(goal_edges, seeds)])
 
 
-def learn(tables, settings, seed, progress=None):
-    """Q-learning on every task, then its greedy policy and whether that policy reaches G."""
+def learn(tables, settings, seed, progress=None, max_steps=WALK_STEPS):
+    """Q-learning on every task, then its greedy policy and whether that policy reaches G within ``max_steps``."""
     result = q_learning(tables, settings, rng=np.random.default_rng(seed), progress=progress)
     policy = greedy_policy(result.q, np.random.default_rng(stream(seed, "greedy tie-breaks")))
-    return result, policy, reaches_goal(policy, tables)
+    return result, policy, reaches_goal(policy, tables, max_steps)
 
 
 def first_solved(goal_edge, solved, per_edge):
@@ -58,8 +59,11 @@ def first_solved(goal_edge, solved, per_edge):
     return np.concatenate(picks)
 
 
-def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progress=None):
+def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progress=None, world=DEFAULT):
     """Solve candidate tasks with batched Q-learning and return the arrays of ``data/tasks.npz``.
+
+    The maps are of ``world`` (default: the dissertation's 8x8 with 7 holes); a task counts as solved when
+    its greedy policy reaches G within ``world.cap(WALK_STEPS)`` moves (the episode cap is ``settings``').
 
     Under the dissertation's settings Q-learning does not solve every map (G found too rarely for
     its value to reach S), and the dataset keeps only solved tasks: each batch learns a ``spare`` share
@@ -70,13 +74,13 @@ def collect(tasks_per_edge=200, seed=0, settings=QSettings(), spare=0.1, progres
     per_batch = tasks_per_edge + int(np.ceil(spare * tasks_per_edge)) + 1
     goal_edge = np.empty(0, dtype="<U6")
     seeds = np.empty(0, dtype=np.int64)
-    maps = np.empty((0, 8, 8), dtype="<U1")
+    maps = np.empty((0, world.size, world.size), dtype="<U1")
     parts = []
     for batch in range(100):
         new_edge = np.repeat(np.array(EDGES), per_batch)
         new_seeds = task_seeds(seed, len(seeds) + len(new_edge))[len(seeds) :]
-        new_maps = make_maps(new_edge, new_seeds)
-        parts.append(learn(tables_from_maps(new_maps), settings, seed + batch, progress))
+        new_maps = make_maps(new_edge, new_seeds, world)
+        parts.append(learn(tables_from_maps(new_maps), settings, seed + batch, progress, world.cap(WALK_STEPS)))
         goal_edge, seeds = np.concatenate([goal_edge, new_edge]), np.concatenate([seeds, new_seeds])
         maps = np.concatenate([maps, new_maps])
         solved = np.concatenate([p[2] for p in parts])
