@@ -94,6 +94,19 @@ SCHEDULER = Rule(
 )
 
 
+def is_world(v):
+    """Whether ``v`` names a world as helpers.env.world.World.parse reads it ("16x16/28"); imported here, so
+    that a notebook without a world parameter does not load the environment's modules."""
+    from helpers.env.world import World
+
+    return isinstance(v, str) and isinstance(World.parse(v), World)
+
+
+WORLD = Rule(
+    "a world 'SIDExSIDE/HOLES' that fits (helpers.env.world.World.parse), e.g. '8x8/7' or '16x16/28'", is_world
+)
+
+
 def names_from(choices_of, what):
     """A non-empty list of distinct names, each one of ``choices_of()``."""
 

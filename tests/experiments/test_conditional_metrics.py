@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from helpers.env.frozenlake import DOWN, LEFT, RIGHT
-from helpers.env.maps import edge_states, place
+from helpers.env.maps import EDGES, OPPOSITE, edge_states, place, reachable
 from helpers.experiments.conditional import data as cd, metrics as cm
 
 N_DECISION = 64 - 7 - 1  # a map with 7 holes and one G
@@ -286,3 +286,21 @@ def test_overlap_counts_shared_maps_and_fixed_tie_break_is_one_policy():
     assert cm.solve_alone(first, maps).all() and cm.solve_alone(drawn, maps).all()
     with pytest.raises(ValueError, match="tie_break"):
         cd.optimal_policies(maps, 0, tie_break="last")
+
+
+def test_shortest_path_labels_solve_every_map_of_a_larger_world_within_its_cap():
+    from helpers.env.world import World
+
+    world = World(16, 28)
+    maps, edges = cd.fresh_maps(10, np.empty((0, 16, 16), "<U1"), seed_base=11, world=world)
+    assert maps.shape == (40, 16, 16) and world.holds(maps) and sorted(set(edges)) == sorted(EDGES)
+    for tie_break in cd.TIE_BREAKS:
+        oracle = cd.optimal_policies(maps, seed=0, n_per_map=2, tie_break=tie_break)
+        assert oracle.shape == (40, 2, 256)
+        assert cm.solve_alone(oracle, maps, max_steps=world.cap(cm.MAX_STEPS)).all()
+        assert (cm.walk_outcomes(oracle, maps, max_steps=world.cap(cm.MAX_STEPS)) == 0).all()
+    validity = cm.route_validity(oracle, maps, edges, max_steps=world.cap(cm.MAX_STEPS))
+    for m, edge, v in zip(maps, edges, validity):  # the oracle reaches G from every start-edge cell connected to it
+        flat, cells = m.reshape(-1), edge_states(OPPOSITE[edge], 16)
+        linked = reachable(flat == "H", int(np.argmax(flat == "G")), 16)[cells[flat[cells] != "H"]]
+        assert len(cells) == 16 and np.all(v == linked.mean())

@@ -213,3 +213,13 @@ def test_papermill_shows_a_misspelled_parameter_as_one_line(tmp_path):
     failed = nbformat.read(str(tmp_path / "out.ipynb"), as_version=4)
     errors = [o for c in failed.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert len(errors) == 1 and len(errors[0]["traceback"]) == 1, errors[0]["traceback"]
+
+
+@pytest.mark.parametrize("value", ["16x8/3", "16x16", "8x8/60", 16, "1x1/0"])
+def test_a_world_that_world_parse_refuses_is_one_line(value):
+    notebook = "06_conditional_generators.ipynb"
+    params.check(notebook, {**defaults(notebook), "world": "16x16/51"})
+    with pytest.raises(ParameterError) as err:
+        params.check(notebook, {**defaults(notebook), "world": value})
+    assert str(err.value).startswith(f"world = {value!r} is not allowed in {notebook}: world must be a world")
+    assert "\n" not in str(err.value)

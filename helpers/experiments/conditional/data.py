@@ -1,7 +1,7 @@
 """Data for the task-conditioned policy generators (notebook 06).
 
-* a task is its map, seen as three planes of 64 binary inputs: holes, S and G
-  (:func:`task_planes`, 192 float32 values);
+* a task is its map, seen as three planes of one binary input per state: holes, S and G
+  (:func:`task_planes`, 192 float32 values on the 8x8 map);
 * the training policies are shortest-path optimal policies computed on each map by
   breadth-first value iteration (:func:`optimal_policies`), ties among equally short
   actions broken at random, so one map has several optimal policies and a generator
@@ -10,6 +10,10 @@
   seed (its maps and Q-learning policies are kept beside the optimal ones);
 * held-out maps are made by :func:`helpers.env.maps.generate_map` from a separate seed
   range and exclude every training map.
+
+Maps of any size work: the functions of a map stack read its side from the stack's shape; those that
+make maps (:func:`collected_set`, :func:`fresh_maps`) take the :class:`~helpers.env.world.World`
+(default: the dissertation's 8x8 with 7 holes).
 """
 
 import time
@@ -17,8 +21,9 @@ import time
 import numpy as np
 
 from helpers.artifacts import load_npz, save_npz
-from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
+from helpers.env.frozenlake import MAX_EPISODE_STEPS, N_ACTIONS, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
+from helpers.env.world import DEFAULT
 from helpers.experiments.collection import collect
 from helpers.learners.qlearning import QSettings
 from helpers.paths import repo_path
@@ -29,13 +34,13 @@ UNREACHABLE = 10**6  # distance of states from which G cannot be reached
 
 
 def task_planes(maps):
-    """(n, 8, 8) maps -> (n, 192) float32: the hole, S and G planes, flattened in that order."""
+    """(n, size, size) maps -> (n, 3 * size * size) float32: the hole, S and G planes, flattened in that order."""
     flat = np.asarray(maps).reshape(len(maps), -1)
     return np.concatenate([(flat == c) for c in PLANES], axis=1).astype(np.float32)
 
 
 def goal_distances(maps):
-    """(n, 64) int: fewest moves from each state to G (0 at G, UNREACHABLE at holes and
+    """(n, S) int: fewest moves from each state to G (0 at G, UNREACHABLE at holes and
     at states cut off from G), by value iteration on the deterministic dynamics."""
     tables = tables_from_maps(maps)
     n, n_states = tables.terminal.shape
@@ -53,7 +58,7 @@ def goal_distances(maps):
 
 
 def optimal_action_mask(maps):
-    """(n, 64, 4) bool: the actions that lead one step closer to G. Where no action does
+    """(n, S, 4) bool: the actions that lead one step closer to G. Where no action does
     (holes, G, states cut off from G) the actions that do not enter a hole are allowed,
     or all four if every action enters a hole."""
     tables = tables_from_maps(maps)
@@ -71,7 +76,7 @@ TIE_BREAKS = ("random", "first")
 
 
 def optimal_policies(maps, seed, n_per_map=1, tie_break="random"):
-    """(n, 64) (or (n, n_per_map, 64)) int8 shortest-path policies, each state's action drawn
+    """(n, S) (or (n, n_per_map, S)) int8 shortest-path policies, each state's action drawn
     uniformly at random among its optimal ones (:func:`optimal_action_mask`); ``tie_break="first"``:
     always the optimal action of lowest index (one fixed rule, the same on every map)."""
     if tie_break not in TIE_BREAKS:
@@ -86,12 +91,13 @@ def optimal_policies(maps, seed, n_per_map=1, tie_break="random"):
     return keys.argmax(axis=-1).astype(np.int8)
 
 
-def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
-    """A training set of ``n_tasks`` tasks (a quarter per goal edge) from
+def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None, world=DEFAULT):
+    """A training set of ``n_tasks`` tasks (a quarter per goal edge) of ``world`` from
     :func:`helpers.experiments.collection.collect` with ``seed`` (Q-learning for ``q_episodes``
-    episodes; 2000 is notebook 01's setting), plus its optimal policies.
+    episodes; 2000 is notebook 01's setting; episodes capped at ``world.cap(MAX_EPISODE_STEPS)``),
+    plus its optimal policies.
 
-    With ``path``, a file made earlier with the same size, seed and episodes is loaded instead of
+    With ``path``, a file made earlier with the same size, seed, episodes and world is loaded instead of
     collecting again, and a new collection is saved there; ``reuse`` is a second, read-only place
     to look (e.g. the committed ``data/`` when a hand run writes to ``build/interactive/``). Returns
     a dict: maps, goal_edge, seed, q_policy (collect's greedy Q-learning policy), policy (optimal),
@@ -102,10 +108,11 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     for candidate in (path, reuse):
         if candidate is not None and repo_path(candidate).exists():
             d = load_npz(candidate, keys=("maps", "goal_edge", "seed", "q_policy", "policy", "meta"))
-            if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes):
+            if tuple(d["meta"][[0, 1, 3]]) == (n_tasks, seed, q_episodes) and world.holds(d["maps"]):
                 return {**d, "collect_seconds": float(d["meta"][2]) / 1000, "loaded": True}
     start = time.perf_counter()
-    raw = collect(tasks_per_edge=n_tasks // len(EDGES), seed=seed, settings=QSettings(n_episodes=q_episodes))
+    settings = QSettings(n_episodes=q_episodes, max_steps=world.cap(MAX_EPISODE_STEPS))
+    raw = collect(tasks_per_edge=n_tasks // len(EDGES), seed=seed, settings=settings, world=world)
     seconds = time.perf_counter() - start
     out = dict(
         maps=raw["maps"],
@@ -120,15 +127,15 @@ def collected_set(n_tasks, seed, path=None, q_episodes=2000, reuse=None):
     return {**out, "collect_seconds": seconds, "loaded": False}
 
 
-def fresh_maps(n_per_edge, exclude_maps, seed_base):
-    """(4 * n_per_edge, 8, 8) maps and their goal edges, from ``generate_map`` with seeds
+def fresh_maps(n_per_edge, exclude_maps, seed_base, world=DEFAULT):
+    """(4 * n_per_edge, size, size) maps of ``world`` and their goal edges, from ``generate_map`` with seeds
     ``seed_base + j * 10**6 + k`` for edge j, skipping maps in ``exclude_maps`` and repeats."""
     seen = {m.tobytes() for m in np.asarray(exclude_maps, dtype="<U1")}
     maps, edges = [], []
     for j, edge in enumerate(EDGES):
         k, got = 0, 0
         while got < n_per_edge:
-            m = generate_map(edge, seed_base + j * 10**6 + k)
+            m = generate_map(edge, seed_base + j * 10**6 + k, world.holes, world.size)
             k += 1
             if m.tobytes() not in seen:
                 seen.add(m.tobytes())
@@ -139,18 +146,18 @@ def fresh_maps(n_per_edge, exclude_maps, seed_base):
 
 
 def overlap(maps, *others):
-    """How many of ``maps`` (n, 8, 8) also occur in any of the map arrays ``others`` (counted by
+    """How many of ``maps`` (n, size, size) also occur in any of the map arrays ``others`` (counted by
     content, independently of how the maps were drawn)."""
     seen = {m.tobytes() for o in others for m in np.asarray(o, dtype="<U1")}
     return int(sum(m.tobytes() in seen for m in np.asarray(maps, dtype="<U1")))
 
 
 def one_hot(policies):
-    """Integer policies (..., 64) -> one-hot float32 (..., 64, 4)."""
+    """Integer policies (..., S) -> one-hot float32 (..., S, 4)."""
     return np.eye(N_ACTIONS, dtype=np.float32)[np.asarray(policies, dtype=np.int64)]
 
 
 def decision_states(maps):
-    """(n, 64) float32: 1 on the states whose action matters (neither hole nor G)."""
+    """(n, S) float32: 1 on the states whose action matters (neither hole nor G)."""
     flat = np.asarray(maps).reshape(len(maps), -1)
     return (~np.isin(flat, ["H", "G"])).astype(np.float32)

@@ -1,9 +1,11 @@
 """Held-out evaluation of task-conditioned policy generators and their baselines (notebook 06).
 
-Every source gives ``k`` policies per held-out map, an (m, k, 64) integer array. Per map:
+Every source gives ``k`` policies per held-out map, an (m, k, S) integer array (S states; the maps' side
+is read from their shape). Per map:
 
 * **solve alone**: share of the k policies that, followed from S on the map, enter G
-  within ``max_steps`` (40) moves without entering a hole (``policies.reaches_goal``);
+  within ``max_steps`` (:data:`MAX_STEPS`, 40 on the 8x8 map; another world passes
+  ``world.cap(MAX_STEPS)``) moves without entering a hole (``policies.reaches_goal``);
   for a *ranked* source (nearest neighbour: sample j is the (j+1)-th nearest task) only
   the first policy counts, as the baseline it stands for uses one policy;
 * **any of k**: whether at least one of the k policies does;
@@ -30,10 +32,11 @@ import pandas as pd
 from helpers.env.frozenlake import TaskTables, tables_from_maps
 from helpers.env.maps import EDGES, OPPOSITE, edge_states
 from helpers.env.policies import follow, reaches_goal, walk
+from helpers.env.world import World
 from helpers.experiments.conditional.data import decision_states, one_hot, task_planes
 from helpers.jit import njit
 
-MAX_STEPS = 40
+MAX_STEPS = 40  # the solve check's cap, declared for the 8x8 map
 METRICS = (
     "solve alone",
     "any of k",
@@ -43,6 +46,12 @@ METRICS = (
     "novelty",
     "distinct solving routes",
 )
+
+
+def solve_cap(world):
+    """The solve check's cap in ``world`` (a :class:`~helpers.env.world.World` or its name, "16x16/28"):
+    :data:`MAX_STEPS` scaled by its number of states."""
+    return (world if isinstance(world, World) else World.parse(world)).cap(MAX_STEPS)
 
 
 def repeated_tables(maps, k):
@@ -61,7 +70,8 @@ def route_validity(policies, maps, goal_edges, max_steps=MAX_STEPS):
     which each policy reaches G."""
     m, k, _ = policies.shape
     tables, flat = repeated_tables(maps, k), np.repeat(np.asarray(maps).reshape(m, -1), k, axis=0)
-    starts = np.stack([edge_states(OPPOSITE[e]) for e in np.repeat(np.asarray(goal_edges), k)])  # (m*k, 8)
+    size = np.shape(maps)[1]
+    starts = np.stack([edge_states(OPPOSITE[e], size) for e in np.repeat(np.asarray(goal_edges), k)])  # (m*k, size)
     hits, counts = np.zeros(m * k), np.zeros(m * k)
     for pos in range(starts.shape[1]):
         cells = starts[:, pos]
@@ -89,9 +99,9 @@ def diversity(policies, maps):
     if k < 2:
         return np.full(m, np.nan)
     mask = decision_states(maps).astype(bool)
-    counts = np.stack([(policies == a).sum(axis=1) for a in range(4)])  # (4, m, 64)
+    counts = np.stack([(policies == a).sum(axis=1) for a in range(4)])  # (4, m, S)
     pairs = k * (k - 1) / 2
-    differ = (pairs - (counts * (counts - 1) / 2).sum(axis=0)) / pairs  # (m, 64)
+    differ = (pairs - (counts * (counts - 1) / 2).sum(axis=0)) / pairs  # (m, S)
     return (differ * mask).sum(axis=1) / mask.sum(axis=1)
 
 
@@ -99,11 +109,11 @@ def novelty(policies, maps, train_policies, chunk=512):
     """(m, k) distance to the nearest training policy on the held-out map's decision states."""
     m, k, n_states = policies.shape
     mask = decision_states(maps)
-    train = one_hot(train_policies).reshape(len(train_policies), -1).T  # (256, T)
+    train = one_hot(train_policies).reshape(len(train_policies), -1).T  # (4 * S, T)
     out = np.empty((m, k))
     for i in range(0, m, chunk):
         sl = slice(i, i + chunk)
-        sample = one_hot(policies[sl]) * mask[sl, None, :, None]  # (c, k, 64, 4)
+        sample = one_hot(policies[sl]) * mask[sl, None, :, None]  # (c, k, S, 4)
         agree = sample.reshape(-1, n_states * 4) @ train  # (c*k, T)
         out[sl] = 1.0 - agree.max(axis=1).reshape(-1, k) / mask[sl].sum(axis=1, keepdims=True)
     return out
@@ -174,12 +184,12 @@ def hamming_neighbours(maps, train_maps, k, leave_one_out=False):
 
 
 def nearest_neighbour_policies(maps, train_maps, train_policies, k):
-    """(m, k, 64) the policies of each map's k nearest training tasks, nearest first."""
+    """(m, k, S) the policies of each map's k nearest training tasks, nearest first."""
     return np.asarray(train_policies)[hamming_neighbours(maps, train_maps, k)]
 
 
 def same_edge_policies(goal_edges, train_edges, train_policies, k, seed):
-    """(m, k, 64) training policies drawn at random among the tasks with the same goal edge."""
+    """(m, k, S) training policies drawn at random among the tasks with the same goal edge."""
     rng = np.random.default_rng(seed)
     out = np.empty((len(goal_edges), k, np.asarray(train_policies).shape[1]), dtype=np.int8)
     for edge in EDGES:

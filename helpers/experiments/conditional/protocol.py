@@ -275,7 +275,7 @@ def source_name(key, head, mean_z=False):
 
 
 def model_samples(fitted, key, maps, k, seed, mean_z=False):
-    """{source name: (m, k, 64) samples} of one fitted model, one entry per head; ``mean_z``: also each head
+    """{source name: (m, k, S) samples} of one fitted model, one entry per head; ``mean_z``: also each head
     with z at the prior's mean, for the families of :data:`MEAN_Z`."""
     from helpers.generators import conditional as C
 
@@ -374,7 +374,7 @@ def generation_goal(rows, margin=GOAL_MARGIN, alpha=cmp.ALPHA):
 
 class Baseline(NamedTuple):
     """A non-generative source built on one training set: ``policies(maps, goal_edges, train, k, seed)``
-    gives (m, k, 64) policies for the held-out maps from ``train`` (a dict of ``data.collected_set``);
+    gives (m, k, S) policies for the held-out maps from ``train`` (a dict of ``data.collected_set``);
     ``ranked``: they come nearest first and only the first counts toward *solve alone* (the baseline
     it stands for uses one policy), else every sample does."""
 
@@ -394,10 +394,11 @@ BASELINES = {  # name: how its policies are made, how they are scored (a new bas
 }
 
 
-def score(policies, maps, edges, train_policies, n_boot, seed, ranked=False, **labels):
+def score(policies, maps, edges, train_policies, n_boot, seed, ranked=False, max_steps=cm.MAX_STEPS, **labels):
     """One bootstrap summary row (labels, then every metric's mean / low / high) of one source's
-    (m, k, 64) ``policies`` on the held-out maps."""
-    return cm.summary_row(cm.per_map(policies, maps, edges, train_policies, ranked=ranked), n_boot, seed, **labels)
+    (m, k, S) ``policies`` on the held-out maps, a solve within ``max_steps`` moves."""
+    frame = cm.per_map(policies, maps, edges, train_policies, ranked=ranked, max_steps=max_steps)
+    return cm.summary_row(frame, n_boot, seed, **labels)
 
 
 def data_curve(table, sources, metrics=("solve alone", "any of k", "distinct solving routes")):
@@ -492,8 +493,9 @@ def how_failures_end(failures, sources, train_tasks, map_sets):
     return "; ".join(f"on the {m} maps, " + ", ".join(shares(s, m) for s in sources) for m in map_sets)
 
 
-def findings_tables(t):
-    """The (title, markdown) tables of notebook 06's findings from :func:`saved_tables`."""
+def findings_tables(t, max_steps=cm.MAX_STEPS):
+    """The (title, markdown) tables of notebook 06's findings from :func:`saved_tables` (a solve within
+    ``max_steps`` moves)."""
     curve, n = t["data_curve"], int(t["overlap"].set_index("maps").loc["held-out", "n"])
     curve = curve.assign(
         value=[f"{a:.3f} [{lo:.3f}, {hi:.3f}]" for a, lo, hi in zip(curve["mean"], curve["low"], curve["high"])]
@@ -505,7 +507,7 @@ def findings_tables(t):
     return [
         (
             f"Metrics per source on {n} held-out maps: mean [95% bootstrap interval over maps], solve = reach G from S within "
-            f"{cm.MAX_STEPS} steps",
+            f"{max_steps} steps",
             frame_markdown(shown.reset_index().set_index("source")),
         ),
         (
