@@ -7,9 +7,11 @@ policy net's trunk is the dissertation's MLP or a convolutional one (:mod:`helpe
 
 Shared conventions:
 
+* a model is built for maps of side ``size`` (default 8: :data:`helpers.env.maps.SIZE`), S = size * size
+  states; every builder takes it, and the trained model's shapes carry it;
 * inputs: a latent ``z`` (``latent_dim``) and, for conditional models, the task as the
-  192 hole/S/G planes of :func:`helpers.experiments.conditional.data.task_planes`;
-* the policy network ends in Dense(256) -> Reshape(64, 4) -> Softmax: per state, the
+  3 * S hole/S/G planes of :func:`helpers.experiments.conditional.data.task_planes` (192 on 8x8);
+* the policy network ends in Dense(4 * S) -> Reshape(S, 4) -> Softmax: per state, the
   probabilities of the four actions. A **deterministic** head adds the dissertation's
   straight-through one-hot (:func:`helpers.generators.gans.straight_through_one_hot`); a
   **stochastic** head keeps the softmax, and a sampled policy draws each state's action
@@ -21,12 +23,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS, N_STATES
+from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.maps import SIZE
 from helpers.generators.gans import straight_through_one_hot
 from helpers.generators.trunks import ARCHS, conv_policy
 from helpers.tf_setup import keras
 
-N_TASK = 3 * N_STATES
 HEADS = ("deterministic", "stochastic")
 PRIORS = ("standard", "learned")
 
@@ -92,15 +94,23 @@ def trunk_block(x, units, s, k, prefix):
     return keras.layers.Dropout(s.dropout_rate, name=f"{prefix}dropout{k}")(x)
 
 
-def task_input(s):
+def task_width(size):
+    """Length of a task's planes on a ``size`` x ``size`` map: holes, S and G, one value per state."""
+    return 3 * size * size
+
+
+N_TASK = task_width(SIZE)  # 192 on the 8x8 map
+
+
+def task_input(s, size=SIZE):
     """[the task's Keras input] for a conditional model, [] for an unconditional one."""
-    return [keras.Input((N_TASK,), name="task")] if s.conditional else []
+    return [keras.Input((task_width(size),), name="task")] if s.conditional else []
 
 
-def policy_and_task(s):
-    """The inputs [one-hot policy (64, 4)[, task]] of a discriminator or encoder, and both joined flat."""
-    policy = keras.Input((N_STATES, N_ACTIONS), name="policy")
-    inputs = [policy] + task_input(s)
+def policy_and_task(s, size=SIZE):
+    """The inputs [one-hot policy (S, 4)[, task]] of a discriminator or encoder, and both joined flat."""
+    policy = keras.Input((size * size, N_ACTIONS), name="policy")
+    inputs = [policy] + task_input(s, size)
     return inputs, join([keras.layers.Flatten(name="flatten")(policy)] + inputs[1:], "policy_task")
 
 
@@ -120,25 +130,25 @@ def join(inputs, name):
     return inputs[0] if len(inputs) == 1 else keras.layers.Concatenate(name=name)(inputs)
 
 
-def policy_output(x, name="action_probs"):
-    """Dense(256) logits -> (64, 4) -> softmax over actions."""
-    x = keras.layers.Dense(N_STATES * N_ACTIONS, name="logits")(x)
-    x = keras.layers.Reshape((N_STATES, N_ACTIONS), name="reshape")(x)
+def policy_output(x, size=SIZE, name="action_probs"):
+    """Dense(4 * S) logits -> (S, 4) -> softmax over actions."""
+    x = keras.layers.Dense(size * size * N_ACTIONS, name="logits")(x)
+    x = keras.layers.Reshape((size * size, N_ACTIONS), name="reshape")(x)
     return keras.layers.Softmax(axis=-1, name=name)(x)
 
 
-def build_policy_net(s, latent=True):
-    """(z[, task]) -> action probabilities (batch, 64, 4): the generator / decoder, on the trunk
+def build_policy_net(s, latent=True, size=SIZE):
+    """(z[, task]) -> action probabilities (batch, S, 4): the generator / decoder, on the trunk
     ``s.arch``; ``latent=False``: the same net without z (the same-build supervised baseline)."""
     z = [keras.Input((s.latent_dim,), name="z")] if latent else []
-    inputs = z + task_input(s)
+    inputs = z + task_input(s, size)
     if s.arch != "mlp":
-        out = conv_policy(s, z[0] if z else None, inputs[-1] if s.conditional else None)
+        out = conv_policy(s, z[0] if z else None, inputs[-1] if s.conditional else None, size)
         return keras.Model(single(inputs), out, name=f"{s.name}_policy_net")
     x = join(inputs, "z_task")
     for k, units in enumerate(s.trunk, start=1):
         x = trunk_block(x, units, s, k, "g_")
-    return keras.Model(single(inputs), policy_output(x), name=f"{s.name}_policy_net")
+    return keras.Model(single(inputs), policy_output(x, size), name=f"{s.name}_policy_net")
 
 
 def with_head(net, head):
@@ -150,17 +160,17 @@ def with_head(net, head):
     return keras.Model(single(net.inputs), straight_through_one_hot(net.output), name=f"{net.name}_onehot")
 
 
-def build_discriminator(s):
-    """(one-hot policy (64, 4)[, task]) -> logit of 'real (and matching the task)'."""
-    inputs, x = policy_and_task(s)
+def build_discriminator(s, size=SIZE):
+    """(one-hot policy (S, 4)[, task]) -> logit of 'real (and matching the task)'."""
+    inputs, x = policy_and_task(s, size)
     for k, units in enumerate(s.disc_units, start=1):
         x = dense_lrelu(x, units, s, k, "d_")
     return keras.Model(single(inputs), keras.layers.Dense(1, name="logit")(x), name=f"{s.name}_discriminator")
 
 
-def build_encoder(s):
+def build_encoder(s, size=SIZE):
     """(one-hot policy[, task]) -> (mean, log-variance) of q(z | policy, task)."""
-    inputs, x = policy_and_task(s)
+    inputs, x = policy_and_task(s, size)
     for k, units in enumerate(reversed(s.trunk), start=1):
         x = dense_lrelu(x, units, s, k, "e_")
     mean = keras.layers.Dense(s.latent_dim, name="z_mean")(x)
@@ -176,10 +186,10 @@ def prior_trunk(task, s):
     return x
 
 
-def build_prior(s):
+def build_prior(s, size=SIZE):
     """task -> (mean, log-variance) of the learned conditional prior p(z | task) of a cVAE (Sohn et al.
     2015): the encoder's layers on the task alone."""
-    task = keras.Input((N_TASK,), name="task")
+    task = keras.Input((task_width(size),), name="task")
     x = prior_trunk(task, s)
     mean = keras.layers.Dense(s.latent_dim, name="prior_mean")(x)
     log_var = keras.layers.Dense(s.latent_dim, name="prior_log_var")(x)
@@ -190,7 +200,7 @@ def with_prior(decoder, prior):
     """The sampler of a cVAE with a learned prior: (noise, task) -> decoder(mean + sd * noise, task), the
     mean and sd those of p(z | task), so that sampling feeds N(0, I) noise as for every other generator."""
     noise = keras.Input((prior.outputs[0].shape[-1],), name="z")
-    task = keras.Input((N_TASK,), name="task")
+    task = keras.Input((prior.inputs[0].shape[-1],), name="task")
     mean, log_var = prior(task)
     z = keras.layers.Add(name="z_from_prior")(
         [mean, keras.layers.Multiply(name="z_scaled")([keras.ops.exp(0.5 * log_var), noise])]
@@ -199,30 +209,30 @@ def with_prior(decoder, prior):
     return keras.Model([noise, task], probs, name=f"{decoder.name}_sampler")  # (helpers.learners.latent_search)
 
 
-def build_prior_supervised(s):
+def build_prior_supervised(s, size=SIZE):
     """task -> action probabilities: a learned-prior cVAE's policy net whose z is the prior's mean on the task
     (:func:`prior_trunk` and its mean layer), trained as one net on cross-entropy: the generator's networks on
     the task with nothing sampled and no encoder (its same-build baseline; the log-variance layer, which only
     scales the noise, is left out)."""
-    task = keras.Input((N_TASK,), name="task")
+    task = keras.Input((task_width(size),), name="task")
     mean = keras.layers.Dense(s.latent_dim, name="prior_mean")(prior_trunk(task, s))
-    return keras.Model(task, build_policy_net(s)([mean, task]), name=f"{s.name}_net")
+    return keras.Model(task, build_policy_net(s, size=size)([mean, task]), name=f"{s.name}_net")
 
 
-def build_supervised(s, hidden=(1024, 1024)):
+def build_supervised(s, hidden=(1024, 1024), size=SIZE):
     """task -> action probabilities: two ReLU hidden layers, no latent, no adversary."""
-    task = keras.Input((N_TASK,), name="task")
+    task = keras.Input((task_width(size),), name="task")
     x = task
     for k, units in enumerate(hidden, start=1):
         x = keras.layers.Dense(units, activation="relu", name=f"fc{k}")(x)
-    return keras.Model(task, policy_output(x), name=f"{s.name}_net")
+    return keras.Model(task, policy_output(x, size), name=f"{s.name}_net")
 
 
 # ----------------------------------------------------------------------------- sampling
 
 
 def model_outputs(model, tasks, z, chunk=4096):
-    """Batched inference-mode outputs (n, 64, 4) for tasks (n, 192) (ignored if the model
+    """Batched inference-mode outputs (n, S, 4) for tasks (n, 3 * S) (ignored if the model
     has no task input) and latents z (n, latent) (ignored if it has no z input)."""
     names = [t.name.split(":")[0] for t in model.inputs]
     feeds = {"z": z, "task": tasks}
@@ -242,7 +252,7 @@ def draw_actions(probs, rng):
 
 
 def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent_dim=None, noise_scale=1.0):
-    """(n_tasks, n_per_task, 64) int8 sampled policies: one latent per sample; the
+    """(n_tasks, n_per_task, S) int8 sampled policies: one latent per sample; the
     deterministic head takes each state's argmax, the stochastic head draws each state's
     action from the softmax once (a deterministic policy drawn from the stochastic one).
     ``noise_scale=0`` feeds z = 0, the prior's mean (of N(0, I), or of p(z | task) behind :func:`with_prior`),
@@ -253,4 +263,4 @@ def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent
     z = noise_scale * rng.standard_normal((len(tasks), latent_dim), dtype=np.float32)
     probs = model_outputs(model, tasks, z)
     actions = probs.argmax(axis=-1) if head == "deterministic" else draw_actions(probs, rng)
-    return actions.reshape(-1, n_per_task, N_STATES).astype(np.int8)
+    return actions.reshape(-1, n_per_task, probs.shape[1]).astype(np.int8)

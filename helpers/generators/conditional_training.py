@@ -11,13 +11,15 @@ Conventions:
   pattern); minibatches are drawn with replacement from a seeded numpy generator.
 """
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS, N_STATES
+from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.maps import SIZE
 from helpers.generators.conditional import (
     CondSettings,
     build_discriminator,
@@ -103,7 +105,7 @@ def vae_step(s, enc, dec, prior=None):
                         p_log_var - log_var + (tf.exp(log_var) + (mean - p_mean) ** 2) / tf.exp(p_log_var) - 1.0, axis=1
                     )
                 )
-            loss = rec + s.kl_weight * kl / N_STATES  # both per decision state
+            loss = rec + s.kl_weight * kl / dec.output.shape[1]  # both per state (S of the decoder's (S, 4))
         opt.apply_gradients(zip(tape.gradient(loss, variables), variables))
         return tf.stack([loss, rec, kl])
 
@@ -143,25 +145,27 @@ class Fitted:
     archives: dict = None
 
 
-def build(s, seed):
-    """The seeded networks of ``s`` and its compiled step: (networks, step, history columns). Keras's
-    name counters restart first, so the names of unnamed ops (a VIN's channel max) and with them the saved
-    archive depend only on ``s``, not on the models the process built before."""
+def build(s, seed, size=SIZE):
+    """The seeded networks of ``s`` for maps of side ``size`` and its compiled step: (networks, step, history
+    columns). Keras's name counters restart first, so the names of unnamed ops (a VIN's channel max) and with
+    them the saved archive depend only on ``s`` and ``size``, not on the models the process built before."""
     keras.backend.clear_session(free_memory=False)
     seed_everything(seed)
     if s.kind == "cgan":
-        nets = (build_policy_net(s), build_discriminator(s))
+        nets = (build_policy_net(s, size=size), build_discriminator(s, size))
         return nets, *gan_step(s, *nets)
     if s.kind in ("cvae", "vae"):
-        nets = (build_encoder(s), build_policy_net(s)) + ((build_prior(s),) if s.prior == "learned" else ())
+        nets = (build_encoder(s, size), build_policy_net(s, size=size)) + (
+            (build_prior(s, size),) if s.prior == "learned" else ()
+        )
         return nets, *vae_step(s, *nets)
     if s.kind == "supervised":
         nets = (
-            build_supervised(s)
+            build_supervised(s, size=size)
             if s.arch == "relu_mlp"
-            else build_prior_supervised(s)
+            else build_prior_supervised(s, size)
             if s.prior == "learned"
-            else build_policy_net(s, latent=False),
+            else build_policy_net(s, latent=False, size=size),
         )
         return nets, *supervised_step(s, *nets)
     raise ValueError(f"unknown model kind {s.kind!r}")
@@ -173,7 +177,7 @@ def step_inputs(s, rng, tasks, targets, masks):
     batch = (tasks[idx], targets[idx], masks[idx])
     shape = (s.batch_size, s.latent_dim)
     if s.kind == "cgan":
-        gumbel = rng.gumbel(size=(2, s.batch_size, N_STATES, N_ACTIONS)).astype(np.float32)
+        gumbel = rng.gumbel(size=(2, s.batch_size, targets.shape[1], N_ACTIONS)).astype(np.float32)
         return batch + (
             rng.standard_normal(shape, dtype=np.float32),
             rng.standard_normal(shape, dtype=np.float32),
@@ -185,16 +189,17 @@ def step_inputs(s, rng, tasks, targets, masks):
 
 
 def fit(s, tasks, targets, masks, seed, progress=None):
-    """Train a model of ``s`` on tasks (n, 192), one-hot targets (n, 64, 4), masks (n, 64).
+    """Train a model of ``s`` on tasks (n, 3 * S), one-hot targets (n, S, 4), masks (n, S) of maps of S states
+    (the networks are built for the maps' side, the square root of S).
 
     Returns a :class:`Fitted` whose generator is the policy net: a cGAN's with the head it
     trained through, a VAE decoder (behind its learned prior,
     :func:`~helpers.generators.conditional.with_prior`, if it has one) and
     the supervised net with their softmax (the head is chosen when sampling: argmax or a draw).
     """
-    nets, step, columns = build(s, seed)
-    rng = np.random.default_rng(stream(seed, "conditional minibatches"))
     tasks, targets, masks = (np.asarray(a, dtype=np.float32) for a in (tasks, targets, masks))
+    nets, step, columns = build(s, seed, math.isqrt(targets.shape[1]))
+    rng = np.random.default_rng(stream(seed, "conditional minibatches"))
     rows = np.zeros((s.iterations, len(columns)))
     start = time.perf_counter()
     steps = range(s.iterations) if progress is None else progress(range(s.iterations), desc=s.name)

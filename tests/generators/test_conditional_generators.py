@@ -373,3 +373,40 @@ def test_the_data_curve_budget_keeps_the_passes_and_never_cuts_the_iterations():
     assert [cx.with_passes(s, n, 16).iterations for n in (800, 12800, 51200)] == [800, 800, 3200]
     assert cx.with_passes(s, 1000, 300).iterations == 1172  # ceil(300 * 1000 / 256), not its floor 1171
     assert cx.with_passes(s, 51200, 16).batch_size == 256 and s.iterations == 800  # nothing else changes
+
+
+@pytest.mark.parametrize(
+    "kind, arch, prior",
+    [
+        ("supervised", "relu_mlp", "standard"),
+        ("supervised", "fcn", "standard"),
+        ("cvae", "fcn", "learned"),
+        ("cvae", "vin", "learned"),
+    ],
+)
+def test_the_networks_of_a_larger_world_read_its_planes_and_give_a_policy_per_state(kind, arch, prior):
+    from helpers.env.world import World
+    from helpers.generators.trunks import image_inputs
+
+    world = World(16, 28)
+    maps, _ = cd.fresh_maps(4, np.empty((0, 16, 16), "<U1"), seed_base=3, world=world)
+    policies = cd.optimal_policies(maps, seed=0)
+    tasks = cd.task_planes(maps)
+    assert tasks.shape == (16, 3 * world.n_states)
+    task = keras.Input((tasks.shape[1],))
+    image = keras.Model(task, image_inputs(None, task, 0, world.size))(tasks[:2]).numpy()
+    assert image.shape == (2, 16, 16, 3) and np.array_equal(image[..., 0], (maps[:2] == "H").astype(np.float32))
+    s = C.CondSettings(
+        name=f"t16_{kind}_{arch}",
+        kind=kind,
+        arch=arch,
+        prior=prior,
+        head="stochastic",
+        iterations=1,
+        **{**SMALL, **CONV, "batch_size": 8},
+    )
+    f = CT.fit(s, *arrays(maps, policies), seed=0)  # builds for the maps' side and runs one training step
+    assert np.isfinite(f.history.drop(columns="iteration").to_numpy()).all()
+    assert f.generator.output.shape[1:] == (world.n_states, 4)
+    samples = C.sample_policies(f.generator, tasks[:3], 2, seed=1, head="stochastic")
+    assert samples.shape == (3, 2, world.n_states) and samples.max() < 4
