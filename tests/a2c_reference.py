@@ -6,7 +6,7 @@ against it; ``benchmarks/a2c.py`` times it. It follows the recipe in the docstri
 import numpy as np
 
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
-from helpers.learners.a2c.nets import SHAPES, learner_keys, uniforms
+from helpers.learners.a2c.nets import learner_keys, shapes, uniforms
 from helpers.learners.a2c.train import A2CSettings, init_nets
 
 ACTOR_SIZES = (N_STATES, 4, 128, N_ACTIONS)
@@ -70,7 +70,7 @@ class KerasA2C:
     def nets(self):
         """The weights as a batched dict with one learner."""
         weights = self.actor.get_weights() + self.critic.get_weights()
-        return {k: np.asarray(w).reshape((1,) + SHAPES[k]) for k, w in zip(ACTOR_KEYS + CRITIC_KEYS, weights)}
+        return {k: np.asarray(w).reshape((1,) + shapes(N_STATES)[k]) for k, w in zip(ACTOR_KEYS + CRITIC_KEYS, weights)}
 
     def logits(self, state):
         return self.actor(self.eye[[state]], training=False).numpy()[0]

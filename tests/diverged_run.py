@@ -5,7 +5,7 @@ that broken walk "reaches the goal", which is exactly the case the guard must st
 
 import numpy as np
 
-from helpers.env.frozenlake import tables_from_maps
+from helpers.env.frozenlake import N_STATES, tables_from_maps
 from helpers.learners.a2c import nets as layout
 from helpers.learners.a2c.nets import learner_keys
 from helpers.learners.a2c.train import A2CSettings, _train_chunk, collect_results
@@ -17,7 +17,7 @@ def nan_weight_run(n_episodes=30):
     desc[0, 1], desc[0, 0] = "S", "G"
     tables = tables_from_maps(desc[None])
     settings = A2CSettings(n_episodes=n_episodes)
-    params = np.full((1, layout.N_PARAMS), np.nan, np.float32)
+    params = np.full((1, layout.layout(N_STATES).n_params), np.nan, np.float32)
     disc = (np.zeros(0), np.zeros(1, np.int64), np.zeros((1, 0)))
     out = _train_chunk((tables, params, learner_keys([0]), np.full((1, 1, 64), -1), settings, disc))  # (runs, pool, 64)
     return tables, settings, params, collect_results([out], settings)

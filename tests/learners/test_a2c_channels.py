@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 
 from a2c_reference import kernel_run
-from helpers.env.frozenlake import tables_from_maps
+from helpers.env.frozenlake import N_STATES, tables_from_maps
 from helpers.env.maps import generate_map
 from helpers.experiments.a2c.protocol import SETTINGS
 from helpers.learners.a2c import kernel, nets, offpolicy, prior
 from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
+
+LAYOUT = nets.layout(N_STATES)  # the 8x8 world's flat weights
 
 F64 = replace(SETTINGS["plain_sgd"], dtype="float64", flush_subnormals=False)
 
@@ -37,8 +39,8 @@ def weights(seed):
     """Fresh float64 weights with live first-layer units at most states and a non-zero critic."""
     p = pack(init_nets([seed], "float64"))[0]
     rng = np.random.default_rng(seed)
-    p[nets.B1 : nets.B1 + nets.H1] = rng.uniform(0, 0.5, nets.H1)
-    p[nets.C1 : nets.C1 + nets.HC] = rng.uniform(0, 0.5, nets.HC)
+    p[LAYOUT.b1 : LAYOUT.b1 + nets.H1] = rng.uniform(0, 0.5, nets.H1)
+    p[LAYOUT.c1 : LAYOUT.c1 + nets.HC] = rng.uniform(0, 0.5, nets.HC)
     return p
 
 
@@ -92,7 +94,7 @@ def test_prior_gradient_is_beta_times_the_mean_kl_to_the_warm_policy():
     g = np.zeros_like(p)
     assert prior.prior_gradient(p, warm, beta, g) == pytest.approx(value, rel=1e-12)
     assert_same_gradient(g, ref)
-    assert not g[nets.V1 :].any()  # the actor only
+    assert not g[LAYOUT.v1 :].any()  # the actor only
 
 
 @pytest.mark.slow  # TensorFlow's autodiff is the reference
@@ -283,7 +285,7 @@ def test_the_prior_follows_its_schedule_through_the_kernel(episodes, every):
     # episode 1, 25 in each later one, with beta * max(1 - episode / episodes, 0) (constant for 0).
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
     p0, warm = weights(10), np.random.default_rng(4).integers(0, 4, 64)
-    p0[nets.V1 :] = 0.0
+    p0[LAYOUT.v1 :] = 0.0
     st = replace(
         F64, n_episodes=4, warm_start=0, prior_beta=0.8, prior_episodes=episodes, prior_every=every, max_train_steps=25
     )
@@ -297,7 +299,7 @@ def test_the_prior_follows_its_schedule_through_the_kernel(episodes, every):
                 prior.prior_gradient(expected, warm, beta, g)
             n += 1
             expected -= st.lr * g
-    assert not p[nets.V1 :].any() and np.abs(p - p0).max() > 1e-3
+    assert not p[LAYOUT.v1 :].any() and np.abs(p - p0).max() > 1e-3
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
 
 
@@ -416,7 +418,7 @@ def test_goal_distances_are_the_shortest_path_lengths_of_the_conditional_targets
     tables, expected = tables_from_maps(maps), goal_distances(maps)
     for i in range(len(maps)):
         got = prior.goal_distances(tables.next_state[i], tables.terminal[i], tables.goal[i])
-        np.testing.assert_array_equal(np.where(expected[i] == UNREACHABLE, nets.N_STATES, expected[i]), got)
+        np.testing.assert_array_equal(np.where(expected[i] == UNREACHABLE, N_STATES, expected[i]), got)
 
 
 def test_the_greedy_walk_reports_the_closest_it_came_to_the_goal():
@@ -448,7 +450,7 @@ def test_without_progress_the_prior_moves_to_the_next_sample_and_its_decay_resta
     # episode 0, 11 in episode 1 and 25 in each later one.
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
     pool, p0 = np.random.default_rng(6).integers(0, 4, (3, 64)), weights(11)
-    p0[nets.V1 :] = 0.0
+    p0[LAYOUT.v1 :] = 0.0
     n_episodes = 3 * patience + 4
     st = replace(
         F64,

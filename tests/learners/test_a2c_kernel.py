@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 
 from a2c_reference import KerasA2C, train_a2c_reference
-from helpers.env.frozenlake import make, tables_from_maps
+from helpers.env.frozenlake import N_STATES, make, tables_from_maps
 from helpers.env.maps import generate_map
 from helpers.learners.a2c import kernel, nets as layout
 from helpers.learners.a2c.nets import learner_keys, uniforms
 from helpers.learners.a2c.train import A2CSettings, init_nets, pack, train_a2c, unpack
 from helpers.paths import ROOT
+
+LAYOUT = layout.layout(N_STATES)  # the 8x8 world's flat weights
 
 # The dissertation's settings in float64, without flushing. Keras keeps the learning rate and
 # the momentum as float32 (0.1 -> 0.10000000149, 0.9 -> 0.89999998), so the compiled learner is
@@ -232,7 +234,7 @@ def test_lecun_uniform_limits_and_zero_biases():
         assert np.abs(nets[k]).max() <= limit and np.abs(nets[k]).max() > 0.9 * limit
     assert all(not nets[k].any() for k in ("b1", "b2", "b3", "c1", "c2"))
     flat = pack(nets)
-    assert flat.shape == (50, layout.N_PARAMS)
+    assert flat.shape == (50, LAYOUT.n_params)
     for k, v in unpack(flat).items():
         np.testing.assert_array_equal(v, nets[k])
 
@@ -323,13 +325,13 @@ class Counter:
 
 
 def test_clipping_scales_each_network_gradient_to_the_norm_on_its_own():
-    g = np.zeros(layout.N_PARAMS)
-    g[layout.W1], g[layout.B3] = 3.0, 4.0  # actor: norm 5
-    g[layout.V1], g[layout.C2] = 0.3, 0.4  # critic: norm 0.5, below the clip
+    g = np.zeros(LAYOUT.n_params)
+    g[LAYOUT.w1], g[LAYOUT.b3] = 3.0, 4.0  # actor: norm 5
+    g[LAYOUT.v1], g[LAYOUT.c2] = 0.3, 0.4  # critic: norm 0.5, below the clip
     layout.clip_gradient(g, 1.0)
-    assert (g[layout.W1], g[layout.B3]) == pytest.approx((0.6, 0.8))
-    assert (g[layout.V1], g[layout.C2]) == (0.3, 0.4)
-    assert layout.norm(g, 0, layout.V1) == pytest.approx(1.0)
+    assert (g[LAYOUT.w1], g[LAYOUT.b3]) == pytest.approx((0.6, 0.8))
+    assert (g[LAYOUT.v1], g[LAYOUT.c2]) == (0.3, 0.4)
+    assert layout.norm(g, 0, LAYOUT.v1) == pytest.approx(1.0)
 
 
 def test_recorded_pushes_are_the_advantage_weighted_logit_gradients_of_each_entry():

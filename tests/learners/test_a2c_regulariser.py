@@ -5,7 +5,10 @@ import numpy as np
 import pytest
 
 from a2c_reference import kernel_run
+from helpers.env.frozenlake import N_STATES
 from helpers.learners.a2c import kernel, nets as layout, regulariser as rg, train as a2c
+
+LAYOUT = layout.layout(N_STATES)  # the 8x8 world's flat weights
 
 pytestmark = pytest.mark.slow  # TensorFlow: every test builds a Keras discriminator
 
@@ -43,7 +46,7 @@ def compiled(discriminator, p, lam, task=None):
 def actor_weights(seed):
     p = a2c.pack(a2c.init_nets([seed], "float64"))[0]
     rng = np.random.default_rng(seed)
-    p[layout.B1 : layout.B1 + layout.H1] = rng.uniform(0, 0.5, layout.H1)  # live first-layer units at most states
+    p[LAYOUT.b1 : LAYOUT.b1 + layout.H1] = rng.uniform(0, 0.5, layout.H1)  # live first-layer units at most states
     return p
 
 
@@ -141,7 +144,7 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
     t = tables_from_maps(generate_map("bottom", 11, n_holes=0)[None])
     reward, terminal, goal = np.zeros_like(t.reward[0]), np.zeros_like(t.terminal[0]), np.zeros_like(t.goal[0])
     p0 = actor_weights(5)
-    p0[layout.V1 :] = 0.0  # the critic: V = 0 everywhere
+    p0[LAYOUT.v1 :] = 0.0  # the critic: V = 0 everywhere
     s = replace(
         SETTINGS["plain_sgd"],
         n_episodes=1,
@@ -161,7 +164,7 @@ def test_the_regulariser_gradient_is_recomputed_every_disc_every_updates_and_app
             g[:] = 0.0
             rg.regulariser_gradient(expected, *disc, rg.DISC_LEAK, 0.5, g)
         expected -= s.lr * g
-    assert not p[layout.V1 :].any()
+    assert not p[LAYOUT.v1 :].any()
     assert np.abs(expected - p0).max() > 1e-6
     np.testing.assert_allclose(p, expected, rtol=0, atol=1e-12)
 

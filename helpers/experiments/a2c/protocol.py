@@ -20,11 +20,12 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from helpers.env.frozenlake import N_ACTIONS, N_STATES, tables_from_maps
+from helpers.env.frozenlake import N_ACTIONS, tables_from_maps
 from helpers.env.maps import EDGES, generate_map
 from helpers.env.policies import reaches_goal
+from helpers.env.world import DEFAULT
 from helpers.learners.a2c.nets import DIAGNOSTICS, SOURCES
-from helpers.learners.a2c.train import A2CSettings, train_a2c
+from helpers.learners.a2c.train import A2CSettings, train_a2c, world_of
 from helpers.seeds import stream
 
 ARMS = ("gan", "standard", "real", "random")
@@ -89,7 +90,7 @@ def run_seeds(n_maps, runs_per_arm, seed):
 
 
 def real_policies(goal_edges, train_policy, train_edge, runs_per_arm, seed):
-    """(n_maps, runs_per_arm, 64): distinct training policies of each map's goal edge."""
+    """(n_maps, runs_per_arm, S): distinct training policies of each map's goal edge."""
     rng = np.random.default_rng(stream(seed, "real policies"))
     out = []
     for edge in goal_edges:
@@ -98,18 +99,18 @@ def real_policies(goal_edges, train_policy, train_edge, runs_per_arm, seed):
     return np.stack(out)
 
 
-def random_policies(n_maps, runs_per_arm, seed):
-    """(n_maps, runs_per_arm, 64) uniformly random actions."""
+def random_policies(n_maps, runs_per_arm, seed, n_states=DEFAULT.n_states):
+    """(n_maps, runs_per_arm, n_states) uniformly random actions."""
     return np.random.default_rng(stream(seed, "random policies")).integers(
-        N_ACTIONS, size=(n_maps, runs_per_arm, N_STATES)
+        N_ACTIONS, size=(n_maps, runs_per_arm, n_states)
     )
 
 
 def gan_policies(generator, n_maps, runs_per_arm, seed):
-    """(n_maps, runs_per_arm, 64) policies sampled from the policy generator on seeded z."""
+    """(n_maps, runs_per_arm, S) policies sampled from the policy generator on seeded z."""
     from helpers.generators.gans import sample_policies
 
-    return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, N_STATES)
+    return sample_policies(generator, n_maps * runs_per_arm, seed).reshape(n_maps, runs_per_arm, -1)
 
 
 def check_maps(n_maps, seed, which="choice", avoid=()):
@@ -139,10 +140,11 @@ def shared_maps(maps, others):
 def arm_runs(result, tables, warm, seeds, goal_edges, map_seeds, setting, arm, max_eval_steps):
     """The runs table of one arm from its :func:`train_a2c` ``result`` on ``tables`` (run i is map
     i // reps, rep i % reps, seed ``seeds.ravel()[i]``; ``seeds``: (n_maps, reps)); ``warm``: the
-    arm's (n_maps, reps, 64) warm-start policies (a run's row of -1: none) or None. One row per run."""
+    arm's (n_maps, reps, S) warm-start policies (a run's row of -1: none) or None. One row per run."""
     n_maps, reps = seeds.shape
     map_idx, rep_idx = np.repeat(np.arange(n_maps), reps), np.tile(np.arange(reps), n_maps)
-    flat = np.full((len(map_idx), N_STATES), -1) if warm is None else np.asarray(warm, np.int64).reshape(-1, N_STATES)
+    n_states = tables.next_state.shape[1]
+    flat = np.full((len(map_idx), n_states), -1) if warm is None else np.asarray(warm, np.int64).reshape(-1, n_states)
     solves = reaches_goal(np.maximum(flat, 0), tables, max_eval_steps) & (flat[:, 0] >= 0)  # rows of -1: no warm start
     return pd.DataFrame(
         {
@@ -171,17 +173,21 @@ def run_protocol(
     maps, goal_edges, map_seeds, warm, seeds, settings, setting_name="dissertation", progress=None, workers=1
 ):
     """Every arm of ``warm`` on every map (notebook 05's loop over arms, for notebooks 07 and 08);
-    returns (runs table, greedy policies (runs, 64)) in arm, map, rep order.
+    returns (runs table, greedy policies (runs, S)) in arm, map, rep order.
 
-    warm: {arm: (n_maps, runs_per_arm, 64) int or None}; seeds: (n_maps, runs_per_arm);
-    workers: processes for :func:`train_a2c` (the results do not depend on it)."""
+    warm: {arm: (n_maps, runs_per_arm, S) int or None}; seeds: (n_maps, runs_per_arm);
+    workers: processes for :func:`train_a2c` (the results do not depend on it). The warm policies'
+    solve check walks as long as the learner's in the maps' world (A2CSettings.eval_steps)."""
     tables = tables_from_maps(np.repeat(maps, seeds.shape[1], axis=0))
+    world = world_of(tables)
     frames, policies = [], []
     for arm, policy in warm.items():
-        flat = None if policy is None else np.asarray(policy).reshape(-1, N_STATES)
+        flat = None if policy is None else np.asarray(policy).reshape(-1, world.n_states)
         result = train_a2c(tables, seeds.ravel(), settings, flat, progress=progress, workers=workers)
         frames.append(
-            arm_runs(result, tables, policy, seeds, goal_edges, map_seeds, setting_name, arm, settings.max_eval_steps)
+            arm_runs(
+                result, tables, policy, seeds, goal_edges, map_seeds, setting_name, arm, settings.eval_steps(world)
+            )
         )
         policies.append(result.policy)
     return pd.concat(frames, ignore_index=True), np.concatenate(policies)

@@ -55,7 +55,7 @@ class ChannelSettings:
     """truncation of V-trace's trace coefficients c (how far a correction reaches back)"""
     distil_steps: int = 0
     """initialisation: full-batch gradient-descent steps of the actor on the cross-entropy toward
-    the warm policy over all 64 states, before episode 1 (0: none); costs no environment episode"""
+    the warm policy over all states, before episode 1 (0: none); costs no environment episode"""
     distil_lr: float = 0.3
     """learning rate of those steps"""
     prior_beta: float = 0.0
@@ -68,7 +68,7 @@ class ChannelSettings:
     at beta 1 with momentum 0.9 drove the actor's first-layer units dead: docs/decisions.md, 2026-12-17)"""
     resample_patience: int = 0
     """resampling: with a pool of k warm policies per run (train_a2c's warm_policies of shape
-    (N, k, 64), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
+    (N, k, S), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
     walk no closer to G than its best since the warm policy last moved, the warm policy (behaviour,
     prior, KL record) moves to the pool's next one and the prior's decay restarts (0: never move)"""
     kl_every: int = 0
@@ -94,12 +94,12 @@ def records(settings, pools: np.ndarray, discriminator: tuple) -> Channels:
     Args:
         settings: the runs' :class:`helpers.learners.a2c.train.A2CSettings` (its ChannelSettings fields,
             dtype and n_episodes are read).
-        pools: the runs' pools of warm policies (n, k, 64).
+        pools: the runs' pools of warm policies (n, k, S), S the tasks' number of states.
         discriminator: D's export for the runs (weights, sizes, biases (n, width)).
     """
     return Channels(
         offpolicy.settings_record(settings, settings.dtype),
-        regulariser.settings_record(settings, settings.dtype, discriminator),
+        regulariser.settings_record(settings, settings.dtype, discriminator, pools.shape[2]),
         prior.settings_record(settings, settings.dtype, pools),
         uptake.settings_record(settings, len(pools)),
     )

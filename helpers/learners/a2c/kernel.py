@@ -16,20 +16,19 @@ from helpers.learners.a2c import channels
 from helpers.learners.a2c.channels import Channels
 from helpers.learners.a2c.nets import (
     A,
-    B1,
     DIAGNOSTICS,
     H1,
     H2,
     HC,
-    N_STATES,
-    W1,
     Hyper,
     a2c_gradient,
     actor_forward,
     argmax,
+    blocks,
     choose_action,
     clip_gradient,
     critic_forward,
+    layout_of,
     record_update,
     sgd_step,
     uniform,
@@ -39,13 +38,14 @@ from helpers.learners.a2c.prior import warm_kl
 
 Task = namedtuple("Task", "next_state reward terminal goal start")
 Task.__doc__ = """A task's dynamics (a row of :class:`helpers.env.frozenlake.TaskTables`; for
-:func:`train_runs`, one row per run): next state (64, 4), reward (64, 4) in the weights' dtype,
-terminal (64,), goal (64,), start state."""
+:func:`train_runs`, one row per run): next state (S, 4), reward (S, 4) in the weights' dtype,
+terminal (S,), goal (S,), start state; S, the world's number of states, is read from these shapes."""
 Plan = namedtuple(
     "Plan", "n_episodes warm_start eps_start buffer_size batch_size max_train_steps max_eval_steps sample nesterov"
 )
 Plan.__doc__ = """A run's counts and switches: the :class:`helpers.learners.a2c.train.A2CSettings` fields of these
-names, sample = (greedy == "sample"); built by :meth:`helpers.learners.a2c.train.A2CSettings.plan`."""
+names (the step caps scaled to the tasks' world), sample = (greedy == "sample"); built by
+:meth:`helpers.learners.a2c.train.A2CSettings.plan`."""
 Memory = namedtuple("Memory", "s a r s2 cont source")
 Memory.__doc__ = """The replay memory, per slot: state, action, reward (weights' dtype), next state,
 1 - terminated (weights' dtype) and the action's source (see nets.SOURCES)."""
@@ -68,13 +68,14 @@ def greedy_reaches_goal(
     Returns:
         Whether the walk enters G.
     """
+    w = blocks(p)
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
-    seen = np.zeros(N_STATES, np.bool_)
+    seen = np.zeros(len(terminal), np.bool_)
     s = start
     for _ in range(max_steps):
         seen[s] = True
-        actor_forward(p, s, h1, h2, logits)
+        actor_forward(w, s, h1, h2, logits)
         s = next_state[s, argmax(logits)]
         if terminal[s] or seen[s]:
             break
@@ -83,36 +84,39 @@ def greedy_reaches_goal(
 
 @njit(cache=True)
 def greedy_policy(p: np.ndarray) -> np.ndarray:
-    """(64,) argmax actions of the actor at every state.
+    """(S,) argmax actions of the actor at every state.
 
     Args:
         p: the learner's flat weights.
 
     Returns:
-        The int64 actions (64,).
+        The int64 actions (S,).
     """
-    dt = p.dtype
+    w = blocks(p)
+    dt, n_states = p.dtype, layout_of(p).n_states
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
-    policy = np.empty(N_STATES, np.int64)
-    for s in range(N_STATES):
-        actor_forward(p, s, h1, h2, logits)
+    policy = np.empty(n_states, np.int64)
+    for s in range(n_states):
+        actor_forward(w, s, h1, h2, logits)
         policy[s] = argmax(logits)
     return policy
 
 
 @njit(cache=True)
 def state_values(p: np.ndarray) -> np.ndarray:
-    """(64,) critic values of every state.
+    """(S,) critic values of every state.
 
     Args:
         p: the learner's flat weights.
 
     Returns:
-        The float64 values (64,).
+        The float64 values (S,).
     """
-    hc, values = np.empty(HC, p.dtype), np.empty(N_STATES)
-    for s in range(N_STATES):
-        values[s] = critic_forward(p, s, hc)
+    w = blocks(p)
+    n_states = layout_of(p).n_states
+    hc, values = np.empty(HC, p.dtype), np.empty(n_states)
+    for s in range(n_states):
+        values[s] = critic_forward(w, s, hc)
     return values
 
 
@@ -127,11 +131,11 @@ def dead_states(p: np.ndarray) -> int:
     Returns:
         The number of such states.
     """
-    count = 0
-    for s in range(N_STATES):
+    o, count = layout_of(p), 0
+    for s in range(o.n_states):
         dead = True
         for k in range(H1):
-            dead &= p[W1 + s * H1 + k] + p[B1 + k] <= 0
+            dead &= p[o.w1 + s * H1 + k] + p[o.b1 + k] <= 0
         count += dead
     return count
 
@@ -216,7 +220,7 @@ def train_run(
         p: the learner's flat weights, updated in place.
         task: the task's dynamics.
         key: the run's stream key (:func:`helpers.learners.a2c.nets.learner_keys`).
-        warm: the warm policy's action at each state (64,); -1 at state 0 for a standard run.
+        warm: the warm policy's action at each state (S,); -1 at state 0 for a standard run.
         hp: the A2C's float constants (:meth:`helpers.learners.a2c.train.A2CSettings.hyper`).
         plan: the run's counts and switches.
         ch: the channels' states for this run (:func:`helpers.learners.a2c.channels.start`), updated in place.
@@ -280,7 +284,7 @@ def train_runs(
     when the run stopped (:func:`helpers.learners.a2c.prior.warm_kl`; NaN without a warm policy).
 
     Args:
-        params: the runs' flat weights (n, N_PARAMS), updated in place.
+        params: the runs' flat weights (n, layout(S).n_params), updated in place.
         tasks: the runs' tasks, one row per run.
         keys, warm: one row per run of :func:`train_run`'s arguments of these names.
         hp, plan: as for :func:`train_run`, shared by every run.
@@ -298,7 +302,8 @@ def train_runs(
         np.zeros(n, np.int64),
     )
     solved, diverged = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
-    policy, values = np.zeros((n, N_STATES), np.int64), np.zeros((n, N_STATES))
+    n_states = tasks.next_state.shape[1]
+    policy, values = np.zeros((n, n_states), np.int64), np.zeros((n, n_states))
     diagnostics = np.zeros((n, len(DIAGNOSTICS)))
     moves, kl_end = np.zeros(n, np.int64), np.full(n, np.nan)
     for i in range(n):

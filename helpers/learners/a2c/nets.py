@@ -1,45 +1,106 @@
 """One A2C learner's networks as flat weights, for the compiled kernel (numba).
 
-The flat layout of one learner's weights (actor 64->4->128->4, critic 64->4->1), the
-counter-based random stream, the forward and backward passes of both networks, the action
-choice, the A2C gradient over a replayed batch and the SGD step. The loop that uses them is
+The flat layout of one learner's weights (actor S->4->128->4, critic S->4->1 for a world of S
+states: :func:`layout`, which every kernel reads from the weights' length), the counter-based random
+stream, the forward and backward passes of both networks, the action choice, the A2C gradient over
+a replayed batch and the SGD step. The loop that uses them is
 :mod:`helpers.learners.a2c.kernel`; settings and the batched entry point are in
 :mod:`helpers.learners.a2c.train`. Kernels get their float constants as a :class:`Hyper` record of
 scalars in the weights' dtype, so that float32 arithmetic stays float32.
 """
 
-import math
 from collections import namedtuple
 from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from helpers.env.frozenlake import N_ACTIONS, N_STATES
+from helpers.env.frozenlake import N_ACTIONS
 from helpers.jit import njit
 
 H1, H2, HC = 4, 128, 4  # actor hidden sizes, critic hidden size
+A = N_ACTIONS
 ACTOR_KEYS = ("w1", "b1", "w2", "b2", "w3", "b3")
 CRITIC_KEYS = ("v1", "c1", "v2", "c2")
-# One learner's weights as one flat vector: the actor's kernels (in, out) row-major and biases,
-# then the critic's. The offsets are compile-time constants of the kernels.
-SHAPES = {
-    "w1": (N_STATES, H1),
-    "b1": (H1,),
-    "w2": (H1, H2),
-    "b2": (H2,),
-    "w3": (H2, N_ACTIONS),
-    "b3": (N_ACTIONS,),
-    "v1": (N_STATES, HC),
-    "c1": (HC,),
-    "v2": (HC, 1),
-    "c2": (1,),
-}
-_SIZES = [math.prod(s) for s in SHAPES.values()]
-OFFSETS = dict(zip(SHAPES, (int(o) for o in np.cumsum([0] + _SIZES[:-1]))))
-W1, B1, W2, B2, W3, B3, V1, C1, V2, C2 = OFFSETS.values()
-N_PARAMS = int(sum(_SIZES))
-A = N_ACTIONS
+Layout = namedtuple("Layout", "n_states " + " ".join(ACTOR_KEYS + CRITIC_KEYS) + " n_params")
+Layout.__doc__ = """Where each weight starts in one learner's flat vector for a world of ``n_states`` states
+(:func:`layout`), and the vector's length."""
+# Weights per state (the first layer of both networks: one kernel row per one-hot state) and the rest.
+PER_STATE, FIXED = H1 + HC, H1 + H1 * H2 + H2 + H2 * A + A + HC + HC + 1
+
+
+def shapes(n_states: int) -> dict[str, tuple[int, ...]]:
+    """The weights' shapes by name, in the flat vector's order (kernels (in, out))."""
+    return {
+        "w1": (n_states, H1),
+        "b1": (H1,),
+        "w2": (H1, H2),
+        "b2": (H2,),
+        "w3": (H2, A),
+        "b3": (A,),
+        "v1": (n_states, HC),
+        "c1": (HC,),
+        "v2": (HC, 1),
+        "c2": (1,),
+    }
+
+
+@njit(cache=True)
+def layout(n_states: int) -> Layout:
+    """One learner's weights as one flat vector: the actor's kernels (in, out) row-major and biases,
+    then the critic's, in the order of :func:`shapes`."""
+    w1 = 0
+    b1 = w1 + n_states * H1
+    w2 = b1 + H1
+    b2 = w2 + H1 * H2
+    w3 = b2 + H2
+    b3 = w3 + H2 * A
+    v1 = b3 + A
+    c1 = v1 + n_states * HC
+    v2 = c1 + HC
+    c2 = v2 + HC
+    return Layout(n_states, w1, b1, w2, b2, w3, b3, v1, c1, v2, c2, c2 + 1)
+
+
+@njit(cache=True)
+def layout_of(p: np.ndarray) -> Layout:
+    """The :class:`Layout` of the flat weights (or gradient) ``p``: its length fixes the number of states."""
+    return layout((len(p) - FIXED) // PER_STATE)
+
+
+Blocks = namedtuple("Blocks", ACTOR_KEYS + CRITIC_KEYS)
+Blocks.__doc__ = """Flat weights (or a gradient) cut into its ten blocks, each a view (:func:`blocks`)."""
+
+
+@njit(cache=True)
+def blocks(p: np.ndarray) -> Blocks:
+    """The blocks of the flat weights (or gradient) ``p``, as views: the kernels index a block from
+    0 (an index numba knows to be non-negative, so its loops vectorise as with constant offsets)."""
+    o = layout_of(p)
+    return Blocks(
+        p[o.w1 : o.b1],
+        p[o.b1 : o.w2],
+        p[o.w2 : o.b2],
+        p[o.b2 : o.w3],
+        p[o.w3 : o.b3],
+        p[o.b3 : o.v1],
+        p[o.v1 : o.c1],
+        p[o.c1 : o.v2],
+        p[o.v2 : o.c2],
+        p[o.c2 : o.n_params],
+    )
+
+
+def n_states_of(n_params: int) -> int:
+    """The number of states of flat weights of length ``n_params``, or a ValueError if no world has it."""
+    n_states = (n_params - FIXED) // PER_STATE
+    if n_states < 1 or layout(n_states).n_params != n_params:
+        raise ValueError(
+            f"flat weights of length {n_params} fit no world: a learner has {PER_STATE} per state and {FIXED} more"
+        )
+    return n_states
+
+
 Hyper = namedtuple("Hyper", "gamma lr momentum n_batch tiny clip")
 Hyper.__doc__ = """The A2C's float constants, each a scalar of the weights' dtype (so that float32 arithmetic
 stays float32): discount, learning rate, momentum, batch size (the mean's divisor), the flush
@@ -128,56 +189,54 @@ def _keep_if(x, on):
 
 
 @njit(cache=True)
-def actor_hidden(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray) -> None:
-    """h1, h2 <- the actor's hidden activations at the one-hot state s."""
+def actor_hidden(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray) -> None:
+    """h1, h2 <- the actor's hidden activations at the one-hot state s (``w``: the weights' :func:`blocks`)."""
     for k in range(H1):
-        h1[k] = np.maximum(p[W1 + s * H1 + k] + p[B1 + k], 0.0)  # a one-hot input picks a kernel row
+        h1[k] = np.maximum(w.w1[s * H1 + k] + w.b1[k], 0.0)  # a one-hot input picks a kernel row
     h2[:] = 0.0
     for k in range(H1):
         for j in range(H2):
-            h2[j] += h1[k] * p[W2 + k * H2 + j]
+            h2[j] += h1[k] * w.w2[k * H2 + j]
     for j in range(H2):
-        h2[j] = np.maximum(h2[j] + p[B2 + j], 0.0)
+        h2[j] = np.maximum(h2[j] + w.b2[j], 0.0)
 
 
 @njit(cache=True)
-def actor_forward(p: np.ndarray, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
-    """Logits of pi(.|s) at the one-hot state s; h1, h2 keep the hidden activations."""
-    actor_hidden(p, s, h1, h2)
+def actor_forward(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
+    """Logits of pi(.|s) at the one-hot state s (``w``: the weights' blocks); h1, h2 keep the hidden activations."""
+    actor_hidden(w, s, h1, h2)
     logits[:] = 0.0
     for j in range(H2):
         for a in range(A):
-            logits[a] += h2[j] * p[W3 + j * A + a]
+            logits[a] += h2[j] * w.w3[j * A + a]
     for a in range(A):
-        logits[a] += p[B3 + a]
+        logits[a] += w.b3[a]
 
 
 @njit(cache=True)
-def actor_logits_pair(
-    p: np.ndarray, h2: np.ndarray, h2_other: np.ndarray, logits: np.ndarray, other: np.ndarray
-) -> None:
+def actor_logits_pair(w: Blocks, h2: np.ndarray, h2_other: np.ndarray, logits: np.ndarray, other: np.ndarray) -> None:
     """logits, other <- the actor's output layer at two states from their activations h2, h2_other:
     :func:`actor_forward`'s sums over the hidden units, in its order (the same values), with the
     two states' eight sums interleaved in registers (H1 = A = 4), so that each addition waits less
     for the one before it."""
-    a0 = a1 = a2 = a3 = b0 = b1 = b2 = b3 = p.dtype.type(0)
+    a0 = a1 = a2 = a3 = b0 = b1 = b2 = b3 = w.w3.dtype.type(0)
     for j in range(H2):
-        w, x, y = W3 + j * A, h2[j], h2_other[j]
-        a0, a1, a2, a3 = a0 + x * p[w], a1 + x * p[w + 1], a2 + x * p[w + 2], a3 + x * p[w + 3]
-        b0, b1, b2, b3 = b0 + y * p[w], b1 + y * p[w + 1], b2 + y * p[w + 2], b3 + y * p[w + 3]
-    logits[0], logits[1], logits[2], logits[3] = a0 + p[B3], a1 + p[B3 + 1], a2 + p[B3 + 2], a3 + p[B3 + 3]
-    other[0], other[1], other[2], other[3] = b0 + p[B3], b1 + p[B3 + 1], b2 + p[B3 + 2], b3 + p[B3 + 3]
+        i, x, y, w3 = j * A, h2[j], h2_other[j], w.w3
+        a0, a1, a2, a3 = a0 + x * w3[i], a1 + x * w3[i + 1], a2 + x * w3[i + 2], a3 + x * w3[i + 3]
+        b0, b1, b2, b3 = b0 + y * w3[i], b1 + y * w3[i + 1], b2 + y * w3[i + 2], b3 + y * w3[i + 3]
+    logits[0], logits[1], logits[2], logits[3] = a0 + w.b3[0], a1 + w.b3[1], a2 + w.b3[2], a3 + w.b3[3]
+    other[0], other[1], other[2], other[3] = b0 + w.b3[0], b1 + w.b3[1], b2 + w.b3[2], b3 + w.b3[3]
 
 
 @njit(cache=True)
-def critic_forward(p: np.ndarray, s: int, h: np.ndarray) -> float:
-    """V(s) at the one-hot state s; h keeps the hidden activations."""
+def critic_forward(w: Blocks, s: int, h: np.ndarray) -> float:
+    """V(s) at the one-hot state s (``w``: the weights' blocks); h keeps the hidden activations."""
     for k in range(HC):
-        h[k] = np.maximum(p[V1 + s * HC + k] + p[C1 + k], 0.0)
-    v = h[0] * p[V2]
+        h[k] = np.maximum(w.v1[s * HC + k] + w.c1[k], 0.0)
+    v = h[0] * w.v2[0]
     for k in range(1, HC):
-        v += h[k] * p[V2 + k]
-    return v + p[C2]
+        v += h[k] * w.v2[k]
+    return v + w.c2[0]
 
 
 @njit(cache=True)
@@ -258,7 +317,7 @@ def choose_action(
         return min(int(u1 * A), A - 1), 0
     if warm_action >= 0:
         return warm_action, 1
-    actor_forward(p, s, h1, h2, logits)
+    actor_forward(blocks(p), s, h1, h2, logits)
     return (sample_action(logits, u2, draw) if sample else argmax(logits)), 2
 
 
@@ -280,7 +339,7 @@ def workspace(p: np.ndarray, batch_size: int) -> Workspace:
     """The :class:`Workspace` of a learner's updates, made once per run (see :func:`a2c_gradient`)."""
     dt = p.dtype
     return Workspace(
-        np.full(N_STATES, -1),
+        np.full(layout_of(p).n_states, -1),
         np.empty(batch_size, np.int64),
         np.empty(batch_size, dt),
         np.zeros(batch_size),
@@ -330,6 +389,7 @@ def a2c_gradient(
         g: the gradient, overwritten.
         work: :func:`workspace`'s scratch arrays.
     """
+    w = blocks(p)
     index, states, value, sum_dv, sum_adv, hc = work.index, work.states, work.value, work.sum_dv, work.sum_adv, work.hc
     entry_state, entry_adv = work.entry_state, work.entry_adv
     g[:] = 0.0
@@ -340,10 +400,10 @@ def a2c_gradient(
         if d < 0:
             d, n_distinct = n_distinct, n_distinct + 1
             index[s[b]], states[d] = d, s[b]
-            value[d] = critic_forward(p, s[b], hc)  # V at each distinct state
+            value[d] = critic_forward(w, s[b], hc)  # V at each distinct state
             sum_dv[d] = 0.0
             sum_adv[d] = 0.0
-        target = r[b] + hp.gamma * critic_forward(p, s2[b], hc) * cont[b]
+        target = r[b] + hp.gamma * critic_forward(w, s2[b], hc) * cont[b]
         error = value[d] - target
         sum_dv[d] += (error + error) / hp.n_batch  # d critic loss / d V
         sum_adv[d, a[b]] += (target - value[d]) / hp.n_batch  # A_b / n by state and action
@@ -356,17 +416,18 @@ def backward_by_state(p: np.ndarray, n_distinct: int, hp: Hyper, g: np.ndarray, 
     """g += both networks' gradients from the per-state sums that the batch loop of
     :func:`a2c_gradient` (or of helpers.learners.a2c.offpolicy.vtrace_gradient) left in ``work``:
     d critic loss / d V and the advantages / n by action, at each of the ``n_distinct`` states."""
+    w, dg = blocks(p), blocks(g)
     states, dv, adv, pi, grad_logits, hc = work.states, work.dv, work.adv, work.pi, work.grad_logits, work.hc
     h1s, h2s, logits = work.state_h1, work.state_h2, work.state_logits
     dv[:n_distinct] = work.sum_dv[:n_distinct]
     for d in range(n_distinct):
         work.index[states[d]] = -1
-        critic_forward(p, states[d], hc)
-        critic_backward(p, states[d], dv[d], hc, g)
-        actor_hidden(p, states[d], h1s[d], h2s[d])
+        critic_forward(w, states[d], hc)
+        critic_backward(w, states[d], dv[d], hc, dg)
+        actor_hidden(w, states[d], h1s[d], h2s[d])
     for d in range(0, n_distinct, 2):  # the actor's logits, two states at a time (the last one twice)
         other = min(d + 1, n_distinct - 1)
-        actor_logits_pair(p, h2s[d], h2s[other], logits[d], logits[other])
+        actor_logits_pair(w, h2s[d], h2s[other], logits[d], logits[other])
     for d in range(n_distinct):
         # actor: d(-sum_b A_b log pi(a_b|s) / n) / d logits = pi * sum_a adv[a] - adv
         softmax(logits[d], pi, hp.tiny)
@@ -377,7 +438,7 @@ def backward_by_state(p: np.ndarray, n_distinct: int, hp: Hyper, g: np.ndarray, 
             total += adv[k]
         for k in range(A):
             grad_logits[k] = pi[k] * total - adv[k]
-        actor_backward(p, states[d], grad_logits, h1s[d], h2s[d], work.back, g)
+        actor_backward(w, states[d], grad_logits, h1s[d], h2s[d], work.back, dg)
 
 
 @njit(cache=True)
@@ -406,8 +467,9 @@ def record_update(
 ) -> None:
     """diagnostics += one update's record (see DIAGNOSTICS): the pushes of its batch entries
     (:func:`record_pushes`), the L2 norm of the actor's gradient ``g`` and the update itself."""
+    o = layout_of(g)
     record_pushes(a, source, batch, work, diagnostics)
-    diagnostics[ACTOR_GRAD] += norm(g, 0, V1)
+    diagnostics[ACTOR_GRAD] += norm(g, 0, o.v1)
     diagnostics[N_UPDATES] += 1
 
 
@@ -423,9 +485,10 @@ def norm(g: np.ndarray, lo: int, hi: int) -> float:
 
 @njit(cache=True)
 def clip_gradient(g: np.ndarray, clip: float) -> None:
-    """Scale the actor's gradient g[:V1] and the critic's g[V1:], each, down to L2 norm ``clip``
+    """Scale the actor's gradient g[:v1] and the critic's g[v1:], each, down to L2 norm ``clip``
     when longer (gradient-norm clipping per network)."""
-    for lo, hi in ((0, V1), (V1, N_PARAMS)):
+    o = layout_of(g)
+    for lo, hi in ((0, o.v1), (o.v1, o.n_params)):
         length = norm(g, lo, hi)
         if length > clip:
             scale = clip / length
@@ -434,25 +497,26 @@ def clip_gradient(g: np.ndarray, clip: float) -> None:
 
 
 @njit(cache=True)
-def critic_backward(p: np.ndarray, s: int, grad_v: float, h: np.ndarray, g: np.ndarray) -> None:
-    """g += the critic's weight gradients at state s from d loss / d V (``h``: its activations there)."""
+def critic_backward(w: Blocks, s: int, grad_v: float, h: np.ndarray, d: Blocks) -> None:
+    """d += the critic's weight gradients at state s from d loss / d V (``w``, ``d``: the weights' and the
+    gradient's blocks; ``h``: the critic's activations there)."""
     for k in range(HC):
-        grad_z = _keep_if(grad_v * p[V2 + k], h[k] > 0)  # back through FC(1) and the ReLU
-        g[V1 + s * HC + k] = grad_z  # the only batch entry of row s
-        g[C1 + k] += grad_z
-        g[V2 + k] += h[k] * grad_v
-    g[C2] += grad_v
+        grad_z = _keep_if(grad_v * w.v2[k], h[k] > 0)  # back through FC(1) and the ReLU
+        d.v1[s * HC + k] = grad_z  # the only batch entry of row s
+        d.c1[k] += grad_z
+        d.v2[k] += h[k] * grad_v
+    d.c2[0] += grad_v
 
 
 @njit(cache=True)
 def actor_backward(
-    p: np.ndarray, s: int, grad_logits: np.ndarray, h1: np.ndarray, h2: np.ndarray, back: np.ndarray, g: np.ndarray
+    w: Blocks, s: int, grad_logits: np.ndarray, h1: np.ndarray, h2: np.ndarray, back: np.ndarray, d: Blocks
 ) -> None:
-    """g += the actor's weight gradients at state s from d loss / d logits (``h1``, ``h2``: its
-    activations there). One pass over the 128 hidden units does both hidden layers; ``back``
-    accumulates d loss / d h1 on the way."""
+    """d += the actor's weight gradients at state s from d loss / d logits (``w``, ``d``: the weights'
+    and the gradient's blocks; ``h1``, ``h2``: the actor's activations there). One pass over the 128
+    hidden units does both hidden layers; ``back`` accumulates d loss / d h1 on the way."""
     for a in range(A):
-        g[B3 + a] += grad_logits[a]
+        d.b3[a] += grad_logits[a]
     ga0, ga1, ga2, ga3 = grad_logits[0], grad_logits[1], grad_logits[2], grad_logits[3]
     x0, x1, x2, x3 = h1[0], h1[1], h1[2], h1[3]
     back[:] = 0.0
@@ -460,21 +524,26 @@ def actor_backward(
     for j in range(H2):
         if not h2[j] > 0:  # ReLU' = 0: nothing flows through unit j (NaN-free weights assumed; a run
             continue  # whose weights are not finite is stopped at the end of the episode)
-        w, h = W3 + j * A, h2[j]
-        grad_h2 = ga0 * p[w] + ga1 * p[w + 1] + ga2 * p[w + 2] + ga3 * p[w + 3]
-        g[w], g[w + 1], g[w + 2], g[w + 3] = g[w] + h * ga0, g[w + 1] + h * ga1, g[w + 2] + h * ga2, g[w + 3] + h * ga3
-        g[B2 + j] += grad_h2
-        b0, b1 = b0 + grad_h2 * p[W2 + j], b1 + grad_h2 * p[W2 + H2 + j]
-        b2, b3 = b2 + grad_h2 * p[W2 + 2 * H2 + j], b3 + grad_h2 * p[W2 + 3 * H2 + j]
-        g[W2 + j] += x0 * grad_h2
-        g[W2 + H2 + j] += x1 * grad_h2
-        g[W2 + 2 * H2 + j] += x2 * grad_h2
-        g[W2 + 3 * H2 + j] += x3 * grad_h2
+        i, h, w3, g3 = j * A, h2[j], w.w3, d.w3
+        grad_h2 = ga0 * w3[i] + ga1 * w3[i + 1] + ga2 * w3[i + 2] + ga3 * w3[i + 3]
+        g3[i], g3[i + 1], g3[i + 2], g3[i + 3] = (
+            g3[i] + h * ga0,
+            g3[i + 1] + h * ga1,
+            g3[i + 2] + h * ga2,
+            g3[i + 3] + h * ga3,
+        )
+        d.b2[j] += grad_h2
+        b0, b1 = b0 + grad_h2 * w.w2[j], b1 + grad_h2 * w.w2[H2 + j]
+        b2, b3 = b2 + grad_h2 * w.w2[2 * H2 + j], b3 + grad_h2 * w.w2[3 * H2 + j]
+        d.w2[j] += x0 * grad_h2
+        d.w2[H2 + j] += x1 * grad_h2
+        d.w2[2 * H2 + j] += x2 * grad_h2
+        d.w2[3 * H2 + j] += x3 * grad_h2
     back[0], back[1], back[2], back[3] = b0, b1, b2, b3
     for k in range(H1):
         grad_h1 = _keep_if(back[k], h1[k] > 0)
-        g[W1 + s * H1 + k] = grad_h1  # the only batch entry of row s
-        g[B1 + k] += grad_h1
+        d.w1[s * H1 + k] = grad_h1  # the only batch entry of row s
+        d.b1[k] += grad_h1
 
 
 @njit(cache=True)

@@ -15,18 +15,19 @@ the gradient (clip_norm) nor records diagnostics.
 
 import numpy as np
 
-from helpers.learners.a2c.nets import N_STATES, a2c_gradient, sgd_step, workspace
+from helpers.env.world import DEFAULT
+from helpers.learners.a2c.nets import a2c_gradient, sgd_step, workspace
 from helpers.learners.a2c.train import pack, unpack
 
 
 def example_batch(rng: np.random.Generator, size: int, n_states: int = 8) -> tuple:
-    """A batch of ``size`` transitions (s, a, r, s', done) with some rewards and terminals, its
-    states among the first ``n_states`` (so that states repeat, as in a replayed batch)."""
+    """A batch of ``size`` transitions (s, a, r, s', done) in the 8x8 world with some rewards and
+    terminals, its states among the first ``n_states`` (so that states repeat, as in a replayed batch)."""
     return (
         rng.integers(0, n_states, size),
         rng.integers(0, 4, size),
         (rng.random(size) < 0.3).astype(float),
-        rng.integers(0, N_STATES, size),
+        rng.integers(0, DEFAULT.n_states, size),
         (rng.random(size) < 0.3).astype(float),
     )
 

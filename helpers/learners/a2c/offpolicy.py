@@ -27,7 +27,16 @@ from collections import namedtuple
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.nets import A, Hyper, Workspace, actor_forward, backward_by_state, critic_forward, softmax
+from helpers.learners.a2c.nets import (
+    A,
+    Hyper,
+    Workspace,
+    actor_forward,
+    backward_by_state,
+    blocks,
+    critic_forward,
+    softmax,
+)
 
 VTrace = namedtuple("VTrace", "rho_bar c_bar")
 VTrace.__doc__ = "The channel's settings: the truncations of rho and c, in the weights' dtype."
@@ -117,17 +126,18 @@ def vtrace_targets(
         vt: the channel's state, its last four arrays filled in place.
         work: the update's scratch arrays (:func:`helpers.learners.a2c.nets.workspace`).
     """
+    w = blocks(p)
     pi, h1, h2, logits, hc = work.pi, work.h1, work.h2, work.logits, work.hc
     link, mu, v_s, target, adv, rho_t = vt.link, vt.mu, vt.v_s, vt.target, vt.adv, vt.rho
     n = len(s)
     carry, later_off_policy = 0.0, False  # v_(t+1) - V(s_(t+1)) of the step after t
     for k in range(n):
         t = (newest - k) % n
-        vs, vs2 = np.float64(critic_forward(p, s[t], hc)), np.float64(critic_forward(p, s2[t], hc))
+        vs, vs2 = np.float64(critic_forward(w, s[t], hc)), np.float64(critic_forward(w, s2[t], hc))
         v_s[t] = vs
         delta = r[t] + hp.gamma * vs2 * cont[t] - vs
         if mu[t] > 0:
-            actor_forward(p, s[t], h1, h2, logits)
+            actor_forward(w, s[t], h1, h2, logits)
             softmax(logits, pi, hp.tiny)
             ratio = pi[a[t]] / mu[t]
             rho, c = min(vt.rho_bar, ratio), min(vt.c_bar, ratio)

@@ -1,12 +1,12 @@
 """The KL prior channel of the compiled A2C learner (with its decay and the resampling of the warm
 policy), and the KL toward the warm policy that the uptake channel records and distillation minimises.
 
-The warm policy here is a deterministic table warm (64,) of actions, so its distribution
+The warm policy here is a deterministic table warm (S,) of actions (S: the world's states), so its distribution
 pi_warm(.|s) is one-hot and KL(pi_warm || pi_theta)(s) = -log pi_theta(warm(s)|s): the prior and
 the distillation are cross-entropies toward the warm policy's actions.
 
-* **Prior** (:func:`prior_gradient`): beta * mean over the 64 states of KL(pi_warm || pi_theta),
-  added to the actor's loss; its gradient in the logits is beta / 64 * (pi_theta - onehot(warm)).
+* **Prior** (:func:`prior_gradient`): beta * mean over the S states of KL(pi_warm || pi_theta),
+  added to the actor's loss; its gradient in the logits is beta / S * (pi_theta - onehot(warm)).
   beta falls linearly to 0 over ``prior_episodes`` episodes (0: constant), and the gradient is
   recomputed every ``prior_every`` updates (reused in between).
 * **Resampling** (``resample_patience`` > 0, with a pool of k warm policies per run, pool[0] the
@@ -30,17 +30,17 @@ from collections import namedtuple
 import numpy as np
 
 from helpers.jit import njit
-from helpers.learners.a2c.nets import A, H1, H2, N_STATES, V1, actor_backward, actor_forward, argmax, softmax
+from helpers.learners.a2c.nets import A, H1, H2, actor_backward, actor_forward, argmax, blocks, layout_of, softmax
 
 Prior = namedtuple("Prior", "beta episodes every patience pools")
 Prior.__doc__ = """The channel's settings: beta (in the weights' dtype), its decay length in episodes (0: none),
 the updates between two evaluations of its gradient, the resampling patience (0: never move) and
-the runs' pools of warm policies (n, k, 64)."""
+the runs' pools of warm policies (n, k, S)."""
 PriorState = namedtuple(
     "PriorState", "beta episodes every patience pool dist g beta_now n_prior moved_at best stale moves"
 )
 PriorState.__doc__ = """One run's state: beta (0 without a warm policy), the decay, gradient and patience settings
-(patience 0 without a warm policy), its pool (k, 64) and goal distances (64,; empty when it does
+(patience 0 without a warm policy), its pool (k, S) and goal distances (S,; empty when it does
 not resample), the prior's gradient; one-element arrays: the episode's beta, the updates since
 the gradient was last computed from the warm policy in use, the episode it moved at, the walk's
 best distance since, the episodes without progress and the moves."""
@@ -48,7 +48,7 @@ best distance since, the episodes without progress and the moves."""
 
 def settings_record(settings, dtype: str, pools: np.ndarray) -> Prior | None:
     """The channel's settings of :class:`helpers.learners.a2c.channels.ChannelSettings` ``settings`` for the
-    runs whose pools of warm policies are ``pools`` (n, k, 64), or None when there is neither a prior
+    runs whose pools of warm policies are ``pools`` (n, k, S), or None when there is neither a prior
     (prior_beta 0) nor resampling."""
     if settings.prior_beta == 0 and settings.resample_patience == 0:
         return None
@@ -75,7 +75,7 @@ def start(cfg: Prior | None, i: int, p: np.ndarray, task, warm: np.ndarray) -> P
         np.zeros(1),
         np.zeros(1, np.int64),
         np.zeros(1, np.int64),
-        np.full(1, N_STATES + 1),
+        np.full(1, len(warm) + 1),  # farther than any goal distance
         np.zeros(1, np.int64),
         np.zeros(1, np.int64),
     )
@@ -115,7 +115,7 @@ def after_episode(st: PriorState | None, p: np.ndarray, task, max_eval_steps: in
     if st.stale[0] < st.patience:
         return warm
     st.moves[0] += 1
-    st.moved_at[0], st.best[0], st.stale[0], st.n_prior[0] = episode + 1, N_STATES + 1, 0, 0
+    st.moved_at[0], st.best[0], st.stale[0], st.n_prior[0] = episode + 1, len(warm) + 1, 0, 0
     return st.pool[st.moves[0] % len(st.pool)]
 
 
@@ -127,21 +127,22 @@ def moves(st: PriorState | None) -> int:
 
 @njit(cache=True)
 def goal_distances(next_state: np.ndarray, terminal: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """(64,) fewest moves from each state to G (0 at G; N_STATES at holes and at states cut off from G).
+    """(S,) fewest moves from each state to G (0 at G; S at holes and at states cut off from G).
 
     Args:
         next_state, terminal, goal: the task's dynamics.
 
     Returns:
-        The int64 distances (64,).
+        The int64 distances (S,).
     """
-    dist = np.full(N_STATES, N_STATES, np.int64)
-    for s in range(N_STATES):
+    n_states = len(terminal)
+    dist = np.full(n_states, n_states, np.int64)
+    for s in range(n_states):
         if goal[s]:
             dist[s] = 0
-    for _ in range(N_STATES):
+    for _ in range(n_states):
         changed = False
-        for s in range(N_STATES):
+        for s in range(n_states):
             if not terminal[s]:
                 for a in range(A):
                     d = dist[next_state[s, a]] + 1
@@ -166,13 +167,14 @@ def greedy_closest(
     Returns:
         The smallest distance on the walk.
     """
+    w = blocks(p)
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
-    seen = np.zeros(N_STATES, np.bool_)
+    seen = np.zeros(len(terminal), np.bool_)
     s, closest = start, dist[start]
     for _ in range(max_steps):
         seen[s] = True
-        actor_forward(p, s, h1, h2, logits)
+        actor_forward(w, s, h1, h2, logits)
         s = next_state[s, argmax(logits)]
         closest = min(closest, dist[s])
         if terminal[s] or seen[s]:
@@ -206,56 +208,58 @@ def prior_gradient(p: np.ndarray, warm: np.ndarray, beta: float, g: np.ndarray) 
 
     Args:
         p: the learner's flat weights.
-        warm: the warm policy's action at each state (64,).
+        warm: the warm policy's action at each state (S,).
         beta: the prior's weight.
         g: the gradient, overwritten.
 
     Returns:
         The prior's value beta * mean_s KL.
     """
+    w, dg = blocks(p), blocks(g)
     dt = p.dtype
     h1, h2, logits, pi = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt), np.empty(A, dt)
     grad_logits, back = np.empty(A, dt), np.empty(H1, dt)
     g[:] = 0.0
-    value, scale = 0.0, beta / N_STATES
-    for s in range(N_STATES):
-        actor_forward(p, s, h1, h2, logits)
+    value, scale = 0.0, beta / len(warm)
+    for s in range(len(warm)):
+        actor_forward(w, s, h1, h2, logits)
         softmax(logits, pi, 0.0)
         value += scale * neg_log_pi(logits, warm[s])
         for k in range(A):
             grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
-        actor_backward(p, s, grad_logits, h1, h2, back, g)
+        actor_backward(w, s, grad_logits, h1, h2, back, dg)
     return value
 
 
 @njit(cache=True)
 def warm_kl(p: np.ndarray, warm: np.ndarray) -> float:
-    """mean over the 64 states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp).
+    """mean over the S states of KL(onehot(warm[s]) || pi_p(.|s)) = -log pi_p(warm(s)|s) (log-sum-exp).
 
     Args:
         p: the learner's flat weights.
-        warm: the warm policy's action at each state (64,).
+        warm: the warm policy's action at each state (S,).
 
     Returns:
         The mean KL.
     """
+    w = blocks(p)
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     value = 0.0
-    for s in range(N_STATES):
-        actor_forward(p, s, h1, h2, logits)
+    for s in range(len(warm)):
+        actor_forward(w, s, h1, h2, logits)
         value += neg_log_pi(logits, warm[s])
-    return value / N_STATES
+    return value / len(warm)
 
 
 @njit(cache=True)
 def distil(p: np.ndarray, warm: np.ndarray, steps: int, lr: float) -> float:
     """``steps`` full-batch gradient-descent steps of rate ``lr`` on the actor's weights (in place)
-    on mean_s -log pi(warm(s)|s); returns the share of the 64 states where the actor's argmax is warm(s).
+    on mean_s -log pi(warm(s)|s); returns the share of the S states where the actor's argmax is warm(s).
 
     Args:
         p: the learner's flat weights, updated in place.
-        warm: the warm policy's action at each state (64,).
+        warm: the warm policy's action at each state (S,).
         steps: gradient-descent steps.
         lr: their rate.
 
@@ -263,28 +267,30 @@ def distil(p: np.ndarray, warm: np.ndarray, steps: int, lr: float) -> float:
         :func:`fit` after the steps.
     """
     g = np.zeros_like(p)
+    actor = layout_of(p).v1  # the actor's weights come first
     for _ in range(steps):
         prior_gradient(p, warm, 1.0, g)
-        for i in range(V1):
+        for i in range(actor):
             p[i] -= lr * g[i]
     return fit(p, warm)
 
 
 @njit(cache=True)
 def fit(p: np.ndarray, warm: np.ndarray) -> float:
-    """Share of the 64 states at which the actor's argmax action is warm[s].
+    """Share of the S states at which the actor's argmax action is warm[s].
 
     Args:
         p: the learner's flat weights.
-        warm: the warm policy's action at each state (64,).
+        warm: the warm policy's action at each state (S,).
 
     Returns:
         The share, in [0, 1].
     """
+    w = blocks(p)
     dt = p.dtype
     h1, h2, logits = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt)
     same = 0
-    for s in range(N_STATES):
-        actor_forward(p, s, h1, h2, logits)
+    for s in range(len(warm)):
+        actor_forward(w, s, h1, h2, logits)
         same += argmax(logits) == warm[s]
-    return same / N_STATES
+    return same / len(warm)

@@ -30,9 +30,9 @@ from collections import namedtuple
 
 import numpy as np
 
-from helpers.env.frozenlake import N_ACTIONS
+from helpers.env.frozenlake import N_ACTIONS, N_STATES
 from helpers.jit import njit
-from helpers.learners.a2c.nets import H1, H2, N_STATES, actor_backward, actor_forward, softmax
+from helpers.learners.a2c.nets import H1, H2, actor_backward, actor_forward, blocks, softmax
 
 N_POLICY = N_STATES * N_ACTIONS
 DISC_LEAK = 0.2  # LeakyReLU slope of both discriminators (notebooks 03 and 06)
@@ -44,12 +44,14 @@ DiscriminatorState.__doc__ = """One run's state: lambda, disc_every, D's export 
 (a one-element array) the updates so far."""
 
 
-def settings_record(settings, dtype: str, discriminator: tuple) -> Discriminator | None:
+def settings_record(settings, dtype: str, discriminator: tuple, n_states: int) -> Discriminator | None:
     """The channel's settings (:class:`helpers.learners.a2c.channels.ChannelSettings` ``settings``: disc_lambda and
     disc_every) with D's export ``discriminator`` (weights, sizes, biases (n, width)), or None when
-    ``disc_lambda`` is 0."""
+    ``disc_lambda`` is 0; a ValueError for tasks of ``n_states`` other than the 8x8 world's (D reads 64 x 4)."""
     if settings.disc_lambda == 0:
         return None
+    if n_states != N_STATES:
+        raise ValueError(f"the discriminator regulariser is only for the 8x8 world ({N_STATES} states), not {n_states}")
     return Discriminator(np.array(settings.disc_lambda, dtype)[()], settings.disc_every, *discriminator)
 
 
@@ -204,12 +206,13 @@ def regulariser_gradient(
     Returns:
         The regulariser's value R.
     """
+    actor, dg = blocks(p), blocks(g)  # the actor's blocks (w: D's weights)
     dt = p.dtype
     h1s, h2s = np.empty((N_STATES, H1), dt), np.empty((N_STATES, H2), dt)
     logits, pi = np.empty(N_ACTIONS, dt), np.empty(N_ACTIONS, dt)
     x = np.empty(N_POLICY)
     for s in range(N_STATES):
-        actor_forward(p, s, h1s[s], h2s[s], logits)
+        actor_forward(actor, s, h1s[s], h2s[s], logits)
         softmax(logits, pi, 0.0)
         for a in range(N_ACTIONS):
             x[s * N_ACTIONS + a] = pi[a]
@@ -225,7 +228,7 @@ def regulariser_gradient(
             inner += x[s * N_ACTIONS + a] * grad_x[s * N_ACTIONS + a]
         for a in range(N_ACTIONS):
             grad_logits[a] = d_logit * x[s * N_ACTIONS + a] * (grad_x[s * N_ACTIONS + a] - inner)
-        actor_backward(p, s, grad_logits, h1s[s], h2s[s], back, g)
+        actor_backward(actor, s, grad_logits, h1s[s], h2s[s], back, dg)
     return value
 
 

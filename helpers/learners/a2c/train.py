@@ -3,8 +3,11 @@
 One learner = one actor and one critic on one task, with the dissertation's networks on
 one-hot states:
 
-    actor : s (64 one-hot) -> FC(4) ReLU -> FC(128) ReLU -> FC(4) linear = logits of pi(.|s)
-    critic: s (64 one-hot) -> FC(4) ReLU -> FC(1) linear                = V(s)
+    actor : s (S one-hot) -> FC(4) ReLU -> FC(128) ReLU -> FC(4) linear = logits of pi(.|s)
+    critic: s (S one-hot) -> FC(4) ReLU -> FC(1) linear                = V(s)
+
+S is the number of states of the world the tasks live in (64 in the dissertation's 8x8 world), read
+from the task tables' shapes; the flat weights' layout follows it (:func:`helpers.learners.a2c.nets.layout`).
 
 The recipe of a run (:func:`helpers.learners.a2c.kernel.train_run`, plain loops compiled with numba):
 
@@ -74,17 +77,26 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from helpers.env.frozenlake import TaskTables
+from helpers.env.world import DEFAULT, World
 from helpers.learners.a2c import channels
 from helpers.learners.a2c.channels import ChannelSettings
 from helpers.learners.a2c.kernel import Plan, Task, train_runs
-from helpers.learners.a2c.nets import FLUSH_MARGIN, N_STATES, OFFSETS, SHAPES, Hyper, learner_keys
+from helpers.learners.a2c.nets import A, FLUSH_MARGIN, Hyper, layout, learner_keys, n_states_of, shapes
 from helpers.learners.a2c.prior import distil
 from helpers.seeds import stream
 
 
 @dataclass(frozen=True)
 class LearnerSettings:
-    """The dissertation's A2C settings (section 4.2.3); the recipe is in the module docstring."""
+    """The dissertation's A2C settings (section 4.2.3); the recipe is in the module docstring.
+
+    The step caps ``max_train_steps`` and ``max_eval_steps`` are declared for the 8x8 world. A run
+    on tasks of another world (:class:`helpers.env.world.World`, side isqrt(S) of the task tables'
+    S states: :func:`world_of`) uses them scaled by its number of states, World.cap (rounded up:
+    16x16 gives 400 and 160), so that an episode or a walk may visit the same share of the map's
+    cells; in the 8x8 world the caps are the fields' values. :meth:`plan` and :meth:`eval_steps`
+    apply the scaling; the fields never change.
+    """
 
     n_episodes: int = 1000
     """episodes per run at most; an unsolved run is censored here"""
@@ -105,9 +117,10 @@ class LearnerSettings:
     eps_start: float = 0.5
     """exploration rate of episode 0; it falls by 1 / n_episodes per episode, floored at 0"""
     max_train_steps: int = 100
-    """steps of a training episode before it is truncated"""
+    """steps of a training episode before it is truncated, in the 8x8 world (elsewhere scaled: see above)"""
     max_eval_steps: int = 40
-    """moves of the greedy rollout that tests for a solve after every episode"""
+    """moves of the greedy rollout that tests for a solve after every episode, in the 8x8 world
+    (elsewhere scaled: see above)"""
     greedy: str = "argmax"
     """the actor's action on the non-random share: "argmax" of the logits or "sample" from pi"""
     dtype: str = "float32"
@@ -152,16 +165,20 @@ class LearnerSettings:
         tiny = np.finfo(self.dtype).tiny * 2.0**FLUSH_MARGIN if self.flush_subnormals else 0.0
         return Hyper(*np.array([self.gamma, self.lr, self.momentum, self.batch_size, tiny, self.clip_norm], self.dtype))
 
-    def plan(self) -> Plan:
-        """The run's counts and switches for the kernels."""
+    def eval_steps(self, world: World = DEFAULT) -> int:
+        """Moves of the greedy solve check in ``world``: max_eval_steps scaled by World.cap."""
+        return world.cap(self.max_eval_steps)
+
+    def plan(self, world: World = DEFAULT) -> Plan:
+        """The run's counts and switches for the kernels, the step caps scaled to ``world``."""
         return Plan(
             self.n_episodes,
             self.warm_start,
             float(self.eps_start),
             self.buffer_size,
             self.batch_size,
-            self.max_train_steps,
-            self.max_eval_steps,
+            world.cap(self.max_train_steps),
+            self.eval_steps(world),
             self.greedy == "sample",
             self.nesterov,
         )
@@ -187,16 +204,17 @@ def lecun_uniform(rng: np.random.Generator, fan_in: int, shape: tuple[int, ...])
     return rng.uniform(-limit, limit, size=shape)
 
 
-def init_nets(seeds: Iterable[int], dtype: str = "float32") -> dict[str, np.ndarray]:
+def init_nets(seeds: Iterable[int], dtype: str = "float32", n_states: int = DEFAULT.n_states) -> dict[str, np.ndarray]:
     """Fresh weights, one learner per seed: a dict of (L, ...) arrays in Keras layout
     (kernels (in, out)), LeCun-uniform kernels and zero biases.
 
     Args:
         seeds: the L runs' seeds.
         dtype: "float32" or "float64".
+        n_states: the world's number of states (the networks' input width).
 
     Returns:
-        The weights by name (SHAPES' keys), each (L, ...).
+        The weights by name (:func:`helpers.learners.a2c.nets.shapes`' keys), each (L, ...).
     """
     per_run = []
     for seed in seeds:
@@ -204,35 +222,47 @@ def init_nets(seeds: Iterable[int], dtype: str = "float32") -> dict[str, np.ndar
         per_run.append(
             {
                 k: (lecun_uniform(rng, shape[0], shape) if len(shape) == 2 else np.zeros(shape)).astype(dtype)
-                for k, shape in SHAPES.items()
+                for k, shape in shapes(n_states).items()
             }
         )
-    return {k: np.stack([w[k] for w in per_run]) for k in SHAPES}
+    return {k: np.stack([w[k] for w in per_run]) for k in shapes(n_states)}
 
 
 def pack(nets: dict[str, np.ndarray]) -> np.ndarray:
-    """(L, N_PARAMS) flat weight vectors of a dict of (L, ...) weights.
+    """(L, n_params) flat weight vectors of a dict of (L, ...) weights (:func:`helpers.learners.a2c.nets.layout`).
 
     Args:
         nets: the weights by name, as :func:`init_nets` returns them.
 
     Returns:
-        The flat vectors (L, N_PARAMS).
+        The flat vectors (L, n_params).
     """
-    return np.concatenate([nets[k].reshape(len(nets[k]), -1) for k in SHAPES], axis=1)
+    return np.concatenate([nets[k].reshape(len(nets[k]), -1) for k in shapes(nets["w1"].shape[1])], axis=1)
 
 
 def unpack(flat: np.ndarray) -> dict[str, np.ndarray]:
-    """The dict of (L, ...) weights of (L, N_PARAMS) flat vectors.
+    """The dict of (L, ...) weights of (L, n_params) flat vectors (their length fixes the world's states).
 
     Args:
-        flat: flat vectors (L, N_PARAMS), or one (N_PARAMS,).
+        flat: flat vectors (L, n_params), or one (n_params,).
 
     Returns:
         The weights by name, each (L, ...).
     """
     flat = np.atleast_2d(flat)
-    return {k: flat[:, OFFSETS[k] : OFFSETS[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in SHAPES.items()}
+    n_states = n_states_of(flat.shape[1])
+    at = layout(n_states)._asdict()
+    return {k: flat[:, at[k] : at[k] + math.prod(s)].reshape((len(flat),) + s) for k, s in shapes(n_states).items()}
+
+
+def world_of(tables: TaskTables) -> World:
+    """The world of task tables whose next_state is (N, S, 4): side isqrt(S), the first task's holes
+    (the learner reads only its number of states, for the step caps)."""
+    shape = tables.next_state.shape
+    size = math.isqrt(shape[1]) if len(shape) == 3 else 0
+    if len(shape) != 3 or shape[2] != A or size * size != shape[1]:
+        raise ValueError(f"task tables' next_state has shape {shape}: expected (N, S, {A}) with S = side * side")
+    return World(size, int((tables.terminal[:1] & ~tables.goal[:1]).sum()))
 
 
 # ----------------------------------------------------------------------------- runs
@@ -244,7 +274,7 @@ class A2CResult:
     stopped: states whose actor has no live first-layer unit, its actor's greedy policy and its
     critic's values; ``diagnostics`` (runs, len(DIAGNOSTICS)): the sums recorded during the
     warm-start episodes (see DIAGNOSTICS). With ``distil_steps`` > 0, per run: the distillation's
-    fit (share of the 64 states where the actor's argmax is the warm policy's action; NaN for a run
+    fit (share of the states where the actor's argmax is the warm policy's action; NaN for a run
     without warm policy) and its compute time in seconds (each run took ``distil_steps`` updates).
     ``kl`` (runs, records): with ``kl_every`` > 0, mean_s KL(pi_warm || pi_theta) before episodes
     0, kl_every, 2 kl_every, ... (NaN once the run has stopped). ``kl_end``: that KL when the run stopped,
@@ -320,14 +350,20 @@ def _distil(params, warm, settings):
 
 def _train_chunk(job):
     """One unit of work: the runs of one chunk (arrays only, so that it pickles cheaply); ``warm`` is
-    (runs, k, 64), each run's pool of warm policies."""
+    (runs, k, S), each run's pool of warm policies."""
     tables, params, keys, warm, settings, discriminator = job
+    world, expected = world_of(tables), layout(tables.next_state.shape[1]).n_params
+    if params.shape[1:] != (expected,) or warm.shape[2:] != (world.n_states,):
+        raise ValueError(
+            f"weights {params.shape} and warm policies {warm.shape} do not fit tasks of {world.n_states} states: "
+            f"expected (runs, {expected}) and (runs, k, {world.n_states})"
+        )
     cfg = channels.records(settings, warm, discriminator)
     task = Task(tables.next_state, tables.reward.astype(settings.dtype), tables.terminal, tables.goal, tables.start)
     with np.errstate(over="ignore", invalid="ignore"):
         distilled = _distil(params, warm, settings)
         outcomes = train_runs(
-            params, task, keys, np.ascontiguousarray(warm[:, 0]), settings.hyper(), settings.plan(), cfg
+            params, task, keys, np.ascontiguousarray(warm[:, 0]), settings.hyper(), settings.plan(world), cfg
         )
     kl = np.full((len(params), 0), np.nan) if cfg.uptake is None else cfg.uptake.kl
     return outcomes[:9] + (kl,) + outcomes[9:] + distilled
@@ -385,8 +421,8 @@ def train_a2c(
 ) -> A2CResult:
     """Train one A2C learner per row of ``tables`` (task i with run seed ``seeds[i]``).
 
-    warm_policies: optional (N, 64) int actions followed during warm start (and the target of the
-    other channels); rows of -1 (or None for all) mean a standard run. (N, k, 64): a pool of k
+    warm_policies: optional (N, S) int actions followed during warm start (and the target of the
+    other channels), S the tables' states; rows of -1 (or None for all) mean a standard run. (N, k, S): a pool of k
     warm policies per run, the first used first, the others reached by ``resample_patience``.
     progress: optional tqdm-like bar, advanced by
     ``n_episodes`` for each finished run (the episodes it played and those it skipped by
@@ -410,18 +446,18 @@ def train_a2c(
     Returns:
         The outcomes of every run, in the order of ``tables``.
     """
-    n, seeds = tables.n_tasks, np.asarray(seeds)
+    n, seeds, n_states = tables.n_tasks, np.asarray(seeds), world_of(tables).n_states
     if len(seeds) != n:
         raise ValueError(f"{len(seeds)} seeds for {n} tasks")
     warm = (
-        np.full((n, 1, N_STATES), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
+        np.full((n, 1, n_states), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
     )
     if warm.ndim == 2:
         warm = warm[:, None, :]
-    if warm.ndim != 3 or warm.shape[0] != n or warm.shape[2] != N_STATES:
-        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {N_STATES}) or ({n}, k, {N_STATES})")
+    if warm.ndim != 3 or warm.shape[0] != n or warm.shape[2] != n_states:
+        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {n_states}) or ({n}, k, {n_states})")
     warm = np.ascontiguousarray(warm)
-    params, keys = pack(init_nets(seeds, settings.dtype)), learner_keys(seeds)
+    params, keys = pack(init_nets(seeds, settings.dtype, n_states)), learner_keys(seeds)
     disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
     chunks = [np.arange(i, min(i + chunk_size, n)) for i in range(0, n, chunk_size)]
     jobs = [
