@@ -228,6 +228,10 @@ class Maps:
     """The target maps' dynamics in the arrays the compiled evaluation takes."""
 
     def __init__(self, tables):
+        if tables.next_state.shape[1] != N_STATES:
+            raise ValueError(
+                f"the latent search is only for the 8x8 world ({N_STATES} states), not {tables.next_state.shape[1]}"
+            )
         self.next_state, self.terminal, self.goal, self.start = (
             tables.next_state,
             tables.terminal,

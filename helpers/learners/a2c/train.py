@@ -452,10 +452,10 @@ def train_a2c(
     warm = (
         np.full((n, 1, n_states), -1, dtype=np.int64) if warm_policies is None else np.asarray(warm_policies, np.int64)
     )
+    if warm.ndim not in (2, 3) or warm.shape[0] != n or warm.shape[-1] != n_states:
+        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {n_states}) or ({n}, k, {n_states})")
     if warm.ndim == 2:
         warm = warm[:, None, :]
-    if warm.ndim != 3 or warm.shape[0] != n or warm.shape[2] != n_states:
-        raise ValueError(f"warm_policies has shape {warm.shape}, expected ({n}, {n_states}) or ({n}, k, {n_states})")
     warm = np.ascontiguousarray(warm)
     params, keys = pack(init_nets(seeds, settings.dtype, n_states)), learner_keys(seeds)
     disc_w, disc_sizes, disc_bias = _discriminator_inputs(discriminator, settings, n)
