@@ -76,3 +76,15 @@ def test_the_8x8_only_channels_refuse_another_world():
         train_a2c(easy_tables(), SEEDS, A2CSettings(n_episodes=2, disc_lambda=0.1), discriminator=disc)
     with pytest.raises(ValueError, match="only for the 8x8 world"):
         latent_search.Maps(easy_tables())
+
+
+def test_the_kl_prior_covers_every_state_of_the_world():
+    """prior_gradient's value is beta * mean over all 256 states of -log pi(warm(s)|s), from a numpy forward pass."""
+    w = {k: v[0].astype(np.float64) for k, v in init_nets([5], "float64", SIZE * SIZE).items()}
+    w["b1"][:] = 0.3  # live first-layer units at every state
+    p, warm = pack({k: v[None] for k, v in w.items()})[0], shortest_path_policies(hard_tables())[0]
+    logits = np.maximum(np.maximum(w["w1"] + w["b1"], 0) @ w["w2"] + w["b2"], 0) @ w["w3"] + w["b3"]
+    log_pi = logits - np.log(np.exp(logits).sum(1, keepdims=True))
+    g = np.zeros_like(p)
+    assert prior.prior_gradient(p, warm, 0.5, g) == pytest.approx(-0.5 * log_pi[np.arange(256), warm].mean())
+    assert unpack(g)["w1"][0, 255].any()  # the last state's row has a gradient
