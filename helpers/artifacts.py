@@ -93,6 +93,10 @@ OUTPUTS = {
             "timings",
         )
     ),
+    "10_harder_world.ipynb": tuple(
+        ("results_dir", f"10_{name}.csv")
+        for name in ("worlds", "metrics", "failures", "comparisons", "goals", "timings")
+    ),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
 PRODUCERS = {Path(name).name if "*" not in name else name: nb for nb, outs in OUTPUTS.items() for _, name in outs}

@@ -33,6 +33,9 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
   ``+ 23`` "held-out bootstrap", ``+ 24`` "unconditional GAN samples", ``+ 25`` "oracle samples", ``+ 31``
   "training-set samples" (novelty), ``+ 41`` "paired comparisons", ``+ 51`` "confirmation samples", ``+ 52``
   "confirmation bootstrap"; and ``heldout_seed_base + 500_000`` "validation maps";
+* notebook 10: 06's sample, bootstrap and comparison streams above, ``[seed, world, 1]`` "optimal-policy
+  tie-breaks" of world i's training targets, and ``seed + 61`` "second supervised seed" (the same-build
+  baseline trained again);
 * notebooks 07 and 09: ``seed + 1`` "weight sweep" (its maps, run seeds and warm policies, the same in both);
   notebook 07: ``seed + 3`` "regulariser confirmation"; notebook 09: ``seed + 2`` "first confirmation",
   ``seed + 4`` "second confirmation", ``seed + 6`` "mirrored selection", ``seed + 30`` "resampling pools",
@@ -41,7 +44,7 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
 Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
 batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``
 per call of the sampler (:mod:`helpers.experiments.reward.goals`), notebook 06's ``collect_seed + n``
-per training-set size n, the map seeds ``seed_base + j * 10**5
+per training-set size n, notebook 10's map seeds ``seed * 10**10 + world * 10**9 + set * 10**8``, the map seeds ``seed_base + j * 10**5
 + k`` and ``seed_base + j * 10**6 + k`` (edge j, k-th map; :func:`helpers.experiments.gan_eval.held_out_maps`,
 :func:`helpers.experiments.conditional.data.fresh_maps`), and the spawned streams of
 :func:`helpers.experiments.reward.protocol.seeds_for` and :func:`helpers.experiments.collection.task_seeds`,
@@ -88,6 +91,7 @@ STREAMS = {
     "mirrored selection": ("add", 6),
     "resampling pools": ("add", 30),
     "sweep resampling pools": ("add", 31),
+    "second supervised seed": ("add", 61),
 }
 
 

@@ -35,6 +35,7 @@ from helpers.run.rules import (
     UNIT_CLOSED,
     UNIT_HALF_OPEN,
     WORLD,
+    WORLD_LIST,
     ParameterError,
     Rule,
     a2c_settings,
@@ -243,6 +244,18 @@ RULES = {
         sibling_supervised=Rule(
             "a model name of notebook 06 (models/conditional/<name>_<conditional_size>.keras)",
             lambda v: isinstance(v, str) and v.strip() != "" and "/" not in v,
+        ),
+    ),
+    "10_harder_world.ipynb": dict(
+        results_dir=FOLDER,
+        seed=SEED,
+        worlds=WORLD_LIST,
+        learning_rate=POSITIVE,
+        kl_weight=NON_NEGATIVE,
+        **dict.fromkeys(("n_train", "n_validation", "n_heldout"), QUARTERS),
+        **dict.fromkeys(("k_samples", "latent_dim", "batch_size", "iterations", "mlp_iterations", "workers"), COUNT),
+        **dict.fromkeys(
+            ("fcn_layers", "fcn_channels", "vin_k", "vin_channels", "vin_q", "n_boot", "n_resamples"), COUNT
         ),
     ),
 }

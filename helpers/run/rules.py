@@ -105,6 +105,10 @@ def is_world(v):
 WORLD = Rule(
     "a world 'SIDExSIDE/HOLES' that fits (helpers.env.world.World.parse), e.g. '8x8/7' or '16x16/28'", is_world
 )
+WORLD_LIST = Rule(
+    "a non-empty list of distinct worlds 'SIDExSIDE/HOLES' that fit (helpers.env.world.World.parse), e.g. ['8x8/7', '16x16/28']",
+    lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and len(set(v)) == len(v) and all(is_world(w) for w in v),
+)
 
 
 def names_from(choices_of, what):

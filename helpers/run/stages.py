@@ -108,6 +108,24 @@ NOTEBOOKS = {
             workers=1,
         )
     },
+    "10_harder_world.ipynb": {
+        "quick": dict(
+            worlds=["8x8/7", "16x16/28"],
+            n_train=160,
+            n_validation=40,
+            n_heldout=40,
+            k_samples=4,
+            iterations=20,
+            mlp_iterations=20,
+            fcn_layers=2,
+            fcn_channels=4,
+            vin_k=3,
+            vin_channels=8,
+            vin_q=4,
+            n_boot=200,
+            n_resamples=999,
+        )
+    },
 }
 
 

@@ -51,6 +51,7 @@ LITERAL = {
     "mirrored selection": lambda seed: seed + 6,
     "resampling pools": lambda seed: seed + 30,
     "sweep resampling pools": lambda seed: seed + 31,
+    "second supervised seed": lambda seed: seed + 61,
 }
 SEEDS = (0, 7, 2018, np.int64(2019), 2**32 - 1)
 PAIRS = ((2018, 0), (7, 99))  # (optimiser seed, map) of the latent search

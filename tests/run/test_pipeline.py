@@ -501,7 +501,9 @@ def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
         "09_warm_start_channels.ipynb",
     ]  # 07 and 09 read 06's generators
     assert pipeline.downstream("02") == ["02_reward_gan.ipynb", "04_reward_warm_start.ipynb", "08_sweeps.ipynb"]
-    assert pipeline.downstream("01") == list(stages.NOTEBOOKS)
+    assert pipeline.downstream("01") == [
+        nb for nb in stages.NOTEBOOKS if nb != "10_harder_world.ipynb"
+    ]  # 10 reads no file
     with pytest.raises(stages.PipelineError, match="--from: no notebook '99'"):
         pipeline.downstream("99")
 

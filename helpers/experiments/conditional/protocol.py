@@ -139,18 +139,15 @@ def train_many(jobs, seed, workers=1, progress=None):
     worker's event-loop thread also draws from while the task thread builds the model, so a Dask worker
     gives weights that vary from run to run (measured: 3 different initial weights in 4 runs).
     The jobs go to the workers most iterations first (longest first: the last job to start is a short
-    one, so no worker idles long at the end); the result keeps the order of ``jobs``."""
+    one, so no worker idles long at the end); the result keeps the order of ``jobs``. The worker processes
+    are kept for the next call (:func:`_pool`), so each imports TensorFlow once per notebook, not once per call."""
     if workers <= 1:
         return {name: train(s, data, seed, progress, rule) for name, (s, data, rule) in jobs.items()}
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     from helpers.generators import conditional_training as CT
 
     names = sorted(jobs, key=lambda name: -jobs[name][0].iterations)  # stable: ties in the order of jobs
     units = [(jobs[name][0], jobs[name][1], seed, jobs[name][2]) for name in names]
-    with ProcessPoolExecutor(min(workers, len(units)), mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = dict(zip(names, pool.map(_train_unit, units)))
+    results = dict(zip(names, _pool(workers).map(_train_unit, units)))
     return {
         name: CT.Fitted(
             _from_archive(archives["generator"]),
@@ -162,6 +159,20 @@ def train_many(jobs, seed, workers=1, progress=None):
         )
         for name, (archives, history, seconds) in ((name, results[name]) for name in jobs)
     }
+
+
+_POOLS = {}  # workers -> the spawned pool of train_many, kept for the life of the process
+
+
+def _pool(workers):
+    """The spawned process pool of ``workers`` processes, made at its first use and reused after (a worker's
+    models do not depend on what it trained before: :func:`train_many`); it ends with the process."""
+    if workers not in _POOLS:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        _POOLS[workers] = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    return _POOLS[workers]
 
 
 def _train_unit(unit):
