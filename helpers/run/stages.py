@@ -115,6 +115,7 @@ NOTEBOOKS = {
             n_validation=40,
             n_heldout=40,
             k_samples=4,
+            batch_size=32,
             iterations=20,
             mlp_iterations=20,
             fcn_layers=2,
