@@ -27,6 +27,9 @@ Layout.__doc__ = """Where each weight starts in one learner's flat vector for a 
 (:func:`layout`), and the vector's length."""
 # Weights per state (the first layer of both networks: one kernel row per one-hot state) and the rest.
 PER_STATE, FIXED = H1 + HC, H1 + H1 * H2 + H2 + H2 * A + A + HC + HC + 1
+# blocks() and the small passes that take its blocks are inlined into their callers: a call would pass
+# each of the ten blocks as an array of its own, reference-counted on the way in and out.
+inlined = njit(cache=True, inline="always")
 
 
 def shapes(n_states: int) -> dict[str, tuple[int, ...]]:
@@ -72,7 +75,7 @@ Blocks = namedtuple("Blocks", ACTOR_KEYS + CRITIC_KEYS)
 Blocks.__doc__ = """Flat weights (or a gradient) cut into its ten blocks, each a view (:func:`blocks`)."""
 
 
-@njit(cache=True)
+@inlined
 def blocks(p: np.ndarray) -> Blocks:
     """The blocks of the flat weights (or gradient) ``p``, as views: the kernels index a block from
     0 (an index numba knows to be non-negative, so its loops vectorise as with constant offsets)."""
@@ -188,7 +191,7 @@ def _keep_if(x, on):
     return x if on else x - x
 
 
-@njit(cache=True)
+@inlined
 def actor_hidden(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray) -> None:
     """h1, h2 <- the actor's hidden activations at the one-hot state s (``w``: the weights' :func:`blocks`)."""
     for k in range(H1):
@@ -201,7 +204,7 @@ def actor_hidden(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray) -> None:
         h2[j] = np.maximum(h2[j] + w.b2[j], 0.0)
 
 
-@njit(cache=True)
+@inlined
 def actor_forward(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.ndarray) -> None:
     """Logits of pi(.|s) at the one-hot state s (``w``: the weights' blocks); h1, h2 keep the hidden activations."""
     actor_hidden(w, s, h1, h2)
@@ -213,7 +216,7 @@ def actor_forward(w: Blocks, s: int, h1: np.ndarray, h2: np.ndarray, logits: np.
         logits[a] += w.b3[a]
 
 
-@njit(cache=True)
+@inlined
 def actor_logits_pair(w: Blocks, h2: np.ndarray, h2_other: np.ndarray, logits: np.ndarray, other: np.ndarray) -> None:
     """logits, other <- the actor's output layer at two states from their activations h2, h2_other:
     :func:`actor_forward`'s sums over the hidden units, in its order (the same values), with the
@@ -228,7 +231,7 @@ def actor_logits_pair(w: Blocks, h2: np.ndarray, h2_other: np.ndarray, logits: n
     other[0], other[1], other[2], other[3] = b0 + w.b3[0], b1 + w.b3[1], b2 + w.b3[2], b3 + w.b3[3]
 
 
-@njit(cache=True)
+@inlined
 def critic_forward(w: Blocks, s: int, h: np.ndarray) -> float:
     """V(s) at the one-hot state s (``w``: the weights' blocks); h keeps the hidden activations."""
     for k in range(HC):
@@ -496,7 +499,7 @@ def clip_gradient(g: np.ndarray, clip: float) -> None:
                 g[i] *= scale
 
 
-@njit(cache=True)
+@inlined
 def critic_backward(w: Blocks, s: int, grad_v: float, h: np.ndarray, d: Blocks) -> None:
     """d += the critic's weight gradients at state s from d loss / d V (``w``, ``d``: the weights' and the
     gradient's blocks; ``h``: the critic's activations there)."""
