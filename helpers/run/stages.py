@@ -110,7 +110,7 @@ NOTEBOOKS = {
     },
     "10_harder_world.ipynb": {
         "quick": dict(
-            worlds=["8x8/7", "16x16/28"],
+            worlds=["16x16/28"],
             n_train=160,
             n_validation=40,
             n_heldout=40,
