@@ -168,10 +168,12 @@ def _pool(workers):
     """The spawned process pool of ``workers`` processes, made at its first use and reused after (a worker's
     models do not depend on what it trained before: :func:`train_many`); it ends with the process."""
     if workers not in _POOLS:
+        import atexit
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         _POOLS[workers] = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        atexit.register(_POOLS[workers].shutdown)  # ended before the interpreter tears its modules down
     return _POOLS[workers]
 
 
