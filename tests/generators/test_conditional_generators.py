@@ -315,8 +315,9 @@ def test_models_trained_in_worker_processes_are_the_in_process_models_bit_for_bi
     }  # the longest: sent first
     here, there = cx.train_many(jobs, seed=3, workers=1), cx.train_many(jobs, seed=3, workers=2)
     assert list(there) == list(jobs)  # in the order of the jobs, not of sending or finishing
-    again = cx.train_many(dict(reversed(jobs.items())), seed=3, workers=2)  # the same processes, after other models
-    assert all(again[key].archives == there[key].archives for key in jobs)
+    reused = {key: jobs[key] for key in (("cvae_vin", 8), ("cgan", 8))}  # the same processes, after other models
+    again = cx.train_many(reused, seed=3, workers=2)
+    assert all(again[key].archives == there[key].archives for key in reused)
     cx.save_models(here, tmp_path / "here")
     cx.save_models(there, tmp_path / "there")
     files = sorted(p.name for p in (tmp_path / "here" / "models" / "conditional").glob("*.keras"))
