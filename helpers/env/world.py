@@ -58,10 +58,6 @@ class World:
         maps = np.asarray(maps)
         return maps.shape[1:] == (self.size, self.size) and bool(np.all((maps == "H").sum(axis=(1, 2)) == self.holes))
 
-    @property
-    def name(self) -> str:
-        return f"{self.size}x{self.size}, {self.holes} holes"
-
     @classmethod
     def parse(cls, text: str) -> "World":
         """A world from its name in a parameters cell, "16x16/28" (side x side / holes)."""
