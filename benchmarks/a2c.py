@@ -13,8 +13,10 @@ the kernels' compile time (first and cached) in fresh processes.
 """
 
 import argparse
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -64,15 +66,16 @@ def time_keras(maps, seeds, settings):
 def compile_times():
     """Seconds to import and run a first tiny training in a fresh process: with an empty kernel
     cache (compiling), then with the cache it left (loading)."""
-    import helpers
-
-    cache = Path(helpers.__file__).parent / "__pycache__"
-    for f in cache.glob("*.nb[ci]"):
-        f.unlink()
-    return [
-        float(subprocess.run([sys.executable, "-c", FIRST_CALL], capture_output=True, text=True, check=True).stdout)
-        for _ in range(2)
-    ]
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        return [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", FIRST_CALL], capture_output=True, text=True, check=True, env=env
+                ).stdout
+            )
+            for _ in range(2)
+        ]
 
 
 def main(argv=None):

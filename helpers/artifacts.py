@@ -93,9 +93,25 @@ OUTPUTS = {
             "timings",
         )
     ),
-    "10_harder_world.ipynb": tuple(
-        ("results_dir", f"10_{name}.csv")
-        for name in ("worlds", "metrics", "failures", "comparisons", "goals", "timings")
+    "10_harder_world.ipynb": (
+        *(
+            ("results_dir", f"10_{name}.csv")
+            for name in ("worlds", "metrics", "failures", "comparisons", "goals", "timings")
+        ),
+        *(("data_dir", f"models/harder/*/{name}") for name in ("*.keras", "sources.csv", "maps.npz")),
+    ),
+    "11_harder_warm_starts.ipynb": tuple(
+        ("results_dir", f"11_{name}.csv")
+        for name in (
+            "sources",
+            "beta_choice",
+            "runs",
+            "summary",
+            "comparisons",
+            "rescues",
+            "stops",
+            "timings",
+        )
     ),
 }
 # which notebook writes each artifact (by file name, or by the pattern of its path in its folder)
@@ -129,6 +145,10 @@ INPUTS = {
         "models/policy_generator.keras",
         "models/policy_discriminator.keras",
         *_CONDITIONAL_IN_USE,
+    ),
+    "11_harder_warm_starts.ipynb": tuple(
+        f"models/harder/*/{name}"
+        for name in ("generator.keras", "supervised.keras", "supervised_second_seed.keras", "sources.csv", "maps.npz")
     ),
 }
 

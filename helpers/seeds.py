@@ -36,6 +36,9 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
 * notebook 10: 06's sample, bootstrap and comparison streams above, ``[seed, world, 1]`` "optimal-policy
   tie-breaks" of world i's training targets, and ``seed + 61`` "second supervised seed" (the same-build
   baseline trained again);
+* notebook 11: ``[seed, 6]`` "run seeds" of its warm-start maps, ``seed + 1`` "weight sweep" (the run seeds and
+  generator samples of its choice maps) and ``seed + 2`` "cVAE warm policies" (the generator's samples on its
+  warm-start maps), 06's "paired comparisons" and "held-out bootstrap";
 * notebooks 07 and 09: ``seed + 1`` "weight sweep" (its maps, run seeds and warm policies, the same in both);
   notebook 07: ``seed + 3`` "regulariser confirmation"; notebook 09: ``seed + 2`` "first confirmation",
   ``seed + 4`` "second confirmation", ``seed + 6`` "mirrored selection", ``seed + 30`` "resampling pools",
@@ -44,8 +47,9 @@ Where each is used (a stream derived from another, e.g. the cVAE's warm policies
 Not streams of this table, since they count rather than name: the collection's ``seed + batch`` per
 batch of candidates (:func:`helpers.experiments.collection.collect`), the reward goals' ``seed + calls``
 per call of the sampler (:mod:`helpers.experiments.reward.goals`), notebook 06's ``collect_seed + n``
-per training-set size n, notebook 10's map seeds ``seed * 10**10 + world * 10**9 + set * 10**8``, the map seeds ``seed_base + j * 10**5
-+ k`` and ``seed_base + j * 10**6 + k`` (edge j, k-th map; :func:`helpers.experiments.gan_eval.held_out_maps`,
+per training-set size n, notebook 10's map seeds ``seed * 10**10 + world * 10**9 + set * 10**8`` (sets 0-2;
+sets 3 and 4 are notebook 11's), the map seeds ``seed_base + j * 10**5 + k`` and ``seed_base + j * 10**6 + k``
+(edge j, k-th map; :func:`helpers.experiments.gan_eval.held_out_maps`,
 :func:`helpers.experiments.conditional.data.fresh_maps`), and the spawned streams of
 :func:`helpers.experiments.reward.protocol.seeds_for` and :func:`helpers.experiments.collection.task_seeds`,
 which are named or indexed where they are made.

@@ -14,6 +14,7 @@ from functools import partial
 
 from helpers.run.rules import (
     A2C,
+    BETAS,
     COUNT,
     FOLDER,
     GAN,
@@ -44,9 +45,11 @@ from helpers.run.rules import (
     is_int,
     is_real,
     names_from,
+    warm_start_relations,
 )
 
 # notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
+
 RULES = {
     "01_data_collection.ipynb": dict(
         data_dir=FOLDER, results_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE, **Q_LEARNING
@@ -217,10 +220,7 @@ RULES = {
         prior_every=COUNT,
         n_sweep_maps=COUNT,
         sweep_runs=COUNT,
-        betas=Rule(
-            "a non-empty list of numbers > 0 (prior weights)",
-            lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_real(x) and x > 0 for x in v),
-        ),
+        betas=BETAS,
         decay_lengths=Rule(
             "a non-empty list of whole numbers >= 1 (episodes)",
             lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_int(x) and x >= 1 for x in v),
@@ -257,34 +257,24 @@ RULES = {
         **dict.fromkeys(
             ("fcn_layers", "fcn_channels", "vin_k", "vin_channels", "vin_q", "n_boot", "n_resamples"), COUNT
         ),
+        data_dir=FOLDER,
+    ),
+    "11_harder_warm_starts.ipynb": dict(
+        input_dir=FOLDER,
+        results_dir=FOLDER,
+        seed=SEED,
+        worlds=WORLD_LIST,
+        n_maps=QUARTERS,
+        n_choice=QUARTERS,
+        settings_names=names_from(a2c_settings, "setting names"),
+        betas=BETAS,
+        distil_steps=COUNT,
+        distil_lr=POSITIVE,
+        n_episodes=COUNT,
+        **A2C,
+        **dict.fromkeys(("n_boot", "n_resamples", "workers"), COUNT),
     ),
 }
-
-
-def _warm_start_relations(notebook, episodes="n_episodes", replay=True):
-    """The relations of the A2C warm-start protocol (notebooks 05, 07, 08): the warm start fits in
-    the run, the real-policy control has enough training policies, and (``replay``) a batch fits
-    in the replay."""
-    relations = [
-        (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
-        (
-            notebook,
-            ("runs_per_arm",),
-            lambda r: r <= 200,
-            "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one "
-            "goal edge)",
-        ),
-    ]
-    if replay:
-        relations.append(
-            (
-                notebook,
-                ("batch_size", "buffer_size"),
-                lambda b, s: b <= s,
-                "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)",
-            )
-        )
-    return relations
 
 
 # checks that involve two parameters: (notebook, names, test, what must hold)
@@ -295,14 +285,14 @@ RELATIONS = [
         lambda r, n: r is None or r < n,
         "example_repeat must be None or smaller than n_repeats",
     ),
-    *_warm_start_relations("05_a2c_warm_start.ipynb"),
+    *warm_start_relations("05_a2c_warm_start.ipynb"),
     (
         "05_a2c_warm_start.ipynb",
         ("primary_settings", "settings_names"),
         lambda p, s: set(p) <= set(s),
         "every name in primary_settings must also be in settings_names",
     ),
-    *_warm_start_relations("07_generators_in_use.ipynb"),
+    *warm_start_relations("07_generators_in_use.ipynb"),
     (
         "07_generators_in_use.ipynb",
         ("latent_budget", "n_episodes"),
@@ -315,8 +305,8 @@ RELATIONS = [
         lambda g, s: set(g) <= set(s),
         "every name in goal_settings must also be in settings_names",
     ),
-    *_warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
-    *_warm_start_relations("09_warm_start_channels.ipynb"),
+    *warm_start_relations("08_sweeps.ipynb", episodes="a2c_episodes", replay=False),
+    *warm_start_relations("09_warm_start_channels.ipynb"),
     (
         "09_warm_start_channels.ipynb",
         ("secondary_runs", "runs_per_arm"),

@@ -176,3 +176,34 @@ LAMBDA_LIST = Rule(
     "a non-empty list of numbers >= 0 that includes 0 (standard A2C)",
     lambda v: isinstance(v, (list, tuple)) and 0 in v and all(is_real(x) and x >= 0 for x in v),
 )
+
+BETAS = Rule(
+    "a non-empty list of numbers > 0 (prior weights)",
+    lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(is_real(x) and x > 0 for x in v),
+)
+
+
+def warm_start_relations(notebook, episodes="n_episodes", replay=True):
+    """The relations of the A2C warm-start protocol (notebooks 05, 07, 08): the warm start fits in
+    the run, the real-policy control has enough training policies, and (``replay``) a batch fits
+    in the replay."""
+    relations = [
+        (notebook, ("warm_start", episodes), lambda w, n: w <= n, f"warm_start must not exceed {episodes}"),
+        (
+            notebook,
+            ("runs_per_arm",),
+            lambda r: r <= 200,
+            "runs_per_arm must be at most 200 (the real-policy control draws distinct training policies of one "
+            "goal edge)",
+        ),
+    ]
+    if replay:
+        relations.append(
+            (
+                notebook,
+                ("batch_size", "buffer_size"),
+                lambda b, s: b <= s,
+                "batch_size must not exceed buffer_size (a batch holds distinct transitions of the replay)",
+            )
+        )
+    return relations

@@ -127,6 +127,18 @@ NOTEBOOKS = {
             n_resamples=999,
         )
     },
+    "11_harder_warm_starts.ipynb": {
+        "quick": dict(
+            worlds=["16x16/28"],  # the one world notebook 10's quick run trains
+            n_maps=8,
+            n_choice=4,
+            settings_names=["plain_sgd_sampled"],
+            distil_steps=10,
+            n_episodes=30,
+            n_boot=200,
+            n_resamples=999,
+        )
+    },
 }
 
 

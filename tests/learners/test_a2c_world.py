@@ -88,3 +88,40 @@ def test_the_kl_prior_covers_every_state_of_the_world():
     g = np.zeros_like(p)
     assert prior.prior_gradient(p, warm, 0.5, g) == pytest.approx(-0.5 * log_pi[np.arange(256), warm].mean())
     assert unpack(g)["w1"][0, 255].any()  # the last state's row has a gradient
+
+
+def test_the_batch_prior_is_the_kl_at_the_batch_states_each_as_often_as_the_batch_holds_it():
+    w = {k: v[0].astype(np.float64) for k, v in init_nets([6], "float64", SIZE * SIZE).items()}
+    w["b1"][:] = 0.3
+    p, warm = pack({k: v[None] for k, v in w.items()})[0], shortest_path_policies(hard_tables())[0]
+    logits = np.maximum(np.maximum(w["w1"] + w["b1"], 0) @ w["w2"] + w["b2"], 0) @ w["w3"] + w["b3"]
+    log_pi = logits - np.log(np.exp(logits).sum(1, keepdims=True))
+    states = np.array([7, 200, 7, 31, 7, 200], np.int64)  # the memory's states, per slot
+    batch = np.array([0, 1, 2, 3, 4], np.int64)  # state 7 three times, 200 and 31 once
+    g, count = np.zeros_like(p), np.zeros(256, np.int64)
+    value = prior.batch_prior_gradient(p, warm, 0.5, states, batch, g, count)
+    assert value == pytest.approx(-0.5 * log_pi[states[batch], warm[states[batch]]].mean(), rel=1e-12)
+    assert not count.any()
+    rows = np.flatnonzero(np.abs(unpack(g)["w1"][0]).sum(axis=1))
+    assert rows.tolist() == [7, 31, 200]  # only the batch's states move
+    # a batch holding every state once is the prior over all states
+    every = np.random.default_rng(0).permutation(256)
+    g_all = np.zeros_like(p)
+    all_value = prior.prior_gradient(p, warm, 0.5, g_all)
+    assert prior.batch_prior_gradient(p, warm, 0.5, every, np.arange(256), g, count) == pytest.approx(all_value)
+    np.testing.assert_allclose(g, g_all, rtol=0, atol=1e-15)
+
+
+def test_a_shortest_path_warm_start_with_the_batch_prior_solves_16x16_maps():
+    tables = hard_tables()
+    warm = shortest_path_policies(tables)
+    settings = A2CSettings(n_episodes=100, warm_start=20, prior_beta=1.0, prior_states="batch")
+    result = train_a2c(tables, SEEDS, settings, warm)
+    assert result.solved.sum() >= 3 and (result.episodes[result.solved] <= 20).all()
+
+
+def test_bad_prior_states_are_refused_in_one_line():
+    with pytest.raises(ValueError, match='prior_states must be "all" or "batch"'):
+        A2CSettings(prior_states="visited")
+    with pytest.raises(ValueError, match="prior_every must be 1 with prior_states"):
+        A2CSettings(prior_states="batch", prior_every=4)

@@ -502,8 +502,9 @@ def test_from_runs_a_stage_and_every_stage_that_reads_its_artifacts():
     ]  # 07 and 09 read 06's generators
     assert pipeline.downstream("02") == ["02_reward_gan.ipynb", "04_reward_warm_start.ipynb", "08_sweeps.ipynb"]
     assert pipeline.downstream("01") == [
-        nb for nb in stages.NOTEBOOKS if nb != "10_harder_world.ipynb"
-    ]  # 10 reads no file
+        nb for nb in stages.NOTEBOOKS if nb not in ("10_harder_world.ipynb", "11_harder_warm_starts.ipynb")
+    ]  # 10 reads no file, and 11 reads only 10's
+    assert pipeline.downstream("10") == ["10_harder_world.ipynb", "11_harder_warm_starts.ipynb"]
     with pytest.raises(stages.PipelineError, match="--from: no notebook '99'"):
         pipeline.downstream("99")
 

@@ -215,17 +215,17 @@ def save_models(fitted, data_dir):
     paths, written = {}, set()
     for (key, n), f in fitted.items():
         stem = f"{data_dir}/models/conditional/{key}_{n}"
-        paths[(key, n)] = _write(f, "generator", f"{stem}.keras")
+        paths[(key, n)] = write_model(f, "generator", f"{stem}.keras")
         written.add(Path(paths[(key, n)]).name)
         if f.discriminator is not None:
-            written.add(Path(_write(f, "discriminator", f"{stem}_discriminator.keras")).name)
+            written.add(Path(write_model(f, "discriminator", f"{stem}_discriminator.keras")).name)
     for old in repo_path(Path(data_dir, "models", "conditional")).glob("*.keras"):
         if old.name not in written:
             old.unlink()
     return paths
 
 
-def _write(fitted, which, path):
+def write_model(fitted, which, path):
     """Save ``fitted``'s generator or discriminator at ``path``: the archive made where it was trained,
     if it came from another process (:func:`train_many`), else the model itself."""
     if fitted.archives is None:

@@ -66,6 +66,10 @@ class ChannelSettings:
     prior_every: int = 1
     """updates between two evaluations of the prior's gradient (reused in between; a reused gradient
     at beta 1 with momentum 0.9 drove the actor's first-layer units dead: docs/decisions.md, 2026-12-17)"""
+    prior_states: str = "all"
+    """the states the prior's mean runs over: "all" (the S states of the map, the prior's gradient
+    costs S actor passes) or "batch" (the states of the update's batch, as often as it holds each:
+    the KL where the learner goes, one pass per distinct batch state, recomputed every update)"""
     resample_patience: int = 0
     """resampling: with a pool of k warm policies per run (train_a2c's warm_policies of shape
     (N, k, S), e.g. k generator samples, one z each), when this many episodes in a row bring the greedy
@@ -83,6 +87,10 @@ class ChannelSettings:
         for field in ("disc_lambda", "distil_steps", "prior_episodes", "prior_beta", "kl_every", "resample_patience"):
             if not getattr(self, field) >= 0:
                 raise ValueError(f"{name}.{field} must be 0 (off) or positive, not {getattr(self, field)!r}")
+        if self.prior_states not in ("all", "batch"):
+            raise ValueError(f'{name}.prior_states must be "all" or "batch", not {self.prior_states!r}')
+        if self.prior_states == "batch" and self.prior_every != 1:
+            raise ValueError(f'{name}.prior_every must be 1 with prior_states="batch": every update has its own batch')
         for field in ("rho_bar", "c_bar", "distil_lr"):
             if not getattr(self, field) > 0:
                 raise ValueError(f"{name}.{field} must be positive, not {getattr(self, field)!r}")
@@ -136,10 +144,10 @@ def gradient(ch: Channels, p, memory, newest, batch, hp, g, work) -> bool:
 
 
 @njit(cache=True)
-def after_gradient(ch: Channels, p: np.ndarray, warm: np.ndarray, g: np.ndarray) -> None:
-    """g += the priors' gradients: the discriminator's, then the KL prior's."""
+def after_gradient(ch: Channels, p: np.ndarray, warm: np.ndarray, g: np.ndarray, memory, batch: np.ndarray) -> None:
+    """g += the priors' gradients: the discriminator's, then the KL prior's (on the replayed slots ``batch``)."""
     regulariser.after_gradient(ch.discriminator, p, g)
-    prior.after_gradient(ch.prior, p, warm, g)
+    prior.after_gradient(ch.prior, p, warm, g, memory.s, batch)
 
 
 @njit(cache=True)

@@ -256,7 +256,7 @@ def train_run(
                 draw_batch(key, counter, n_draws, keys, ranks, batch)  # sample the batch: distinct slots, uniformly
                 if not channels.gradient(ch, p, memory, slot, batch, hp, g, work):  # channel: the gradient, else A2C's
                     a2c_gradient(p, memory.s, memory.a, memory.r, memory.s2, memory.cont, batch, hp, g, work)
-                channels.after_gradient(ch, p, warm, g)  # channel: after the gradient
+                channels.after_gradient(ch, p, warm, g, memory, batch)  # channel: after the gradient
                 if episode < plan.warm_start:
                     record_update(memory.a, memory.source, batch, work, g, diagnostics)
                 if hp.clip > 0:

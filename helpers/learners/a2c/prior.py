@@ -9,6 +9,9 @@ the distillation are cross-entropies toward the warm policy's actions.
   added to the actor's loss; its gradient in the logits is beta / S * (pi_theta - onehot(warm)).
   beta falls linearly to 0 over ``prior_episodes`` episodes (0: constant), and the gradient is
   recomputed every ``prior_every`` updates (reused in between).
+  With ``prior_states = "batch"`` (:func:`batch_prior_gradient`) the mean runs instead over the
+  states of the update's batch (the states the learner visits, each as often as the batch holds
+  it), recomputed at every update: one pass per distinct batch state instead of S.
 * **Resampling** (``resample_patience`` > 0, with a pool of k warm policies per run, pool[0] the
   warm policy): after every episode the greedy walk's progress is the smallest goal distance it
   reaches (:func:`greedy_closest`); when ``patience`` episodes in a row bring no walk closer to G
@@ -32,16 +35,17 @@ import numpy as np
 from helpers.jit import njit
 from helpers.learners.a2c.nets import A, H1, H2, actor_backward, actor_forward, argmax, blocks, layout_of, softmax
 
-Prior = namedtuple("Prior", "beta episodes every patience pools")
+Prior = namedtuple("Prior", "beta episodes every on_batch patience pools")
 Prior.__doc__ = """The channel's settings: beta (in the weights' dtype), its decay length in episodes (0: none),
-the updates between two evaluations of its gradient, the resampling patience (0: never move) and
-the runs' pools of warm policies (n, k, S)."""
+the updates between two evaluations of its gradient, whether its mean runs over the batch's states
+(else over all S), the resampling patience (0: never move) and the runs' pools of warm policies (n, k, S)."""
 PriorState = namedtuple(
-    "PriorState", "beta episodes every patience pool dist g beta_now n_prior moved_at best stale moves"
+    "PriorState", "beta episodes every on_batch patience pool dist g count beta_now n_prior moved_at best stale moves"
 )
-PriorState.__doc__ = """One run's state: beta (0 without a warm policy), the decay, gradient and patience settings
+PriorState.__doc__ = """One run's state: beta (0 without a warm policy), the decay, gradient, batch and patience settings
 (patience 0 without a warm policy), its pool (k, S) and goal distances (S,; empty when it does
-not resample), the prior's gradient; one-element arrays: the episode's beta, the updates since
+not resample), the prior's gradient, a count per state (scratch of the batch prior); one-element
+arrays: the episode's beta, the updates since
 the gradient was last computed from the warm policy in use, the episode it moved at, the walk's
 best distance since, the episodes without progress and the moves."""
 
@@ -53,7 +57,8 @@ def settings_record(settings, dtype: str, pools: np.ndarray) -> Prior | None:
     if settings.prior_beta == 0 and settings.resample_patience == 0:
         return None
     beta = np.array(settings.prior_beta, dtype)[()]
-    return Prior(beta, settings.prior_episodes, settings.prior_every, settings.resample_patience, pools)
+    on_batch = settings.prior_states == "batch"
+    return Prior(beta, settings.prior_episodes, settings.prior_every, on_batch, settings.resample_patience, pools)
 
 
 @njit(cache=True)
@@ -68,10 +73,12 @@ def start(cfg: Prior | None, i: int, p: np.ndarray, task, warm: np.ndarray) -> P
         np.float64(cfg.beta) if has_warm else 0.0,
         cfg.episodes,
         cfg.every,
+        cfg.on_batch,
         patience,
         cfg.pools[i],
         dist,
         np.zeros_like(p),
+        np.zeros(len(warm), np.int64),
         np.zeros(1),
         np.zeros(1, np.int64),
         np.zeros(1, np.int64),
@@ -92,10 +99,15 @@ def before_episode(st: PriorState | None, episode: int) -> None:
 
 
 @njit(cache=True)
-def after_gradient(st: PriorState | None, p: np.ndarray, warm: np.ndarray, g: np.ndarray) -> None:
-    """g += the prior's gradient toward ``warm`` at the episode's beta (recomputed every ``every`` updates)."""
+def after_gradient(
+    st: PriorState | None, p: np.ndarray, warm: np.ndarray, g: np.ndarray, states: np.ndarray, batch: np.ndarray
+) -> None:
+    """g += the prior's gradient toward ``warm`` at the episode's beta: over all states (recomputed
+    every ``every`` updates) or over the states ``states[batch]`` of the update's batch."""
     if st is not None and st.beta_now[0] > 0:
-        if st.n_prior[0] % st.every == 0:
+        if st.on_batch:
+            batch_prior_gradient(p, warm, st.beta_now[0], states, batch, st.g, st.count)
+        elif st.n_prior[0] % st.every == 0:
             prior_gradient(p, warm, st.beta_now[0], st.g)
         st.n_prior[0] += 1
         g += st.g
@@ -228,6 +240,53 @@ def prior_gradient(p: np.ndarray, warm: np.ndarray, beta: float, g: np.ndarray) 
         for k in range(A):
             grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
         actor_backward(w, s, grad_logits, h1, h2, back, dg)
+    return value
+
+
+@njit(cache=True)
+def batch_prior_gradient(
+    p: np.ndarray,
+    warm: np.ndarray,
+    beta: float,
+    states: np.ndarray,
+    batch: np.ndarray,
+    g: np.ndarray,
+    count: np.ndarray,
+) -> float:
+    """g <- d/dp of beta * mean over the batch of KL(onehot(warm[s_b]) || pi_p(.|s_b)), s_b = states[b]
+    for b in ``batch`` (actor entries only), with one pass per distinct state; returns the value.
+
+    Args:
+        p: the learner's flat weights.
+        warm: the warm policy's action at each state (S,).
+        beta: the prior's weight.
+        states: the replay memory's states, per slot.
+        batch: the replayed slots.
+        g: the gradient, overwritten.
+        count: (S,) zeros, left zeros (scratch: how often the batch holds each state).
+
+    Returns:
+        The prior's value beta * mean over the batch of KL.
+    """
+    w, dg = blocks(p), blocks(g)
+    dt = p.dtype
+    h1, h2, logits, pi = np.empty(H1, dt), np.empty(H2, dt), np.empty(A, dt), np.empty(A, dt)
+    grad_logits, back = np.empty(A, dt), np.empty(H1, dt)
+    g[:] = 0.0
+    for b in batch:
+        count[states[b]] += 1
+    value = 0.0
+    for b in batch:  # each distinct state once, in the order of its first slot in the batch
+        s = states[b]
+        if count[s] > 0:
+            scale = beta * count[s] / len(batch)
+            count[s] = 0
+            actor_forward(w, s, h1, h2, logits)
+            softmax(logits, pi, 0.0)
+            value += scale * neg_log_pi(logits, warm[s])
+            for k in range(A):
+                grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
+            actor_backward(w, s, grad_logits, h1, h2, back, dg)
     return value
 
 
