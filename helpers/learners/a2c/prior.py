@@ -234,12 +234,20 @@ def prior_gradient(p: np.ndarray, warm: np.ndarray, beta: float, g: np.ndarray) 
     g[:] = 0.0
     value, scale = 0.0, beta / len(warm)
     for s in range(len(warm)):
-        actor_forward(w, s, h1, h2, logits)
-        softmax(logits, pi, 0.0)
-        value += scale * neg_log_pi(logits, warm[s])
-        for k in range(A):
-            grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
-        actor_backward(w, s, grad_logits, h1, h2, back, dg)
+        value += kl_term(w, dg, s, warm[s], scale, h1, h2, logits, pi, grad_logits, back)
+    return value
+
+
+@njit(cache=True, inline="always")
+def kl_term(w, dg, s: int, action: int, scale: float, h1, h2, logits, pi, grad_logits, back) -> float:
+    """dg += the gradient of scale * KL(onehot(action) || pi(.|s)) at state ``s``; returns that term's value.
+    ``w``, ``dg``: blocks of the weights and of the gradient; the rest: the actor's scratch arrays."""
+    actor_forward(w, s, h1, h2, logits)
+    softmax(logits, pi, 0.0)
+    value = scale * neg_log_pi(logits, action)
+    for k in range(A):
+        grad_logits[k] = scale * (pi[k] - (1.0 if k == action else 0.0))
+    actor_backward(w, s, grad_logits, h1, h2, back, dg)
     return value
 
 
@@ -279,14 +287,8 @@ def batch_prior_gradient(
     for b in batch:  # each distinct state once, in the order of its first slot in the batch
         s = states[b]
         if count[s] > 0:
-            scale = beta * count[s] / len(batch)
+            value += kl_term(w, dg, s, warm[s], beta * count[s] / len(batch), h1, h2, logits, pi, grad_logits, back)
             count[s] = 0
-            actor_forward(w, s, h1, h2, logits)
-            softmax(logits, pi, 0.0)
-            value += scale * neg_log_pi(logits, warm[s])
-            for k in range(A):
-                grad_logits[k] = scale * (pi[k] - (1.0 if k == warm[s] else 0.0))
-            actor_backward(w, s, grad_logits, h1, h2, back, dg)
     return value
 
 
