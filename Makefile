@@ -89,6 +89,7 @@ benchmarks: venv
 	$(BIN)/python benchmarks/a2c.py
 	$(BIN)/python benchmarks/sweeps.py
 	$(BIN)/python benchmarks/latent_search.py
+	$(BIN)/python benchmarks/prior.py
 
 clean-quick:
 	rm -rf $(QUICK)
