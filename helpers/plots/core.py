@@ -4,11 +4,29 @@ curves, survival curves."""
 import matplotlib.pyplot as plt
 import numpy as np
 import seaborn as sns
+from matplotlib.collections import LineCollection
+from matplotlib.lines import Line2D
+from matplotlib.path import Path
 
 from helpers.env.frozenlake import ARROWS, MOVES
 
 CELL_COLOURS = {"S": "#7fc97f", "F": "#deebf7", "H": "#3b3b3b", "G": "#fdc086"}
 ARROW_VECTORS = {a: (dc, dr) for a, (dr, dc) in MOVES.items()}  # (dx, dy) in image coordinates (y down)
+ARROW_HALF = 0.2  # a policy arrow runs from 0.2 cells behind its cell's centre to 0.2 cells ahead of it
+ARROW_HEAD = 7  # its open head ("->"), as a marker of this many points
+
+
+def _arrow_head(dx, dy, spread=0.6):
+    """The open head of an arrow along (dx, dy) in image coordinates, as a marker path whose tip is the origin
+    (a marker is drawn in display coordinates, y up); ``spread``: half the head's width over its length."""
+    ux, uy = dx, -dy
+    return Path(
+        [(-ux - spread * uy, -uy + spread * ux), (0, 0), (-ux + spread * uy, -uy - spread * ux)],
+        [Path.MOVETO, Path.LINETO, Path.LINETO],
+    )
+
+
+ARROW_HEADS = {a: _arrow_head(*v) for a, v in ARROW_VECTORS.items()}
 
 
 def _grid(ax, size):
@@ -64,18 +82,24 @@ def draw_policy(ax, policy, desc=None, path=None, paths=(), title=None, colour="
         ax.imshow(np.ones((size, size, 3)), extent=(-0.5, size - 0.5, size - 0.5, -0.5))
         _grid(ax, size)
     cells = np.asarray(desc) if desc is not None else np.full((size, size), "F")
+    shafts, tips = [], {a: [] for a in ARROW_HEADS}
     for s, a in enumerate(policy):
         r, c = divmod(s, size)
         if cells[r, c] in "HG":
             ax.text(c, r, cells[r, c], ha="center", va="center", color="white" if cells[r, c] == "H" else "black")
             continue
         dx, dy = ARROW_VECTORS[int(a)]
-        ax.annotate(
-            "",
-            xy=(c + 0.3 * dx, r + 0.3 * dy),
-            xytext=(c - 0.3 * dx, r - 0.3 * dy),
-            arrowprops=dict(arrowstyle="->", lw=1.2, color="black"),
-        )
+        tip = (c + ARROW_HALF * dx, r + ARROW_HALF * dy)
+        shafts.append([(c - ARROW_HALF * dx, r - ARROW_HALF * dy), tip])
+        tips[int(a)].append(tip)
+    # the shafts as one collection and the heads as one marker line per direction: a figure of many policies
+    # renders in a fraction of the time of one annotation per arrow (notebook 06's samples figure: 10 s less)
+    ax.add_collection(LineCollection(shafts, colors="black", linewidths=1.2, zorder=3))
+    for a, points in tips.items():
+        if points:
+            x, y = zip(*points)
+            head = dict(marker=ARROW_HEADS[a], markersize=ARROW_HEAD, markerfacecolor="none", markeredgewidth=1.2)
+            ax.add_line(Line2D(x, y, linestyle="none", markeredgecolor="black", zorder=3, **head))
     for p in ([path] if path is not None else []) + list(paths):
         rows, cols = np.divmod(np.asarray(p), size)
         ax.plot(cols, rows, color=colour, lw=2.5, alpha=0.8)
