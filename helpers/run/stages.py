@@ -51,6 +51,7 @@ NOTEBOOKS = {
             vin_q=4,
             sizing_iterations=20,
             conv_iterations=40,
+            batch_size=32,  # minibatches of the paper's 256 were half of this stage's quick run (17 trainings)
         )
     },
     "07_generators_in_use.ipynb": {
