@@ -46,6 +46,9 @@ class Test(NamedTuple):
 
 
 NO_EVIDENCE = Test(0.0, 1.0)  # what every test returns when all differences are ties
+# sign patterns x differences that scipy's permutation test holds at once: the drawn patterns and the p-value do not
+# depend on it, and 99,999 patterns of 100 maps in one batch (scipy's default) take three times as long
+SIGN_FLIP_BATCH = 2_000_000
 
 
 # ----------------------------------------------------------------------------- summaries
@@ -225,6 +228,7 @@ def sign_flip_test(
         n_resamples=n_resamples,
         alternative=alternative,
         rng=np.random.default_rng(seed),
+        batch=max(1, SIGN_FLIP_BATCH // d.size),
     )
     return Test(float(res.statistic), float(res.pvalue))
 

@@ -148,6 +148,14 @@ def test_sign_flip_test_detects_a_shift_and_is_calibrated_without_one():
         stats.sign_flip_test([1.0, np.inf])
 
 
+def test_sign_flip_test_in_batches_draws_the_patterns_of_one_batch():
+    d = np.random.default_rng(3).normal(0.1, 1.0, size=100)  # 99,999 patterns: five batches
+    whole = sps.permutation_test(
+        (d,), np.mean, permutation_type="samples", vectorized=True, n_resamples=99_999, rng=np.random.default_rng(4)
+    )
+    assert stats.sign_flip_test(d, seed=4) == (whole.statistic, whole.pvalue)
+
+
 def test_all_ties_give_statistic_zero_and_p_one_in_every_paired_test():
     x = [3.0, np.inf, 1000.0, 7.0]
     for test in (stats.sign_flip_test, stats.wilcoxon, stats.sign_test):
