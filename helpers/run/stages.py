@@ -16,7 +16,8 @@ NOTEBOOK_DIR = ROOT / "notebooks"
 # every other value comes from the notebook's own parameters cell.
 NOTEBOOKS = {
     "01_data_collection.ipynb": {"quick": dict(tasks_per_edge=6)},
-    "02_reward_gan.ipynb": {"quick": dict(iterations=300, gan_seeds=[2018, 2019])},
+    # 200 iterations: the stage trains four GANs (two settings x two seeds), at 300 two thirds of its quick run
+    "02_reward_gan.ipynb": {"quick": dict(iterations=200, gan_seeds=[2018, 2019])},
     "03_policy_gan.ipynb": {"quick": dict(iterations=300)},
     "04_reward_warm_start.ipynb": {"quick": dict(n_repeats=6, n_episodes=300, n_boot=500)},
     "05_a2c_warm_start.ipynb": {
