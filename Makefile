@@ -44,24 +44,26 @@ format: $(STAMP)
 	$(BIN)/ruff format $(LINTED)
 	$(BIN)/ruff check --fix $(LINTED)
 
-notebook-tests: venv
+# the targets below need only the installed venv, not `venv`'s kernel registration (for JupyterLab: the pipeline
+# and the tests register the kernel they run, helpers.run.execute.ensure_kernel); `make test` registers it once
+notebook-tests: $(STAMP)
 	$(MAKE) quick-pipeline
 	$(MAKE) nbval
 
 # every test, slow ones included (tests/leaves/test_import_layers.py runs lint-imports)
-unit-tests: venv
+unit-tests: $(STAMP)
 	$(BIN)/ruff check $(LINTED)
 	$(BIN)/ruff format --check $(LINTED)
 	$(BIN)/python -m pytest tests --durations=15
 
 # the quick profile (build/quick/)
-quick-pipeline: venv clean-quick
+quick-pipeline: $(STAMP) clean-quick
 	$(BIN)/python -m helpers.run.pipeline --profile quick
 
 # after quick-pipeline, one execution checked twice: every output of the committed quick-profile references
 # against the notebooks the quick profile executed, cell by cell, by nbval's own comparison and sanitizers
 # (tests/nbval_compare.py: nothing is executed again), and every reference figure drawn again
-nbval: venv
+nbval: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider -p tests.nbval_compare --nbval-sanitize-with tests/nbval_sanitize.cfg \
 	    tests/nbval_figures_check.py $(REFERENCE)
 
