@@ -126,18 +126,19 @@ def check_failed_stage(tmp, previous, expect):
     assert not any((tmp / "running_dir").iterdir()), "nothing is left in the running folder"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_ends_the_stage_and_every_worker(tmp_path, sig):
+@pytest.mark.parametrize("sig, beat", [(signal.SIGTERM, False), (signal.SIGINT, True)])
+def test_signal_ends_the_stage_and_every_worker(tmp_path, sig, beat):
     previous = make_notebook(tmp_path)
     proc = start(tmp_path)
     pids = wait_for_pids(tmp_path, proc)
     assert len(pids) == 3 and all(psutil.pid_exists(p) for p in pids)
-    time.sleep(5.0)  # long enough for a heartbeat line (they come every 2 s), with margin for a loaded machine
+    if beat:  # the heartbeat does not depend on the signal: waited for under one of them
+        time.sleep(5.0)  # long enough for a heartbeat line (they come every 2 s), with margin for a loaded machine
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, (out, err)
     assert f"stage 01_standin.ipynb interrupted by {sig.name} in cell 4" in err and "time.sleep" in err, err
-    assert "running for" in out, "a silent long cell gets heartbeat lines"
+    assert "running for" in out or not beat, "a silent long cell gets heartbeat lines"
     left = [p for p in pids if not gone(p)]
     assert not left, f"processes left running: {left}"
     check_failed_stage(tmp_path, previous, "KeyboardInterrupt")
