@@ -157,7 +157,7 @@ def test_kernel_that_ignores_the_interrupt_is_ended_after_the_grace_period(tmp_p
     check_failed_stage(tmp_path, previous, "interrupted by SIGTERM")
 
 
-def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
+def test_failing_cell_is_named_nothing_looks_finished_and_a_later_success_removes_the_record(tmp_path):
     previous = make_notebook(tmp_path)
     proc = start(tmp_path, "-p", "mode", "fail")
     out, err = proc.communicate(timeout=120)
@@ -166,6 +166,12 @@ def test_failing_cell_is_named_and_nothing_looks_finished(tmp_path):
     assert "\n  ValueError: deliberate failure\n" in err, err
     assert "untouched" in err
     check_failed_stage(tmp_path, previous, "deliberate failure")
+    records = sorted(p.name for p in (tmp_path / "failed_dir").iterdir())
+    assert records == ["01_standin.FAILED.ipynb", "01_standin.FAILED.txt"], records
+    ok = start(tmp_path, "-p", "mode", "ok")  # the same stage again, finishing this time
+    out, err = ok.communicate(timeout=120)
+    assert ok.returncode == 0, (out, err)
+    assert list((tmp_path / "failed_dir").iterdir()) == [], "a failure record outlived the stage's success"
 
 
 def test_finished_stage_replaces_the_executed_notebook(tmp_path):
@@ -183,18 +189,6 @@ def test_finished_stage_replaces_the_executed_notebook(tmp_path):
     assert oct(os.stat(previous).st_mode & 0o777) == oct(0o666 & ~current_umask())
     assert not (tmp_path / "failed_dir").exists()
     assert sorted(p.name for p in reshaped.iterdir()) == ["02.json"]  # this stage wrote its tables anew
-
-
-def test_a_later_success_removes_the_stage_s_old_failure_record(tmp_path):
-    make_notebook(tmp_path)
-    failed = start(tmp_path, "-p", "mode", "fail")
-    failed.communicate(timeout=120)
-    records = sorted(p.name for p in (tmp_path / "failed_dir").iterdir())
-    assert records == ["01_standin.FAILED.ipynb", "01_standin.FAILED.txt"], records
-    ok = start(tmp_path, "-p", "mode", "ok")
-    out, err = ok.communicate(timeout=120)
-    assert ok.returncode == 0, (out, err)
-    assert list((tmp_path / "failed_dir").iterdir()) == [], "a failure record outlived the stage's success"
 
 
 def current_umask():
