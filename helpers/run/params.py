@@ -49,7 +49,6 @@ from helpers.run.rules import (
 )
 
 # notebook -> {parameter: rule}; every parameter of every parameters cell has one (tested)
-
 RULES = {
     "01_data_collection.ipynb": dict(
         data_dir=FOLDER, results_dir=FOLDER, tasks_per_edge=COUNT, seed=SEED, spare=NON_NEGATIVE, **Q_LEARNING
