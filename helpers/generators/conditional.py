@@ -62,6 +62,8 @@ class CondSettings:
     conv_layers: int = 8  # fcn: 3x3 layers (receptive field 2 * layers + 1 cells)
     vin_k: int = 20  # vin: value-iteration steps
     vin_q: int = 8  # vin: Q channels
+    xla: bool = False  # compile the training step with XLA (tf.function(jit_compile=True)): on 16x16 maps the
+    # default graph gives a cVAE whose weights depend on what its process ran before, XLA the same bits every time
 
     def __post_init__(self):
         if self.arch not in ARCHS:
@@ -256,11 +258,18 @@ def sample_policies(model, tasks, n_per_task, seed, head="deterministic", latent
     deterministic head takes each state's argmax, the stochastic head draws each state's
     action from the softmax once (a deterministic policy drawn from the stochastic one).
     ``noise_scale=0`` feeds z = 0, the prior's mean (of N(0, I), or of p(z | task) behind :func:`with_prior`),
-    with the same draws of the stochastic head."""
+    with the same draws of the stochastic head. ``head`` a tuple of heads: {head: policies}, each the
+    policies of its own call, from one pass of the model (the heads share the latents and the softmax)."""
+    heads = (head,) if isinstance(head, str) else tuple(head)
     rng = np.random.default_rng(seed)
     tasks = np.repeat(np.asarray(tasks, dtype=np.float32), n_per_task, axis=0)
     latent_dim = latent_dim or dict((t.name.split(":")[0], t.shape[-1]) for t in model.inputs).get("z", 1)
     z = noise_scale * rng.standard_normal((len(tasks), latent_dim), dtype=np.float32)
     probs = model_outputs(model, tasks, z)
-    actions = probs.argmax(axis=-1) if head == "deterministic" else draw_actions(probs, rng)
-    return actions.reshape(-1, n_per_task, probs.shape[1]).astype(np.int8)
+    after_z = rng.bit_generator.state  # each stochastic head draws from here, as its own call would
+    out = {}
+    for h in heads:
+        rng.bit_generator.state = after_z
+        actions = probs.argmax(axis=-1) if h == "deterministic" else draw_actions(probs, rng)
+        out[h] = actions.reshape(-1, n_per_task, probs.shape[1]).astype(np.int8)
+    return out[head] if isinstance(head, str) else out

@@ -43,6 +43,11 @@ def adam(s):
     return keras.optimizers.Adam(s.learning_rate, beta_1=s.beta_1)
 
 
+def compiled(s):
+    """The decorator of a training step of ``s``: a graph function, compiled by XLA if ``s.xla``."""
+    return tf.function(autograph=False, **({"jit_compile": True} if s.xla else {}))
+
+
 def gan_step(s, g, d):
     """Compiled cGAN iteration: one D update (real, fake, and real-with-wrong-map), one G update
     (non-saturating loss plus ``recon_weight`` x masked cross-entropy to the real policy)."""
@@ -59,7 +64,7 @@ def gan_step(s, g, d):
         )
         return probs, out
 
-    @tf.function(autograph=False)
+    @compiled(s)
     def step(task, real, mask, z_d, z_g, gumbel):
         wrong = tf.roll(task, shift=1, axis=0)
         with tf.GradientTape() as tape:
@@ -87,7 +92,7 @@ def vae_step(s, enc, dec, prior=None):
     opt = adam(s)
     opt.build(variables)
 
-    @tf.function(autograph=False)
+    @compiled(s)
     def step(task, real, mask, eps):
         cond = [task] if s.conditional else []
         with tf.GradientTape() as tape:
@@ -117,7 +122,7 @@ def supervised_step(s, net):
     opt = adam(s)
     opt.build(net.trainable_variables)
 
-    @tf.function(autograph=False)
+    @compiled(s)
     def step(task, real, mask):
         with tf.GradientTape() as tape:
             loss = masked_cross_entropy(real, net(task, training=True), mask)

@@ -16,6 +16,7 @@ from helpers.run.rules import (
     A2C,
     BETAS,
     COUNT,
+    FLAG,
     FOLDER,
     GAN,
     ITERATION_LIST,
@@ -257,6 +258,7 @@ RULES = {
             ("fcn_layers", "fcn_channels", "vin_k", "vin_channels", "vin_q", "n_boot", "n_resamples"), COUNT
         ),
         data_dir=FOLDER,
+        xla=FLAG,
     ),
     "11_harder_warm_starts.ipynb": dict(
         input_dir=FOLDER,

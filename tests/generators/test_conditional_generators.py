@@ -52,6 +52,40 @@ def test_shuffling_maps_against_policies_lowers_the_solve_rate(data):
     assert rates["true"] > rates["shuffled"] + 0.2, rates
 
 
+def test_both_heads_from_one_pass_are_the_heads_of_their_own_calls(data):
+    maps, policies = data
+    gen = fit_small("cvae", maps, policies, iterations=2).generator
+    tasks = cd.task_planes(maps[:5])
+    both = C.sample_policies(gen, tasks, 3, seed=4, head=("stochastic", "deterministic"))
+    for head in ("deterministic", "stochastic"):
+        assert np.array_equal(both[head], C.sample_policies(gen, tasks, 3, seed=4, head=head)), head
+    assert not np.array_equal(both["deterministic"], both["stochastic"])
+
+
+def test_an_xla_step_trains_the_same_weights_whatever_the_process_built_before(data):
+    maps, policies = data
+    s = C.CondSettings(
+        name="x",
+        kind="cvae",
+        prior="learned",
+        arch="fcn",
+        conv_layers=2,
+        conv_channels=4,
+        iterations=3,
+        xla=True,
+        **SMALL,
+    )
+    first = CT.fit(s, *arrays(maps, policies), seed=0)
+    fit_small("cgan", maps, policies, iterations=2)  # other graphs, other variables in between
+    again = CT.fit(s, *arrays(maps, policies), seed=0)
+    plain = CT.fit(replace(s, xla=False), *arrays(maps, policies), seed=0)
+    assert np.isfinite(first.history.to_numpy()).all()
+    assert CT.build(s, 0)[1]._jit_compile and not CT.build(replace(s, xla=False), 0)[1]._jit_compile
+    for a, b, c in zip(first.generator.get_weights(), again.generator.get_weights(), plain.generator.get_weights()):
+        assert np.array_equal(a, b)
+        np.testing.assert_allclose(a, c, atol=1e-4)  # the same step, compiled otherwise
+
+
 def test_saved_generators_load_with_plain_keras(data, tmp_path):
     maps, policies = data
     for kind, head in (("cgan", "stochastic"), ("vae", "deterministic")):

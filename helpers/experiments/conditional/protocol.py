@@ -294,11 +294,12 @@ def model_samples(fitted, key, maps, k, seed, mean_z=False):
 
     tasks = cd.task_planes(maps)
     zs = (False, True) if mean_z and split_key(key)[0] in MEAN_Z else (False,)
-    return {
-        source_name(key, h, m): C.sample_policies(fitted.generator, tasks, k, seed, head=h, noise_scale=float(not m))
-        for m in zs
-        for h in heads_of(key)
-    }
+    heads = tuple(heads_of(key))
+    out = {}
+    for m in zs:
+        by_head = C.sample_policies(fitted.generator, tasks, k, seed, head=heads, noise_scale=float(not m))
+        out.update({source_name(key, h, m): by_head[h] for h in heads})
+    return out
 
 
 FAMILIES = {  # notebook 06's comparison families and the endpoint each was declared as
