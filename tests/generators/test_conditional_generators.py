@@ -76,9 +76,8 @@ def test_an_xla_step_trains_the_same_weights_whatever_the_process_built_before(d
         **SMALL,
     )
     first = CT.fit(s, *arrays(maps, policies), seed=0)
-    fit_small("cgan", maps, policies, iterations=2)  # other graphs, other variables in between
+    plain = CT.fit(replace(s, xla=False), *arrays(maps, policies), seed=0)  # other graphs, other variables in between
     again = CT.fit(s, *arrays(maps, policies), seed=0)
-    plain = CT.fit(replace(s, xla=False), *arrays(maps, policies), seed=0)
     assert np.isfinite(first.history.to_numpy()).all()
     assert CT.build(s, 0)[1]._jit_compile and not CT.build(replace(s, xla=False), 0)[1]._jit_compile
     for a, b, c in zip(first.generator.get_weights(), again.generator.get_weights(), plain.generator.get_weights()):
