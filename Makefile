@@ -24,7 +24,7 @@ venv: $(STAMP)
 # every notebook at the dissertation's scale (executed copies in results/, artifacts in data/),
 # then the README's findings and results sections assembled from the files the notebooks wrote
 reproduce: venv
-	$(BIN)/python -m helpers.run.pipeline --profile paper
+	$(BIN)/python -m helpers.run.pipeline --profile paper --resume
 	$(BIN)/python -m helpers.run.readme
 
 # unit tests, and beside them (a second job: the machine has 2 cores) the quick profile through

@@ -4,7 +4,8 @@
     .venv/bin/python tests/quick_unchanged.py /tmp/before build/quick   # after the same run on the new code
 
 Every file of the two folders is compared byte for byte, except what depends on the clock, named here:
-CSV columns named like a timing (seconds, time, minutes, wall, duration), pipeline_timings.json, entry 2 of
+CSV and markdown-table columns named like a timing (seconds, time, minutes, wall, duration, ms per),
+pipeline_timings.json, entry 2 of
 an npz's ``meta`` array (notebook 06's collection time in milliseconds) and the executed notebooks (which
 nbval compares). Exits 1 naming every other difference.
 """
@@ -16,7 +17,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-TIMING = re.compile(r"(seconds|time|minutes|wall|duration)", re.I)
+TIMING = re.compile(r"(seconds|time|minutes|wall|duration|ms per)", re.I)
+
+
+def without_timings(markdown):
+    """The markdown text with every cell of a table column named like a timing blanked."""
+    out, timed, in_table = [], set(), False
+    for line in markdown.splitlines():
+        cells = line.split("|")
+        if line.startswith("|") and not in_table:  # a table's header row
+            timed = {i for i, cell in enumerate(cells) if TIMING.search(cell)}
+        in_table = line.startswith("|")
+        out.append("|".join("" if in_table and i in timed else cell for i, cell in enumerate(cells)))
+    return "\n".join(out)
 
 
 def differences(before, after):
@@ -34,6 +47,9 @@ def differences(before, after):
             x, y = pd.read_csv(a), pd.read_csv(b)
             kept = [c for c in x.columns if not TIMING.search(c)]
             if list(x.columns) == list(y.columns) and x[kept].equals(y[kept]):
+                continue
+        elif name.endswith(".md"):
+            if without_timings(a.read_text()) == without_timings(b.read_text()):
                 continue
         elif name.endswith(".npz"):
             x, y = np.load(a), np.load(b)

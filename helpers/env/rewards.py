@@ -11,6 +11,12 @@ columns), so the exact least-squares fits form an affine family. We take the one
 minimises  LAMBDA² (‖w_s‖² + ‖w_a‖²) + ‖w_s'‖²: a unique choice, which puts reward on the
 arrival cell wherever the data allow (FrozenLake pays for arriving in G) and leaves
 never-seen columns at 0.
+
+Host independence: LAPACK's least squares depends on the CPU (OpenBLAS picks its kernels at run time),
+so the last bits of a fit do too: up to 1.1e-14 apart between OpenBLAS's Haswell and Sandybridge
+kernels on the 800 tasks of data/tasks.npz. Every fit is therefore rounded to the 1e-9 grid
+(``FIT_DECIMALS``), on which those bits vanish: the fitted values are a few rationals (29 distinct
+ones on the 8x8 dataset), none of them nearer than 1.4e-11 to a rounding boundary.
 """
 
 import math
@@ -23,6 +29,7 @@ from threadpoolctl import threadpool_limits
 from helpers.env.frozenlake import N_ACTIONS, N_STATES
 
 LAMBDA = 1000.0  # weight of the s and a blocks in the norm that picks one fit
+FIT_DECIMALS = 9  # a fitted reward vector is rounded to this many decimals (see above)
 
 
 def n_features(n_states):
@@ -61,8 +68,9 @@ def observed_transitions(visited, next_state, reward):
     return s, a, next_state[s, a], reward[s, a]
 
 
-def fit_reward(s, a, s2, r, n_states=N_STATES):
-    """The exact-as-possible least-squares reward vector (2 * n_states + 4,) of minimum weighted norm."""
+def fit_reward(s, a, s2, r, n_states=N_STATES, decimals=FIT_DECIMALS):
+    """The exact-as-possible least-squares reward vector (2 * n_states + 4,) of minimum weighted norm,
+    rounded to ``decimals`` decimals (-0.0 made 0.0; None: LAPACK's own bits, which depend on the CPU)."""
     x = features(s, a, s2, n_states)
     weight = np.ones(n_features(n_states))
     s_block, a_block, _ = blocks(n_states)
@@ -72,10 +80,11 @@ def fit_reward(s, a, s2, r, n_states=N_STATES):
         v, *_ = np.linalg.lstsq(x, r, rcond=None)  # SVD-based (gelsd), the fastest
     except np.linalg.LinAlgError:  # gelsd fails to converge on a few tasks: QR-based, also minimum-norm
         v, *_ = scipy.linalg.lstsq(x, r, lapack_driver="gelsy")
-    return v / weight
+    v = v / weight
+    return v if decimals is None else np.round(v, decimals) + 0.0
 
 
-def fit_task_rewards(visited, next_state, reward, threads=2):
+def fit_task_rewards(visited, next_state, reward, threads=2, decimals=FIT_DECIMALS):
     """Reward vectors (N, 2 * S + 4) of N tasks of S states, each fitted on its own observed tuples.
 
     The fits are small and independent: they run on ``threads`` threads (LAPACK releases the
@@ -84,7 +93,7 @@ def fit_task_rewards(visited, next_state, reward, threads=2):
     n_states = np.shape(next_state)[1]
 
     def fit(task):
-        return fit_reward(*observed_transitions(*task), n_states)
+        return fit_reward(*observed_transitions(*task), n_states, decimals)
 
     with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(threads) as pool:
         return np.stack(list(pool.map(fit, zip(visited, next_state, reward))))

@@ -17,6 +17,7 @@ import time
 
 from helpers.artifacts import atomic_path, fingerprints
 from helpers.paths import FAILED_DIR, PROFILE_DIRS, RUNNING_DIR, relative, repo_path
+from helpers.run.provenance import provenance
 from helpers.run.reshape import forget
 from helpers.run.stages import NOTEBOOK_DIR, parameters_cell
 
@@ -331,6 +332,7 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
     beat.start()
     values = {**parameters_cell(source), **injected}
     inputs = fingerprints(notebook, values, "inputs")  # what this run reads, as it is now
+    ran = provenance()  # the code's commit and the machine, as the run starts
     stopper.stage_running.set()
     error = None
     start = time.perf_counter()
@@ -360,7 +362,11 @@ def run_stage(notebook, profile, injected, kernel, stopper, notebook_dir=None, d
         nb.metadata.setdefault("papermill", {}).update(input_path=relative(source), output_path=relative(final))
         # the artifacts this run read and wrote, so a later change of either shows (tests/run/test_pipeline.py)
         nb.metadata["pipeline"] = dict(
-            status="completed", inputs=inputs, outputs=fingerprints(notebook, values, "outputs")
+            status="completed",
+            **ran,
+            seconds=round(seconds, 1),
+            inputs=inputs,
+            outputs=fingerprints(notebook, values, "outputs"),
         )
         _write_notebook(nb, final)
         running.unlink()

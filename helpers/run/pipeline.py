@@ -4,6 +4,7 @@
     python -m helpers.run.pipeline --profile quick                 # make test: small, in build/quick/
     python -m helpers.run.pipeline --profile scratch -p seed 7     # a rerun with changed parameters, build/scratch/
     python -m helpers.run.pipeline --profile paper --only 02_reward_gan   # one stage ("02" is enough)
+    python -m helpers.run.pipeline --profile paper --resume        # make reproduce: an interrupted run goes on
     python -m helpers.run.pipeline --list                          # the stages and their parameters
 
 One source for every parameter: each notebook's parameters cell holds the dissertation's
@@ -47,6 +48,7 @@ from helpers.run.execute import (
     ensure_kernel,
     run_stage,
 )
+from helpers.run.provenance import commit, same_code
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells, parameters_cell
 
 OUTPUT_PARAMETERS = ("data_dir", "results_dir")  # all the paper profile may inject
@@ -152,6 +154,27 @@ def _unrecorded(producer, path, sha, profile, notebook_dir, registry, dirs):
     return None
 
 
+def already_run(notebook, injected, notebook_dir=None, dirs=None):
+    """Why ``notebook`` need not run again under ``dirs`` (its executed copy records a completed run of this very
+    code, with nothing uncommitted, the parameters ``injected`` and its inputs and outputs as the files are now),
+    or None: ``--resume`` continues an interrupted run of one code without redoing its finished stages, also
+    after the finished stages' record has been committed."""
+    executed = repo_path(dirs["notebook_dir"]) / notebook
+    if not executed.exists():
+        return None
+    metadata = json.loads(executed.read_text())["metadata"]
+    record = metadata.get("pipeline", {})
+    sha, uncommitted = commit()
+    if sha is None or uncommitted or record.get("status") != "completed" or not same_code(record.get("commit"), sha):
+        return None
+    if record.get("uncommitted") or metadata.get("papermill", {}).get("parameters") != injected:
+        return None
+    values = {**parameters_cell((NOTEBOOK_DIR if notebook_dir is None else notebook_dir) / notebook), **injected}
+    if any(fingerprints(notebook, values, which) != record.get(which) for which in ("inputs", "outputs")):
+        return None
+    return f"its executed copy records a completed run of this code ({record['commit'][:7]}) on these files"
+
+
 def parse_value(text):
     """A -p value: a Python literal (3, 0.5, True, None, [1, 2], "x") or else the plain string."""
     try:
@@ -228,8 +251,10 @@ def run(
     dirs=None,
     grace=GRACE_SECONDS,
     heartbeat=HEARTBEAT_SECONDS,
+    resume=False,
 ):
-    """Execute the selected notebooks in order; returns their wall times in seconds.
+    """Execute the selected notebooks in order; returns their wall times in seconds. ``resume``: skip the
+    stages :func:`already_run` vouches for.
 
     Raises PipelineError (bad input, before anything runs) or StageFailed."""
     stages = plan(profile, only, overrides, notebook_dir, registry, dirs)
@@ -244,6 +269,10 @@ def run(
                     f"stopped by {signal.Signals(stopper.signum).name} before stage {notebook}",
                     exit_code=stopper.exit_code,
                 )
+            done = already_run(notebook, injected, notebook_dir, dirs) if resume else None
+            if done:
+                print(f"[{profile}] {notebook} not run again: {done}", flush=True)
+                continue
             shown = ", ".join(f"{k}={v!r}" for k, v in injected.items())
             print(f"[{profile}] {notebook} ({shown})", flush=True)
             seconds = run_stage(notebook, profile, injected, kernel, stopper, notebook_dir, dirs, heartbeat)
@@ -294,6 +323,11 @@ def main(argv=None, notebook_dir=None, registry=None, dirs=None, grace=GRACE_SEC
         metavar="NOTEBOOK",
         help="run this notebook and every stage that reads what it writes, in order",
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip a stage whose executed copy records a completed run at this commit on the files as they are",
+    )
     parser.add_argument("--list", action="store_true", help="list the stages and their parameters, then stop")
     parser.add_argument("--names", action="store_true", help="print the selected stages' names, then stop")
     parser.add_argument(
@@ -314,7 +348,17 @@ def main(argv=None, notebook_dir=None, registry=None, dirs=None, grace=GRACE_SEC
         if args.names:
             print(" ".join(select(only, registry)))
             return 0
-        run(args.profile, only, overrides, notebook_dir, registry, dirs, grace=grace, heartbeat=heartbeat)
+        run(
+            args.profile,
+            only,
+            overrides,
+            notebook_dir,
+            registry,
+            dirs,
+            grace=grace,
+            heartbeat=heartbeat,
+            resume=args.resume,
+        )
     except PipelineError as err:
         parser.exit(2, f"pipeline: error: {err}\n")
     except StageFailed as err:

@@ -21,6 +21,7 @@ from helpers.artifacts import atomic_path, load_csv
 from helpers.comparison import bound
 from helpers.markdown import findings_paths
 from helpers.paths import ROOT, repo_path
+from helpers.run.provenance import describe, same_code
 from helpers.run.stages import NOTEBOOK_DIR, NOTEBOOKS, PipelineError, changed_code_cells
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
@@ -84,28 +85,56 @@ def executed_copy(notebook, results_dir="results", notebook_dir=NOTEBOOK_DIR):
     return f"**from an earlier version of the notebook** ({differ} of its {total} code cells differ)"
 
 
+def ran_at(notebook, results_dir="results"):
+    """The provenance record of the executed copy ``results_dir/notebook`` ({} if none), from its metadata."""
+    executed = repo_path(results_dir) / notebook
+    return json.loads(executed.read_text())["metadata"].get("pipeline", {}) if executed.exists() else {}
+
+
+def where_all_ran(records):
+    """One phrase for where the records' runs ran: "all from the code of fd1eb16 on AMD EPYC (2 cores)" when
+    they share one code (commits that differ only in the record count as one) and one machine."""
+    if not any(r.get("commit") for r in records):
+        return "whose executed copies record no commit"
+    codes, machines = [], {(r.get("cpu"), r.get("cores")) for r in records}
+    for sha in (r["commit"] for r in records if r.get("commit")):
+        if not any(same_code(sha, known) for known in codes):
+            codes.append(sha)
+    if len(codes) == 1 and len(machines) == 1 and all(r.get("commit") and not r.get("uncommitted") for r in records):
+        cpu, cores = machines.pop()
+        return f"all from the code of {codes[0][:7]} on {cpu} ({cores} cores)"
+    versions = f"{len(codes)} version{'s' * (len(codes) != 1)} of the code"
+    return f"from {versions} on {len(machines)} machine{'s' * (len(machines) != 1)}, some not committed or not recorded"
+
+
 def results_markdown(results_dir="results"):
-    """Per stage: links to its findings and tables, whether its executed copy is current, and its wall time
-    in the last paper run."""
+    """Per stage: links to its findings and tables, its wall time in the last paper run, the commit and CPU it
+    ran at, and whether its executed copy is current."""
     results_dir = repo_path(results_dir)
     timings_file = results_dir / "pipeline_timings.json"
     content = json.loads(timings_file.read_text()) if timings_file.exists() else {}
     timings = content.get("seconds", content)
-    rows = []
+    rows, records = [], []
     for notebook in NOTEBOOKS:
         links = [
             f"[{p.name}]({results_dir.name}/{p.name})" if p.exists() else "not produced yet"
             for p in findings_paths(results_dir, notebook)
         ]
         time = f"{timings[notebook]:.0f} s" if notebook in timings else "not run"
-        rows.append(f"| `{notebook}` | {links[0]} | {links[1]} | {time} | {executed_copy(notebook, results_dir)} |")
+        records.append(ran_at(notebook, results_dir))
+        rows.append(
+            f"| `{notebook}` | {links[0]} | {links[1]} | {time} | {describe(records[-1])} "
+            f"| {executed_copy(notebook, results_dir)} |"
+        )
     total = (
         f"{sum(timings.values()) / 60:.1f} min on a {content.get('cpu_count', '?')}-core machine" if timings else "none"
     )
+    one = where_all_ran(records)
     return (
-        "| notebook | findings | tables | last paper run | its executed copy in results/ |\n|---|---|---|---|---|\n"
+        "| notebook | findings | tables | last paper run | ran at | its executed copy in results/ |\n"
+        "|---|---|---|---|---|---|\n"
         + "\n".join(rows)
-        + f"\n\nThe last paper runs of all stages add up to {total}. An executed copy from an earlier "
+        + f"\n\nThe last paper runs of all stages, {one}, add up to {total}. An executed copy from an earlier "
         "version of its notebook holds that run's tables; its findings are recomputed from them by the current "
         "findings cell (`tests/run/test_findings.py`)."
     )

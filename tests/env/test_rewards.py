@@ -1,4 +1,10 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES, generate_map
@@ -17,6 +23,7 @@ from helpers.env.rewards import (
     reward_table,
 )
 from helpers.learners.qlearning import QSettings, q_learning
+from helpers.paths import ROOT
 
 
 def learned_tasks(n=8):
@@ -99,3 +106,35 @@ def test_reward_table_applies_the_map_dynamics():
     )
     np.testing.assert_allclose(table, expected)
     assert arrival_reward(w).shape == (2, 8, 8) and arrival_reward(w)[0, 0, 5] == 1.0
+
+
+FIT_UNDER_CORETYPE = """
+import hashlib
+import numpy as np
+from helpers.env.frozenlake import tables_from_maps
+from helpers.env.maps import EDGES, generate_map
+from helpers.env.rewards import fit_task_rewards
+maps = np.stack([generate_map(EDGES[i % 4], 500 + i) for i in range(64)])
+tables = tables_from_maps(maps)
+visited = np.random.default_rng(0).random(tables.next_state.shape) < 0.6
+for decimals in (None, 9):
+    w = fit_task_rewards(visited, tables.next_state, tables.reward, decimals=decimals)
+    print(hashlib.sha256(w.tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow  # two subprocesses
+@pytest.mark.skipif("avx2" not in Path("/proc/cpuinfo").read_text(), reason="OpenBLAS's Haswell kernels need AVX2")
+def test_the_rounded_fits_are_the_same_bytes_under_two_openblas_kernels():
+    # OpenBLAS chooses its kernels by CPU at run time; OPENBLAS_CORETYPE forces two CPUs' kernels on this one
+    hashes = {}
+    for core in ("Haswell", "Sandybridge"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": core}
+        out = subprocess.run(
+            [sys.executable, "-c", FIT_UNDER_CORETYPE], capture_output=True, text=True, cwd=ROOT, env=env
+        )
+        assert out.returncode == 0, out.stderr
+        hashes[core] = out.stdout.split()
+    raw, rounded = zip(*hashes.values())
+    assert raw[0] != raw[1]  # LAPACK's own last bits differ between the two kernels...
+    assert rounded[0] == rounded[1]  # ...and the 1e-9 grid removes them

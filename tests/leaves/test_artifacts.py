@@ -13,6 +13,15 @@ def test_npz_round_trip_without_pickles(tmp_path):
     assert data["maps"].dtype.kind == "U" and data["q"].dtype == np.float32
 
 
+def test_the_same_arrays_give_the_same_bytes_whenever_they_are_written(tmp_path, monkeypatch):
+    # a rebuilt artifact is compared by its sha256: no member of the archive may carry the clock
+    arrays = dict(maps=np.full((2, 8, 8), "F"), q=np.arange(12.0).reshape(3, 4))
+    save_npz(tmp_path / "a.npz", **arrays)
+    monkeypatch.setattr("time.time", lambda: 2e9)
+    save_npz(tmp_path / "b.npz", **arrays)
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
 def test_missing_artifact_names_the_notebook_that_makes_it(tmp_path):
     with pytest.raises(ArtifactError, match="01_data_collection.ipynb"):
         load_npz(tmp_path / "tasks.npz")

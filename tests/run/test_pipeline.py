@@ -16,7 +16,7 @@ from jupyter_client.kernelspec import KernelSpecManager
 from helpers import markdown
 from helpers.artifacts import fingerprints
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
-from helpers.run import execute, params, pipeline, readme as report, stages
+from helpers.run import execute, params, pipeline, provenance, readme as report, stages
 
 NOTEBOOKS = list(stages.NOTEBOOKS)
 
@@ -437,6 +437,89 @@ def test_a_partial_quick_run_refuses_artifacts_made_with_other_quick_parameters(
         plan(["07"], registry=changed)
 
 
+def test_resume_skips_only_a_stage_whose_executed_copy_vouches_for_it_at_this_code(quick_run, tmp_path, monkeypatch):
+    source, dirs, _ = quick_run
+    stage, sha = UPSTREAM_OF_07[1], "a" * 40  # 03: reads tasks.npz, writes the policy GAN
+    executed = ROOT / dirs["notebook_dir"] / stage
+    nb = nbformat.read(str(executed), as_version=4)
+    values = pipeline.resolved_parameters(stage, "quick", notebook_dir=source, dirs=dirs)
+    nb.metadata["pipeline"].update(commit=sha, uncommitted=[], inputs=fingerprints(stage, values, "inputs"))
+    nbformat.write(nb, str(executed))
+    injected = pipeline.parameters(stage, "quick", notebook_dir=source, dirs=dirs)
+    done = partial(pipeline.already_run, stage, injected, source, dirs)
+    monkeypatch.setattr(pipeline, "commit", lambda: (sha, []))
+    assert "of this code (aaaaaaa)" in done()
+    assert pipeline.run("quick", [stage], notebook_dir=source, dirs=dirs, resume=True) == {}  # nothing ran
+    assert pipeline.already_run(stage, {**injected, "seed": 7}, source, dirs) is None  # other parameters
+    monkeypatch.setattr(pipeline, "commit", lambda: (sha, ["helpers/env/rewards.py"]))
+    assert done() is None  # code beside the commit
+    monkeypatch.setattr(pipeline, "commit", lambda: ("b" * 40, []))
+    assert done() is None  # another commit, not known to have the same code
+    monkeypatch.setattr(pipeline, "same_code", lambda a, b: {a, b} <= {sha, "b" * 40})
+    assert done()  # another commit of the same code: only the record was committed since
+    monkeypatch.setattr(pipeline, "commit", lambda: (sha, []))
+    stand_in_artifact(tmp_path / "data_dir" / "tasks.npz", "other tasks")
+    assert done() is None  # an input is not the file it read
+    nb.metadata["pipeline"]["inputs"] = fingerprints(stage, values, "inputs")
+    nbformat.write(nb, str(executed))
+    assert done()
+    stand_in_artifact(tmp_path / "data_dir" / "models" / "policy_generator.keras", "other weights")
+    assert done() is None  # an output is not the file it wrote
+
+
+def test_two_commits_have_the_same_code_when_only_the_record_differs(tmp_path, monkeypatch):
+    def git(*args):
+        return subprocess.run(
+            ["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+
+    def committed(path, text):
+        (tmp_path / path).parent.mkdir(exist_ok=True)
+        (tmp_path / path).write_text(text)
+        git("add", "-A")
+        git("commit", "-qm", path)
+        return git("rev-parse", "HEAD")
+
+    git("init", "-q")
+    first = committed("helpers/x.py", "code")
+    record = committed("results/01_findings.md", "a finding")
+    code = committed("helpers/x.py", "other code")
+    monkeypatch.setattr(provenance, "ROOT", tmp_path)
+    assert provenance.same_code(first, record) and provenance.same_code(record, record)
+    assert not provenance.same_code(first, code) and not provenance.same_code(record, code)
+    assert not provenance.same_code(first, "f" * 40) and not provenance.same_code(None, first)
+
+
+def test_the_front_page_says_in_one_phrase_whether_all_stages_ran_from_one_code_on_one_machine(monkeypatch):
+    monkeypatch.setattr(report, "same_code", lambda a, b: a[0] == b[0])  # commits "a…" share one code
+    run = dict(commit="a" * 40, uncommitted=[], cpu="AMD EPYC", cores=2)
+    record_committed = dict(run, commit="a" + "b" * 39)
+    assert report.where_all_ran([run, record_committed]) == "all from the code of aaaaaaa on AMD EPYC (2 cores)"
+    assert report.where_all_ran([run, dict(run, commit="c" * 40)]).startswith(
+        "from 2 versions of the code on 1 machine,"
+    )
+    assert report.where_all_ran([run, dict(run, cpu="Intel Xeon")]).startswith(
+        "from 1 version of the code on 2 machines"
+    )
+    assert report.where_all_ran([run, dict(run, uncommitted=["x.py"])]).endswith("not committed or not recorded")
+    assert report.where_all_ran([run, {}]).endswith("not committed or not recorded")
+    assert report.where_all_ran([{}, {}]) == "whose executed copies record no commit"
+
+
+def test_a_run_records_its_commit_and_cpu_in_a_few_words():
+    record = provenance.provenance()
+    assert record["cores"] == os.cpu_count() and record["cpu"]
+    assert provenance.describe(dict(commit="0123456789" * 4, uncommitted=[], cpu="AMD EPYC", cores=2)) == (
+        "0123456 on AMD EPYC (2 cores)"
+    )
+    assert "+2 uncommitted files" in provenance.describe(dict(record, commit="f" * 40, uncommitted=["a", "b"]))
+    assert provenance.describe({}) == "not recorded"
+
+
 def test_every_module_is_on_the_map():
     """The README names every subpackage of helpers/, and each package's docstring names its modules
     and subpackages."""
@@ -483,6 +566,7 @@ def test_committed_results_were_made_from_the_committed_artifacts(notebook):
 def test_a_finished_stage_records_what_it_read_and_wrote():
     nb = nbformat.read(str(ROOT / "tests" / "nbval_reference" / "02_reward_gan.ipynb"), as_version=4)
     meta = nb.metadata["pipeline"]
+    assert len(meta["commit"]) == 40 and meta["cpu"] and meta["cores"] >= 1 and meta["seconds"] > 0  # where it ran
     assert list(meta["inputs"]) == ["build/quick/data/tasks.npz"]
     assert sorted(meta["outputs"]) == [
         "build/quick/data/models/reward_gan_history.csv",
