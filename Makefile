@@ -4,7 +4,9 @@ VENV      := .venv
 BIN       := $(VENV)/bin
 STAMP     := $(VENV)/.installed
 QUICK     := build/quick
-REFERENCE := tests/nbval_reference
+# the nbval references of this machine's kind of CPU, and where refreshing writes them (tests/nbval_cpu.py)
+REFERENCE  = $(shell $(BIN)/python -m tests.nbval_cpu)
+OWN_REFERENCE = $(shell $(BIN)/python -m tests.nbval_cpu --own)
 LINTED    := helpers tests benchmarks
 
 .PHONY: venv reproduce test check format unit-tests notebook-tests quick-pipeline nbval refresh-references benchmarks \
@@ -67,21 +69,23 @@ nbval: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider -p tests.nbval_compare --nbval-sanitize-with tests/nbval_sanitize.cfg \
 	    tests/nbval_figures_check.py $(REFERENCE)
 
-# on purpose only: replace the nbval references with a fresh quick-profile run (review the diff, commit it).
+# on purpose only: replace this CPU kind's nbval references with a fresh quick-profile run (review the diff,
+# commit it).
 # STAGE=05 reruns only that stage and the stages that read what it writes (helpers.artifacts.INPUTS), on
 # the quick outputs already in build/quick/ (refused if an earlier stage's outputs there are not those of its
 # current notebook: rerun from that stage), and replaces only their references.
 refresh-references: venv
 ifdef STAGE
+	test -d $(OWN_REFERENCE) || { echo "$(OWN_REFERENCE) does not exist yet: refresh every stage (no STAGE)"; exit 1; }
 	stages="$$($(BIN)/python -m helpers.run.pipeline --from $(STAGE) --names)" && \
 	$(BIN)/python -m helpers.run.pipeline --profile quick --only $$stages && \
-	for nb in $$stages; do cp $(QUICK)/notebooks/$$nb $(REFERENCE)/$$nb && echo "refreshed $(REFERENCE)/$$nb"; done
+	for nb in $$stages; do cp $(QUICK)/notebooks/$$nb $(OWN_REFERENCE)/$$nb && echo "refreshed $(OWN_REFERENCE)/$$nb"; done
 else
 	rm -rf $(QUICK)
 	$(BIN)/python -m helpers.run.pipeline --profile quick
-	mkdir -p $(REFERENCE)
-	rm -f $(REFERENCE)/*.ipynb
-	cp $(QUICK)/notebooks/*.ipynb $(REFERENCE)/
+	mkdir -p $(OWN_REFERENCE)
+	rm -f $(OWN_REFERENCE)/*.ipynb
+	cp $(QUICK)/notebooks/*.ipynb $(OWN_REFERENCE)/
 endif
 	@echo "review the references with git diff, then commit them"
 

@@ -1,5 +1,5 @@
 """nbval's output comparison, without a second execution: every code cell of a committed reference
-(tests/nbval_reference/) against the same cell of the notebook the quick pipeline executed
+(this machine's kind of CPU's set, tests/nbval_cpu.py) against the same cell of the notebook the quick pipeline executed
 (build/quick/notebooks/). nbval's own code collects the cells (its NBVAL_* comments and tags), sanitizes
 (--nbval-sanitize-with), compares and reports a difference; only where the new outputs come from differs:
 the pipeline's executed notebook instead of a kernel nbval starts. A failure names the cell

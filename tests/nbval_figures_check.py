@@ -10,10 +10,10 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from helpers.paths import repo_path
 from helpers.run.stages import NOTEBOOKS
+from tests.nbval_cpu import reference_dir
 
-REFERENCE = repo_path("tests/nbval_reference")
+REFERENCE = reference_dir()  # this machine's kind of CPU's references
 IMAGE_TYPES = ("image/png", "image/svg+xml", "image/jpeg")
 
 

@@ -41,16 +41,30 @@ def same_code(a, b):
     return True
 
 
-def cpu_model():
-    """The CPU's model name as the kernel reports it ("AMD EPYC"), else what Python knows of the machine."""
+def _cpuinfo():
+    """The first processor's fields in /proc/cpuinfo ({} where there is none)."""
     try:
         with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+            text = info.read().split("\n\n")[0]
     except OSError:
-        pass
-    return platform.processor() or platform.machine()
+        return {}
+    return {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in text.splitlines())}
+
+
+def cpu_kind():
+    """The CPU's vendor, family and model ("AuthenticAMD-26-2"): one kind rounds TensorFlow's kernels alike."""
+    info = _cpuinfo()
+    if not info.get("vendor_id"):
+        return platform.machine() or "unknown"
+    return f"{info['vendor_id']}-{info.get('cpu family', '?')}-{info.get('model', '?')}"
+
+
+def cpu_model():
+    """The CPU's model name with its family and model ("AMD EPYC (family 26, model 2)"), else what Python knows."""
+    info = _cpuinfo()
+    if not info.get("model name"):
+        return platform.processor() or platform.machine()
+    return f"{info['model name']} (family {info.get('cpu family', '?')}, model {info.get('model', '?')})"
 
 
 def provenance():
@@ -60,9 +74,9 @@ def provenance():
 
 
 def describe(record):
-    """A record of :func:`provenance` in a few words: "fd1eb16 on AMD EPYC (2 cores)", "+3 uncommitted files"."""
+    """A record of :func:`provenance` in a few words: "fd1eb16 on AMD EPYC, 2 cores", "+3 uncommitted files"."""
     if not record or not record.get("commit"):
         return "not recorded"
     extra = len(record.get("uncommitted", ()))
     dirty = f" +{extra} uncommitted file{'s' * (extra != 1)}" if extra else ""
-    return f"{record['commit'][:7]}{dirty} on {record['cpu']} ({record['cores']} cores)"
+    return f"{record['commit'][:7]}{dirty} on {record['cpu']}, {record['cores']} cores"

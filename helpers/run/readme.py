@@ -92,7 +92,7 @@ def ran_at(notebook, results_dir="results"):
 
 
 def where_all_ran(records):
-    """One phrase for where the records' runs ran: "all from the code of fd1eb16 on AMD EPYC (2 cores)" when
+    """One phrase for where the records' runs ran: "all from the code of fd1eb16 on AMD EPYC, 2 cores" when
     they share one code (commits that differ only in the record count as one) and one machine."""
     if not any(r.get("commit") for r in records):
         return "whose executed copies record no commit"
@@ -102,7 +102,7 @@ def where_all_ran(records):
             codes.append(sha)
     if len(codes) == 1 and len(machines) == 1 and all(r.get("commit") and not r.get("uncommitted") for r in records):
         cpu, cores = machines.pop()
-        return f"all from the code of {codes[0][:7]} on {cpu} ({cores} cores)"
+        return f"all from the code of {codes[0][:7]} on {cpu}, {cores} cores"
     versions = f"{len(codes)} version{'s' * (len(codes) != 1)} of the code"
     return f"from {versions} on {len(machines)} machine{'s' * (len(machines) != 1)}, some not committed or not recorded"
 

@@ -1,5 +1,5 @@
-"""The committed nbval references (tests/nbval_reference/, executed quick-profile notebooks):
-up to date with the notebooks, complete, portable, and able to catch a changed result."""
+"""The committed nbval references (executed quick-profile notebooks, one set per kind of CPU: tests/nbval_cpu.py):
+every set up to date with the notebooks, complete and portable; this machine's set able to catch a changed result."""
 
 import json
 import re
@@ -13,14 +13,16 @@ import pytest
 
 from helpers.paths import ROOT
 from helpers.run import execute, pipeline, stages
+from tests.nbval_cpu import all_dirs, reference_dir
 
-REFERENCE = ROOT / "tests" / "nbval_reference"
+REFERENCE = reference_dir()  # this machine's set
+SETS = all_dirs()
 SANITIZE = ROOT / "tests" / "nbval_sanitize.cfg"
 NOTEBOOKS = list(stages.NOTEBOOKS)
 
 
-def reference(notebook):
-    return nbformat.read(str(REFERENCE / notebook), as_version=4)
+def reference(notebook, folder=REFERENCE):
+    return nbformat.read(str(folder / notebook), as_version=4)
 
 
 def own_cells(nb):
@@ -41,23 +43,27 @@ def injected(nb):
     return cells[0]
 
 
-def test_there_is_one_reference_per_stage():
-    assert sorted(p.name for p in REFERENCE.glob("*.ipynb")) == sorted(NOTEBOOKS)
+@pytest.mark.parametrize("folder", SETS, ids=lambda p: p.name)
+def test_there_is_one_reference_per_stage_in_every_set(folder):
+    assert sorted(p.name for p in folder.glob("*.ipynb")) == sorted(NOTEBOOKS)
 
 
+@pytest.mark.parametrize("folder", SETS, ids=lambda p: p.name)
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
-def test_reference_matches_the_notebook_and_the_quick_profile(notebook):
-    nb = reference(notebook)
+def test_reference_matches_the_notebook_and_the_quick_profile(notebook, folder):
+    nb = reference(notebook, folder)
     current = nbformat.read(str(ROOT / "notebooks" / notebook), as_version=4)
     assert own_cells(nb) == own_cells(current), (
-        f"tests/nbval_reference/{notebook} is stale: run `make refresh-references`, review and commit"
+        f"{folder.relative_to(ROOT)}/{notebook} is stale: run `make refresh-references` on a machine of its CPU "
+        "kind (tests/nbval_cpu.py), or delete that set if none is at hand; review and commit"
     )
     assert nb.metadata["papermill"]["parameters"] == pipeline.parameters(notebook, "quick")
 
 
+@pytest.mark.parametrize("folder", SETS, ids=lambda p: p.name)
 @pytest.mark.parametrize("notebook", NOTEBOOKS)
-def test_reference_is_complete_portable_and_has_figures(notebook):
-    nb = reference(notebook)
+def test_reference_is_complete_portable_and_has_figures(notebook, folder):
+    nb = reference(notebook, folder)
     assert execute.unfinished_cells(nb) == [], "every cell of a reference ran"
     text = json.dumps(nb)
     for machine_path in (str(ROOT), "/tmp/", "/home/", "PosixPath('/"):  # the last: a printed absolute path anywhere
@@ -137,3 +143,13 @@ def test_a_changed_seed_fails_the_regression_check(tmp_path, monkeypatch):
     assert result.returncode != 0, "a different seed must change the compared outputs"
     assert "Cell outputs differ" in result.stdout, result.stdout[-3000:]
     assert "is not the reference's" not in result.stdout
+
+
+def test_a_machine_compares_with_its_own_cpu_kinds_set_else_with_the_default_one():
+    from tests import nbval_cpu
+
+    kinds = [p.name for p in SETS[1:]]
+    assert all(nbval_cpu.reference_dir(kind) == nbval_cpu.OTHERS / kind for kind in kinds)
+    assert nbval_cpu.reference_dir("GenuineIntel-6-999") == nbval_cpu.DEFAULT  # a kind with no set of its own
+    assert nbval_cpu.own_dir("GenuineIntel-6-999") == nbval_cpu.OTHERS / "GenuineIntel-6-999"  # refreshing makes it
+    assert nbval_cpu.own_dir(nbval_cpu.default_kind()) == nbval_cpu.DEFAULT

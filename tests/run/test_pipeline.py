@@ -17,6 +17,7 @@ from helpers import markdown
 from helpers.artifacts import fingerprints
 from helpers.paths import INTERACTIVE, PROFILE_DIRS, ROOT
 from helpers.run import execute, params, pipeline, provenance, readme as report, stages
+from tests.nbval_cpu import reference_dir
 
 NOTEBOOKS = list(stages.NOTEBOOKS)
 
@@ -498,7 +499,7 @@ def test_the_front_page_says_in_one_phrase_whether_all_stages_ran_from_one_code_
     monkeypatch.setattr(report, "same_code", lambda a, b: a[0] == b[0])  # commits "a…" share one code
     run = dict(commit="a" * 40, uncommitted=[], cpu="AMD EPYC", cores=2)
     record_committed = dict(run, commit="a" + "b" * 39)
-    assert report.where_all_ran([run, record_committed]) == "all from the code of aaaaaaa on AMD EPYC (2 cores)"
+    assert report.where_all_ran([run, record_committed]) == "all from the code of aaaaaaa on AMD EPYC, 2 cores"
     assert report.where_all_ran([run, dict(run, commit="c" * 40)]).startswith(
         "from 2 versions of the code on 1 machine,"
     )
@@ -514,7 +515,7 @@ def test_a_run_records_its_commit_and_cpu_in_a_few_words():
     record = provenance.provenance()
     assert record["cores"] == os.cpu_count() and record["cpu"]
     assert provenance.describe(dict(commit="0123456789" * 4, uncommitted=[], cpu="AMD EPYC", cores=2)) == (
-        "0123456 on AMD EPYC (2 cores)"
+        "0123456 on AMD EPYC, 2 cores"
     )
     assert "+2 uncommitted files" in provenance.describe(dict(record, commit="f" * 40, uncommitted=["a", "b"]))
     assert provenance.describe({}) == "not recorded"
@@ -564,7 +565,7 @@ def test_committed_results_were_made_from_the_committed_artifacts(notebook):
 
 
 def test_a_finished_stage_records_what_it_read_and_wrote():
-    nb = nbformat.read(str(ROOT / "tests" / "nbval_reference" / "02_reward_gan.ipynb"), as_version=4)
+    nb = nbformat.read(str(reference_dir() / "02_reward_gan.ipynb"), as_version=4)
     meta = nb.metadata["pipeline"]
     assert len(meta["commit"]) == 40 and meta["cpu"] and meta["cores"] >= 1 and meta["seconds"] > 0  # where it ran
     assert list(meta["inputs"]) == ["build/quick/data/tasks.npz"]
