@@ -5,6 +5,7 @@ from helpers.artifacts import load_npz
 from helpers.env.frozenlake import tables_from_maps
 from helpers.env.maps import EDGES
 from helpers.env.policies import reaches_goal
+from helpers.env.rewards import FIT_DECIMALS
 from helpers.experiments.collection import TASK_KEYS, collect, first_solved, task_seeds
 from helpers.learners.qlearning import QSettings
 from helpers.paths import repo_path
@@ -61,17 +62,16 @@ def test_task_seeds_are_distinct_and_stable():
 @pytest.mark.slow  # Q-learning on every committed task
 def test_the_compiled_collection_rebuilds_the_committed_tasks_bit_for_bit():
     # the compiled Q-learner consumes the same draws as the numpy learner that made data/tasks.npz
-    # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018). The regressed rewards
-    # are LAPACK least-squares solutions: their last bits depend on the CPU's OpenBLAS kernels
-    # (on an AMD EPYC they differ from the committed ones by at most 2.8e-14), so they are
-    # compared to 1e-12; everything the learner itself computes must match bit for bit.
+    # (notebook 01 at its paper parameters: 200 tasks per edge, seed 2018), bit for bit. The regressed
+    # rewards are stored on fit_reward's 1e-9 grid, where OpenBLAS's CPU-dependent last bits vanish; a
+    # data/tasks.npz written before that grid (raw least-squares solutions, within 3e-14 of any rebuild,
+    # 1.4e-11 from the nearest rounding boundary) is put on the grid first, as notebook 01 now stores it.
     committed = load_npz(repo_path("data") / "tasks.npz", keys=TASK_KEYS)
     rebuilt = collect(tasks_per_edge=200, seed=2018)
+    stored = committed["reward"]
+    on_grid = (np.round(stored.astype(np.float64), FIT_DECIMALS) + 0.0).astype(stored.dtype)
     for k in TASK_KEYS:
-        if k == "reward":
-            np.testing.assert_allclose(rebuilt[k], committed[k], rtol=0, atol=1e-12, err_msg=k)
-        else:
-            np.testing.assert_array_equal(rebuilt[k], committed[k], err_msg=k)
+        np.testing.assert_array_equal(rebuilt[k], on_grid if k == "reward" else committed[k], err_msg=k)
 
 
 def test_too_few_solved_candidates_is_a_clear_error():
